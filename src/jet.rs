@@ -1,0 +1,1 @@
+//! Truncated Taylor series (jets) for exact forward-mode derivatives through the flatness maps.

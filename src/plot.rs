@@ -1,0 +1,1 @@
+//! SVG figures of a trajectory (the paper figure set), rendered to a string.

@@ -1,0 +1,1 @@
+//! Rigid-body simulation (eqs. 1-2) of a planned trajectory: feed-forward rotor speeds or a bidirectional geometric tracking controller.
