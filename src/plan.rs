@@ -1,8 +1,13 @@
 //! The whole pipeline for one problem: search (or fixed postures) -> translation -> hybrid
-//! trajectory -> checks.
+//! trajectory -> checks. This is the library's main entry point: [`plan`].
 
-use crate::problem::SearchMethod;
-use crate::search::{Found, SearchStats};
+use crate::error::{InputError, PlanError};
+use crate::hybrid::HybridTrajectory;
+use crate::mode::Posture;
+use crate::problem::{Modes, Problem, SearchMethod, Vehicle};
+use crate::search::{self, Found, SearchOptions, SearchStats, SearchStatus};
+use crate::translation::{Outcome, TranslationProgram};
+use std::time::Instant;
 
 /// Options of [`plan`].
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -33,6 +38,28 @@ pub enum Status {
     Error,
 }
 
+impl Status {
+    /// The output format's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Optimal => "optimal",
+            Status::Infeasible => "infeasible",
+            Status::NotFlyable => "not_flyable",
+            Status::LimitReached => "limit_reached",
+            Status::Error => "error",
+        }
+    }
+
+    /// Exit status of the CLI for this status: 0 when a trajectory is returned, 1 otherwise
+    /// (2 is reserved for invalid input).
+    pub fn exit_code(self) -> i32 {
+        match self {
+            Status::Optimal | Status::LimitReached => 0,
+            Status::Infeasible | Status::NotFlyable | Status::Error => 1,
+        }
+    }
+}
+
 /// A solved (or unsolvable) problem.
 #[derive(Clone, Debug)]
 pub struct Plan {
@@ -42,8 +69,163 @@ pub struct Plan {
     pub status: Status,
     /// Human-readable detail ("" when optimal).
     pub message: String,
+    /// m/s^2.
+    pub gravity: f64,
+    /// Vehicle.
+    pub vehicle: Vehicle,
     /// The chosen sequence and its trajectory (optimal or limit-reached only).
     pub found: Option<Found>,
     /// Search record.
     pub stats: SearchStats,
+}
+
+impl Plan {
+    /// Cost J of the returned trajectory.
+    pub fn cost(&self) -> Option<f64> {
+        self.found.as_ref().map(|f| f.translation.cost)
+    }
+
+    /// The returned posture sequence.
+    pub fn postures(&self) -> Option<&[Posture]> {
+        self.found.as_ref().map(|f| f.postures.as_slice())
+    }
+}
+
+/// Plans one problem: validates it, chooses the posture sequence (fixed, exhaustive or
+/// branch-and-bound), and runs the flatness chain on the winner.
+///
+/// Invalid problems (and a search override on fixed postures) are `Err`; infeasible,
+/// not-flyable and numerically failed problems are a [`Plan`] with that [`Status`].
+pub fn plan(problem: &Problem, options: &PlanOptions) -> Result<Plan, InputError> {
+    problem.validate("<memory>")?;
+    plan_validated(problem, options)
+}
+
+/// [`plan`] for a problem already validated (e.g. by [`crate::format::parse_problem`], whose
+/// errors name the real file).
+pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, InputError> {
+    let start = Instant::now();
+    let mut plan = Plan {
+        problem: problem.name.clone(),
+        status: Status::Error,
+        message: String::new(),
+        gravity: problem.gravity,
+        vehicle: problem.vehicle.clone(),
+        found: None,
+        stats: SearchStats::default(),
+    };
+    match &problem.modes {
+        Modes::Fixed(postures) => {
+            if let Some(m) = options.search {
+                return Err(InputError::new(
+                    "<command line>",
+                    "--search",
+                    format!("no search override: the problem fixes `modes.postures` (got --search {})", m.name()),
+                ));
+            }
+            plan.stats.method = "fixed".into();
+            plan.stats.sequences = 1;
+            plan.stats.nodes = 1;
+            match plan_fixed(problem, postures) {
+                Ok((status, found, qp, message)) => {
+                    plan.stats.qp_solves = qp;
+                    plan.stats.lower_bound = found.as_ref().map(|f| f.translation.cost);
+                    if status == Status::Infeasible {
+                        plan.stats.infeasible = 1;
+                    }
+                    if status == Status::NotFlyable {
+                        plan.stats.rejected = 1;
+                    }
+                    plan.status = status;
+                    plan.message = message;
+                    plan.found = found;
+                }
+                Err(e) => {
+                    plan.status = Status::Error;
+                    plan.message = e.to_string();
+                }
+            }
+        }
+        Modes::Search { method, rules } => {
+            let method = options.search.unwrap_or(*method);
+            let sopts = SearchOptions {
+                method,
+                threads: options.threads,
+                node_limit: options.node_limit,
+                time_limit: options.time_limit,
+            };
+            let result = TranslationProgram::new(problem)
+                .and_then(|program| search::search(problem, &program, rules, &sopts));
+            match result {
+                Ok(r) => {
+                    plan.stats = r.stats;
+                    plan.found = r.best;
+                    let (status, message) = match r.status {
+                        SearchStatus::Optimal => (Status::Optimal, String::new()),
+                        SearchStatus::Infeasible => (
+                            Status::Infeasible,
+                            "no allowed posture sequence admits a trajectory meeting the constraints".into(),
+                        ),
+                        SearchStatus::NotFlyable => (
+                            Status::NotFlyable,
+                            "feasible posture sequences exist but none keeps the rotor speeds within max_rotor_speed"
+                                .into(),
+                        ),
+                        SearchStatus::LimitReached { gap } => (
+                            if plan.found.is_some() { Status::LimitReached } else { Status::Error },
+                            format!("search limit reached: best flyable sequence found is within {gap:.6e} of the proven lower bound (optimality not proven)"),
+                        ),
+                    };
+                    plan.status = status;
+                    plan.message = message;
+                }
+                Err(e) => {
+                    plan.status = Status::Error;
+                    plan.message = e.to_string();
+                }
+            }
+        }
+    }
+    if plan.status != Status::Optimal && plan.status != Status::LimitReached {
+        plan.found = None;
+    }
+    plan.stats.method = if plan.stats.method.is_empty() {
+        options.search.map(|m| m.name().to_string()).unwrap_or_default()
+    } else {
+        plan.stats.method
+    };
+    if plan.stats.seconds == 0.0 {
+        plan.stats.seconds = start.elapsed().as_secs_f64();
+    }
+    Ok(plan)
+}
+
+/// Fixed postures: one translational solve, then the flatness chain and checks.
+fn plan_fixed(
+    problem: &Problem,
+    postures: &[Posture],
+) -> Result<(Status, Option<Found>, u64, String), PlanError> {
+    let program = TranslationProgram::new(problem)?;
+    match program.solve_fixed(postures)? {
+        Outcome::Infeasible => Ok((
+            Status::Infeasible,
+            None,
+            1,
+            "the fixed posture sequence admits no trajectory meeting the constraints".into(),
+        )),
+        Outcome::Solved(translation) => {
+            let trajectory = HybridTrajectory::build(problem, &translation)?;
+            let checks = trajectory.checks();
+            if checks.flyable {
+                let found = Found { postures: postures.to_vec(), translation, trajectory, checks };
+                Ok((Status::Optimal, Some(found), 1, String::new()))
+            } else {
+                let msg = format!(
+                    "the fixed posture sequence needs |rotor speed| up to {:.1} rad/s > max_rotor_speed {:.1} rad/s",
+                    checks.max_abs_rotor_speed, problem.vehicle.max_rotor_speed
+                );
+                Ok((Status::NotFlyable, None, 1, msg))
+            }
+        }
+    }
 }
