@@ -120,7 +120,10 @@ pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, 
                 return Err(InputError::new(
                     "<command line>",
                     "--search",
-                    format!("no search override: the problem fixes `modes.postures` (got --search {})", m.name()),
+                    format!(
+                        "no search override: the problem fixes `modes.postures` (got --search {})",
+                        m.name()
+                    ),
                 ));
             }
             plan.stats.method = "fixed".into();
@@ -190,7 +193,10 @@ pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, 
         plan.found = None;
     }
     plan.stats.method = if plan.stats.method.is_empty() {
-        options.search.map(|m| m.name().to_string()).unwrap_or_default()
+        options
+            .search
+            .map(|m| m.name().to_string())
+            .unwrap_or_default()
     } else {
         plan.stats.method
     };
@@ -217,7 +223,12 @@ fn plan_fixed(
             let trajectory = HybridTrajectory::build(problem, &translation)?;
             let checks = trajectory.checks();
             if checks.flyable {
-                let found = Found { postures: postures.to_vec(), translation, trajectory, checks };
+                let found = Found {
+                    postures: postures.to_vec(),
+                    translation,
+                    trajectory,
+                    checks,
+                };
                 Ok((Status::Optimal, Some(found), 1, String::new()))
             } else {
                 let msg = format!(

@@ -1,13 +1,318 @@
-//! `flipsnap batch`.
+//! `flipsnap batch`: every `*.toml` under the given paths, solved in parallel.
 
-use super::Failure;
+use super::solve::{parse_search, render_json, solve_file};
+use super::{Failure, io};
+use flipsnap::plan::{PlanOptions, Status};
+use flipsnap::problem::SearchMethod;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 /// Arguments of `flipsnap batch`.
 #[derive(clap::Args, Debug)]
-pub struct BatchArgs {}
+pub struct BatchArgs {
+    /// Problem files and folders (searched recursively for `*.toml`).
+    #[arg(required = true)]
+    pub paths: Vec<PathBuf>,
+    /// Folder for one JSON per problem and `summary.csv` (created if missing).
+    #[arg(long)]
+    pub output_dir: PathBuf,
+    /// Problems solved at once (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Overrides every file's search method (files with fixed postures keep them).
+    #[arg(long, value_parser = parse_search)]
+    pub search: Option<SearchMethod>,
+    /// Sample rate of `samples`, Hz.
+    #[arg(long, default_value_t = 100.0, value_parser = super::solve::parse_rate)]
+    pub rate: f64,
+    /// Also draw each optimal trajectory's figures as `NAME.svg` in the output folder.
+    #[arg(long)]
+    pub plots: bool,
+    /// Print the summary table to stdout.
+    #[arg(long)]
+    pub table: bool,
+}
 
-/// Runs the subcommand.
+/// One row of `summary.csv`.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// Problem name (file stem for unreadable files).
+    pub name: String,
+    /// Status name (`invalid` for input errors).
+    pub status: String,
+    /// Posture string.
+    pub postures: String,
+    /// Cost, or empty.
+    pub cost: String,
+    /// Allowed sequences.
+    pub sequences: String,
+    /// Convex solves.
+    pub qp_solves: String,
+    /// Seconds.
+    pub seconds: f64,
+    /// Message.
+    pub message: String,
+    /// Exit status contribution.
+    pub code: i32,
+}
+
+/// Every `*.toml` under the paths, sorted, without duplicates. A path that does not exist is
+/// invalid usage.
+pub fn collect(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Failure> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            walk(p, &mut out)
+                .map_err(|e| Failure::input(format!("{}: cannot list: {e}", p.display())))?;
+        } else if p.is_file() {
+            out.push(p.clone());
+        } else {
+            return Err(Failure::input(format!(
+                "{}: no such file or folder",
+                p.display()
+            )));
+        }
+    }
+    out.sort();
+    out.dedup();
+    Ok(out)
+}
+
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let path = entry?.path();
+        if path.is_dir() {
+            walk(&path, out)?;
+        } else if path.extension().is_some_and(|e| e == "toml") {
+            out.push(path);
+        }
+    }
+    Ok(())
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// The CSV text of the rows.
+pub fn csv(rows: &[Row]) -> String {
+    let mut s = String::from("name,status,postures,cost,sequences,qp_solves,seconds,message\n");
+    for r in rows {
+        let fields = [
+            csv_field(&r.name),
+            csv_field(&r.status),
+            csv_field(&r.postures),
+            r.cost.clone(),
+            r.sequences.clone(),
+            r.qp_solves.clone(),
+            format!("{:.6}", r.seconds),
+            csv_field(&r.message),
+        ];
+        s.push_str(&fields.join(","));
+        s.push('\n');
+    }
+    s
+}
+
+/// Output stem of every file: the file stem, made unique with `-2`, `-3`, ... in input order.
+fn stems(files: &[PathBuf]) -> Vec<String> {
+    let mut seen = std::collections::HashMap::<String, usize>::new();
+    files
+        .iter()
+        .map(|f| {
+            let stem = f
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_else(|| "problem".into());
+            let n = seen.entry(stem.clone()).or_insert(0);
+            *n += 1;
+            if *n == 1 { stem } else { format!("{stem}-{n}") }
+        })
+        .collect()
+}
+
+fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -> Row {
+    let start = Instant::now();
+    let mut row = Row {
+        name: stem.to_string(),
+        status: String::new(),
+        postures: String::new(),
+        cost: String::new(),
+        sequences: String::new(),
+        qp_solves: String::new(),
+        seconds: 0.0,
+        message: String::new(),
+        code: 0,
+    };
+    let plan = match solve_file(file, options) {
+        Ok(p) => p,
+        Err(f) => {
+            row.status = if f.code == 2 {
+                "invalid".into()
+            } else {
+                "error".into()
+            };
+            row.message = f.message;
+            row.code = f.code;
+            row.seconds = start.elapsed().as_secs_f64();
+            return row;
+        }
+    };
+    row.name = plan.problem.clone();
+    row.status = plan.status.name().into();
+    row.postures = plan
+        .postures()
+        .map(flipsnap::mode::sequence_string)
+        .unwrap_or_default();
+    row.cost = plan.cost().map(|c| format!("{c:.9e}")).unwrap_or_default();
+    row.sequences = plan.stats.sequences.to_string();
+    row.qp_solves = plan.stats.qp_solves.to_string();
+    row.message = plan.message.clone();
+    row.code = plan.status.exit_code();
+    let written =
+        render_json(&plan, args.rate)
+            .and_then(|json| io::write_atomic(&args.output_dir.join(format!("{stem}.json")), &json))
+            .and_then(|_| match (&plan.found, args.plots) {
+                (Some(found), true) => {
+                    let svg = flipsnap::plot::figure_svg(&found.trajectory, &plan.problem)
+                        .map_err(|e| Failure {
+                            code: 1,
+                            message: format!("plot: {e}"),
+                        })?;
+                    io::write_atomic(&args.output_dir.join(format!("{stem}.svg")), svg.as_bytes())
+                }
+                _ => Ok(()),
+            });
+    if let Err(f) = written {
+        row.status = "error".into();
+        row.message = f.message;
+        row.code = 1;
+    }
+    if plan.status == Status::Error {
+        row.code = 1;
+    }
+    row.seconds = start.elapsed().as_secs_f64();
+    row
+}
+
+/// Solves the files in parallel; a panic inside a worker becomes an error row.
+pub fn solve_all(files: &[PathBuf], args: &BatchArgs, progress: Option<&ProgressBar>) -> Vec<Row> {
+    let options = PlanOptions {
+        search: args.search,
+        threads: 1,
+        ..PlanOptions::default()
+    };
+    let names = stems(files);
+    files
+        .par_iter()
+        .zip(names.par_iter())
+        .map(|(file, stem)| {
+            let row = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                solve_one(file, stem, args, &options)
+            }))
+            .unwrap_or_else(|panic| {
+                let what = panic
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "unknown panic".into());
+                Row {
+                    name: stem.clone(),
+                    status: "error".into(),
+                    postures: String::new(),
+                    cost: String::new(),
+                    sequences: String::new(),
+                    qp_solves: String::new(),
+                    seconds: 0.0,
+                    message: format!("internal error (panic): {what}"),
+                    code: 1,
+                }
+            });
+            if let Some(pb) = progress {
+                pb.inc(1);
+            }
+            row
+        })
+        .collect()
+}
+
+/// A human-readable table of the rows.
+pub fn table(rows: &[Row]) -> String {
+    let mut s = format!(
+        "{:<28} {:<13} {:<18} {:>14} {:>9} {:>9}\n",
+        "problem", "status", "postures", "cost", "qp_solves", "seconds"
+    );
+    for r in rows {
+        let postures = if r.postures.len() > 18 {
+            format!("{}…", &r.postures[..17])
+        } else {
+            r.postures.clone()
+        };
+        s.push_str(&format!(
+            "{:<28} {:<13} {:<18} {:>14} {:>9} {:>9.3}\n",
+            r.name, r.status, postures, r.cost, r.qp_solves, r.seconds
+        ));
+        if r.code == 2 || r.status == "error" {
+            s.push_str(&format!("    {}\n", r.message));
+        }
+    }
+    s
+}
+
+/// Runs the subcommand. Exit status: 2 when any file is invalid, else 1 when any problem has
+/// no trajectory (or failed), else 0.
 pub fn run(args: BatchArgs) -> Result<i32, Failure> {
-    let _ = args;
-    Err(Failure::input("batch: not implemented yet"))
+    let files = collect(&args.paths)?;
+    if files.is_empty() {
+        return Err(Failure::input(
+            "no *.toml problem files under the given paths",
+        ));
+    }
+    std::fs::create_dir_all(&args.output_dir).map_err(|e| {
+        Failure::input(format!("{}: cannot create: {e}", args.output_dir.display()))
+    })?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.jobs)
+        .build()
+        .map_err(|e| Failure {
+            code: 1,
+            message: format!("thread pool: {e}"),
+        })?;
+    let progress = std::io::stderr().is_terminal().then(|| {
+        let pb = ProgressBar::new(files.len() as u64);
+        pb.set_style(
+            ProgressStyle::with_template("{bar:40} {pos}/{len} problems, {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        pb
+    });
+    let rows = pool.install(|| solve_all(&files, &args, progress.as_ref()));
+    if let Some(pb) = progress {
+        pb.finish_and_clear();
+    }
+    io::write_atomic(&args.output_dir.join("summary.csv"), csv(&rows).as_bytes())?;
+    if args.table {
+        print!("{}", table(&rows));
+    }
+    for r in rows.iter().filter(|r| r.code == 2) {
+        eprintln!("flipsnap: {}", r.message);
+    }
+    let code = rows.iter().map(|r| r.code).max().unwrap_or(0);
+    let optimal = rows.iter().filter(|r| r.status == "optimal").count();
+    eprintln!(
+        "{} problems: {} optimal, {} without trajectory, {} invalid; JSON and summary.csv in {}",
+        rows.len(),
+        optimal,
+        rows.iter().filter(|r| r.code == 1).count(),
+        rows.iter().filter(|r| r.code == 2).count(),
+        args.output_dir.display()
+    );
+    Ok(code)
 }

@@ -1,13 +1,193 @@
-//! `flipsnap bench`.
+//! `flipsnap bench`: branch-and-bound vs exhaustive enumeration vs the fixed sequences a file
+//! lists under `[bench] sequences`, as a markdown table.
 
-use super::Failure;
+use super::batch::collect;
+use super::{Failure, io};
+use flipsnap::mode::{Posture, sequence_string};
+use flipsnap::plan::{self, Plan, PlanOptions, Status};
+use flipsnap::problem::{Modes, Problem, SearchMethod, SequenceRules};
+use std::path::PathBuf;
+use std::time::Instant;
 
 /// Arguments of `flipsnap bench`.
 #[derive(clap::Args, Debug)]
-pub struct BenchArgs {}
+pub struct BenchArgs {
+    /// Problem files and folders (searched recursively for `*.toml`).
+    #[arg(required = true)]
+    pub paths: Vec<PathBuf>,
+    /// Markdown report to write (stdout when absent).
+    #[arg(long, short)]
+    pub output: Option<PathBuf>,
+    /// Timed repetitions of every run; the table quotes medians.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub repeats: u32,
+    /// Worker threads of the search (0: all cores).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+}
 
-/// Runs the subcommand.
+/// One compared run.
+#[derive(Clone, Debug)]
+pub struct Run {
+    /// `branch-and-bound`, `exhaustive` or `fixed ++--`.
+    pub label: String,
+    /// The plan of the first repetition.
+    pub plan: Plan,
+    /// Median wall-clock seconds.
+    pub median_seconds: f64,
+}
+
+/// Runs `plan` `repeats` times; returns the first plan and the median time.
+fn timed(problem: &Problem, options: &PlanOptions, repeats: u32) -> Result<(Plan, f64), Failure> {
+    let mut times = Vec::new();
+    let mut first = None;
+    for _ in 0..repeats {
+        let t = Instant::now();
+        let p = plan::plan_validated(problem, options)?;
+        times.push(t.elapsed().as_secs_f64());
+        first.get_or_insert(p);
+    }
+    times.sort_by(f64::total_cmp);
+    let median = if times.len() % 2 == 1 {
+        times[times.len() / 2]
+    } else {
+        0.5 * (times[times.len() / 2 - 1] + times[times.len() / 2])
+    };
+    Ok((first.expect("repeats >= 1"), median))
+}
+
+/// The compared runs of one problem: branch-and-bound, exhaustive, then every fixed sequence
+/// (the file's `[bench] sequences`, plus its own `postures` when it fixes them).
+pub fn compare(problem: &Problem, repeats: u32, threads: usize) -> Result<Vec<Run>, Failure> {
+    let mut fixed: Vec<Vec<Posture>> = Vec::new();
+    let rules = match &problem.modes {
+        Modes::Fixed(p) => {
+            fixed.push(p.clone());
+            SequenceRules::default()
+        }
+        Modes::Search { rules, .. } => rules.clone(),
+    };
+    for s in &problem.bench.sequences {
+        if !fixed.contains(s) {
+            fixed.push(s.clone());
+        }
+    }
+    let mut runs = Vec::new();
+    for method in [SearchMethod::BranchAndBound, SearchMethod::Exhaustive] {
+        let mut p = problem.clone();
+        p.modes = Modes::Search {
+            method,
+            rules: rules.clone(),
+        };
+        let opts = PlanOptions {
+            threads,
+            ..PlanOptions::default()
+        };
+        let (plan, median_seconds) = timed(&p, &opts, repeats)?;
+        runs.push(Run {
+            label: method.name().into(),
+            plan,
+            median_seconds,
+        });
+    }
+    for seq in fixed {
+        let mut p = problem.clone();
+        p.modes = Modes::Fixed(seq.clone());
+        let (plan, median_seconds) = timed(&p, &PlanOptions::default(), repeats)?;
+        runs.push(Run {
+            label: format!("fixed {}", sequence_string(&seq)),
+            plan,
+            median_seconds,
+        });
+    }
+    Ok(runs)
+}
+
+/// Whether two plans have the same optimum (status, sequence, and cost to 1e-7 relative).
+pub fn same_optimum(a: &Plan, b: &Plan) -> bool {
+    match (a.cost(), b.cost()) {
+        (Some(x), Some(y)) => {
+            a.postures() == b.postures() && (x - y).abs() <= 1e-7 * x.abs().max(y.abs()).max(1e-300)
+        }
+        (None, None) => a.status == b.status,
+        _ => false,
+    }
+}
+
+/// The markdown section of one problem.
+pub fn markdown(name: &str, runs: &[Run]) -> String {
+    let mut s = format!("### {name}\n\n");
+    s.push_str("| run | status | postures | cost J | equals exhaustive optimum | QP solves | nodes | median time (ms) |\n");
+    s.push_str("|---|---|---|---:|---|---:|---:|---:|\n");
+    let reference = runs
+        .iter()
+        .find(|r| r.label == "exhaustive")
+        .map(|r| &r.plan);
+    for r in runs {
+        let p = &r.plan;
+        let cost = p
+            .cost()
+            .map(|c| format!("{c:.6e}"))
+            .unwrap_or_else(|| "-".into());
+        let postures = p
+            .postures()
+            .map(sequence_string)
+            .unwrap_or_else(|| "-".into());
+        let same = match reference {
+            Some(e) if r.label != "exhaustive" => {
+                if same_optimum(p, e) {
+                    "yes"
+                } else if p.status == Status::Optimal && e.status == Status::Optimal {
+                    "no (costlier)"
+                } else {
+                    "no"
+                }
+            }
+            _ => "(reference)",
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {:.3} |\n",
+            r.label,
+            p.status.name(),
+            postures,
+            cost,
+            same,
+            p.stats.qp_solves,
+            p.stats.nodes,
+            r.median_seconds * 1e3
+        ));
+    }
+    s.push('\n');
+    s
+}
+
+/// Runs the subcommand. Exit status 2 for invalid input; 1 when branch-and-bound disagrees
+/// with exhaustive enumeration on any problem; else 0.
 pub fn run(args: BenchArgs) -> Result<i32, Failure> {
-    let _ = args;
-    Err(Failure::input("bench: not implemented yet"))
+    let files = collect(&args.paths)?;
+    if files.is_empty() {
+        return Err(Failure::input(
+            "no *.toml problem files under the given paths",
+        ));
+    }
+    let mut report = String::from("# flipsnap bench\n\n");
+    report.push_str(&format!(
+        "Branch-and-bound vs exhaustive enumeration vs fixed sequences; medians of {} runs, threads = {}.\n\n",
+        args.repeats, args.threads
+    ));
+    let mut disagree = false;
+    for file in &files {
+        let text = io::read_text(file)?;
+        let problem = flipsnap::format::parse_problem(&text, &file.display().to_string())?;
+        let runs = compare(&problem, args.repeats, args.threads)?;
+        if !same_optimum(&runs[0].plan, &runs[1].plan) {
+            disagree = true;
+        }
+        report.push_str(&markdown(&problem.name, &runs));
+    }
+    match &args.output {
+        Some(path) => io::write_atomic(path, report.as_bytes())?,
+        None => print!("{report}"),
+    }
+    Ok(if disagree { 1 } else { 0 })
 }

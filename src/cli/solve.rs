@@ -1,13 +1,138 @@
-//! `flipsnap solve`.
+//! `flipsnap solve`: one problem file to one trajectory JSON.
 
-use super::Failure;
+use super::{Failure, io};
+use flipsnap::plan::{self, Plan, PlanOptions};
+use flipsnap::problem::SearchMethod;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `flipsnap solve`.
 #[derive(clap::Args, Debug)]
-pub struct SolveArgs {}
+pub struct SolveArgs {
+    /// Problem file (TOML, format version 1).
+    pub problem: PathBuf,
+    /// Trajectory JSON to write (stdout when absent).
+    #[arg(long, short)]
+    pub output: Option<PathBuf>,
+    /// Overrides the file's search method (an error with fixed `postures`).
+    #[arg(long, value_parser = parse_search)]
+    pub search: Option<SearchMethod>,
+    /// Sample rate of `samples`, Hz.
+    #[arg(long, default_value_t = 100.0, value_parser = parse_rate)]
+    pub rate: f64,
+    /// Worker threads of the search (0: all cores). The answer does not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Also draw the paper's figures for the trajectory into this SVG file.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+}
+
+/// clap value parser for `--search`.
+pub fn parse_search(s: &str) -> Result<SearchMethod, String> {
+    SearchMethod::from_name(s)
+        .ok_or_else(|| format!("expected `branch-and-bound` or `exhaustive`, got `{s}`"))
+}
+
+/// clap value parser for `--rate`.
+pub fn parse_rate(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(r) if r.is_finite() && r > 0.0 && r <= 1.0e5 => Ok(r),
+        _ => Err(format!(
+            "expected a sample rate in Hz, a number in (0, 100000], got `{s}`"
+        )),
+    }
+}
+
+/// Reads, validates and plans one problem file. Input errors are exit status 2.
+pub fn solve_file(path: &Path, options: &PlanOptions) -> Result<Plan, Failure> {
+    let text = io::read_text(path)?;
+    let problem = flipsnap::format::parse_problem(&text, &path.display().to_string())?;
+    let plan = plan::plan_validated(&problem, options)?;
+    Ok(plan)
+}
+
+/// The one-line summary of a plan.
+pub fn summary_line(plan: &Plan) -> String {
+    let postures = plan
+        .postures()
+        .map(flipsnap::mode::sequence_string)
+        .unwrap_or_else(|| "-".into());
+    let cost = plan
+        .cost()
+        .map(|c| format!("{c:.6e}"))
+        .unwrap_or_else(|| "-".into());
+    let s = &plan.stats;
+    let mut line = format!(
+        "{}: {} postures {} cost {} ({} {} sequences, {} nodes, {} qp solves, {} pruned, {} infeasible, {} rejected) {:.3} s",
+        plan.problem,
+        plan.status.name(),
+        postures,
+        cost,
+        s.method,
+        s.sequences,
+        s.nodes,
+        s.qp_solves,
+        s.pruned,
+        s.infeasible,
+        s.rejected,
+        s.seconds
+    );
+    if !plan.message.is_empty() {
+        line.push_str(" — ");
+        line.push_str(&plan.message);
+    }
+    line
+}
+
+/// Renders the trajectory JSON of a plan; a non-finite value is an internal error.
+pub fn render_json(plan: &Plan, rate: f64) -> Result<Vec<u8>, Failure> {
+    let value = flipsnap::output::trajectory_json(plan, rate);
+    serde_json::to_vec_pretty(&value)
+        .map(|mut v| {
+            v.push(b'\n');
+            v
+        })
+        .map_err(|e| Failure {
+            code: 1,
+            message: format!("cannot serialise the trajectory: {e}"),
+        })
+}
 
 /// Runs the subcommand.
 pub fn run(args: SolveArgs) -> Result<i32, Failure> {
-    let _ = args;
-    Err(Failure::input("solve: not implemented yet"))
+    let options = PlanOptions {
+        search: args.search,
+        threads: args.threads,
+        ..PlanOptions::default()
+    };
+    let plan = solve_file(&args.problem, &options)?;
+    let json = render_json(&plan, args.rate)?;
+    // Render the figure before writing anything, so a failure leaves no partial output.
+    let figure = match (&args.plot, &plan.found) {
+        (Some(_), Some(found)) => Some(
+            flipsnap::plot::figure_svg(&found.trajectory, &plan.problem).map_err(|e| Failure {
+                code: 1,
+                message: format!("plot: {e}"),
+            })?,
+        ),
+        _ => None,
+    };
+    match &args.output {
+        Some(path) => io::write_atomic(path, &json)?,
+        None => {
+            use std::io::Write;
+            let mut out = std::io::stdout().lock();
+            out.write_all(&json).map_err(|e| Failure {
+                code: 1,
+                message: format!("stdout: {e}"),
+            })?;
+        }
+    }
+    if let (Some(path), Some(svg)) = (&args.plot, figure) {
+        io::write_atomic(path, svg.as_bytes())?;
+    } else if args.plot.is_some() {
+        eprintln!("flipsnap: no figure drawn: status {}", plan.status.name());
+    }
+    eprintln!("{}", summary_line(&plan));
+    Ok(plan.status.exit_code())
 }
