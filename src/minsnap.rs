@@ -2,41 +2,699 @@
 //! derivatives (orders 0..3) of a piecewise degree-7 polynomial, the cost is block-banded
 //! and one banded factorisation serves every axis. Used by the translational pass (x, y, z)
 //! and by the yaw pass (one axis, with chart resets as knot offsets).
+//!
+//! Scaling: inside, time is measured in units of the mean segment duration `u`; a derivative
+//! of order `d` is stored as `u^d x^(d)` and the snap cost as `u^7 J`. Everything public is SI.
+//!
+//! Hermite form (paper eq. 17 in knot-derivative coordinates): on `s in [0, 1]`, the degree-7
+//! polynomial with `p^(d)(0) = a_d`, `p^(d)(1) = b_d` (d = 0..3) has monomial coefficients
+//! `M^-1 [a; b]`; its snap cost is `[a; b]^T H01 [a; b]`, `H01 = M^-T Q M^-1` with
+//! `Q_ik = i(i-1)(i-2)(i-3) k(k-1)(k-2)(k-3) / (i + k - 7)`. On a segment of duration `T`,
+//! `p(s) = x(T s)`, `p^(d) = T^d x^(d)` and `int_0^T x''''^2 = T^-7 int_0^1 p''''^2`, so the
+//! segment Hessian in physical derivatives is `H01_mn T^(d_m + d_n - 7)`.
+
+use crate::poly::falling;
+use nalgebra::SMatrix;
+use std::sync::OnceLock;
+
+type M4 = [[f64; 4]; 4];
+type M8 = [[f64; 8]; 8];
+
+struct Basis {
+    /// Monomial coefficients on [0,1] from [a0..a3, b0..b3].
+    minv: M8,
+    /// Snap cost Hessian on [0,1] in [a; b].
+    h01: M8,
+    /// Snap at s = 0 and s = 1 as rows over [a; b].
+    snap0: [f64; 8],
+    snap1: [f64; 8],
+}
+
+fn basis() -> &'static Basis {
+    static B: OnceLock<Basis> = OnceLock::new();
+    B.get_or_init(|| {
+        // M maps monomial coefficients to [p^(d)(0), p^(d)(1)].
+        let mut m = SMatrix::<f64, 8, 8>::zeros();
+        for d in 0..4 {
+            m[(d, d)] = falling(d, d);
+            for i in d..8 {
+                m[(4 + d, i)] = falling(i, d);
+            }
+        }
+        let mi = m
+            .try_inverse()
+            .expect("Hermite boundary matrix is invertible");
+        let mut minv = [[0.0; 8]; 8];
+        for i in 0..8 {
+            for j in 0..8 {
+                minv[i][j] = mi[(i, j)];
+            }
+        }
+        let mut q = SMatrix::<f64, 8, 8>::zeros();
+        for i in 4..8 {
+            for k in 4..8 {
+                q[(i, k)] = falling(i, 4) * falling(k, 4) / (i + k - 7) as f64;
+            }
+        }
+        let h = mi.transpose() * q * mi;
+        let mut h01 = [[0.0; 8]; 8];
+        for i in 0..8 {
+            for j in 0..8 {
+                h01[i][j] = 0.5 * (h[(i, j)] + h[(j, i)]);
+            }
+        }
+        let mut snap0 = [0.0; 8];
+        let mut snap1 = [0.0; 8];
+        for c in 0..8 {
+            snap0[c] = 24.0 * minv[4][c];
+            snap1[c] = (4..8).map(|i| falling(i, 4) * minv[i][c]).sum();
+        }
+        Basis {
+            minv,
+            h01,
+            snap0,
+            snap1,
+        }
+    })
+}
+
+/// Monomial coefficients (SI, local time) of the degree-7 polynomial on `[0, duration]` with
+/// derivatives `d0` (orders 0..3) at tau = 0 and `d1` at tau = duration.
+pub fn hermite_segment(d0: [f64; 4], d1: [f64; 4], duration: f64) -> [f64; 8] {
+    let b = basis();
+    let t = duration;
+    let tp = [1.0, t, t * t, t * t * t];
+    let mut rhs = [0.0; 8];
+    for d in 0..4 {
+        rhs[d] = d0[d] * tp[d];
+        rhs[4 + d] = d1[d] * tp[d];
+    }
+    let mut c = [0.0; 8];
+    let mut ti = 1.0;
+    for i in 0..8 {
+        let s: f64 = (0..8).map(|j| b.minv[i][j] * rhs[j]).sum();
+        c[i] = s / ti;
+        ti *= t;
+    }
+    c
+}
+
+/// A linear equality on the left-side knot derivatives of a [`KnotSystem`] (SI):
+/// `sum coeff * x_axis^(order)(t_knot-) = rhs`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KnotEquality {
+    /// `(axis, knot, order, coeff)`.
+    pub terms: Vec<(usize, usize, usize, f64)>,
+    /// Right-hand side.
+    pub rhs: f64,
+}
+
+/// The fixed equalities together with the extra rows of a constrained solve admit no solution.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Inconsistent;
 
 /// Piecewise degree-7 minimum-snap in knot-derivative (Hermite) form.
 ///
 /// Knot `k` carries derivatives of orders 0..=3. Each order is either *fixed* (a value per
 /// solve) or *free* (an unknown). Between the left side (end of segment k-1) and the right
 /// side (start of segment k) of a knot the derivatives may jump by a known *offset*
-/// (right = left + offset; zero for translation, the yaw reset at a chart switch).
-/// At the optimum, snap (order 4) is continuous at every knot where some order is free
-/// (natural condition of the variational problem).
+/// (right = left + offset; zero for translation, the yaw reset at a chart switch). The
+/// values of a knot (fixed or solved) are its left-side values; segment k starts at
+/// `value_k + offset_k` (also at knot 0) and ends at `value_{k+1}`.
+///
+/// At the optimum the snap (order 4) is continuous at an interior knot where the *jerk* (order
+/// 3) is free (natural condition of the variational problem: the jump of the snap multiplies
+/// the variation of the jerk). Where the jerk is fixed, continuity of the snap is not implied;
+/// impose it with [`KnotSystem::snap_continuity`] rows in [`KnotSystem::solve_constrained`].
 #[derive(Clone, Debug)]
 pub struct KnotSystem {
-    // filled in by the implementation
+    /// Time unit (mean duration), s.
+    unit: f64,
+    /// Scaled durations.
+    tau: Vec<f64>,
+    fixed: Vec<[bool; 4]>,
+    /// Per segment Hessian in scaled derivatives [start; end].
+    hess: Vec<M8>,
+    /// Block Cholesky factor of the masked system: diagonal factors L_k (lower) ...
+    l: Vec<M4>,
+    /// ... and W_k = L_k^-1 B_k (B_k the masked block (k, k+1)).
+    w: Vec<M4>,
+}
+
+fn chol4(a: &M4, scale: f64) -> Option<M4> {
+    let mut l = [[0.0; 4]; 4];
+    for j in 0..4 {
+        let mut s = a[j][j];
+        for k in 0..j {
+            s -= l[j][k] * l[j][k];
+        }
+        if !(s > 1e-12 * scale) {
+            return None;
+        }
+        let d = s.sqrt();
+        l[j][j] = d;
+        for i in (j + 1)..4 {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / d;
+        }
+    }
+    Some(l)
+}
+
+/// Solves L y = b (L lower triangular).
+fn fwd(l: &M4, b: [f64; 4]) -> [f64; 4] {
+    let mut y = b;
+    for i in 0..4 {
+        for k in 0..i {
+            y[i] -= l[i][k] * y[k];
+        }
+        y[i] /= l[i][i];
+    }
+    y
+}
+
+/// Solves L^T x = y.
+fn bwd(l: &M4, y: [f64; 4]) -> [f64; 4] {
+    let mut x = y;
+    for i in (0..4).rev() {
+        for k in (i + 1)..4 {
+            x[i] -= l[k][i] * x[k];
+        }
+        x[i] /= l[i][i];
+    }
+    x
 }
 
 impl KnotSystem {
     /// `durations[j]` > 0 for each segment; `fixed[k][d]` tells whether order `d` at knot `k`
     /// is fixed (`durations.len() + 1` knots). Returns `None` when the free unknowns do not
-    /// determine a unique optimum (singular reduced Hessian).
+    /// determine a unique optimum (singular reduced Hessian), or on malformed input.
     pub fn new(durations: &[f64], fixed: &[[bool; 4]]) -> Option<KnotSystem> {
-        let _ = (durations, fixed);
-        todo!()
+        let n = durations.len();
+        if n == 0 || fixed.len() != n + 1 || durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
+        {
+            return None;
+        }
+        let unit = durations.iter().sum::<f64>() / n as f64;
+        let tau: Vec<f64> = durations.iter().map(|&t| t / unit).collect();
+        let b = basis();
+        let hess: Vec<M8> = tau
+            .iter()
+            .map(|&t| {
+                // T^(d_m + d_n - 7) with d in 0..3: powers -7..=-1.
+                let inv = 1.0 / t;
+                let mut p = [0.0; 7]; // p[e] = T^-(7 - e), e = d_m + d_n
+                p[6] = inv;
+                for e in (0..6).rev() {
+                    p[e] = p[e + 1] * inv;
+                }
+                let mut h = [[0.0; 8]; 8];
+                for i in 0..8 {
+                    for j in 0..8 {
+                        h[i][j] = b.h01[i][j] * p[i % 4 + j % 4];
+                    }
+                }
+                h
+            })
+            .collect();
+        let mut sys = KnotSystem {
+            unit,
+            tau,
+            fixed: fixed.to_vec(),
+            hess,
+            l: Vec::new(),
+            w: Vec::new(),
+        };
+        sys.factor()?;
+        Some(sys)
+    }
+
+    fn diag_block(&self, k: usize) -> M4 {
+        let n = self.tau.len();
+        let mut a = [[0.0; 4]; 4];
+        for i in 0..4 {
+            for j in 0..4 {
+                let mut s = 0.0;
+                if k > 0 {
+                    s += self.hess[k - 1][4 + i][4 + j];
+                }
+                if k < n {
+                    s += self.hess[k][i][j];
+                }
+                a[i][j] = s;
+            }
+        }
+        a
+    }
+
+    fn factor(&mut self) -> Option<()> {
+        let n = self.tau.len();
+        let mut l = Vec::with_capacity(n + 1);
+        let mut w = Vec::with_capacity(n);
+        let mut prev_w: Option<M4> = None;
+        for k in 0..=n {
+            let a = self.diag_block(k);
+            let scale = (0..4)
+                .map(|i| a[i][i].abs())
+                .fold(0.0, f64::max)
+                .max(f64::MIN_POSITIVE);
+            let fx = self.fixed[k];
+            let mut m = [[0.0; 4]; 4];
+            for i in 0..4 {
+                for j in 0..4 {
+                    m[i][j] = if fx[i] || fx[j] {
+                        if i == j { scale } else { 0.0 }
+                    } else {
+                        a[i][j]
+                    };
+                }
+            }
+            if let Some(wp) = prev_w {
+                for i in 0..4 {
+                    for j in 0..4 {
+                        m[i][j] -= (0..4).map(|r| wp[r][i] * wp[r][j]).sum::<f64>();
+                    }
+                }
+            }
+            let lk = chol4(&m, scale)?;
+            if k < n {
+                // masked B_k = H_k[start, end] with fixed rows (knot k) / cols (knot k+1) zeroed.
+                let fn1 = self.fixed[k + 1];
+                let mut wk = [[0.0; 4]; 4];
+                for j in 0..4 {
+                    let mut col = [0.0; 4];
+                    for i in 0..4 {
+                        col[i] = if fx[i] || fn1[j] {
+                            0.0
+                        } else {
+                            self.hess[k][i][4 + j]
+                        };
+                    }
+                    let y = fwd(&lk, col);
+                    for i in 0..4 {
+                        wk[i][j] = y[i];
+                    }
+                }
+                w.push(wk);
+                prev_w = Some(wk);
+            }
+            l.push(lk);
+        }
+        self.l = l;
+        self.w = w;
+        Some(())
+    }
+
+    /// Number of segments.
+    pub fn segment_count(&self) -> usize {
+        self.tau.len()
+    }
+
+    /// The internal time unit (mean segment duration), s.
+    pub fn time_unit(&self) -> f64 {
+        self.unit
+    }
+
+    /// Whether order `d` at knot `k` is fixed.
+    pub fn is_fixed(&self, k: usize, d: usize) -> bool {
+        self.fixed[k][d]
+    }
+
+    /// Solves the masked banded system in place (b: free rhs, zero at fixed entries).
+    fn banded_solve(&self, b: &mut [[f64; 4]]) {
+        let n = self.tau.len();
+        // forward: y_0 = L0^-1 b0, y_k = L_k^-1 (b_k - W_{k-1}^T y_{k-1})
+        for k in 0..=n {
+            let mut r = b[k];
+            if k > 0 {
+                let wp = &self.w[k - 1];
+                let yp = b[k - 1];
+                for i in 0..4 {
+                    r[i] -= (0..4).map(|q| wp[q][i] * yp[q]).sum::<f64>();
+                }
+            }
+            b[k] = fwd(&self.l[k], r);
+        }
+        // backward: x_n = L_n^-T y_n, x_k = L_k^-T (y_k - W_k x_{k+1})
+        for k in (0..=n).rev() {
+            let mut r = b[k];
+            if k < n {
+                let wk = &self.w[k];
+                let xn = b[k + 1];
+                for i in 0..4 {
+                    r[i] -= (0..4).map(|q| wk[i][q] * xn[q]).sum::<f64>();
+                }
+            }
+            b[k] = bwd(&self.l[k], r);
+        }
+    }
+
+    fn powers(&self) -> [f64; 4] {
+        let u = self.unit;
+        [1.0, u, u * u, u * u * u]
+    }
+
+    /// Scaled values with free entries zero; scaled offsets.
+    fn scaled_inputs(
+        &self,
+        values: &[[f64; 4]],
+        offsets: &[[f64; 4]],
+    ) -> (Vec<[f64; 4]>, Vec<[f64; 4]>) {
+        let up = self.powers();
+        let n = self.tau.len();
+        let mut v = vec![[0.0; 4]; n + 1];
+        let mut o = vec![[0.0; 4]; n + 1];
+        for k in 0..=n {
+            for d in 0..4 {
+                if self.fixed[k][d] {
+                    v[k][d] = values.get(k).map_or(0.0, |x| x[d]) * up[d];
+                }
+                o[k][d] = offsets.get(k).map_or(0.0, |x| x[d]) * up[d];
+            }
+        }
+        (v, o)
+    }
+
+    /// rhs of the masked system: minus the gradient/2 at (v_fixed, offsets), zero at fixed.
+    fn rhs(&self, v: &[[f64; 4]], o: &[[f64; 4]]) -> Vec<[f64; 4]> {
+        let n = self.tau.len();
+        let mut g = vec![[0.0; 4]; n + 1];
+        for j in 0..n {
+            let h = &self.hess[j];
+            let mut wv = [0.0; 8];
+            for d in 0..4 {
+                wv[d] = v[j][d] + o[j][d];
+                wv[4 + d] = v[j + 1][d];
+            }
+            for i in 0..4 {
+                g[j][i] += (0..8).map(|q| h[i][q] * wv[q]).sum::<f64>();
+                g[j + 1][i] += (0..8).map(|q| h[4 + i][q] * wv[q]).sum::<f64>();
+            }
+        }
+        for k in 0..=n {
+            for d in 0..4 {
+                g[k][d] = if self.fixed[k][d] { 0.0 } else { -g[k][d] };
+            }
+        }
+        g
+    }
+
+    /// Scaled snap cost of scaled left-side values `v`.
+    fn scaled_cost(&self, v: &[[f64; 4]], o: &[[f64; 4]]) -> f64 {
+        let mut c = 0.0;
+        for (j, h) in self.hess.iter().enumerate() {
+            let mut wv = [0.0; 8];
+            for d in 0..4 {
+                wv[d] = v[j][d] + o[j][d];
+                wv[4 + d] = v[j + 1][d];
+            }
+            for i in 0..8 {
+                c += wv[i] * (0..8).map(|q| h[i][q] * wv[q]).sum::<f64>();
+            }
+        }
+        c
+    }
+
+    fn to_si(&self, v: &[[f64; 4]]) -> Vec<[f64; 4]> {
+        let up = self.powers();
+        v.iter()
+            .map(|x| [x[0], x[1] / up[1], x[2] / up[2], x[3] / up[3]])
+            .collect()
     }
 
     /// Solves for one axis. `values[k][d]` gives the fixed values (ignored where free),
     /// `offsets[k][d]` the right-minus-left jumps. Returns the left-side derivatives of every
     /// knot (orders 0..3, SI) and the snap cost.
     pub fn solve(&self, values: &[[f64; 4]], offsets: &[[f64; 4]]) -> (Vec<[f64; 4]>, f64) {
-        let _ = (values, offsets);
-        todo!()
+        let (mut v, o) = self.scaled_inputs(values, offsets);
+        let mut z = self.rhs(&v, &o);
+        self.banded_solve(&mut z);
+        for (vk, zk) in v.iter_mut().zip(&z) {
+            for d in 0..4 {
+                vk[d] += zk[d];
+            }
+        }
+        let cost = self.scaled_cost(&v, &o) / self.unit.powi(7);
+        (self.to_si(&v), cost)
+    }
+
+    /// The snap-continuity row at interior knot `k` for `axis`: snap at the end of segment
+    /// k-1 minus snap at the start of segment k equals zero, with `offsets` (SI, this axis)
+    /// moved to the right-hand side.
+    pub fn snap_continuity(&self, axis: usize, k: usize, offsets: &[[f64; 4]]) -> KnotEquality {
+        let b = basis();
+        let up = self.powers();
+        let mut terms = Vec::with_capacity(16);
+        let mut rhs = 0.0;
+        // scaled snap on segment j at s: tau^-4 * row . [T^d a; T^d b]
+        let mut add =
+            |j: usize, row: &[f64; 8], sign: f64, terms: &mut Vec<(usize, usize, usize, f64)>| {
+                let t = self.tau[j];
+                let tp = [1.0, t, t * t, t * t * t];
+                let f = sign / (t * t * t * t);
+                for d in 0..4 {
+                    // start side: value_j + offset_j ; end side: value_{j+1}
+                    let cs = f * row[d] * tp[d] * up[d]; // coefficient on SI value
+                    let ce = f * row[4 + d] * tp[d] * up[d];
+                    terms.push((axis, j, d, cs));
+                    terms.push((axis, j + 1, d, ce));
+                    rhs -= cs * offsets.get(j).map_or(0.0, |x| x[d]);
+                }
+            };
+        add(k - 1, &b.snap1, 1.0, &mut terms);
+        add(k, &b.snap0, -1.0, &mut terms);
+        KnotEquality { terms, rhs }
+    }
+
+    /// Solves several axes (one factorisation) subject to extra linear equalities `rows`
+    /// (SI, on the left-side knot values; rows may couple axes). `values[a]`, `offsets[a]` as
+    /// in [`KnotSystem::solve`] for axis `a`. Returns the knot values per axis and the total
+    /// snap cost, or [`Inconsistent`] when the rows contradict each other or the fixed values.
+    pub fn solve_constrained(
+        &self,
+        values: &[&[[f64; 4]]],
+        offsets: &[&[[f64; 4]]],
+        rows: &[KnotEquality],
+    ) -> Result<(Vec<Vec<[f64; 4]>>, f64), Inconsistent> {
+        let na = values.len();
+        let n = self.tau.len();
+        let up = self.powers();
+        let mut vs = Vec::with_capacity(na);
+        let mut os = Vec::with_capacity(na);
+        let mut zs = Vec::with_capacity(na);
+        for a in 0..na {
+            let (v, o) = self.scaled_inputs(values[a], offsets.get(a).copied().unwrap_or(&[]));
+            let mut z = self.rhs(&v, &o);
+            self.banded_solve(&mut z);
+            vs.push(v);
+            os.push(o);
+            zs.push(z);
+        }
+        // Rows in scaled free variables: terms on free entries, rhs with fixed moved over.
+        struct Row {
+            terms: Vec<(usize, usize, usize, f64)>,
+            rhs: f64,
+            scale: f64,
+        }
+        let mut active: Vec<Row> = Vec::new();
+        for r in rows {
+            let mut terms = Vec::new();
+            let mut rhs = r.rhs;
+            let mut scale = r.rhs.abs();
+            for &(a, k, d, c) in &r.terms {
+                if a >= na || k > n || d > 3 {
+                    return Err(Inconsistent);
+                }
+                let cs = c / up[d];
+                if self.fixed[k][d] {
+                    rhs -= cs * vs[a][k][d];
+                    scale = scale.max((cs * vs[a][k][d]).abs());
+                } else {
+                    terms.push((a, k, d, cs));
+                }
+            }
+            if terms.is_empty() {
+                if rhs.abs() > 1e-9 * scale.max(1.0) {
+                    return Err(Inconsistent);
+                }
+                continue;
+            }
+            active.push(Row { terms, rhs, scale });
+        }
+        if !active.is_empty() {
+            let m = active.len();
+            // Y_r = A^-1 C_r^T per axis.
+            let mut ys: Vec<Vec<Vec<[f64; 4]>>> = Vec::with_capacity(m);
+            for r in &active {
+                let mut y = vec![vec![[0.0; 4]; n + 1]; na];
+                let mut used = vec![false; na];
+                for &(a, k, d, c) in &r.terms {
+                    y[a][k][d] += c;
+                    used[a] = true;
+                }
+                for a in 0..na {
+                    if used[a] {
+                        self.banded_solve(&mut y[a]);
+                    }
+                }
+                ys.push(y);
+            }
+            let apply = |r: &Row, z: &[Vec<[f64; 4]>]| -> f64 {
+                r.terms.iter().map(|&(a, k, d, c)| c * z[a][k][d]).sum()
+            };
+            let mut s = vec![vec![0.0; m]; m];
+            let mut res = vec![0.0; m];
+            for i in 0..m {
+                for j in 0..m {
+                    s[i][j] = apply(&active[i], &ys[j]);
+                }
+                res[i] = apply(&active[i], &zs) - active[i].rhs;
+            }
+            let lam = psd_solve(&mut s, &res);
+            for (j, y) in ys.iter().enumerate() {
+                for a in 0..na {
+                    for k in 0..=n {
+                        for d in 0..4 {
+                            zs[a][k][d] -= lam[j] * y[a][k][d];
+                        }
+                    }
+                }
+            }
+            for r in &active {
+                let mag: f64 = r
+                    .terms
+                    .iter()
+                    .map(|&(a, k, d, c)| (c * zs[a][k][d]).abs())
+                    .sum::<f64>();
+                let val = apply(r, &zs) - r.rhs;
+                if val.abs() > 1e-8 * mag.max(r.scale).max(1.0) {
+                    return Err(Inconsistent);
+                }
+            }
+        }
+        let mut cost = 0.0;
+        let mut out = Vec::with_capacity(na);
+        for a in 0..na {
+            for k in 0..=n {
+                for d in 0..4 {
+                    vs[a][k][d] += zs[a][k][d];
+                }
+            }
+            cost += self.scaled_cost(&vs[a], &os[a]);
+            out.push(self.to_si(&vs[a]));
+        }
+        Ok((out, cost / self.unit.powi(7)))
     }
 }
 
-/// Monomial coefficients (SI, local time) of the degree-7 polynomial on `[0, duration]` with
-/// derivatives `d0` (orders 0..3) at tau = 0 and `d1` at tau = duration.
-pub fn hermite_segment(d0: [f64; 4], d1: [f64; 4], duration: f64) -> [f64; 8] {
-    let _ = (d0, d1, duration);
-    todo!()
+/// Solves S x = r for symmetric PSD S by pivoted Cholesky; directions with negligible pivots
+/// (dependent rows) get x = 0 there (the caller verifies consistency).
+fn psd_solve(s: &mut [Vec<f64>], r: &[f64]) -> Vec<f64> {
+    let m = r.len();
+    let maxd = (0..m).map(|i| s[i][i].abs()).fold(0.0, f64::max);
+    let tol = 1e-12 * maxd.max(f64::MIN_POSITIVE);
+    let mut perm: Vec<usize> = (0..m).collect();
+    let mut l = vec![vec![0.0; m]; m];
+    let mut rank = 0;
+    // work on a copy in permuted order
+    let mut a: Vec<Vec<f64>> = s.to_vec();
+    for j in 0..m {
+        // choose the largest remaining diagonal
+        let (p, &best) = (j..m)
+            .map(|i| (i, &a[i][i]))
+            .fold(
+                (j, &f64::NEG_INFINITY),
+                |acc, x| if *x.1 > *acc.1 { x } else { acc },
+            );
+        if best <= tol {
+            break;
+        }
+        a.swap(j, p);
+        for row in a.iter_mut() {
+            row.swap(j, p);
+        }
+        l.swap(j, p);
+        perm.swap(j, p);
+        let d = a[j][j].sqrt();
+        l[j][j] = d;
+        for i in (j + 1)..m {
+            l[i][j] = a[i][j] / d;
+        }
+        for i in (j + 1)..m {
+            for k in (j + 1)..=i {
+                a[i][k] -= l[i][j] * l[k][j];
+                a[k][i] = a[i][k];
+            }
+        }
+        rank += 1;
+    }
+    // solve on the leading rank x rank block
+    let rp: Vec<f64> = perm.iter().map(|&i| r[i]).collect();
+    let mut y = vec![0.0; rank];
+    for i in 0..rank {
+        let mut t = rp[i];
+        for k in 0..i {
+            t -= l[i][k] * y[k];
+        }
+        y[i] = t / l[i][i];
+    }
+    let mut x = vec![0.0; rank];
+    for i in (0..rank).rev() {
+        let mut t = y[i];
+        for k in (i + 1)..rank {
+            t -= l[k][i] * x[k];
+        }
+        x[i] = t / l[i][i];
+    }
+    let mut out = vec![0.0; m];
+    for i in 0..rank {
+        out[perm[i]] = x[i];
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::poly::eval_derivative;
+
+    #[test]
+    fn hermite_segment_meets_boundary_values() {
+        let d0 = [0.3, -1.2, 2.0, 5.0];
+        let d1 = [1.7, 0.4, -3.0, 1.0];
+        let t = 1.9;
+        let c = hermite_segment(d0, d1, t);
+        for d in 0..4 {
+            assert!((eval_derivative(&c, d, 0.0) - d0[d]).abs() < 1e-11);
+            assert!((eval_derivative(&c, d, t) - d1[d]).abs() < 1e-9 * (1.0 + d1[d].abs()));
+        }
+    }
+
+    #[test]
+    fn hessian_matches_exact_snap_integral() {
+        // cost form of the scaled Hessian vs the exact integral of the Hermite polynomial.
+        let d0 = [0.1, 0.5, -0.7, 2.0];
+        let d1 = [-0.4, 1.5, 0.3, -1.0];
+        let t = 0.8;
+        let sys = KnotSystem::new(&[t], &[[true; 4], [true; 4]]).unwrap();
+        let (_, cost) = sys.solve(&[d0, d1], &[[0.0; 4]; 2]);
+        let c = hermite_segment(d0, d1, t);
+        let seg = crate::poly::Segment {
+            start: 0.0,
+            duration: t,
+            posture: crate::Posture::Plus,
+            coeffs: [c, [0.0; 8], [0.0; 8]],
+        };
+        assert!((cost - seg.snap_cost()).abs() < 1e-9 * seg.snap_cost());
+    }
+
+    #[test]
+    fn singular_system_is_reported() {
+        // Nothing fixed: cubics have zero snap, the optimum is not unique.
+        assert!(KnotSystem::new(&[1.0, 2.0], &[[false; 4]; 3]).is_none());
+        assert!(KnotSystem::new(&[1.0, 0.0], &[[true; 4]; 3]).is_none());
+    }
 }

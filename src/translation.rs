@@ -12,10 +12,12 @@
 //! constraint at a waypoint next to an unfixed segment and the attitude cones on unfixed
 //! segments.
 
-use crate::error::PlanError;
+use crate::conic::{self, BoxSample, ConeSample, ConicOutcome, ConicProgram};
+use crate::error::{InputError, PlanError};
+use crate::minsnap::{KnotEquality, KnotSystem, hermite_segment};
 use crate::mode::Posture;
 use crate::poly::Segment;
-use crate::problem::Problem;
+use crate::problem::{AttitudeWhen, Problem};
 
 /// Which solver produced a translation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -47,29 +49,209 @@ pub enum Outcome {
     Infeasible,
 }
 
+/// An attitude cone instant of the problem (posture-independent part).
+#[derive(Clone, Debug, PartialEq)]
+struct ConeSpec {
+    segment: usize,
+    tau: f64,
+    axis: [f64; 3],
+    cos: f64,
+}
+
+/// Feasibility tolerance of the fast-path check and of constant constraints.
+const TOL: f64 = 1e-9;
+
 /// The translational program of one problem, ready to be solved for posture sequences.
 #[derive(Clone, Debug)]
 pub struct TranslationProgram {
-    // filled in by the implementation
+    durations: Vec<f64>,
+    knots: Vec<f64>,
+    gravity: f64,
+    /// Fixed derivatives from the file per waypoint (hover defaults at the ends applied).
+    file: Vec<[Option<[f64; 3]>; 4]>,
+    /// Attitude and window cone instants.
+    cones: Vec<ConeSpec>,
+    /// Corridor samples strictly inside segments (the ends are waypoint positions).
+    boxes: Vec<BoxSample>,
+    /// A corridor excludes a waypoint: every sequence is infeasible.
+    boxes_infeasible: bool,
+    /// Window velocity planes `(waypoint, narrow_axis)`.
+    planes: Vec<(usize, [f64; 3])>,
+}
+
+fn bad(key: &str, expected: &str) -> PlanError {
+    PlanError::Input(InputError::new("<memory>", key, expected))
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cone_cos(half_angle: f64) -> f64 {
+    let c = half_angle.cos();
+    if c < 1e-12 { 0.0 } else { c }
 }
 
 impl TranslationProgram {
     /// Precomputes the posture-independent parts. `problem` must be valid.
     pub fn new(problem: &Problem) -> Result<TranslationProgram, PlanError> {
-        let _ = problem;
-        todo!("translation program")
+        let n = problem.segment_count();
+        if n == 0 {
+            return Err(bad("waypoints", "at least two waypoints"));
+        }
+        let durations = problem.durations();
+        if durations.len() != n || durations.iter().any(|&t| !(t > 0.0 && t.is_finite())) {
+            return Err(bad("timing", "one positive finite duration per segment"));
+        }
+        let knots = problem.knot_times();
+        let end = knots[n];
+        let g = problem.gravity;
+        if !(g > 0.0 && g.is_finite()) {
+            return Err(bad("gravity", "a positive number"));
+        }
+        let file: Vec<[Option<[f64; 3]>; 4]> = problem
+            .waypoints
+            .iter()
+            .enumerate()
+            .map(|(k, w)| {
+                let hover = if k == 0 || k == n {
+                    Some([0.0; 3])
+                } else {
+                    None
+                };
+                [
+                    Some(w.position),
+                    w.velocity.or(hover),
+                    w.acceleration.or(hover),
+                    w.jerk.or(hover),
+                ]
+            })
+            .collect();
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if file.iter().flatten().flatten().any(|v| !finite(v)) {
+            return Err(bad("waypoints", "finite positions and derivatives"));
+        }
+        let instant = |t: f64| -> Result<(usize, f64), PlanError> {
+            if !(t.is_finite() && t >= -1e-9 * end.max(1.0) && t <= end * (1.0 + 1e-12) + 1e-12) {
+                return Err(bad("attitude", "instants inside [0, end]"));
+            }
+            let (j, tau) = crate::poly::locate(&knots, t);
+            Ok((j, tau.clamp(0.0, durations[j])))
+        };
+        let mut cones = Vec::new();
+        for a in &problem.attitude {
+            let times: Vec<f64> = match a.when {
+                AttitudeWhen::Waypoint(i) => {
+                    if i > n {
+                        return Err(bad("attitude.waypoint", "an existing waypoint"));
+                    }
+                    vec![knots[i]]
+                }
+                AttitudeWhen::Interval { t0, t1, samples } => {
+                    if samples < 2 {
+                        vec![t0]
+                    } else {
+                        (0..samples)
+                            .map(|m| t0 + (t1 - t0) * m as f64 / (samples - 1) as f64)
+                            .collect()
+                    }
+                }
+            };
+            for t in times {
+                let (segment, tau) = instant(t)?;
+                cones.push(ConeSpec {
+                    segment,
+                    tau,
+                    axis: a.axis,
+                    cos: cone_cos(a.half_angle),
+                });
+            }
+        }
+        let mut planes = Vec::new();
+        for w in &problem.windows {
+            if w.waypoint > n {
+                return Err(bad("window.waypoint", "an existing waypoint"));
+            }
+            planes.push((w.waypoint, w.narrow_axis));
+            let tw = knots[w.waypoint];
+            let s = w.samples.max(1);
+            let sf = s as f64;
+            let mut times: Vec<f64> = (0..s)
+                .map(|m| tw - w.before * (sf - m as f64) / sf)
+                .collect();
+            times.extend((1..=s).map(|m| tw + w.after * m as f64 / sf));
+            for t in times {
+                let (segment, tau) = instant(t)?;
+                cones.push(ConeSpec {
+                    segment,
+                    tau,
+                    axis: w.narrow_axis,
+                    cos: cone_cos(w.half_angle),
+                });
+            }
+        }
+        let mut boxes = Vec::new();
+        let mut boxes_infeasible = false;
+        for c in &problem.corridors {
+            let s = c.samples.max(2);
+            for &j in &c.segments {
+                if j >= n {
+                    return Err(bad("corridor.segments", "existing segment indices"));
+                }
+                for m in 0..s {
+                    if m == 0 || m == s - 1 {
+                        // A waypoint position: a constant.
+                        let p = problem.waypoints[if m == 0 { j } else { j + 1 }].position;
+                        for a in 0..3 {
+                            let sc = TOL * (1.0 + c.min[a].abs().max(c.max[a].abs()));
+                            if p[a] > c.max[a] + sc || p[a] < c.min[a] - sc {
+                                boxes_infeasible = true;
+                            }
+                        }
+                    } else {
+                        let tau = durations[j] * m as f64 / (s - 1) as f64;
+                        boxes.push(BoxSample {
+                            segment: j,
+                            tau,
+                            min: c.min,
+                            max: c.max,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(TranslationProgram {
+            durations,
+            knots,
+            gravity: g,
+            file,
+            cones,
+            boxes,
+            boxes_infeasible,
+            planes,
+        })
     }
 
     /// Number of segments.
     pub fn segment_count(&self) -> usize {
-        todo!()
+        self.durations.len()
     }
 
     /// Solves the program for the (partial) posture sequence; one convex solve from the
     /// caller's point of view (count it as one `qp_solve`).
     pub fn solve(&self, postures: &[Option<Posture>]) -> Result<Outcome, PlanError> {
-        let _ = postures;
-        todo!()
+        self.solve_inner(postures, None)
+    }
+
+    /// Like [`TranslationProgram::solve`] with the solver forced: `Solver::Clarabel` solves
+    /// the whole program with Clarabel (no fast path), `Solver::FastPath` returns the optimum
+    /// of the equalities alone (a relaxation when the program has inequalities or cones).
+    pub fn solve_with(
+        &self,
+        postures: &[Option<Posture>],
+        solver: Solver,
+    ) -> Result<Outcome, PlanError> {
+        self.solve_inner(postures, Some(solver))
     }
 
     /// Shorthand for a complete posture sequence.
@@ -77,4 +259,225 @@ impl TranslationProgram {
         let p: Vec<Option<Posture>> = postures.iter().copied().map(Some).collect();
         self.solve(&p)
     }
+
+    /// The fixed knot derivatives for this sequence, or `None` when they conflict
+    /// (a file acceleration at a free-fall waypoint other than `-g e3`).
+    fn equalities(&self, postures: &[Option<Posture>]) -> Option<Vec<[Option<[f64; 3]>; 4]>> {
+        let n = self.durations.len();
+        let mut eqs = self.file.clone();
+        let ff = [0.0, 0.0, -self.gravity];
+        for i in 1..n {
+            if let (Some(a), Some(b)) = (postures[i - 1], postures[i]) {
+                if a != b {
+                    // Free fall at a posture change (reset constraints).
+                    if let Some(acc) = eqs[i][2] {
+                        if (0..3).any(|c| (acc[c] - ff[c]).abs() > TOL * (1.0 + self.gravity)) {
+                            return None;
+                        }
+                    }
+                    eqs[i][2] = Some(ff);
+                }
+            }
+        }
+        Some(eqs)
+    }
+
+    fn solve_inner(
+        &self,
+        postures: &[Option<Posture>],
+        force: Option<Solver>,
+    ) -> Result<Outcome, PlanError> {
+        let n = self.durations.len();
+        if postures.len() != n {
+            return Err(PlanError::Solver(format!(
+                "{} postures for {} segments",
+                postures.len(),
+                n
+            )));
+        }
+        if self.boxes_infeasible {
+            return Ok(Outcome::Infeasible);
+        }
+        let Some(eqs) = self.equalities(postures) else {
+            return Ok(Outcome::Infeasible);
+        };
+        // Window velocity planes: constant where the velocity is fixed.
+        let mut planes = Vec::new();
+        for &(k, u) in &self.planes {
+            match eqs[k][1] {
+                Some(v) => {
+                    let sc = TOL * (1.0 + v.iter().map(|x| x.abs()).sum::<f64>());
+                    if dot(u, v).abs() > sc {
+                        return Ok(Outcome::Infeasible);
+                    }
+                }
+                None => planes.push((k, u)),
+            }
+        }
+        // Cones of fixed segments; constant where the acceleration is fixed.
+        let mut cones = Vec::new();
+        for c in &self.cones {
+            let Some(p) = postures[c.segment] else {
+                continue;
+            };
+            let sample = ConeSample {
+                segment: c.segment,
+                tau: c.tau,
+                axis: c.axis,
+                eta: p.eta(),
+                cos_half_angle: c.cos,
+            };
+            let knot = if c.tau == 0.0 {
+                Some(c.segment)
+            } else if c.tau >= self.durations[c.segment] {
+                Some(c.segment + 1)
+            } else {
+                None
+            };
+            match knot.and_then(|k| eqs[k][2]) {
+                Some(a) => {
+                    let w = [a[0], a[1], a[2] + self.gravity];
+                    let wn = dot(w, w).sqrt();
+                    if conic::cone_value(&sample, w) < -TOL * (self.gravity + wn) {
+                        return Ok(Outcome::Infeasible);
+                    }
+                }
+                None => cones.push(sample),
+            }
+        }
+        let program = ConicProgram {
+            durations: self.durations.clone(),
+            gravity: self.gravity,
+            knots: eqs,
+            velocity_planes: planes,
+            boxes: self.boxes.clone(),
+            cones,
+        };
+        if force != Some(Solver::Clarabel) {
+            let Some(coeffs) = self.fast_path(&program)? else {
+                return Ok(Outcome::Infeasible);
+            };
+            let ok = force == Some(Solver::FastPath)
+                || (program.boxes.iter().all(|b| box_holds(b, &coeffs))
+                    && program
+                        .cones
+                        .iter()
+                        .all(|c| conic::cone_holds(c, &coeffs, self.gravity, TOL)));
+            if ok {
+                return Ok(Outcome::Solved(self.translation(
+                    &coeffs,
+                    postures,
+                    Solver::FastPath,
+                )));
+            }
+        }
+        match conic::solve(&program)? {
+            ConicOutcome::Solved(coeffs) => Ok(Outcome::Solved(self.translation(
+                &coeffs,
+                postures,
+                Solver::Clarabel,
+            ))),
+            ConicOutcome::Infeasible => Ok(Outcome::Infeasible),
+        }
+    }
+
+    /// Equality-only optimum by the banded knot system; `None` when the equalities conflict.
+    fn fast_path(&self, p: &ConicProgram) -> Result<Option<Vec<[[f64; 8]; 3]>>, PlanError> {
+        let n = self.durations.len();
+        let mask: Vec<[bool; 4]> = p
+            .knots
+            .iter()
+            .map(|k| {
+                [
+                    k[0].is_some(),
+                    k[1].is_some(),
+                    k[2].is_some(),
+                    k[3].is_some(),
+                ]
+            })
+            .collect();
+        let sys = KnotSystem::new(&self.durations, &mask)
+            .ok_or_else(|| PlanError::Solver("singular knot system".into()))?;
+        let mut values = [
+            vec![[0.0; 4]; n + 1],
+            vec![[0.0; 4]; n + 1],
+            vec![[0.0; 4]; n + 1],
+        ];
+        for (k, kn) in p.knots.iter().enumerate() {
+            for (d, v) in kn.iter().enumerate() {
+                if let Some(v) = v {
+                    for a in 0..3 {
+                        values[a][k][d] = v[a];
+                    }
+                }
+            }
+        }
+        let zeros = vec![[0.0; 4]; n + 1];
+        let mut rows = Vec::new();
+        // Snap continuity is the natural condition at a knot whose jerk is free, but only as
+        // long as no explicit snap row touches that jerk: a row at knot k involves the knot
+        // values of k-1 and k+1. So once some interior jerk is fixed, impose snap continuity
+        // at every interior knot.
+        if (1..n).any(|k| mask[k][3]) {
+            for k in 1..n {
+                for a in 0..3 {
+                    rows.push(sys.snap_continuity(a, k, &zeros));
+                }
+            }
+        }
+        for &(k, u) in &p.velocity_planes {
+            let terms = (0..3)
+                .filter(|&a| u[a] != 0.0)
+                .map(|a| (a, k, 1, u[a]))
+                .collect();
+            rows.push(KnotEquality { terms, rhs: 0.0 });
+        }
+        let vals: [&[[f64; 4]]; 3] = [&values[0], &values[1], &values[2]];
+        let offs: [&[[f64; 4]]; 3] = [&zeros, &zeros, &zeros];
+        let Ok((kv, _)) = sys.solve_constrained(&vals, &offs, &rows) else {
+            return Ok(None);
+        };
+        let coeffs = (0..n)
+            .map(|j| {
+                let mut c = [[0.0; 8]; 3];
+                for a in 0..3 {
+                    c[a] = hermite_segment(kv[a][j], kv[a][j + 1], self.durations[j]);
+                }
+                c
+            })
+            .collect();
+        Ok(Some(coeffs))
+    }
+
+    fn translation(
+        &self,
+        coeffs: &[[[f64; 8]; 3]],
+        postures: &[Option<Posture>],
+        solver: Solver,
+    ) -> Translation {
+        let segments: Vec<Segment> = coeffs
+            .iter()
+            .enumerate()
+            .map(|(j, c)| Segment {
+                start: self.knots[j],
+                duration: self.durations[j],
+                posture: postures[j].unwrap_or(Posture::Plus),
+                coeffs: *c,
+            })
+            .collect();
+        let cost = segments.iter().map(Segment::snap_cost).sum();
+        Translation {
+            segments,
+            cost,
+            solver,
+        }
+    }
+}
+
+fn box_holds(b: &BoxSample, coeffs: &[[[f64; 8]; 3]]) -> bool {
+    (0..3).all(|a| {
+        let x = crate::poly::eval_derivative(&coeffs[b.segment][a], 0, b.tau);
+        let sc = TOL * (1.0 + b.min[a].abs().max(b.max[a].abs()));
+        x <= b.max[a] + sc && x >= b.min[a] - sc
+    })
 }
