@@ -193,12 +193,19 @@ pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
     // waypoints
     let k = problem.waypoints.len();
     if k < 2 {
-        return err("waypoints", format!("at least 2 waypoints ([[waypoints]] tables), found {k}"));
+        return err(
+            "waypoints",
+            format!("at least 2 waypoints ([[waypoints]] tables), found {k}"),
+        );
     }
     let segments = k - 1;
     for (i, w) in problem.waypoints.iter().enumerate() {
         finite_vec(file, &format!("waypoints[{i}].position"), &w.position)?;
-        for (name, d) in [("velocity", &w.velocity), ("acceleration", &w.acceleration), ("jerk", &w.jerk)] {
+        for (name, d) in [
+            ("velocity", &w.velocity),
+            ("acceleration", &w.acceleration),
+            ("jerk", &w.jerk),
+        ] {
             if let Some(d) = d {
                 finite_vec(file, &format!("waypoints[{i}].{name}"), d)?;
             }
@@ -229,7 +236,10 @@ pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
             if d.len() != segments {
                 return err(
                     "timing.durations",
-                    format!("one duration per segment ({segments} for {k} waypoints), found {}", d.len()),
+                    format!(
+                        "one duration per segment ({segments} for {k} waypoints), found {}",
+                        d.len()
+                    ),
                 );
             }
             for (j, x) in d.iter().enumerate() {
@@ -271,7 +281,10 @@ pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
     }
     let alpha = problem.chart_hysteresis;
     if !(alpha > 0.0 && alpha < 1.0) {
-        return err("modes.chart_hysteresis", format!("a number in (0, 1), found {}", alpha));
+        return err(
+            "modes.chart_hysteresis",
+            format!("a number in (0, 1), found {}", alpha),
+        );
     }
 
     // attitude
@@ -298,7 +311,9 @@ pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
                 if *t0 < -tol || *t1 > end + tol {
                     return err(
                         &tk,
-                        format!("an interval inside [0, {end}] (the trajectory's duration, s), found [{t0}, {t1}]"),
+                        format!(
+                            "an interval inside [0, {end}] (the trajectory's duration, s), found [{t0}, {t1}]"
+                        ),
                     );
                 }
                 sample_count(file, &format!("{key}.samples"), *samples, 2)?;
@@ -310,13 +325,19 @@ pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
     for (i, c) in problem.corridors.iter().enumerate() {
         let key = format!("corridor[{i}]");
         if c.segments.is_empty() {
-            return err(&format!("{key}.segments"), "a non-empty list of segment indices, found []".into());
+            return err(
+                &format!("{key}.segments"),
+                "a non-empty list of segment indices, found []".into(),
+            );
         }
         for (n, s) in c.segments.iter().enumerate() {
             if *s >= segments {
                 return err(
                     &format!("{key}.segments[{n}]"),
-                    format!("a segment index in 0..={} ({k} waypoints), found {s}", segments - 1),
+                    format!(
+                        "a segment index in 0..={} ({k} waypoints), found {s}",
+                        segments - 1
+                    ),
                 );
             }
         }
@@ -343,9 +364,16 @@ pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
             return err(
                 &format!("{key}.waypoint"),
                 if k > 2 {
-                    format!("an interior waypoint index in 1..={}, found {}", k - 2, w.waypoint)
+                    format!(
+                        "an interior waypoint index in 1..={}, found {}",
+                        k - 2,
+                        w.waypoint
+                    )
                 } else {
-                    format!("an interior waypoint index (there is none with {k} waypoints), found {}", w.waypoint)
+                    format!(
+                        "an interior waypoint index (there is none with {k} waypoints), found {}",
+                        w.waypoint
+                    )
                 },
             );
         }
@@ -380,7 +408,10 @@ pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
         if s.len() != segments {
             return err(
                 &format!("bench.sequences[{i}]"),
-                format!("one posture per segment ({segments} for {k} waypoints), found {}", s.len()),
+                format!(
+                    "one posture per segment ({segments} for {k} waypoints), found {}",
+                    s.len()
+                ),
             );
         }
     }
@@ -399,7 +430,9 @@ pub fn line_of_key(text: &str, doc: &DeTable<'_>, key: &str) -> Option<usize> {
         let (name, indices) = split_indices(part);
         if !name.is_empty() {
             let Some(t) = table else { break };
-            let Some((k, v)) = t.iter().find(|(k, _)| k.get_ref().as_ref() == name) else { break };
+            let Some((k, v)) = t.iter().find(|(k, _)| k.get_ref().as_ref() == name) else {
+                break;
+            };
             span = Some(k.span());
             value = Some(v.get_ref());
         }
@@ -434,35 +467,69 @@ fn syntax_error(text: &str, file: &str, e: &toml::de::Error) -> InputError {
         .and_then(|l| key_on_line(text, l))
         .filter(|k| !k.is_empty() && !k.starts_with('.'))
         .unwrap_or_else(|| "(document)".to_string());
-    let message = e.message().trim().replace('\n', "; ");
-    InputError { file: file.to_string(), key, line, expected: format!("valid TOML: {message}") }
+    let message = e
+        .message()
+        .trim()
+        .replace(", expected nothing", "")
+        .replace('\n', "; ");
+    InputError {
+        file: file.to_string(),
+        key,
+        line,
+        expected: format!("valid TOML: {message}"),
+    }
 }
 
 fn layout_error(text: &str, file: &str, doc: &DeTable<'_>, e: &toml::de::Error) -> InputError {
     let message = friendly(e.message());
     let span = e.span();
-    let mut key = span.as_ref().and_then(|s| path_at(doc, s.start)).unwrap_or_default();
+    let mut key = span
+        .as_ref()
+        .and_then(|s| path_at(doc, s.start))
+        .unwrap_or_default();
     // "missing field `x`": the span is that of the table lacking it
-    if let Some(field) = e.message().strip_prefix("missing field `").and_then(|m| m.split('`').next()) {
-        key = if key.is_empty() { field.to_string() } else { format!("{key}.{field}") };
+    if let Some(field) = e
+        .message()
+        .strip_prefix("missing field `")
+        .and_then(|m| m.split('`').next())
+    {
+        key = if key.is_empty() {
+            field.to_string()
+        } else {
+            format!("{key}.{field}")
+        };
     }
     if key.is_empty() {
         key = "(document)".to_string();
     }
     let line = span.map(|s| line_at(text, s.start));
-    InputError { file: file.to_string(), key, line, expected: message }
+    InputError {
+        file: file.to_string(),
+        key,
+        line,
+        expected: message,
+    }
 }
 
 /// Serde's wording with Rust type names replaced by the format's words.
 fn friendly(message: &str) -> String {
-    message
-        .trim()
-        .replace("expected f64", "expected a number")
-        .replace("expected i64", "expected an integer")
-        .replace("expected usize", "expected a non-negative integer")
-        .replace("expected a sequence", "expected an array")
-        .replace("expected a string", "expected a string")
-        .replace('\n', "; ")
+    let mut m = message.trim().to_string();
+    // "expected struct RawModes" -> "expected a table"
+    while let Some(i) = m.find("struct Raw") {
+        let end = m[i + 7..]
+            .find(|c: char| !c.is_ascii_alphanumeric())
+            .map_or(m.len(), |e| i + 7 + e);
+        m.replace_range(i..end, "a table");
+    }
+    m.replace(
+        "invalid type: map, expected",
+        "invalid type: table or date-time, expected",
+    )
+    .replace("expected f64", "expected a number")
+    .replace("expected i64", "expected an integer")
+    .replace("expected usize", "expected a non-negative integer")
+    .replace("expected a sequence", "expected an array")
+    .replace('\n', "; ")
 }
 
 /// Key path (`waypoints[1].velocity`) of the innermost key or value whose span holds `pos`.
@@ -558,7 +625,9 @@ fn split_indices(part: &str) -> (&str, Vec<usize>) {
     let mut out = Vec::new();
     while let Some(r) = rest.strip_prefix('[') {
         let Some(close) = r.find(']') else { break };
-        let Ok(i) = r[..close].parse::<usize>() else { break };
+        let Ok(i) = r[..close].parse::<usize>() else {
+            break;
+        };
         out.push(i);
         rest = &r[close + 1..];
     }
@@ -568,7 +637,11 @@ fn split_indices(part: &str) -> (&str, Vec<usize>) {
 /// 1-based line of byte offset `pos`.
 fn line_at(text: &str, pos: usize) -> usize {
     let end = pos.min(text.len());
-    text.as_bytes()[..end].iter().filter(|b| **b == b'\n').count() + 1
+    text.as_bytes()[..end]
+        .iter()
+        .filter(|b| **b == b'\n')
+        .count()
+        + 1
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -578,12 +651,19 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
     let err = |key: &str, expected: String| InputError::new(file, key, expected);
 
     match raw.format {
-        None => return Err(err("format", format!("format = {FORMAT_VERSION} (required), found nothing"))),
+        None => {
+            return Err(err(
+                "format",
+                format!("format = {FORMAT_VERSION} (required), found nothing"),
+            ));
+        }
         Some(FORMAT_VERSION) => {}
         Some(n) => {
             return Err(err(
                 "format",
-                format!("format = {FORMAT_VERSION} (the only version this program reads), found {n}"),
+                format!(
+                    "format = {FORMAT_VERSION} (the only version this program reads), found {n}"
+                ),
             ));
         }
     }
@@ -626,18 +706,31 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
         None => {
             return Err(err(
                 "timing",
-                "a [timing] table with exactly one of nominal_speed or durations, found nothing".into(),
+                "a [timing] table with exactly one of nominal_speed or durations, found nothing"
+                    .into(),
             ));
         }
-        Some(RawTiming { nominal_speed: Some(v), durations: None }) => Timing::NominalSpeed(v),
-        Some(RawTiming { nominal_speed: None, durations: Some(d) }) => Timing::Durations(d),
-        Some(RawTiming { nominal_speed: Some(_), durations: Some(_) }) => {
+        Some(RawTiming {
+            nominal_speed: Some(v),
+            durations: None,
+        }) => Timing::NominalSpeed(v),
+        Some(RawTiming {
+            nominal_speed: None,
+            durations: Some(d),
+        }) => Timing::Durations(d),
+        Some(RawTiming {
+            nominal_speed: Some(_),
+            durations: Some(_),
+        }) => {
             return Err(err(
                 "timing.durations",
                 "exactly one of timing.nominal_speed or timing.durations, found both".into(),
             ));
         }
-        Some(RawTiming { nominal_speed: None, durations: None }) => {
+        Some(RawTiming {
+            nominal_speed: None,
+            durations: None,
+        }) => {
             return Err(err(
                 "timing",
                 "exactly one of timing.nominal_speed or timing.durations, found neither".into(),
@@ -649,11 +742,20 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
     for (i, w) in raw.waypoints.into_iter().enumerate() {
         let key = format!("waypoints[{i}]");
         let Some(position) = w.position else {
-            return Err(err(&format!("{key}.position"), "a position [x, y, z] (required), found nothing".into()));
+            return Err(err(
+                &format!("{key}.position"),
+                "a position [x, y, z] (required), found nothing".into(),
+            ));
         };
-        let pos = vec3(file, &format!("{key}.position"), &position, "3 numbers [x, y, z]")?;
+        let pos = vec3(
+            file,
+            &format!("{key}.position"),
+            &position,
+            "3 numbers [x, y, z]",
+        )?;
         let d = |name: &str, v: Option<Vec<f64>>| -> Result<Option<[f64; 3]>, InputError> {
-            v.map(|v| vec3(file, &format!("{key}.{name}"), &v, "3 numbers [x, y, z]")).transpose()
+            v.map(|v| vec3(file, &format!("{key}.{name}"), &v, "3 numbers [x, y, z]"))
+                .transpose()
         };
         waypoints.push(Waypoint {
             position: pos,
@@ -666,7 +768,10 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
 
     let (modes, chart_hysteresis) = match raw.modes {
         None => (
-            Modes::Search { method: SearchMethod::BranchAndBound, rules: SequenceRules::default() },
+            Modes::Search {
+                method: SearchMethod::BranchAndBound,
+                rules: SequenceRules::default(),
+            },
             DEFAULT_CHART_HYSTERESIS,
         ),
         Some(m) => {
@@ -703,7 +808,11 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
                     };
                     Modes::Search {
                         method,
-                        rules: SequenceRules { start: m.start, end: m.end, max_switches: m.max_switches },
+                        rules: SequenceRules {
+                            start: m.start,
+                            end: m.end,
+                            max_switches: m.max_switches,
+                        },
                     }
                 }
             };
@@ -715,7 +824,8 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
     for (i, a) in raw.attitude.into_iter().enumerate() {
         let key = format!("attitude[{i}]");
         let axis = unit_from_file(file, &format!("{key}.axis"), a.axis)?;
-        let half_angle = degrees_from_file(file, &format!("{key}.half_angle_deg"), a.half_angle_deg)?;
+        let half_angle =
+            degrees_from_file(file, &format!("{key}.half_angle_deg"), a.half_angle_deg)?;
         let when = match (a.waypoint, a.time) {
             (Some(_), Some(_)) => {
                 return Err(err(
@@ -724,13 +834,18 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
                 ));
             }
             (None, None) => {
-                return Err(err(&key, "exactly one of waypoint or time, found neither".into()));
+                return Err(err(
+                    &key,
+                    "exactly one of waypoint or time, found neither".into(),
+                ));
             }
             (Some(w), None) => {
                 if let Some(n) = a.samples {
                     return Err(err(
                         &format!("{key}.samples"),
-                        format!("no samples with waypoint (the constraint holds at that one instant), found samples = {n}"),
+                        format!(
+                            "no samples with waypoint (the constraint holds at that one instant), found samples = {n}"
+                        ),
                     ));
                 }
                 AttitudeWhen::Waypoint(w)
@@ -748,47 +863,88 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
                         "samples (an integer >= 2) together with time, found nothing".into(),
                     ));
                 };
-                AttitudeWhen::Interval { t0: t[0], t1: t[1], samples }
+                AttitudeWhen::Interval {
+                    t0: t[0],
+                    t1: t[1],
+                    samples,
+                }
             }
         };
-        attitude.push(AttitudeConstraint { axis, half_angle, when });
+        attitude.push(AttitudeConstraint {
+            axis,
+            half_angle,
+            when,
+        });
     }
 
     let mut corridors = Vec::with_capacity(raw.corridor.len());
     for (i, c) in raw.corridor.into_iter().enumerate() {
         let key = format!("corridor[{i}]");
         let Some(segments) = c.segments else {
-            return Err(err(&format!("{key}.segments"), "a list of segment indices (required), found nothing".into()));
+            return Err(err(
+                &format!("{key}.segments"),
+                "a list of segment indices (required), found nothing".into(),
+            ));
         };
         let min = required_vec3(file, &format!("{key}.min"), c.min)?;
         let max = required_vec3(file, &format!("{key}.max"), c.max)?;
         let Some(samples) = c.samples else {
-            return Err(err(&format!("{key}.samples"), "samples (an integer >= 2, required), found nothing".into()));
+            return Err(err(
+                &format!("{key}.samples"),
+                "samples (an integer >= 2, required), found nothing".into(),
+            ));
         };
-        corridors.push(Corridor { segments, min, max, samples });
+        corridors.push(Corridor {
+            segments,
+            min,
+            max,
+            samples,
+        });
     }
 
     let mut windows = Vec::with_capacity(raw.window.len());
     for (i, w) in raw.window.into_iter().enumerate() {
         let key = format!("window[{i}]");
         let Some(waypoint) = w.waypoint else {
-            return Err(err(&format!("{key}.waypoint"), "a waypoint index (required), found nothing".into()));
+            return Err(err(
+                &format!("{key}.waypoint"),
+                "a waypoint index (required), found nothing".into(),
+            ));
         };
         let narrow_axis = unit_from_file(file, &format!("{key}.narrow_axis"), w.narrow_axis)?;
-        let half_angle = degrees_from_file(file, &format!("{key}.half_angle_deg"), w.half_angle_deg)?;
+        let half_angle =
+            degrees_from_file(file, &format!("{key}.half_angle_deg"), w.half_angle_deg)?;
         let Some(before) = w.before else {
-            return Err(err(&format!("{key}.before"), "a duration >= 0 in s (required), found nothing".into()));
+            return Err(err(
+                &format!("{key}.before"),
+                "a duration >= 0 in s (required), found nothing".into(),
+            ));
         };
         let Some(after) = w.after else {
-            return Err(err(&format!("{key}.after"), "a duration >= 0 in s (required), found nothing".into()));
+            return Err(err(
+                &format!("{key}.after"),
+                "a duration >= 0 in s (required), found nothing".into(),
+            ));
         };
         let Some(samples) = w.samples else {
-            return Err(err(&format!("{key}.samples"), "samples (an integer >= 1, required), found nothing".into()));
+            return Err(err(
+                &format!("{key}.samples"),
+                "samples (an integer >= 1, required), found nothing".into(),
+            ));
         };
-        windows.push(Window { waypoint, narrow_axis, half_angle, before, after, samples });
+        windows.push(Window {
+            waypoint,
+            narrow_axis,
+            half_angle,
+            before,
+            after,
+            samples,
+        });
     }
 
-    let bench = BenchSpec { sequences: raw.bench.map(|b| b.sequences).unwrap_or_default() };
+    let bench = BenchSpec {
+        sequences: raw.bench.map(|b| b.sequences).unwrap_or_default(),
+    };
 
     Ok(Problem {
         name: raw.name.unwrap_or_else(|| stem.to_string()),
@@ -809,14 +965,22 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
 fn vec3(file: &str, key: &str, v: &[f64], what: &str) -> Result<[f64; 3], InputError> {
     match v {
         [x, y, z] => Ok([*x, *y, *z]),
-        _ => Err(InputError::new(file, key, format!("{what}, found {} numbers", v.len()))),
+        _ => Err(InputError::new(
+            file,
+            key,
+            format!("{what}, found {} numbers", v.len()),
+        )),
     }
 }
 
 fn required_vec3(file: &str, key: &str, v: Option<Vec<f64>>) -> Result<[f64; 3], InputError> {
     match v {
         Some(v) => vec3(file, key, &v, "3 numbers [x, y, z]"),
-        None => Err(InputError::new(file, key, "3 numbers [x, y, z] (required), found nothing")),
+        None => Err(InputError::new(
+            file,
+            key,
+            "3 numbers [x, y, z] (required), found nothing",
+        )),
     }
 }
 
@@ -827,7 +991,11 @@ fn unit_from_file(file: &str, key: &str, v: Option<Vec<f64>>) -> Result<[f64; 3]
     // scale first so that tiny and huge vectors normalise without under/overflow
     let scale = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     if scale == 0.0 {
-        return Err(InputError::new(file, key, "a non-zero vector, found [0, 0, 0]"));
+        return Err(InputError::new(
+            file,
+            key,
+            "a non-zero vector, found [0, 0, 0]",
+        ));
     }
     let s = [v[0] / scale, v[1] / scale, v[2] / scale];
     let n = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
@@ -837,11 +1005,19 @@ fn unit_from_file(file: &str, key: &str, v: Option<Vec<f64>>) -> Result<[f64; 3]
 /// A half angle in degrees from the file, checked in (0, 90] and converted to radians.
 fn degrees_from_file(file: &str, key: &str, deg: Option<f64>) -> Result<f64, InputError> {
     let Some(deg) = deg else {
-        return Err(InputError::new(file, key, "an angle in (0, 90] degrees (required), found nothing"));
+        return Err(InputError::new(
+            file,
+            key,
+            "an angle in (0, 90] degrees (required), found nothing",
+        ));
     };
     finite(file, key, deg)?;
     if !(deg > 0.0 && deg <= 90.0) {
-        return Err(InputError::new(file, key, format!("an angle in (0, 90] degrees, found {deg}")));
+        return Err(InputError::new(
+            file,
+            key,
+            format!("an angle in (0, 90] degrees, found {deg}"),
+        ));
     }
     Ok((deg.to_radians()).min(std::f64::consts::FRAC_PI_2))
 }
@@ -853,7 +1029,11 @@ fn finite(file: &str, key: &str, x: f64) -> Result<(), InputError> {
     if x.is_finite() {
         Ok(())
     } else {
-        Err(InputError::new(file, key, format!("a finite number, found {x}")))
+        Err(InputError::new(
+            file,
+            key,
+            format!("a finite number, found {x}"),
+        ))
     }
 }
 
@@ -862,7 +1042,11 @@ fn positive(file: &str, key: &str, x: f64) -> Result<(), InputError> {
     if x > 0.0 {
         Ok(())
     } else {
-        Err(InputError::new(file, key, format!("a number > 0, found {x}")))
+        Err(InputError::new(
+            file,
+            key,
+            format!("a number > 0, found {x}"),
+        ))
     }
 }
 
@@ -871,7 +1055,11 @@ fn non_negative(file: &str, key: &str, x: f64) -> Result<(), InputError> {
     if x >= 0.0 {
         Ok(())
     } else {
-        Err(InputError::new(file, key, format!("a number >= 0, found {x}")))
+        Err(InputError::new(
+            file,
+            key,
+            format!("a number >= 0, found {x}"),
+        ))
     }
 }
 
@@ -879,7 +1067,11 @@ fn finite_vec(file: &str, key: &str, v: &[f64; 3]) -> Result<(), InputError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
-        Err(InputError::new(file, key, format!("finite numbers, found {}", show_vec(v))))
+        Err(InputError::new(
+            file,
+            key,
+            format!("finite numbers, found {}", show_vec(v)),
+        ))
     }
 }
 
@@ -889,7 +1081,11 @@ fn unit_axis(file: &str, key: &str, v: &[f64; 3]) -> Result<(), InputError> {
     if (n - 1.0).abs() <= 1e-9 {
         Ok(())
     } else {
-        Err(InputError::new(file, key, format!("a unit vector, found {} (norm {n})", show_vec(v))))
+        Err(InputError::new(
+            file,
+            key,
+            format!("a unit vector, found {} (norm {n})", show_vec(v)),
+        ))
     }
 }
 
@@ -901,16 +1097,27 @@ fn half_angle(file: &str, key: &str, rad: f64) -> Result<(), InputError> {
         Err(InputError::new(
             file,
             key,
-            format!("an angle in (0, 90] degrees, found {} degrees", rad.to_degrees()),
+            format!(
+                "an angle in (0, 90] degrees, found {} degrees",
+                rad.to_degrees()
+            ),
         ))
     }
 }
 
 fn sample_count(file: &str, key: &str, n: usize, at_least: usize) -> Result<(), InputError> {
     if n < at_least {
-        Err(InputError::new(file, key, format!("an integer >= {at_least}, found {n}")))
+        Err(InputError::new(
+            file,
+            key,
+            format!("an integer >= {at_least}, found {n}"),
+        ))
     } else if n > MAX_SAMPLES {
-        Err(InputError::new(file, key, format!("an integer <= {MAX_SAMPLES}, found {n}")))
+        Err(InputError::new(
+            file,
+            key,
+            format!("an integer <= {MAX_SAMPLES}, found {n}"),
+        ))
     } else {
         Ok(())
     }

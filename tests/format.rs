@@ -95,11 +95,16 @@ sequences = [["+", "+", "-", "-"], ["+", "-", "-", "+"]]
 #[test]
 fn spec_example_parses_to_the_expected_problem() {
     let p = parse_problem(SPEC_EXAMPLE, "problems/spec.toml").expect("the spec example parses");
-    let mut wps: Vec<Waypoint> =
-        [[0.0, 0.0, 0.0], [0.0, 2.0, 1.0], [0.0, 4.0, 2.0], [0.0, 6.0, 2.0], [0.0, 8.0, 2.0]]
-            .into_iter()
-            .map(Waypoint::at)
-            .collect();
+    let mut wps: Vec<Waypoint> = [
+        [0.0, 0.0, 0.0],
+        [0.0, 2.0, 1.0],
+        [0.0, 4.0, 2.0],
+        [0.0, 6.0, 2.0],
+        [0.0, 8.0, 2.0],
+    ]
+    .into_iter()
+    .map(Waypoint::at)
+    .collect();
     wps[1].velocity = Some([0.0, 2.0, 0.5]);
     wps[2].acceleration = Some([0.0, 0.0, -9.81]);
     wps[2].jerk = Some([0.0, 1.0, 0.0]);
@@ -119,7 +124,10 @@ fn spec_example_parses_to_the_expected_problem() {
         },
         timing: Timing::NominalSpeed(2.0),
         waypoints: wps,
-        modes: Modes::Search { method: SearchMethod::BranchAndBound, rules: SequenceRules::default() },
+        modes: Modes::Search {
+            method: SearchMethod::BranchAndBound,
+            rules: SequenceRules::default(),
+        },
         chart_hysteresis: 0.5,
         attitude: vec![
             AttitudeConstraint {
@@ -130,10 +138,19 @@ fn spec_example_parses_to_the_expected_problem() {
             AttitudeConstraint {
                 axis: [0.0, 0.6, 0.8],
                 half_angle: std::f64::consts::FRAC_PI_2,
-                when: AttitudeWhen::Interval { t0: 0.5, t1: 1.5, samples: 9 },
+                when: AttitudeWhen::Interval {
+                    t0: 0.5,
+                    t1: 1.5,
+                    samples: 9,
+                },
             },
         ],
-        corridors: vec![Corridor { segments: vec![0, 1], min: [-1.0, -1.0, 0.0], max: [1.0, 6.0, 3.0], samples: 16 }],
+        corridors: vec![Corridor {
+            segments: vec![0, 1],
+            min: [-1.0, -1.0, 0.0],
+            max: [1.0, 6.0, 3.0],
+            samples: 16,
+        }],
         windows: vec![Window {
             waypoint: 2,
             narrow_axis: [1.0, 0.0, 0.0],
@@ -142,15 +159,29 @@ fn spec_example_parses_to_the_expected_problem() {
             after: 0.1,
             samples: 5,
         }],
-        bench: BenchSpec { sequences: vec![vec![P, P, M, M], vec![P, M, M, P]] },
+        bench: BenchSpec {
+            sequences: vec![vec![P, P, M, M], vec![P, M, M, P]],
+        },
     };
     // angles and normalised axes agree to rounding; everything else exactly
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-15;
     for (a, e) in p.attitude.iter().zip(&expected.attitude) {
-        assert!(close(a.half_angle, e.half_angle), "{} vs {}", a.half_angle, e.half_angle);
-        assert!(a.axis.iter().zip(&e.axis).all(|(x, y)| close(*x, *y)), "{:?}", a.axis);
+        assert!(
+            close(a.half_angle, e.half_angle),
+            "{} vs {}",
+            a.half_angle,
+            e.half_angle
+        );
+        assert!(
+            a.axis.iter().zip(&e.axis).all(|(x, y)| close(*x, *y)),
+            "{:?}",
+            a.axis
+        );
     }
-    assert!(close(p.windows[0].half_angle, expected.windows[0].half_angle));
+    assert!(close(
+        p.windows[0].half_angle,
+        expected.windows[0].half_angle
+    ));
     let mut q = p.clone();
     for (a, e) in q.attitude.iter_mut().zip(&expected.attitude) {
         a.half_angle = e.half_angle;
@@ -188,52 +219,95 @@ fn defaults_are_applied() {
     assert_eq!(p.description, "");
     assert_eq!(p.gravity, 9.81);
     assert_eq!(p.vehicle, Vehicle::crazyflie2());
-    assert_eq!(p.modes, Modes::Search { method: SearchMethod::BranchAndBound, rules: SequenceRules::default() });
+    assert_eq!(
+        p.modes,
+        Modes::Search {
+            method: SearchMethod::BranchAndBound,
+            rules: SequenceRules::default()
+        }
+    );
     assert_eq!(p.chart_hysteresis, DEFAULT_CHART_HYSTERESIS);
     assert_eq!(DEFAULT_CHART_HYSTERESIS, 0.5);
     // hover ends are left to the solver: None in the problem
     for w in [&p.waypoints[0], &p.waypoints[2]] {
-        assert_eq!((w.velocity, w.acceleration, w.jerk, w.yaw), (None, None, None, None));
+        assert_eq!(
+            (w.velocity, w.acceleration, w.jerk, w.yaw),
+            (None, None, None, None)
+        );
     }
     assert!(p.attitude.is_empty() && p.corridors.is_empty() && p.windows.is_empty());
     assert!(p.bench.sequences.is_empty());
 
     // [modes] without search: branch-and-bound; the other method by name; rules read
-    let p = ok(&format!("{HEAD}[modes]\nchart_hysteresis = 0.25\nend = \"-\"\n"));
+    let p = ok(&format!(
+        "{HEAD}[modes]\nchart_hysteresis = 0.25\nend = \"-\"\n"
+    ));
     assert_eq!(p.chart_hysteresis, 0.25);
     assert_eq!(
         p.modes,
         Modes::Search {
             method: SearchMethod::BranchAndBound,
-            rules: SequenceRules { start: None, end: Some(M), max_switches: None }
+            rules: SequenceRules {
+                start: None,
+                end: Some(M),
+                max_switches: None
+            }
         }
     );
-    let p = ok(&format!("{HEAD}[modes]\nsearch = \"exhaustive\"\nstart = \"+\"\nmax_switches = 2\n"));
+    let p = ok(&format!(
+        "{HEAD}[modes]\nsearch = \"exhaustive\"\nstart = \"+\"\nmax_switches = 2\n"
+    ));
     assert_eq!(
         p.modes,
         Modes::Search {
             method: SearchMethod::Exhaustive,
-            rules: SequenceRules { start: Some(P), end: None, max_switches: Some(2) }
+            rules: SequenceRules {
+                start: Some(P),
+                end: None,
+                max_switches: Some(2)
+            }
         }
     );
     // a vehicle field overrides the preset, the others stay
     let p = ok(&format!("{HEAD}[vehicle]\nmass = 0.05\n"));
-    assert_eq!(p.vehicle, Vehicle { mass: 0.05, ..Vehicle::crazyflie2() });
+    assert_eq!(
+        p.vehicle,
+        Vehicle {
+            mass: 0.05,
+            ..Vehicle::crazyflie2()
+        }
+    );
     // integers are accepted where numbers are expected
     let p = ok(&HEAD.replace("nominal_speed = 2.0", "nominal_speed = 2"));
     assert_eq!(p.timing, Timing::NominalSpeed(2.0));
     // stems of other paths
-    assert_eq!(parse_problem(HEAD, "a/b/exp3-window.toml").unwrap().name, "exp3-window");
+    assert_eq!(
+        parse_problem(HEAD, "a/b/exp3-window.toml").unwrap().name,
+        "exp3-window"
+    );
     assert_eq!(parse_problem(HEAD, "plain").unwrap().name, "plain");
 }
 
 #[test]
 fn accepted_edge_cases() {
     // a modes block admitting no sequence is not an input error (the planner says infeasible)
-    let p = ok(&format!("{HEAD}[modes]\nstart = \"+\"\nend = \"-\"\nmax_switches = 0\n"));
-    assert!(matches!(p.modes, Modes::Search { rules: SequenceRules { max_switches: Some(0), .. }, .. }));
+    let p = ok(&format!(
+        "{HEAD}[modes]\nstart = \"+\"\nend = \"-\"\nmax_switches = 0\n"
+    ));
+    assert!(matches!(
+        p.modes,
+        Modes::Search {
+            rules: SequenceRules {
+                max_switches: Some(0),
+                ..
+            },
+            ..
+        }
+    ));
     // fixed postures with the hysteresis
-    let p = ok(&format!("{HEAD}[modes]\npostures = [\"+\", \"-\"]\nchart_hysteresis = 0.9\n"));
+    let p = ok(&format!(
+        "{HEAD}[modes]\npostures = [\"+\", \"-\"]\nchart_hysteresis = 0.9\n"
+    ));
     assert_eq!(p.modes, Modes::Fixed(vec![P, M]));
     // an attitude interval ending exactly at the end (up to the rounding of the knot sums)
     let end = ok(HEAD).end_time();
@@ -248,13 +322,19 @@ fn accepted_edge_cases() {
         "{HEAD}[[window]]\nwaypoint = 1\nnarrow_axis = [1e-300, 0, 0]\nhalf_angle_deg = 10\nbefore = {t1:?}\nafter = {rest:?}\nsamples = 1\n"
     ));
     // durations, with a zero-length segment that nominal_speed could not time
-    let p = ok("format = 1\n[timing]\ndurations = [1, 2.5]\n[[waypoints]]\nposition = [0,0,0]\n[[waypoints]]\nposition = [0,0,0]\n[[waypoints]]\nposition = [1,0,0]\n");
+    let p = ok(
+        "format = 1\n[timing]\ndurations = [1, 2.5]\n[[waypoints]]\nposition = [0,0,0]\n[[waypoints]]\nposition = [0,0,0]\n[[waypoints]]\nposition = [1,0,0]\n",
+    );
     assert_eq!(p.durations(), vec![1.0, 2.5]);
     // bench sequences
-    let p = ok(&format!("{HEAD}[bench]\nsequences = [[\"-\", \"-\"], [\"+\", \"-\"]]\n"));
+    let p = ok(&format!(
+        "{HEAD}[bench]\nsequences = [[\"-\", \"-\"], [\"+\", \"-\"]]\n"
+    ));
     assert_eq!(p.bench.sequences, vec![vec![M, M], vec![P, M]]);
     // attitude at the last waypoint
-    ok(&format!("{HEAD}[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = 45\nwaypoint = 2\n"));
+    ok(&format!(
+        "{HEAD}[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = 45\nwaypoint = 2\n"
+    ));
 }
 
 /// One bad input: the text, a substring the error's key must contain, and a substring of the
@@ -266,7 +346,11 @@ struct Bad {
 }
 
 fn bad(text: impl Into<String>, key: &'static str, line_of: Option<&'static str>) -> Bad {
-    Bad { text: text.into(), key, line_of }
+    Bad {
+        text: text.into(),
+        key,
+        line_of,
+    }
 }
 
 fn tail(t: &str) -> String {
@@ -285,143 +369,629 @@ fn bad_cases() -> Vec<Bad> {
     vec![
         // format
         bad(HEAD.replace("format = 1\n", ""), "format", None),
-        bad(HEAD.replace("format = 1", "format = 2"), "format", Some("format = 2")),
-        bad(HEAD.replace("format = 1", "format = \"1\""), "format", Some("format = \"1\"")),
-        bad(HEAD.replace("format = 1", "format = 1.0"), "format", Some("format = 1.0")),
+        bad(
+            HEAD.replace("format = 1", "format = 2"),
+            "format",
+            Some("format = 2"),
+        ),
+        bad(
+            HEAD.replace("format = 1", "format = \"1\""),
+            "format",
+            Some("format = \"1\""),
+        ),
+        bad(
+            HEAD.replace("format = 1", "format = 1.0"),
+            "format",
+            Some("format = 1.0"),
+        ),
         // unknown keys everywhere
         bad(tail("colour = 1\n"), "waypoints[2].colour", Some("colour")),
         bad(format!("colour = 1\n{HEAD}"), "colour", Some("colour")),
-        bad(tail("[vehicle]\nmas = 0.1\n"), "vehicle.mas", Some("mas = 0.1")),
-        bad(HEAD.replace("nominal_speed = 2.0", "nominal_speed = 2.0\nspeed = 1"), "timing.speed", Some("speed = 1")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0, 1.0]\nvel = [0, 0, 0]"), "waypoints[1].vel", Some("vel =")),
-        bad(tail("[modes]\nsearh = \"exhaustive\"\n"), "modes.searh", Some("searh")),
-        bad(tail(&format!("{att}waypoint = 1\nangle = 3\n")), "attitude[0].angle", Some("angle = 3")),
-        bad(tail(&format!("{cor}samples = 4\nsegment = [0]\n")), "corridor[0].segment", Some("segment = [0]")),
-        bad(tail(&format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\nwidth = 0.2\n")), "window[0].width", Some("width")),
-        bad(tail("[bench]\nsequence = []\n"), "bench.sequence", Some("sequence = []")),
+        bad(
+            tail("[vehicle]\nmas = 0.1\n"),
+            "vehicle.mas",
+            Some("mas = 0.1"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "nominal_speed = 2.0\nspeed = 1"),
+            "timing.speed",
+            Some("speed = 1"),
+        ),
+        bad(
+            HEAD.replace(
+                "position = [0.0, 2.0, 1.0]",
+                "position = [0.0, 2.0, 1.0]\nvel = [0, 0, 0]",
+            ),
+            "waypoints[1].vel",
+            Some("vel ="),
+        ),
+        bad(
+            tail("[modes]\nsearh = \"exhaustive\"\n"),
+            "modes.searh",
+            Some("searh"),
+        ),
+        bad(
+            tail(&format!("{att}waypoint = 1\nangle = 3\n")),
+            "attitude[0].angle",
+            Some("angle = 3"),
+        ),
+        bad(
+            tail(&format!("{cor}samples = 4\nsegment = [0]\n")),
+            "corridor[0].segment",
+            Some("segment = [0]"),
+        ),
+        bad(
+            tail(&format!(
+                "{win}before = 0.1\nafter = 0.1\nsamples = 2\nwidth = 0.2\n"
+            )),
+            "window[0].width",
+            Some("width"),
+        ),
+        bad(
+            tail("[bench]\nsequence = []\n"),
+            "bench.sequence",
+            Some("sequence = []"),
+        ),
         // wrong TOML types
         bad(top("gravity = \"9.81\"\n"), "gravity", Some("gravity")),
-        bad(tail("[vehicle]\ninertia = 3\n"), "vehicle.inertia", Some("inertia = 3")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, \"two\", 1.0]"), "waypoints[1].position[1]", Some("\"two\"")),
-        bad(tail("[modes]\npostures = \"+-\"\n"), "modes.postures", Some("postures")),
+        bad(
+            tail("[vehicle]\ninertia = 3\n"),
+            "vehicle.inertia",
+            Some("inertia = 3"),
+        ),
+        bad(
+            HEAD.replace(
+                "position = [0.0, 2.0, 1.0]",
+                "position = [0.0, \"two\", 1.0]",
+            ),
+            "waypoints[1].position[1]",
+            Some("\"two\""),
+        ),
+        bad(
+            tail("[modes]\npostures = \"+-\"\n"),
+            "modes.postures",
+            Some("postures"),
+        ),
         bad(top("modes = 3\n"), "modes", Some("modes = 3")),
         bad(top("waypoints = 3\n"), "waypoints", None),
-        bad(tail(&format!("{cor}samples = 2.5\n")), "corridor[0].samples", Some("samples = 2.5")),
-        bad(tail(&format!("{att}waypoint = true\n")), "attitude[0].waypoint", Some("waypoint = true")),
+        bad(
+            tail(&format!("{cor}samples = 2.5\n")),
+            "corridor[0].samples",
+            Some("samples = 2.5"),
+        ),
+        bad(
+            tail(&format!("{att}waypoint = true\n")),
+            "attitude[0].waypoint",
+            Some("waypoint = true"),
+        ),
         bad(top("gravity = 1979-05-27\n"), "gravity", Some("gravity")),
         // TOML syntax errors
-        bad(top("gravity = 9.81.2\n"), "gravity", Some("gravity = 9.81.2")),
-        bad(tail("[vehicle]\nmass = [0.1\n"), "vehicle.mass", Some("mass = [0.1")),
-        bad(tail("[[waypoints]]\nposition = [1, 2, 3]\njerk = \n"), "waypoints[3].jerk", Some("jerk =")),
+        bad(
+            top("gravity = 9.81.2\n"),
+            "gravity",
+            Some("gravity = 9.81.2"),
+        ),
+        bad(
+            tail("[vehicle]\nmass = [0.1\n"),
+            "vehicle.mass",
+            Some("mass = [0.1"),
+        ),
+        bad(
+            tail("[[waypoints]]\nposition = [1, 2, 3]\njerk = \n"),
+            "waypoints[3].jerk",
+            Some("jerk ="),
+        ),
         bad(tail("[timing]\nnominal_speed = 1\n"), "timing", None),
         bad(tail("[vehicle\n"), "", Some("[vehicle")),
         // waypoints
-        bad("format = 1\n[timing]\nnominal_speed = 1\n", "waypoints", None),
-        bad("format = 1\n[timing]\nnominal_speed = 1\n[[waypoints]]\nposition = [0, 0, 0]\n", "waypoints", Some("[[waypoints]]")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0]"), "waypoints[1].position", Some("[0.0, 2.0]")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0, nan]"), "waypoints[1].position", Some("nan")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "velocity = [0, 0, 0]"), "waypoints[1].position", Some("[[waypoints]]\nvelocity")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0, 1.0]\nvelocity = [0, 0, 0, 0]"), "waypoints[1].velocity", Some("velocity")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0, 1.0]\nacceleration = [0, -inf, 0]"), "waypoints[1].acceleration", Some("-inf")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0, 1.0]\njerk = [0, 0]"), "waypoints[1].jerk", Some("jerk")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0, 1.0]\nyaw = nan"), "waypoints[1].yaw", Some("yaw = nan")),
-        bad(HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0, 1.0]\nyaw = [1]"), "waypoints[1].yaw", Some("yaw = [1]")),
-        bad(HEAD.replace("[0.0, 4.0, 0.0]", "[0.0, 2.0, 1.0000]"), "waypoints[2].position", Some("1.0000")),
-        bad(HEAD.replace("[0.0, 4.0, 0.0]", "[1e308, -1e308, 0.0]"), "timing", Some("[timing]")),
+        bad(
+            "format = 1\n[timing]\nnominal_speed = 1\n",
+            "waypoints",
+            None,
+        ),
+        bad(
+            "format = 1\n[timing]\nnominal_speed = 1\n[[waypoints]]\nposition = [0, 0, 0]\n",
+            "waypoints",
+            Some("[[waypoints]]"),
+        ),
+        bad(
+            HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0]"),
+            "waypoints[1].position",
+            Some("[0.0, 2.0]"),
+        ),
+        bad(
+            HEAD.replace("position = [0.0, 2.0, 1.0]", "position = [0.0, 2.0, nan]"),
+            "waypoints[1].position",
+            Some("nan"),
+        ),
+        bad(
+            HEAD.replace("position = [0.0, 2.0, 1.0]", "velocity = [0, 0, 0]"),
+            "waypoints[1].position",
+            Some("[[waypoints]]\nvelocity"),
+        ),
+        bad(
+            HEAD.replace(
+                "position = [0.0, 2.0, 1.0]",
+                "position = [0.0, 2.0, 1.0]\nvelocity = [0, 0, 0, 0]",
+            ),
+            "waypoints[1].velocity",
+            Some("velocity"),
+        ),
+        bad(
+            HEAD.replace(
+                "position = [0.0, 2.0, 1.0]",
+                "position = [0.0, 2.0, 1.0]\nacceleration = [0, -inf, 0]",
+            ),
+            "waypoints[1].acceleration",
+            Some("-inf"),
+        ),
+        bad(
+            HEAD.replace(
+                "position = [0.0, 2.0, 1.0]",
+                "position = [0.0, 2.0, 1.0]\njerk = [0, 0]",
+            ),
+            "waypoints[1].jerk",
+            Some("jerk"),
+        ),
+        bad(
+            HEAD.replace(
+                "position = [0.0, 2.0, 1.0]",
+                "position = [0.0, 2.0, 1.0]\nyaw = nan",
+            ),
+            "waypoints[1].yaw",
+            Some("yaw = nan"),
+        ),
+        bad(
+            HEAD.replace(
+                "position = [0.0, 2.0, 1.0]",
+                "position = [0.0, 2.0, 1.0]\nyaw = [1]",
+            ),
+            "waypoints[1].yaw",
+            Some("yaw = [1]"),
+        ),
+        bad(
+            HEAD.replace("[0.0, 4.0, 0.0]", "[0.0, 2.0, 1.0000]"),
+            "waypoints[2].position",
+            Some("1.0000"),
+        ),
+        bad(
+            HEAD.replace("[0.0, 4.0, 0.0]", "[1e308, -1e308, 0.0]"),
+            "timing",
+            Some("[timing]"),
+        ),
         // gravity
         bad(top("gravity = 0\n"), "gravity", Some("gravity = 0")),
         bad(top("gravity = -9.81\n"), "gravity", Some("gravity = -9.81")),
         bad(top("gravity = nan\n"), "gravity", Some("gravity = nan")),
         bad(top("gravity = inf\n"), "gravity", Some("gravity = inf")),
         // vehicle
-        bad(tail("[vehicle]\npreset = \"tello\"\n"), "vehicle.preset", Some("tello")),
-        bad(tail("[vehicle]\nmass = 0\n"), "vehicle.mass", Some("mass = 0")),
-        bad(tail("[vehicle]\nmass = -0.03\n"), "vehicle.mass", Some("mass = -0.03")),
-        bad(tail("[vehicle]\ninertia = [1e-5, 0, 1e-5]\n"), "vehicle.inertia[1]", Some("inertia")),
-        bad(tail("[vehicle]\ninertia = [1e-5, 1e-5]\n"), "vehicle.inertia", Some("inertia")),
-        bad(tail("[vehicle]\narm_length = -0.04\n"), "vehicle.arm_length", Some("arm_length")),
+        bad(
+            tail("[vehicle]\npreset = \"tello\"\n"),
+            "vehicle.preset",
+            Some("tello"),
+        ),
+        bad(
+            tail("[vehicle]\nmass = 0\n"),
+            "vehicle.mass",
+            Some("mass = 0"),
+        ),
+        bad(
+            tail("[vehicle]\nmass = -0.03\n"),
+            "vehicle.mass",
+            Some("mass = -0.03"),
+        ),
+        bad(
+            tail("[vehicle]\ninertia = [1e-5, 0, 1e-5]\n"),
+            "vehicle.inertia[1]",
+            Some("inertia"),
+        ),
+        bad(
+            tail("[vehicle]\ninertia = [1e-5, 1e-5]\n"),
+            "vehicle.inertia",
+            Some("inertia"),
+        ),
+        bad(
+            tail("[vehicle]\narm_length = -0.04\n"),
+            "vehicle.arm_length",
+            Some("arm_length"),
+        ),
         bad(tail("[vehicle]\nk_f = 0.0\n"), "vehicle.k_f", Some("k_f")),
         bad(tail("[vehicle]\nk_m = nan\n"), "vehicle.k_m", Some("k_m")),
-        bad(tail("[vehicle]\nmax_rotor_speed = inf\n"), "vehicle.max_rotor_speed", Some("max_rotor_speed")),
+        bad(
+            tail("[vehicle]\nmax_rotor_speed = inf\n"),
+            "vehicle.max_rotor_speed",
+            Some("max_rotor_speed"),
+        ),
         // timing
-        bad(HEAD.replace("[timing]\nnominal_speed = 2.0\n", ""), "timing", None),
-        bad(HEAD.replace("nominal_speed = 2.0", "nominal_speed = 2.0\ndurations = [1, 1]"), "timing.durations", Some("durations")),
-        bad(HEAD.replace("nominal_speed = 2.0", ""), "timing", Some("[timing]")),
-        bad(HEAD.replace("nominal_speed = 2.0", "nominal_speed = 0"), "timing.nominal_speed", Some("nominal_speed")),
-        bad(HEAD.replace("nominal_speed = 2.0", "nominal_speed = -2"), "timing.nominal_speed", Some("nominal_speed")),
-        bad(HEAD.replace("nominal_speed = 2.0", "nominal_speed = nan"), "timing.nominal_speed", Some("nominal_speed")),
-        bad(HEAD.replace("nominal_speed = 2.0", "nominal_speed = 1e-320"), "timing", Some("[timing]")),
-        bad(HEAD.replace("nominal_speed = 2.0", "durations = [1]"), "timing.durations", Some("durations")),
-        bad(HEAD.replace("nominal_speed = 2.0", "durations = [1, 2, 3]"), "timing.durations", Some("durations")),
-        bad(HEAD.replace("nominal_speed = 2.0", "durations = [\n  1.0,\n  0.0,\n]"), "timing.durations[1]", Some("  0.0,")),
-        bad(HEAD.replace("nominal_speed = 2.0", "durations = [1.0, -1.0]"), "timing.durations[1]", Some("durations")),
-        bad(HEAD.replace("nominal_speed = 2.0", "durations = [inf, 1.0]"), "timing.durations[0]", Some("durations")),
+        bad(
+            HEAD.replace("[timing]\nnominal_speed = 2.0\n", ""),
+            "timing",
+            None,
+        ),
+        bad(
+            HEAD.replace(
+                "nominal_speed = 2.0",
+                "nominal_speed = 2.0\ndurations = [1, 1]",
+            ),
+            "timing.durations",
+            Some("durations"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", ""),
+            "timing",
+            Some("[timing]"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "nominal_speed = 0"),
+            "timing.nominal_speed",
+            Some("nominal_speed"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "nominal_speed = -2"),
+            "timing.nominal_speed",
+            Some("nominal_speed"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "nominal_speed = nan"),
+            "timing.nominal_speed",
+            Some("nominal_speed"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "nominal_speed = 1e-320"),
+            "timing",
+            Some("[timing]"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "durations = [1]"),
+            "timing.durations",
+            Some("durations"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "durations = [1, 2, 3]"),
+            "timing.durations",
+            Some("durations"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "durations = [\n  1.0,\n  0.0,\n]"),
+            "timing.durations[1]",
+            Some("  0.0,"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "durations = [1.0, -1.0]"),
+            "timing.durations[1]",
+            Some("durations"),
+        ),
+        bad(
+            HEAD.replace("nominal_speed = 2.0", "durations = [inf, 1.0]"),
+            "timing.durations[0]",
+            Some("durations"),
+        ),
         // modes
-        bad(tail("[modes]\npostures = [\"+\"]\n"), "modes.postures", Some("postures")),
-        bad(tail("[modes]\npostures = [\"+\", \"-\", \"+\"]\n"), "modes.postures", Some("postures")),
-        bad(tail("[modes]\npostures = [\"+\", \"x\"]\n"), "modes.postures[1]", Some("postures")),
-        bad(tail("[modes]\npostures = [\"+\", \"-\"]\nsearch = \"exhaustive\"\n"), "modes.search", Some("search")),
-        bad(tail("[modes]\npostures = [\"+\", \"-\"]\nstart = \"+\"\n"), "modes.start", Some("start")),
-        bad(tail("[modes]\nend = \"-\"\npostures = [\"+\", \"-\"]\n"), "modes.end", Some("end =")),
-        bad(tail("[modes]\npostures = [\"+\", \"-\"]\nmax_switches = 1\n"), "modes.max_switches", Some("max_switches")),
-        bad(tail("[modes]\nsearch = \"greedy\"\n"), "modes.search", Some("greedy")),
-        bad(tail("[modes]\nstart = \"up\"\n"), "modes.start", Some("start")),
-        bad(tail("[modes]\nmax_switches = -1\n"), "modes.max_switches", Some("max_switches")),
-        bad(tail("[modes]\nchart_hysteresis = 0\n"), "modes.chart_hysteresis", Some("chart_hysteresis")),
-        bad(tail("[modes]\nchart_hysteresis = 1.0\n"), "modes.chart_hysteresis", Some("chart_hysteresis")),
-        bad(tail("[modes]\nchart_hysteresis = -0.5\n"), "modes.chart_hysteresis", Some("chart_hysteresis")),
-        bad(tail("[modes]\nchart_hysteresis = nan\n"), "modes.chart_hysteresis", Some("chart_hysteresis")),
+        bad(
+            tail("[modes]\npostures = [\"+\"]\n"),
+            "modes.postures",
+            Some("postures"),
+        ),
+        bad(
+            tail("[modes]\npostures = [\"+\", \"-\", \"+\"]\n"),
+            "modes.postures",
+            Some("postures"),
+        ),
+        bad(
+            tail("[modes]\npostures = [\"+\", \"x\"]\n"),
+            "modes.postures[1]",
+            Some("postures"),
+        ),
+        bad(
+            tail("[modes]\npostures = [\"+\", \"-\"]\nsearch = \"exhaustive\"\n"),
+            "modes.search",
+            Some("search"),
+        ),
+        bad(
+            tail("[modes]\npostures = [\"+\", \"-\"]\nstart = \"+\"\n"),
+            "modes.start",
+            Some("start"),
+        ),
+        bad(
+            tail("[modes]\nend = \"-\"\npostures = [\"+\", \"-\"]\n"),
+            "modes.end",
+            Some("end ="),
+        ),
+        bad(
+            tail("[modes]\npostures = [\"+\", \"-\"]\nmax_switches = 1\n"),
+            "modes.max_switches",
+            Some("max_switches"),
+        ),
+        bad(
+            tail("[modes]\nsearch = \"greedy\"\n"),
+            "modes.search",
+            Some("greedy"),
+        ),
+        bad(
+            tail("[modes]\nstart = \"up\"\n"),
+            "modes.start",
+            Some("start"),
+        ),
+        bad(
+            tail("[modes]\nmax_switches = -1\n"),
+            "modes.max_switches",
+            Some("max_switches"),
+        ),
+        bad(
+            tail("[modes]\nchart_hysteresis = 0\n"),
+            "modes.chart_hysteresis",
+            Some("chart_hysteresis"),
+        ),
+        bad(
+            tail("[modes]\nchart_hysteresis = 1.0\n"),
+            "modes.chart_hysteresis",
+            Some("chart_hysteresis"),
+        ),
+        bad(
+            tail("[modes]\nchart_hysteresis = -0.5\n"),
+            "modes.chart_hysteresis",
+            Some("chart_hysteresis"),
+        ),
+        bad(
+            tail("[modes]\nchart_hysteresis = nan\n"),
+            "modes.chart_hysteresis",
+            Some("chart_hysteresis"),
+        ),
         // attitude
-        bad(tail("[[attitude]]\naxis = [0, 0, 0]\nhalf_angle_deg = 20\nwaypoint = 1\n"), "attitude[0].axis", Some("axis")),
-        bad(tail("[[attitude]]\naxis = [0, 1]\nhalf_angle_deg = 20\nwaypoint = 1\n"), "attitude[0].axis", Some("axis")),
-        bad(tail("[[attitude]]\naxis = [0, nan, 1]\nhalf_angle_deg = 20\nwaypoint = 1\n"), "attitude[0].axis", Some("axis")),
-        bad(tail("[[attitude]]\nhalf_angle_deg = 20\nwaypoint = 1\n"), "attitude[0].axis", Some("[[attitude]]")),
-        bad(tail("[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = 0\nwaypoint = 1\n"), "attitude[0].half_angle_deg", Some("half_angle_deg")),
-        bad(tail("[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = 90.5\nwaypoint = 1\n"), "attitude[0].half_angle_deg", Some("half_angle_deg")),
-        bad(tail("[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = -10\nwaypoint = 1\n"), "attitude[0].half_angle_deg", Some("half_angle_deg")),
-        bad(tail("[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = nan\nwaypoint = 1\n"), "attitude[0].half_angle_deg", Some("half_angle_deg")),
-        bad(tail("[[attitude]]\naxis = [0, 0, 1]\nwaypoint = 1\n"), "attitude[0].half_angle_deg", Some("[[attitude]]")),
-        bad(tail(&format!("{att}waypoint = 1\ntime = [0, 1]\nsamples = 3\n")), "attitude[0].time", Some("time")),
+        bad(
+            tail("[[attitude]]\naxis = [0, 0, 0]\nhalf_angle_deg = 20\nwaypoint = 1\n"),
+            "attitude[0].axis",
+            Some("axis"),
+        ),
+        bad(
+            tail("[[attitude]]\naxis = [0, 1]\nhalf_angle_deg = 20\nwaypoint = 1\n"),
+            "attitude[0].axis",
+            Some("axis"),
+        ),
+        bad(
+            tail("[[attitude]]\naxis = [0, nan, 1]\nhalf_angle_deg = 20\nwaypoint = 1\n"),
+            "attitude[0].axis",
+            Some("axis"),
+        ),
+        bad(
+            tail("[[attitude]]\nhalf_angle_deg = 20\nwaypoint = 1\n"),
+            "attitude[0].axis",
+            Some("[[attitude]]"),
+        ),
+        bad(
+            tail("[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = 0\nwaypoint = 1\n"),
+            "attitude[0].half_angle_deg",
+            Some("half_angle_deg"),
+        ),
+        bad(
+            tail("[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = 90.5\nwaypoint = 1\n"),
+            "attitude[0].half_angle_deg",
+            Some("half_angle_deg"),
+        ),
+        bad(
+            tail("[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = -10\nwaypoint = 1\n"),
+            "attitude[0].half_angle_deg",
+            Some("half_angle_deg"),
+        ),
+        bad(
+            tail("[[attitude]]\naxis = [0, 0, 1]\nhalf_angle_deg = nan\nwaypoint = 1\n"),
+            "attitude[0].half_angle_deg",
+            Some("half_angle_deg"),
+        ),
+        bad(
+            tail("[[attitude]]\naxis = [0, 0, 1]\nwaypoint = 1\n"),
+            "attitude[0].half_angle_deg",
+            Some("[[attitude]]"),
+        ),
+        bad(
+            tail(&format!("{att}waypoint = 1\ntime = [0, 1]\nsamples = 3\n")),
+            "attitude[0].time",
+            Some("time"),
+        ),
         bad(tail(att), "attitude[0]", Some("[[attitude]]")),
-        bad(tail(&format!("{att}waypoint = 3\n")), "attitude[0].waypoint", Some("waypoint = 3")),
-        bad(tail(&format!("{att}waypoint = 1\nsamples = 3\n")), "attitude[0].samples", Some("samples")),
-        bad(tail(&format!("{att}time = [1.0, 0.5]\nsamples = 3\n")), "attitude[0].time", Some("time")),
-        bad(tail(&format!("{att}time = [-0.1, 0.5]\nsamples = 3\n")), "attitude[0].time", Some("time")),
-        bad(tail(&format!("{att}time = [0.5, 2.5]\nsamples = 3\n")), "attitude[0].time", Some("time")),
-        bad(tail(&format!("{att}time = [0.5, nan]\nsamples = 3\n")), "attitude[0].time", Some("time")),
-        bad(tail(&format!("{att}time = [0.5]\nsamples = 3\n")), "attitude[0].time", Some("time")),
-        bad(tail(&format!("{att}time = [0.1, 0.5]\n")), "attitude[0].samples", Some("[[attitude]]")),
-        bad(tail(&format!("{att}time = [0.1, 0.5]\nsamples = 1\n")), "attitude[0].samples", Some("samples = 1")),
-        bad(tail(&format!("{att}waypoint = 0\n{att}time = [0.1, 0.5]\nsamples = {}\n", MAX_SAMPLES + 1)), "attitude[1].samples", Some("samples")),
+        bad(
+            tail(&format!("{att}waypoint = 3\n")),
+            "attitude[0].waypoint",
+            Some("waypoint = 3"),
+        ),
+        bad(
+            tail(&format!("{att}waypoint = 1\nsamples = 3\n")),
+            "attitude[0].samples",
+            Some("samples"),
+        ),
+        bad(
+            tail(&format!("{att}time = [1.0, 0.5]\nsamples = 3\n")),
+            "attitude[0].time",
+            Some("time"),
+        ),
+        bad(
+            tail(&format!("{att}time = [-0.1, 0.5]\nsamples = 3\n")),
+            "attitude[0].time",
+            Some("time"),
+        ),
+        bad(
+            tail(&format!("{att}time = [0.5, 2.5]\nsamples = 3\n")),
+            "attitude[0].time",
+            Some("time"),
+        ),
+        bad(
+            tail(&format!("{att}time = [0.5, nan]\nsamples = 3\n")),
+            "attitude[0].time",
+            Some("time"),
+        ),
+        bad(
+            tail(&format!("{att}time = [0.5]\nsamples = 3\n")),
+            "attitude[0].time",
+            Some("time"),
+        ),
+        bad(
+            tail(&format!("{att}time = [0.1, 0.5]\n")),
+            "attitude[0].samples",
+            Some("[[attitude]]"),
+        ),
+        bad(
+            tail(&format!("{att}time = [0.1, 0.5]\nsamples = 1\n")),
+            "attitude[0].samples",
+            Some("samples = 1"),
+        ),
+        bad(
+            tail(&format!(
+                "{att}waypoint = 0\n{att}time = [0.1, 0.5]\nsamples = {}\n",
+                MAX_SAMPLES + 1
+            )),
+            "attitude[1].samples",
+            Some("samples"),
+        ),
         // corridor
-        bad(tail(&format!("{cor}samples = 4\n").replace("[0, 1]", "[0, 2]")), "corridor[0].segments[1]", Some("segments")),
-        bad(tail(&format!("{cor}samples = 4\n").replace("[0, 1]", "[]")), "corridor[0].segments", Some("segments")),
-        bad(tail("[[corridor]]\nmin = [0, 0, 0]\nmax = [1, 1, 1]\nsamples = 4\n"), "corridor[0].segments", Some("[[corridor]]")),
-        bad(tail(&format!("{cor}samples = 4\n").replace("max = [1, 5, 3]", "max = [1, -2, 3]")), "corridor[0].max", Some("max")),
-        bad(tail(&format!("{cor}samples = 4\n").replace("min = [-1, -1, -1]", "min = [-1, -1]")), "corridor[0].min", Some("min")),
-        bad(tail(&format!("{cor}samples = 4\n").replace("min = [-1, -1, -1]", "min = [-1, -inf, -1]")), "corridor[0].min", Some("min")),
-        bad(tail(&format!("{cor}samples = 4\n").replace("max = [1, 5, 3]\n", "")), "corridor[0].max", Some("[[corridor]]")),
+        bad(
+            tail(&format!("{cor}samples = 4\n").replace("[0, 1]", "[0, 2]")),
+            "corridor[0].segments[1]",
+            Some("segments"),
+        ),
+        bad(
+            tail(&format!("{cor}samples = 4\n").replace("[0, 1]", "[]")),
+            "corridor[0].segments",
+            Some("segments"),
+        ),
+        bad(
+            tail("[[corridor]]\nmin = [0, 0, 0]\nmax = [1, 1, 1]\nsamples = 4\n"),
+            "corridor[0].segments",
+            Some("[[corridor]]"),
+        ),
+        bad(
+            tail(&format!("{cor}samples = 4\n").replace("max = [1, 5, 3]", "max = [1, -2, 3]")),
+            "corridor[0].max",
+            Some("max"),
+        ),
+        bad(
+            tail(&format!("{cor}samples = 4\n").replace("min = [-1, -1, -1]", "min = [-1, -1]")),
+            "corridor[0].min",
+            Some("min"),
+        ),
+        bad(
+            tail(
+                &format!("{cor}samples = 4\n")
+                    .replace("min = [-1, -1, -1]", "min = [-1, -inf, -1]"),
+            ),
+            "corridor[0].min",
+            Some("min"),
+        ),
+        bad(
+            tail(&format!("{cor}samples = 4\n").replace("max = [1, 5, 3]\n", "")),
+            "corridor[0].max",
+            Some("[[corridor]]"),
+        ),
         bad(tail(cor), "corridor[0].samples", Some("[[corridor]]")),
-        bad(tail(&format!("{cor}samples = 1\n")), "corridor[0].samples", Some("samples = 1")),
-        bad(tail(&format!("{cor}samples = -3\n")), "corridor[0].samples", Some("samples = -3")),
+        bad(
+            tail(&format!("{cor}samples = 1\n")),
+            "corridor[0].samples",
+            Some("samples = 1"),
+        ),
+        bad(
+            tail(&format!("{cor}samples = -3\n")),
+            "corridor[0].samples",
+            Some("samples = -3"),
+        ),
         // window
-        bad(tail(&format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n").replace("waypoint = 1", "waypoint = 0")), "window[0].waypoint", Some("waypoint = 0")),
-        bad(tail(&format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n").replace("waypoint = 1", "waypoint = 2")), "window[0].waypoint", Some("waypoint = 2")),
-        bad(tail(&format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n").replace("waypoint = 1", "waypoint = 7")), "window[0].waypoint", Some("waypoint = 7")),
-        bad(tail(&format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n").replace("[1, 0, 0]", "[0, 0, 0]")), "window[0].narrow_axis", Some("narrow_axis")),
-        bad(tail(&format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n").replace("half_angle_deg = 10", "half_angle_deg = 0")), "window[0].half_angle_deg", Some("half_angle_deg")),
-        bad(tail(&format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n").replace("half_angle_deg = 10", "half_angle_deg = 95")), "window[0].half_angle_deg", Some("half_angle_deg")),
-        bad(tail(&format!("{win}before = -0.1\nafter = 0.1\nsamples = 2\n")), "window[0].before", Some("before")),
-        bad(tail(&format!("{win}before = 0.1\nafter = -0.1\nsamples = 2\n")), "window[0].after", Some("after")),
-        bad(tail(&format!("{win}before = 1.2\nafter = 0.1\nsamples = 2\n")), "window[0].before", Some("before")),
-        bad(tail(&format!("{win}before = 0.1\nafter = 1.2\nsamples = 2\n")), "window[0].after", Some("after")),
-        bad(tail(&format!("{win}after = 0.1\nsamples = 2\n")), "window[0].before", Some("[[window]]")),
-        bad(tail(&format!("{win}before = 0.1\nafter = 0.1\n")), "window[0].samples", Some("[[window]]")),
-        bad(tail(&format!("{win}before = 0.1\nafter = 0.1\nsamples = 0\n")), "window[0].samples", Some("samples = 0")),
+        bad(
+            tail(
+                &format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n")
+                    .replace("waypoint = 1", "waypoint = 0"),
+            ),
+            "window[0].waypoint",
+            Some("waypoint = 0"),
+        ),
+        bad(
+            tail(
+                &format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n")
+                    .replace("waypoint = 1", "waypoint = 2"),
+            ),
+            "window[0].waypoint",
+            Some("waypoint = 2"),
+        ),
+        bad(
+            tail(
+                &format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n")
+                    .replace("waypoint = 1", "waypoint = 7"),
+            ),
+            "window[0].waypoint",
+            Some("waypoint = 7"),
+        ),
+        bad(
+            tail(
+                &format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n")
+                    .replace("[1, 0, 0]", "[0, 0, 0]"),
+            ),
+            "window[0].narrow_axis",
+            Some("narrow_axis"),
+        ),
+        bad(
+            tail(
+                &format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n")
+                    .replace("half_angle_deg = 10", "half_angle_deg = 0"),
+            ),
+            "window[0].half_angle_deg",
+            Some("half_angle_deg"),
+        ),
+        bad(
+            tail(
+                &format!("{win}before = 0.1\nafter = 0.1\nsamples = 2\n")
+                    .replace("half_angle_deg = 10", "half_angle_deg = 95"),
+            ),
+            "window[0].half_angle_deg",
+            Some("half_angle_deg"),
+        ),
+        bad(
+            tail(&format!("{win}before = -0.1\nafter = 0.1\nsamples = 2\n")),
+            "window[0].before",
+            Some("before"),
+        ),
+        bad(
+            tail(&format!("{win}before = 0.1\nafter = -0.1\nsamples = 2\n")),
+            "window[0].after",
+            Some("after"),
+        ),
+        bad(
+            tail(&format!("{win}before = 1.2\nafter = 0.1\nsamples = 2\n")),
+            "window[0].before",
+            Some("before"),
+        ),
+        bad(
+            tail(&format!("{win}before = 0.1\nafter = 1.2\nsamples = 2\n")),
+            "window[0].after",
+            Some("after"),
+        ),
+        bad(
+            tail(&format!("{win}after = 0.1\nsamples = 2\n")),
+            "window[0].before",
+            Some("[[window]]"),
+        ),
+        bad(
+            tail(&format!("{win}before = 0.1\nafter = 0.1\n")),
+            "window[0].samples",
+            Some("[[window]]"),
+        ),
+        bad(
+            tail(&format!("{win}before = 0.1\nafter = 0.1\nsamples = 0\n")),
+            "window[0].samples",
+            Some("samples = 0"),
+        ),
         // bench
-        bad(tail("[bench]\nsequences = [[\"+\", \"-\"], [\"+\"]]\n"), "bench.sequences[1]", Some("sequences")),
-        bad(tail("[bench]\nsequences = [\n  [\"+\", \"-\"],\n  [\"+\", \"*\"],\n]\n"), "bench.sequences[1][1]", Some("\"*\"")),
-        bad(tail("[bench]\nsequences = [\"+\", \"-\"]\n"), "bench.sequences[0]", Some("sequences")),
+        bad(
+            tail("[bench]\nsequences = [[\"+\", \"-\"], [\"+\"]]\n"),
+            "bench.sequences[1]",
+            Some("sequences"),
+        ),
+        bad(
+            tail("[bench]\nsequences = [\n  [\"+\", \"-\"],\n  [\"+\", \"*\"],\n]\n"),
+            "bench.sequences[1][1]",
+            Some("\"*\""),
+        ),
+        bad(
+            tail("[bench]\nsequences = [\"+\", \"-\"]\n"),
+            "bench.sequences[0]",
+            Some("sequences"),
+        ),
     ]
 }
 
@@ -430,7 +1000,9 @@ fn line_containing(text: &str, needle: &str) -> usize {
     if let Some(n) = text.lines().position(|l| l.starts_with(needle)) {
         return n + 1;
     }
-    let pos = text.find(needle).unwrap_or_else(|| panic!("needle {needle:?} not in\n{text}"));
+    let pos = text
+        .find(needle)
+        .unwrap_or_else(|| panic!("needle {needle:?} not in\n{text}"));
     text[..pos].matches('\n').count() + 1
 }
 
@@ -478,23 +1050,44 @@ fn every_bad_input_names_file_key_and_line() {
             }
         }
     }
-    assert!(failures.is_empty(), "{} of {} cases failed:\n{}", failures.len(), cases.len(), failures.join("\n\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases failed:\n{}",
+        failures.len(),
+        cases.len(),
+        failures.join("\n\n")
+    );
 }
 
 #[test]
 fn messages_say_what_was_expected_and_found() {
     let e = parse_problem(&top("gravity = nan\n"), "f.toml").unwrap_err();
-    assert_eq!(e.to_string(), "f.toml: line 2: gravity: a finite number, found NaN");
+    assert_eq!(
+        e.to_string(),
+        "f.toml: line 2: gravity: a finite number, found NaN"
+    );
     let e = parse_problem(&tail("[vehicle]\nmass = -1\n"), "f.toml").unwrap_err();
-    assert_eq!(e.to_string(), "f.toml: line 11: vehicle.mass: a number > 0, found -1");
+    assert_eq!(
+        e.to_string(),
+        "f.toml: line 11: vehicle.mass: a number > 0, found -1"
+    );
     let e = parse_problem(&top("gravity = \"g\"\n"), "f.toml").unwrap_err();
-    assert!(e.expected.contains("string") && e.expected.contains("number"), "{e}");
+    assert!(
+        e.expected.contains("string") && e.expected.contains("number"),
+        "{e}"
+    );
     let e = parse_problem(&tail("[modes]\nsearch = \"greedy\"\n"), "f.toml").unwrap_err();
-    assert!(e.expected.contains("greedy") && e.expected.contains("exhaustive"), "{e}");
+    assert!(
+        e.expected.contains("greedy") && e.expected.contains("exhaustive"),
+        "{e}"
+    );
     let e = parse_problem(&tail("[[window]]\nwaypoint = 1\nnarrow_axis = [1, 0, 0]\nhalf_angle_deg = 10\nbefore = 0.1\nafter = 0.1\nsamples = 2\nwidth = 1\n"), "f.toml").unwrap_err();
     assert!(e.expected.contains("unknown field `width`"), "{e}");
     let e = parse_problem("format = 1\n[timing]\nnominal_speed = 1\n", "f.toml").unwrap_err();
-    assert_eq!(e.to_string(), "f.toml: waypoints: at least 2 waypoints ([[waypoints]] tables), found 0");
+    assert_eq!(
+        e.to_string(),
+        "f.toml: waypoints: at least 2 waypoints ([[waypoints]] tables), found 0"
+    );
 }
 
 #[test]
@@ -505,40 +1098,115 @@ fn validate_checks_problems_built_in_code() {
 
     let one = Problem::new("code", wps[..1].to_vec(), Timing::NominalSpeed(1.0));
     let e = one.validate("<memory>").unwrap_err();
-    assert_eq!((e.file.as_str(), e.key.as_str(), e.line), ("<memory>", "waypoints", None));
+    assert_eq!(
+        (e.file.as_str(), e.key.as_str(), e.line),
+        ("<memory>", "waypoints", None)
+    );
 
     let mut p = good.clone();
-    p.attitude.push(AttitudeConstraint { axis: [0.0, 0.0, 2.0], half_angle: 0.1, when: AttitudeWhen::Waypoint(0) });
-    assert_eq!(validate(&p, "<memory>").unwrap_err().key, "attitude[0].axis", "axes must be unit vectors");
+    p.attitude.push(AttitudeConstraint {
+        axis: [0.0, 0.0, 2.0],
+        half_angle: 0.1,
+        when: AttitudeWhen::Waypoint(0),
+    });
+    assert_eq!(
+        validate(&p, "<memory>").unwrap_err().key,
+        "attitude[0].axis",
+        "axes must be unit vectors"
+    );
     p.attitude[0].axis = [0.0, 0.0, 1.0];
     assert_eq!(validate(&p, "<memory>"), Ok(()));
     p.attitude[0].half_angle = 1.6;
-    assert_eq!(validate(&p, "<memory>").unwrap_err().key, "attitude[0].half_angle_deg");
+    assert_eq!(
+        validate(&p, "<memory>").unwrap_err().key,
+        "attitude[0].half_angle_deg"
+    );
     p.attitude[0].half_angle = std::f64::consts::FRAC_PI_2;
     assert_eq!(validate(&p, "<memory>"), Ok(()));
-    p.attitude[0].when = AttitudeWhen::Interval { t0: 0.0, t1: 1.0, samples: 1 };
-    assert_eq!(validate(&p, "<memory>").unwrap_err().key, "attitude[0].samples");
+    p.attitude[0].when = AttitudeWhen::Interval {
+        t0: 0.0,
+        t1: 1.0,
+        samples: 1,
+    };
+    assert_eq!(
+        validate(&p, "<memory>").unwrap_err().key,
+        "attitude[0].samples"
+    );
 
     let mut p = good.clone();
     p.modes = Modes::Fixed(vec![]);
     assert_eq!(validate(&p, "<memory>").unwrap_err().key, "modes.postures");
     let mut p = good.clone();
     p.bench.sequences = vec![vec![P, M]];
-    assert_eq!(validate(&p, "<memory>").unwrap_err().key, "bench.sequences[0]");
+    assert_eq!(
+        validate(&p, "<memory>").unwrap_err().key,
+        "bench.sequences[0]"
+    );
     let mut p = good.clone();
-    p.windows.push(Window { waypoint: 1, narrow_axis: [1.0, 0.0, 0.0], half_angle: 0.2, before: 0.1, after: 0.0, samples: 1 });
-    assert_eq!(validate(&p, "<memory>").unwrap_err().key, "window[0].waypoint", "2 waypoints have no interior one");
+    p.windows.push(Window {
+        waypoint: 1,
+        narrow_axis: [1.0, 0.0, 0.0],
+        half_angle: 0.2,
+        before: 0.1,
+        after: 0.0,
+        samples: 1,
+    });
+    assert_eq!(
+        validate(&p, "<memory>").unwrap_err().key,
+        "window[0].waypoint",
+        "2 waypoints have no interior one"
+    );
     let mut p = good;
     p.timing = Timing::Durations(vec![f64::NAN]);
-    assert_eq!(validate(&p, "<memory>").unwrap_err().key, "timing.durations[0]");
+    assert_eq!(
+        validate(&p, "<memory>").unwrap_err().key,
+        "timing.durations[0]"
+    );
 }
 
 /// Pieces that are likely to break a file in interesting ways.
 const SNIPPETS: &[&str] = &[
-    "nan", "-inf", "inf", "1e308", "-1e308", "1e-320", "0", "-1", "0.0", "\"x\"", "\"+\"", "\"-\"", "[", "]",
-    "[]", "[[", "]]", "=", ",", "\n", "#", "\"", "true", "1979-05-27", "{}", "[[window]]\n", "[[attitude]]\n",
-    "[modes]\n", "[bench]\n", "samples = 0\n", "waypoint = 9\n", "postures = [\"+\"]\n", "99999999999999999999",
-    "\u{e9}", "\u{1F600}", "'", "\"\"\"", "\t", "\r\n", "0x10", "+1",
+    "nan",
+    "-inf",
+    "inf",
+    "1e308",
+    "-1e308",
+    "1e-320",
+    "0",
+    "-1",
+    "0.0",
+    "\"x\"",
+    "\"+\"",
+    "\"-\"",
+    "[",
+    "]",
+    "[]",
+    "[[",
+    "]]",
+    "=",
+    ",",
+    "\n",
+    "#",
+    "\"",
+    "true",
+    "1979-05-27",
+    "{}",
+    "[[window]]\n",
+    "[[attitude]]\n",
+    "[modes]\n",
+    "[bench]\n",
+    "samples = 0\n",
+    "waypoint = 9\n",
+    "postures = [\"+\"]\n",
+    "99999999999999999999",
+    "\u{e9}",
+    "\u{1F600}",
+    "'",
+    "\"\"\"",
+    "\t",
+    "\r\n",
+    "0x10",
+    "+1",
 ];
 
 fn check_outcome(text: &str) -> Result<(), TestCaseError> {
@@ -555,7 +1223,12 @@ fn check_outcome(text: &str) -> Result<(), TestCaseError> {
             prop_assert_eq!(e.file.as_str(), "fuzz/p.toml");
             prop_assert!(!e.key.is_empty() && !e.expected.is_empty());
             if let Some(l) = e.line {
-                prop_assert!(l >= 1 && l <= text.lines().count() + 1, "line {} of {}", l, text.lines().count());
+                prop_assert!(
+                    l >= 1 && l <= text.lines().count() + 1,
+                    "line {} of {}",
+                    l,
+                    text.lines().count()
+                );
             }
             let _ = e.to_string();
         }
