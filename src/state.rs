@@ -1,7 +1,27 @@
 //! Full state and inputs from the flat outputs: attitude (eqs. 8-12), body rates and
 //! accelerations, thrust, moments (eq. 2) and signed rotor speeds (eq. 3, errata 2).
+//!
+//! Everything is computed with second-order jets (exact derivatives, no finite differences):
+//! `b3` from [`ThrustAxis::b3_jet`], `psi` from the yaw piece, then
+//! `q = q_abc,chart(b3) (x) q_psi(psi)` (Hamilton, body to world) and
+//!
+//! ```text
+//!     w  = 2 vec(conj(q) (x) q')          (q' = q (x) [0, w] / 2)
+//!     w' = 2 vec(conj(q) (x) q'')         (conj(q') (x) q' is real)
+//!     m  = I w' + w x I w                 (eq. 2)
+//!     f  = F . b3 = eta |F|               (signed; 0 at a posture switch)
+//! ```
+//!
+//! and the rotor speeds from the inverse of the allocation `A` (spec; errata 2):
+//! `S13 = (f/kf + m3/km)/2`, `S24 = (f/kf - m3/km)/2`, `u1 = (S13 - m2/(kf L))/2`,
+//! `u3 = (S13 + m2/(kf L))/2`, `u2 = (S24 + m1/(kf L))/2`, `u4 = (S24 - m1/(kf L))/2`,
+//! `s_i = sgn(u_i) sqrt(|u_i|)`.
 
-use crate::mode::Mode;
+use crate::jet::{Jet, QuatJ, Vec3J};
+use crate::mode::{Chart, Mode};
+use crate::poly::Segment;
+use crate::problem::Vehicle;
+use crate::thrust::ThrustAxis;
 
 /// Everything the output format samples at one instant.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,4 +54,353 @@ pub struct State {
     pub moments: [f64; 3],
     /// rad/s, signed rotor speeds.
     pub rotor_speeds: [f64; 4],
+}
+
+/// The Hopf-chart map `q_abc` (eq. 10 corrected by errata 1, eq. 11) on jets.
+/// N: `[1+c, -b, a, 0] / sqrt(2(1+c))`; S: `[-b, 1-c, 0, a] / sqrt(2(1-c))`.
+#[inline]
+pub fn q_abc<const N: usize>(b3: &Vec3J<N>, chart: Chart) -> QuatJ<N> {
+    let [a, b, c] = *b3;
+    let zero = Jet::constant(0.0);
+    match chart {
+        Chart::N => {
+            let w = c + 1.0;
+            let s = (w * 2.0).sqrt().recip();
+            [w * s, -(b * s), a * s, zero]
+        }
+        Chart::S => {
+            let w = -c + 1.0;
+            let s = (w * 2.0).sqrt().recip();
+            [-(b * s), w * s, zero, a * s]
+        }
+    }
+}
+
+/// `q_psi = [cos(psi/2), 0, 0, sin(psi/2)]` (eq. 12) on jets.
+#[inline]
+pub fn q_psi<const N: usize>(psi: Jet<N>) -> QuatJ<N> {
+    let (s, c) = (psi * 0.5).sin_cos();
+    let zero = Jet::constant(0.0);
+    [c, zero, zero, s]
+}
+
+/// `q = q_abc,chart(b3) (x) q_psi(psi)` (eqs. 8-9) on jets.
+#[inline]
+pub fn attitude<const N: usize>(b3: &Vec3J<N>, psi: Jet<N>, chart: Chart) -> QuatJ<N> {
+    // q_psi has only w and z parts: the product simplifies.
+    let p = q_abc(b3, chart);
+    let (s, c) = (psi * 0.5).sin_cos();
+    [
+        p[0] * c - p[3] * s,
+        p[1] * c + p[2] * s,
+        p[2] * c - p[1] * s,
+        p[0] * s + p[3] * c,
+    ]
+}
+
+/// Body angular velocity and acceleration from a second-order jet of the attitude:
+/// `w = 2 vec(conj(q) q')`, `w' = 2 vec(conj(q) q'')`.
+#[inline]
+pub fn body_rates(q: &QuatJ<3>) -> ([f64; 3], [f64; 3]) {
+    // q' = c[1], q'' = 2 c[2] (normalised Taylor coefficients).
+    let q0 = [q[0].c[0], q[1].c[0], q[2].c[0], q[3].c[0]];
+    let q1 = [q[0].c[1], q[1].c[1], q[2].c[1], q[3].c[1]];
+    let q2 = [
+        2.0 * q[0].c[2],
+        2.0 * q[1].c[2],
+        2.0 * q[2].c[2],
+        2.0 * q[3].c[2],
+    ];
+    let w = qvec_conj_mul(q0, q1);
+    let dw = qvec_conj_mul(q0, q2);
+    (
+        [2.0 * w[0], 2.0 * w[1], 2.0 * w[2]],
+        [2.0 * dw[0], 2.0 * dw[1], 2.0 * dw[2]],
+    )
+}
+
+/// Vector part of `conj(p) (x) r`.
+#[inline]
+fn qvec_conj_mul(p: [f64; 4], r: [f64; 4]) -> [f64; 3] {
+    let [pw, px, py, pz] = p;
+    let [rw, rx, ry, rz] = r;
+    // conj(p) = [pw, -px, -py, -pz]
+    [
+        pw * rx - px * rw - py * rz + pz * ry,
+        pw * ry + px * rz - py * rw - pz * rx,
+        pw * rz - px * ry + py * rx - pz * rw,
+    ]
+}
+
+/// Moments `m = I w' + w x I w` (eq. 2), body frame, N m.
+#[inline]
+pub fn moments(inertia: [f64; 3], w: [f64; 3], dw: [f64; 3]) -> [f64; 3] {
+    let iw = [inertia[0] * w[0], inertia[1] * w[1], inertia[2] * w[2]];
+    [
+        inertia[0] * dw[0] + w[1] * iw[2] - w[2] * iw[1],
+        inertia[1] * dw[1] + w[2] * iw[0] - w[0] * iw[2],
+        inertia[2] * dw[2] + w[0] * iw[1] - w[1] * iw[0],
+    ]
+}
+
+/// Signed rotor speeds from the net thrust and moments (inverse of the spec's allocation).
+#[inline]
+pub fn rotor_speeds(vehicle: &Vehicle, f: f64, m: [f64; 3]) -> [f64; 4] {
+    let kf = vehicle.k_f;
+    let kfl = kf * vehicle.arm_length;
+    let km = vehicle.k_m;
+    let s13 = 0.5 * (f / kf + m[2] / km);
+    let s24 = 0.5 * (f / kf - m[2] / km);
+    let u = [
+        0.5 * (s13 - m[1] / kfl),
+        0.5 * (s24 + m[0] / kfl),
+        0.5 * (s13 + m[1] / kfl),
+        0.5 * (s24 - m[0] / kfl),
+    ];
+    u.map(|ui| ui.signum() * ui.abs().sqrt())
+}
+
+/// The allocation of the spec, `[m1, m2, m3, f] = A [sgn(s_i) s_i^2]`.
+pub fn allocate(vehicle: &Vehicle, s: [f64; 4]) -> ([f64; 3], f64) {
+    let kf = vehicle.k_f;
+    let kfl = kf * vehicle.arm_length;
+    let km = vehicle.k_m;
+    let u = s.map(|si| si * si.abs());
+    (
+        [
+            kfl * (u[1] - u[3]),
+            kfl * (u[2] - u[0]),
+            km * (u[0] - u[1] + u[2] - u[3]),
+        ],
+        kf * (u[0] + u[1] + u[2] + u[3]),
+    )
+}
+
+/// The rotational part of a state: what the flyability check needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rotational {
+    /// [w, x, y, z].
+    pub quaternion: [f64; 4],
+    /// rad/s, body.
+    pub angular_velocity: [f64; 3],
+    /// rad/s^2, body.
+    pub angular_acceleration: [f64; 3],
+    /// N, signed.
+    pub thrust: f64,
+    /// N m.
+    pub moments: [f64; 3],
+    /// rad/s, signed.
+    pub rotor_speeds: [f64; 4],
+}
+
+/// Attitude, rates, thrust, moments and rotor speeds at local time `tau` of a segment with
+/// thrust axis `axis`, given the second-order yaw jet and its chart.
+#[inline]
+pub fn rotational(
+    axis: &ThrustAxis,
+    tau: f64,
+    psi: Jet<3>,
+    chart: Chart,
+    vehicle: &Vehicle,
+) -> Rotational {
+    let b3 = axis.b3_jet::<3>(tau);
+    let q = attitude(&b3, psi, chart);
+    let (w, dw) = body_rates(&q);
+    let m = moments(vehicle.inertia, w, dw);
+    let f = axis.net_thrust(tau);
+    Rotational {
+        quaternion: [q[0].c[0], q[1].c[0], q[2].c[0], q[3].c[0]],
+        angular_velocity: w,
+        angular_acceleration: dw,
+        thrust: f,
+        moments: m,
+        rotor_speeds: rotor_speeds(vehicle, f, m),
+    }
+}
+
+/// The full state at global time `t` on `segment` (local time `tau`), chart and yaw jet given.
+pub fn full_state(
+    t: f64,
+    segment: &Segment,
+    axis: &ThrustAxis,
+    tau: f64,
+    psi: Jet<3>,
+    chart: Chart,
+    vehicle: &Vehicle,
+) -> State {
+    let r = rotational(axis, tau, psi, chart, vehicle);
+    State {
+        t,
+        mode: Mode {
+            posture: segment.posture,
+            chart,
+        },
+        position: segment.derivative(0, tau),
+        velocity: segment.derivative(1, tau),
+        acceleration: segment.derivative(2, tau),
+        jerk: segment.derivative(3, tau),
+        snap: segment.derivative(4, tau),
+        yaw: psi.c[0],
+        quaternion: r.quaternion,
+        angular_velocity: r.angular_velocity,
+        angular_acceleration: r.angular_acceleration,
+        thrust: r.thrust,
+        moments: r.moments,
+        rotor_speeds: r.rotor_speeds,
+    }
+}
+
+/// Rotation matrix of a unit quaternion (body to world), `R(q) v`.
+pub fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    let [w, x, y, z] = q;
+    [
+        (1.0 - 2.0 * (y * y + z * z)) * v[0]
+            + 2.0 * (x * y - w * z) * v[1]
+            + 2.0 * (x * z + w * y) * v[2],
+        2.0 * (x * y + w * z) * v[0]
+            + (1.0 - 2.0 * (x * x + z * z)) * v[1]
+            + 2.0 * (y * z - w * x) * v[2],
+        2.0 * (x * z - w * y) * v[0]
+            + 2.0 * (y * z + w * x) * v[1]
+            + (1.0 - 2.0 * (x * x + y * y)) * v[2],
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+    }
+
+    fn unit(seed: &mut u64) -> [f64; 3] {
+        loop {
+            let v = [
+                2.0 * lcg(seed) - 1.0,
+                2.0 * lcg(seed) - 1.0,
+                2.0 * lcg(seed) - 1.0,
+            ];
+            let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            if n > 0.1 && n < 1.0 {
+                return [v[0] / n, v[1] / n, v[2] / n];
+            }
+        }
+    }
+
+    fn consts(v: [f64; 3]) -> Vec3J<1> {
+        v.map(Jet::constant)
+    }
+
+    #[test]
+    fn charts_map_e3_to_b3_and_differ_by_the_yaw_reset() {
+        let mut seed = 7u64;
+        for _ in 0..200 {
+            let b3 = unit(&mut seed);
+            let psi = 6.0 * lcg(&mut seed) - 3.0;
+            let jet = consts(b3);
+            let qn = crate::jet::values(&attitude(&jet, Jet::constant(psi), Chart::N));
+            let reset = 2.0 * b3[0].atan2(b3[1]);
+            let qs = crate::jet::values(&attitude(&jet, Jet::constant(psi + reset), Chart::S));
+            for q in [qn, qs] {
+                let r = rotate(q, [0.0, 0.0, 1.0]);
+                for i in 0..3 {
+                    assert!((r[i] - b3[i]).abs() < 1e-12, "R(q) e3 != b3");
+                }
+            }
+            // errata check: equal up to sign
+            let same = (0..4).all(|i| (qn[i] - qs[i]).abs() < 1e-12);
+            let opp = (0..4).all(|i| (qn[i] + qs[i]).abs() < 1e-12);
+            assert!(same || opp, "reset (16) fails: {qn:?} {qs:?} b3 {b3:?}");
+            // the other sign of the reset does not work (unless the reset is ~0 mod 2 pi)
+            let qs_wrong =
+                crate::jet::values(&attitude(&jet, Jet::constant(psi - reset), Chart::S));
+            let sw = (0..4).all(|i| (qn[i] - qs_wrong[i]).abs() < 1e-6);
+            let ow = (0..4).all(|i| (qn[i] + qs_wrong[i]).abs() < 1e-6);
+            if (reset.sin()).abs() > 1e-3 {
+                assert!(!(sw || ow));
+            }
+        }
+    }
+
+    #[test]
+    fn printed_north_chart_is_wrong() {
+        // The transcription [1+c, a, -b, 0]/sqrt(2(1+c)) does not map e3 to b3 (errata 1).
+        let b3: [f64; 3] = [0.48, 0.6, 0.64];
+        let c = b3[2];
+        let s = (2.0 * (1.0 + c)).sqrt();
+        let q = [(1.0 + c) / s, b3[0] / s, -b3[1] / s, 0.0];
+        let r = rotate(q, [0.0, 0.0, 1.0]);
+        assert!((r[0] - b3[0]).abs() > 0.1 || (r[1] - b3[1]).abs() > 0.1);
+    }
+
+    #[test]
+    fn allocation_inverse_reproduces_thrust_and_moments() {
+        let v = Vehicle::crazyflie2();
+        let mut seed = 3u64;
+        for _ in 0..100 {
+            let f = 0.6 * lcg(&mut seed) - 0.3;
+            let m = [
+                1e-3 * (lcg(&mut seed) - 0.5),
+                1e-3 * (lcg(&mut seed) - 0.5),
+                1e-4 * (lcg(&mut seed) - 0.5),
+            ];
+            let s = rotor_speeds(&v, f, m);
+            let (m2, f2) = allocate(&v, s);
+            assert!((f2 - f).abs() < 1e-12 * (1.0 + f.abs()) + 1e-15);
+            for i in 0..3 {
+                assert!((m2[i] - m[i]).abs() < 1e-12 * m[i].abs().max(1e-6));
+            }
+        }
+        // hover: all four rotors equal, positive
+        let s = rotor_speeds(&v, v.mass * 9.81, [0.0; 3]);
+        let e = (v.mass * 9.81 / (4.0 * v.k_f)).sqrt();
+        for si in s {
+            assert!((si - e).abs() < 1e-9 * e);
+        }
+        // inverted: negative
+        let s = rotor_speeds(&v, -v.mass * 9.81, [0.0; 3]);
+        assert!(s.iter().all(|&x| (x + e).abs() < 1e-9 * e));
+    }
+
+    #[test]
+    fn body_rates_match_finite_differences_of_the_attitude() {
+        // b3(t) and psi(t) explicit smooth functions; compare w, w' with FD of q(t).
+        let b3_at = |t: f64| -> Vec3J<3> {
+            let x = Jet::<3>::variable(t);
+            let a = (x * 1.3).sin();
+            let b = (x * 0.7 + 0.2).cos() * 0.8;
+            let c = x * 0.5 - 0.9; // passes through -1 < c < 1 region
+            let n = (a * a + b * b + c * c).sqrt();
+            [a / n, b / n, c / n]
+        };
+        let psi_at = |t: f64| Jet::<3>::variable(t) * 0.9 + 0.3;
+        for chart in [Chart::N, Chart::S] {
+            for &t in &[0.3, 1.1, 2.2] {
+                let q = attitude(&b3_at(t), psi_at(t), chart);
+                let (w, dw) = body_rates(&q);
+                let h = 1e-4;
+                let qv = |t: f64| crate::jet::values(&attitude(&b3_at(t), psi_at(t), chart));
+                let (qm, q0, qp) = (qv(t - h), qv(t), qv(t + h));
+                let dq: Vec<f64> = (0..4).map(|i| (qp[i] - qm[i]) / (2.0 * h)).collect();
+                let wfd = qvec_conj_mul(q0, [dq[0], dq[1], dq[2], dq[3]]).map(|x| 2.0 * x);
+                for i in 0..3 {
+                    assert!((w[i] - wfd[i]).abs() < 1e-6, "{chart:?} w {w:?} {wfd:?}");
+                }
+                // w' vs FD of w
+                let wv = |t: f64| body_rates(&attitude(&b3_at(t), psi_at(t), chart)).0;
+                let (wm, wp) = (wv(t - h), wv(t + h));
+                for i in 0..3 {
+                    let fd = (wp[i] - wm[i]) / (2.0 * h);
+                    assert!(
+                        (dw[i] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                        "{chart:?} dw {dw:?} {fd} {i} t {t}"
+                    );
+                }
+            }
+        }
+    }
 }
