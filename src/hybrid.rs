@@ -88,8 +88,8 @@ impl HybridTrajectory {
                 j,
             )?);
         }
-        let charts = chart_intervals(&axes, &knots, problem.chart_hysteresis)?;
-        let yaw = yaw_pass(problem, &knots, &charts, &axes)?;
+        let mut charts = chart_intervals(&axes, &knots, problem.chart_hysteresis)?;
+        let yaw = yaw_pass(problem, &knots, &mut charts, &axes)?;
         Ok(HybridTrajectory {
             gravity: problem.gravity,
             vehicle: problem.vehicle.clone(),

@@ -67,18 +67,63 @@ pub fn reset_offsets(
     }
 }
 
+/// A chart switch closer than this fraction of the adjacent segments' durations to an
+/// interior waypoint knot would make a short yaw piece (an ill-conditioned yaw solve: the
+/// knot-derivative system degrades like (piece / segment)^-7). See [`yaw_pass`].
+pub const NEAR_KNOT_FRACTION: f64 = 0.05;
+
+/// Largest |c| at a waypoint for a chart switch to be moved onto it (both charts are regular
+/// well inside |c| < 1).
+const SNAP_MAX_ABS_C: f64 = 0.95;
+
 /// Runs the yaw pass. `knots` are the waypoint instants, `charts` the chart intervals and
 /// `axes` the segments' thrust axes.
+///
+/// Near-knot rule: when a chart switch lies within [`NEAR_KNOT_FRACTION`] of the adjacent
+/// segment durations from an interior waypoint knot (and not on it),
+/// - a waypoint without a yaw value is not made a yaw knot (the yaw is one polynomial across
+///   it; the chart switch stays exactly on the guard);
+/// - a waypoint with a yaw value keeps its knot and the chart switch is moved onto it
+///   (`charts` is updated; the guard value is then missed by about `|c'|` times the shift),
+///   provided `|c| <= 0.95` there; otherwise the short piece is kept.
+///
+/// The knot-derivative solve is [`KnotSystem`]; when it reports a singular system (its pivot
+/// test rejects strongly disparate piece durations) a dense, Jacobi-scaled, fully pivoted
+/// solve of the same program is used instead.
 pub fn yaw_pass(
     problem: &Problem,
     knots: &[f64],
-    charts: &[ChartInterval],
+    charts: &mut [ChartInterval],
     axes: &[ThrustAxis],
 ) -> Result<Vec<YawPiece>, PlanError> {
+    let nk = knots.len();
+    let mut keep_wp = vec![true; nk];
+    for s in 1..charts.len() {
+        let t = charts[s].start;
+        for i in 1..nk.saturating_sub(1) {
+            let tw = knots[i];
+            let reach = NEAR_KNOT_FRACTION * (tw - knots[i - 1]).min(knots[i + 1] - tw);
+            let d = (t - tw).abs();
+            if d <= KNOT_MERGE || d >= reach {
+                continue;
+            }
+            if problem.waypoints[i].yaw.is_none() {
+                keep_wp[i] = false;
+            } else {
+                let c = crate::charts::vertical_component(axes, knots, tw);
+                let inside = charts[s - 1].start < tw && tw < charts[s].end;
+                if c.abs() <= SNAP_MAX_ABS_C && inside {
+                    charts[s - 1].end = tw;
+                    charts[s].start = tw;
+                }
+            }
+        }
+    }
     // Yaw knots: (time, waypoint index if any, chart switch (from, to) if any).
     let mut yk: Vec<(f64, Option<usize>, Option<(Chart, Chart)>)> = knots
         .iter()
         .enumerate()
+        .filter(|(i, _)| keep_wp[*i])
         .map(|(i, &t)| (t, Some(i), None))
         .collect();
     for w in charts.windows(2) {
@@ -123,9 +168,12 @@ pub fn yaw_pass(
         fixed[n - 1][d] = true;
         values[n - 1][d] = 0.0;
     }
-    let sys = KnotSystem::new(&durations, &fixed)
-        .ok_or_else(|| PlanError::Flatness("yaw pass: singular minimum-snap system".to_string()))?;
-    let (left, _cost) = sys.solve(&values, &offsets);
+    let left = match KnotSystem::new(&durations, &fixed) {
+        Some(sys) => sys.solve(&values, &offsets).0,
+        None => dense_knot_solve(&durations, &fixed, &values, &offsets).ok_or_else(|| {
+            PlanError::Flatness("yaw pass: singular minimum-snap system".to_string())
+        })?,
+    };
     let mut pieces = Vec::with_capacity(n - 1);
     for k in 0..n - 1 {
         let mut d0 = left[k];
@@ -148,6 +196,122 @@ pub fn yaw_pass(
     Ok(pieces)
 }
 
+/// Dense solve of the knot-derivative minimum-snap program (same conventions as
+/// [`KnotSystem::solve`]: values and results are left-side derivatives, piece `j` starts at
+/// `x_j + offsets_j`): assembles the Hessian from [`hermite_segment`] and the exact snap
+/// Gram matrix, eliminates the fixed unknowns, Jacobi-scales and solves with full pivoting.
+pub fn dense_knot_solve(
+    durations: &[f64],
+    fixed: &[[bool; 4]],
+    values: &[[f64; 4]],
+    offsets: &[[f64; 4]],
+) -> Option<Vec<[f64; 4]>> {
+    use nalgebra::{DMatrix, DVector};
+    let n = durations.len();
+    let nu = 4 * (n + 1);
+    let mut a = DMatrix::<f64>::zeros(nu, nu);
+    let mut g = DVector::<f64>::zeros(nu);
+    for (j, &t) in durations.iter().enumerate() {
+        // C: monomial coefficients from the 8 boundary derivatives.
+        let mut c = [[0.0; 8]; 8];
+        for col in 0..8 {
+            let mut d0 = [0.0; 4];
+            let mut d1 = [0.0; 4];
+            if col < 4 {
+                d0[col] = 1.0;
+            } else {
+                d1[col - 4] = 1.0;
+            }
+            let m = hermite_segment(d0, d1, t);
+            for (row, v) in m.iter().enumerate() {
+                c[row][col] = *v;
+            }
+        }
+        let mut q = [[0.0; 8]; 8];
+        for i in 4..8 {
+            for k in 4..8 {
+                let p = (i + k - 7) as i32;
+                q[i][k] =
+                    crate::poly::falling(i, 4) * crate::poly::falling(k, 4) * t.powi(p) / p as f64;
+            }
+        }
+        let mut h = [[0.0; 8]; 8];
+        for r in 0..8 {
+            for s in 0..8 {
+                let mut acc = 0.0;
+                for i in 4..8 {
+                    for k in 4..8 {
+                        acc += c[i][r] * q[i][k] * c[k][s];
+                    }
+                }
+                h[r][s] = acc;
+            }
+        }
+        let idx = |r: usize| {
+            if r < 4 {
+                4 * j + r
+            } else {
+                4 * (j + 1) + r - 4
+            }
+        };
+        for r in 0..8 {
+            for s in 0..8 {
+                a[(idx(r), idx(s))] += h[r][s];
+            }
+            for s in 0..4 {
+                g[idx(r)] += h[r][s] * offsets[j][s];
+            }
+        }
+    }
+    let free: Vec<usize> = (0..nu).filter(|&i| !fixed[i / 4][i % 4]).collect();
+    let mut x = vec![[0.0; 4]; n + 1];
+    for k in 0..=n {
+        for d in 0..4 {
+            if fixed[k][d] {
+                x[k][d] = values[k][d];
+            }
+        }
+    }
+    if !free.is_empty() {
+        let nf = free.len();
+        let mut af = DMatrix::<f64>::zeros(nf, nf);
+        let mut bf = DVector::<f64>::zeros(nf);
+        for (p, &i) in free.iter().enumerate() {
+            let mut rhs = -g[i];
+            for k in 0..nu {
+                if fixed[k / 4][k % 4] {
+                    rhs -= a[(i, k)] * x[k / 4][k % 4];
+                }
+            }
+            bf[p] = rhs;
+            for (q, &k) in free.iter().enumerate() {
+                af[(p, q)] = a[(i, k)];
+            }
+        }
+        let s: Vec<f64> = (0..nf)
+            .map(|p| {
+                let d = af[(p, p)];
+                if d > 0.0 { 1.0 / d.sqrt() } else { 1.0 }
+            })
+            .collect();
+        for p in 0..nf {
+            bf[p] *= s[p];
+            for q in 0..nf {
+                af[(p, q)] *= s[p] * s[q];
+            }
+        }
+        let y = af.full_piv_lu().solve(&bf)?;
+        for (p, &i) in free.iter().enumerate() {
+            let v = y[p] * s[p];
+            if !v.is_finite() {
+                return None;
+            }
+            x[i / 4][i % 4] = v;
+        }
+    }
+    Some(x)
+}
+
 /// Index of the yaw piece owning `t` (a piece boundary belongs to the piece that starts
 /// there; the end time to the last piece).
 pub fn piece_index(pieces: &[YawPiece], t: f64) -> usize {
@@ -160,4 +324,73 @@ pub fn piece_index(pieces: &[YawPiece], t: f64) -> usize {
 pub fn yaw_jet<const N: usize>(pieces: &[YawPiece], t: f64) -> (Jet<N>, Chart) {
     let p = &pieces[piece_index(pieces, t)];
     (poly_jet(&p.coeffs, t - p.start), p.chart)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn case(durations: &[f64]) -> (Vec<[bool; 4]>, Vec<[f64; 4]>, Vec<[f64; 4]>) {
+        let n = durations.len() + 1;
+        let mut fixed = vec![[false; 4]; n];
+        fixed[0] = [true; 4];
+        fixed[n - 1] = [false, true, true, true];
+        fixed[1][0] = true;
+        let mut values = vec![[0.0; 4]; n];
+        values[0] = [0.2, 0.0, 0.0, 0.0];
+        values[1] = [1.0, 0.0, 0.0, 0.0];
+        let mut offsets = vec![[0.0; 4]; n];
+        offsets[2] = [0.5, -0.3, 0.2, 0.1];
+        (fixed, values, offsets)
+    }
+
+    #[test]
+    fn dense_fallback_matches_the_banded_solver() {
+        let d = [1.0, 0.7, 1.3, 0.9];
+        let (fixed, values, offsets) = case(&d);
+        let a = KnotSystem::new(&d, &fixed)
+            .unwrap()
+            .solve(&values, &offsets)
+            .0;
+        let b = dense_knot_solve(&d, &fixed, &values, &offsets).unwrap();
+        for k in 0..a.len() {
+            for q in 0..4 {
+                assert!(
+                    (a[k][q] - b[k][q]).abs() < 1e-7 * a[k][q].abs().max(1.0),
+                    "{k} {q}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn dense_fallback_solves_disparate_pieces_optimally() {
+        let d = [1.0, 0.01, 1.0];
+        let (fixed, values, offsets) = case(&d);
+        let x = dense_knot_solve(&d, &fixed, &values, &offsets).unwrap();
+        let piece = |j: usize| {
+            let mut d0 = x[j];
+            for q in 0..4 {
+                d0[q] += offsets[j][q];
+            }
+            hermite_segment(d0, x[j + 1], d[j])
+        };
+        // constraints
+        assert!((x[1][0] - 1.0).abs() < 1e-12 && x[0] == values[0]);
+        // natural conditions: snap continuous at knots 1 and 2 (jerk free there)
+        for k in 1..3 {
+            let l = crate::poly::eval_derivative(&piece(k - 1), 4, d[k - 1]);
+            let r = crate::poly::eval_derivative(&piece(k), 4, 0.0);
+            assert!(
+                (l - r).abs() < 1e-5 * l.abs().max(1.0),
+                "snap at {k}: {l} {r}"
+            );
+        }
+        // and the last knot's value is free: crackle... the natural condition there is that
+        // the 7th derivative vanishes at the end.
+        let c = piece(2);
+        assert!(
+            crate::poly::eval_derivative(&c, 7, d[2]).abs() < 1e-5 * c[7].abs().max(1.0) + 1e-6
+        );
+    }
 }

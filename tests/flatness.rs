@@ -1001,3 +1001,46 @@ fn real_problems_with_yaw_and_two_switches() {
         );
     }
 }
+
+/// A chart switch 0.02 s before a waypoint knot: without a yaw value there the waypoint is not
+/// a yaw knot (the switch stays on the guard); with one, the switch moves onto the waypoint.
+/// Either way attitude and rates stay continuous and the yaw constraints hold.
+#[test]
+fn chart_switch_near_a_waypoint() {
+    let base = flip(1.0);
+    let (_, t0) = build(&base, &[P, P, M, M], &[]);
+    let ts = t0.chart_switch_times()[0];
+    let mut h = flip(1.0);
+    h.knots = vec![0.0, 1.2, 2.5, ts + 0.02, 5.0];
+    for yaw in [None, Some(0.4)] {
+        let (p, traj) = build(&h, &[P, P, M, M], &[None, None, None, yaw, None]);
+        let sw = traj.chart_switch_times();
+        assert_eq!(sw.len(), 1);
+        let c = |s: f64| traj.b3(s)[2];
+        match yaw {
+            None => {
+                assert!((sw[0] - ts).abs() < 1e-9);
+                assert!((c(sw[0]) + p.chart_hysteresis).abs() < 1e-9);
+                // no yaw knot at waypoint 3
+                assert!(traj.yaw.iter().all(|y| (y.start - h.knots[3]).abs() > 1e-3));
+            }
+            Some(y) => {
+                assert_eq!(sw[0], h.knots[3]);
+                assert_eq!(traj.chart_at(h.knots[3]), Chart::S);
+                assert!((traj.state(h.knots[3]).yaw - y).abs() < 1e-9);
+            }
+        }
+        for t in [sw[0], h.knots[3]] {
+            let l = traj.state(t - 1e-7);
+            let r = traj.state(t + 1e-7);
+            assert!(q_close(l.quaternion, r.quaternion, 1e-5), "{yaw:?}");
+            let wn = norm(l.angular_velocity).max(1.0);
+            assert!(
+                dist3(l.angular_velocity, r.angular_velocity) < 1e-5 * wn,
+                "{yaw:?}"
+            );
+        }
+        let checks = traj.checks();
+        assert!(checks.max_abs_rotor_speed.is_finite());
+    }
+}
