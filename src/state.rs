@@ -17,7 +17,7 @@
 //! `u3 = (S13 + m2/(kf L))/2`, `u2 = (S24 + m1/(kf L))/2`, `u4 = (S24 - m1/(kf L))/2`,
 //! `s_i = sgn(u_i) sqrt(|u_i|)`.
 
-use crate::jet::{Jet, QuatJ, Vec3J};
+use crate::jet::{Jet, QuatJ, Vec3J, poly_jet};
 use crate::mode::{Chart, Mode};
 use crate::poly::Segment;
 use crate::problem::Vehicle;
@@ -229,17 +229,21 @@ pub fn full_state(
     vehicle: &Vehicle,
 ) -> State {
     let r = rotational(axis, tau, psi, chart, vehicle);
+    // One Taylor shift per axis gives derivatives 0..4.
+    let d: [[f64; 5]; 3] =
+        std::array::from_fn(|ax| poly_jet::<5>(&segment.coeffs[ax], tau).derivatives());
+    let pick = |k: usize| [d[0][k], d[1][k], d[2][k]];
     State {
         t,
         mode: Mode {
             posture: segment.posture,
             chart,
         },
-        position: segment.derivative(0, tau),
-        velocity: segment.derivative(1, tau),
-        acceleration: segment.derivative(2, tau),
-        jerk: segment.derivative(3, tau),
-        snap: segment.derivative(4, tau),
+        position: pick(0),
+        velocity: pick(1),
+        acceleration: pick(2),
+        jerk: pick(3),
+        snap: pick(4),
         yaw: psi.c[0],
         quaternion: r.quaternion,
         angular_velocity: r.angular_velocity,
