@@ -1,13 +1,30 @@
 //! Posture-sequence search over the hybrid mode graph: exhaustive enumeration (the
 //! reference) and certified branch-and-bound (the project's extension of the paper's
 //! footnote 1).
+//!
+//! - [`graph`]: the mode graph {+N, -N, +S, -S} with its guards and resets (section IV-D) and
+//!   the walk validator;
+//! - [`sequences`]: sequence rules, counting, enumeration order, presolve;
+//! - [`bnb`]: the search core, generic over a leaf oracle (relaxation + acceptance);
+//! - [`incumbent`]: the mixed-integer program that proposes a first incumbent.
+//!
+//! [`search`] wires the core to the [`TranslationProgram`] (relaxation: unfixed segments are
+//! `None`) and to the flatness chain (acceptance: [`HybridTrajectory::build`] then
+//! `checks().flyable`). Method notes: `docs/search.md`.
+
+pub mod bnb;
+pub mod graph;
+pub mod incumbent;
+pub mod sequences;
 
 use crate::checks::Checks;
 use crate::error::PlanError;
 use crate::hybrid::HybridTrajectory;
 use crate::mode::Posture;
 use crate::problem::{Problem, SearchMethod, SequenceRules};
-use crate::translation::{Translation, TranslationProgram};
+use crate::translation::{Outcome, Translation, TranslationProgram};
+use bnb::{CoreOptions, CoreResult};
+use sequences::SearchSpace;
 
 /// Options of a search.
 #[derive(Clone, Debug, PartialEq)]
@@ -24,7 +41,12 @@ pub struct SearchOptions {
 
 impl Default for SearchOptions {
     fn default() -> Self {
-        SearchOptions { method: SearchMethod::BranchAndBound, threads: 0, node_limit: None, time_limit: None }
+        SearchOptions {
+            method: SearchMethod::BranchAndBound,
+            threads: 0,
+            node_limit: None,
+            time_limit: None,
+        }
     }
 }
 
@@ -49,6 +71,13 @@ pub struct SearchStats {
     pub lower_bound: Option<f64>,
     /// Wall-clock seconds.
     pub seconds: f64,
+    /// Proven gap (incumbent cost minus lower bound): 0 when optimal, infinite when a limit
+    /// stopped the search before any flyable sequence was found, `None` without incumbent.
+    pub gap: Option<f64>,
+    /// Convex solves spent on the incumbent program's estimates (included in `qp_solves`).
+    pub heuristic_solves: u64,
+    /// The incumbent program's sequence was flyable and seeded the search.
+    pub incumbent_from_milp: bool,
 }
 
 /// How a search ended.
@@ -92,13 +121,182 @@ pub struct SearchResult {
     pub stats: SearchStats,
 }
 
+/// Tuning knobs of [`search_tuned`] beyond [`SearchOptions`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchTuning {
+    /// Seed branch-and-bound with the incumbent program ([`incumbent`]). Default true.
+    pub milp_incumbent: bool,
+}
+
+impl Default for SearchTuning {
+    fn default() -> Self {
+        SearchTuning {
+            milp_incumbent: true,
+        }
+    }
+}
+
 /// Searches the posture sequences allowed by `rules` for the cheapest flyable one.
+///
+/// `options.method` chooses exhaustive enumeration (every allowed sequence is solved) or
+/// certified branch-and-bound (same sequence and cost, far fewer solves). Ties between
+/// equal-cost sequences (1e-9 relative) go to the lexicographically smallest sequence
+/// (`'+' < '-'`). A sequence whose flatness chain fails ([`PlanError::Flatness`]) counts as
+/// not flyable. `stats.sequences` counts the sequences allowed by `rules`.
+///
+/// # Example
+///
+/// ```
+/// use flipsnap::problem::{AttitudeConstraint, AttitudeWhen, Problem, SequenceRules, Timing, Waypoint};
+/// use flipsnap::search::{search, SearchOptions, SearchStatus};
+/// use flipsnap::problem::SearchMethod;
+/// use flipsnap::translation::TranslationProgram;
+///
+/// // Up, over and down, with b3 pointing down (inverted) at the top waypoint.
+/// let waypoints = vec![
+///     Waypoint::at([0.0, 0.0, 0.0]),
+///     Waypoint::at([0.0, 0.5, 0.6]),
+///     Waypoint::at([0.0, 1.0, 0.8]),
+///     Waypoint::at([0.0, 1.5, 0.6]),
+///     Waypoint::at([0.0, 2.0, 0.0]),
+/// ];
+/// let mut problem = Problem::new("flip", waypoints, Timing::Durations(vec![0.6, 0.5, 0.5, 0.6]));
+/// problem.attitude.push(AttitudeConstraint {
+///     axis: [0.0, 0.0, -1.0],
+///     half_angle: 60f64.to_radians(),
+///     when: AttitudeWhen::Waypoint(2),
+/// });
+/// problem.validate("<memory>").unwrap();
+/// let program = TranslationProgram::new(&problem).unwrap();
+/// let rules = SequenceRules::default();
+/// let bnb = search(&problem, &program, &rules, &SearchOptions::default()).unwrap();
+/// let options = SearchOptions { method: SearchMethod::Exhaustive, ..SearchOptions::default() };
+/// let reference = search(&problem, &program, &rules, &options).unwrap();
+/// assert_eq!(bnb.status, reference.status);
+/// assert_eq!(bnb.stats.sequences, 16);
+/// assert_eq!(reference.stats.qp_solves, 16);
+/// if bnb.status == SearchStatus::Optimal {
+///     let (a, b) = (bnb.best.unwrap(), reference.best.unwrap());
+///     assert_eq!(a.postures, b.postures);
+///     assert!((a.translation.cost - b.translation.cost).abs() <= 1e-7 * b.translation.cost);
+///     // The segment that starts at waypoint 2 flies inverted thrust ('-').
+///     assert_eq!(a.postures[2], flipsnap::Posture::Minus);
+/// }
+/// ```
 pub fn search(
     problem: &Problem,
     program: &TranslationProgram,
     rules: &SequenceRules,
     options: &SearchOptions,
 ) -> Result<SearchResult, PlanError> {
-    let _ = (problem, program, rules, options);
-    todo!("search")
+    search_tuned(problem, program, rules, options, &SearchTuning::default())
+}
+
+/// The relaxation oracle of the real problem: [`TranslationProgram::solve`].
+pub fn translation_relaxation(
+    program: &TranslationProgram,
+) -> impl Fn(&[Option<Posture>]) -> Result<Option<(f64, Translation)>, PlanError> + Sync + '_ {
+    move |a: &[Option<Posture>]| match program.solve(a)? {
+        Outcome::Solved(t) => Ok(Some((t.cost, t))),
+        Outcome::Infeasible => Ok(None),
+    }
+}
+
+/// The flyability oracle of the real problem: the flatness chain and its checks; a
+/// [`PlanError::Flatness`] failure counts as not flyable.
+pub fn flyability(
+    problem: &Problem,
+) -> impl Fn(&[Posture], &Translation) -> Result<Option<(HybridTrajectory, Checks)>, PlanError> + Sync + '_
+{
+    move |_: &[Posture], t: &Translation| match HybridTrajectory::build(problem, t) {
+        Ok(traj) => {
+            let checks = traj.checks();
+            Ok(checks.flyable.then_some((traj, checks)))
+        }
+        Err(PlanError::Flatness(_)) => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
+/// [`search`] with [`SearchTuning`].
+pub fn search_tuned(
+    problem: &Problem,
+    program: &TranslationProgram,
+    rules: &SequenceRules,
+    options: &SearchOptions,
+    tuning: &SearchTuning,
+) -> Result<SearchResult, PlanError> {
+    let n = problem.segment_count();
+    let core = CoreOptions {
+        threads: options.threads,
+        node_limit: options.node_limit,
+        time_limit: options.time_limit,
+        milp_incumbent: tuning.milp_incumbent,
+    };
+    let relax = translation_relaxation(program);
+    let accept = flyability(problem);
+    let allowed = SearchSpace::from_rules(n, rules);
+    let result: CoreResult<Translation, (HybridTrajectory, Checks)> = match options.method {
+        SearchMethod::Exhaustive => bnb::exhaustive(&allowed, &relax, &accept, &core)?,
+        SearchMethod::BranchAndBound => {
+            let space = sequences::presolve(problem, rules);
+            bnb::branch_and_bound(&space, &relax, &accept, &core)?
+        }
+    };
+    let mut stats = result.stats;
+    stats.method = options.method.name().to_string();
+    stats.sequences = allowed.count();
+    let best = result.best.map(|b| Found {
+        postures: b.postures,
+        translation: b.payload,
+        trajectory: b.accepted.0,
+        checks: b.accepted.1,
+    });
+    Ok(SearchResult {
+        status: result.status,
+        best,
+        stats,
+    })
+}
+
+/// One method's outcome in [`compare`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct MethodRun {
+    /// Method.
+    pub method: SearchMethod,
+    /// Status.
+    pub status: SearchStatus,
+    /// Winning sequence.
+    pub postures: Option<Vec<Posture>>,
+    /// Its cost.
+    pub cost: Option<f64>,
+    /// Statistics (`qp_solves`, `seconds`, ...).
+    pub stats: SearchStats,
+}
+
+/// Runs branch-and-bound and exhaustive enumeration on the same problem (for `flipsnap
+/// bench`): `[branch-and-bound, exhaustive]`.
+pub fn compare(
+    problem: &Problem,
+    program: &TranslationProgram,
+    rules: &SequenceRules,
+    threads: usize,
+) -> Result<Vec<MethodRun>, PlanError> {
+    let mut out = Vec::new();
+    for method in [SearchMethod::BranchAndBound, SearchMethod::Exhaustive] {
+        let options = SearchOptions {
+            method,
+            threads,
+            ..SearchOptions::default()
+        };
+        let r = search(problem, program, rules, &options)?;
+        out.push(MethodRun {
+            method,
+            status: r.status,
+            postures: r.best.as_ref().map(|b| b.postures.clone()),
+            cost: r.best.as_ref().map(|b| b.translation.cost),
+            stats: r.stats,
+        });
+    }
+    Ok(out)
 }

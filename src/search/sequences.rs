@@ -1,0 +1,496 @@
+//! Sequence rules (`start`, `end`, `max_switches`) and the posture-only constraints found by
+//! presolve, as a [`SearchSpace`]: counting (dynamic programming), enumeration in a fixed
+//! order, and the per-segment domains of the completions of a partial sequence.
+//!
+//! Enumeration order: lexicographic in the sequence string with `'+' < '-'`
+//! ([`Posture::Plus`] < [`Posture::Minus`]), i.e. `"+++"`, `"++-"`, `"+-+"`, ...
+
+use crate::mode::Posture;
+use crate::problem::{AttitudeWhen, Problem, SequenceRules};
+
+const POSTURES: [Posture; 2] = [Posture::Plus, Posture::Minus];
+const INF: usize = usize::MAX / 4;
+
+fn idx(p: Posture) -> usize {
+    match p {
+        Posture::Plus => 0,
+        Posture::Minus => 1,
+    }
+}
+
+/// The set of posture sequences a search ranges over: `n` segments, an allowed posture set per
+/// segment, waypoints where no posture switch is possible, and a switch budget.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchSpace {
+    /// Number of segments.
+    pub n: usize,
+    /// `domains[j][0]`: `+` allowed on segment j; `domains[j][1]`: `-` allowed.
+    pub domains: Vec<[bool; 2]>,
+    /// `no_switch[i]` for waypoints `0..=n`: the posture cannot change at waypoint `i`
+    /// (always true at the end waypoints).
+    pub no_switch: Vec<bool>,
+    /// At most this many posture changes.
+    pub max_switches: usize,
+}
+
+impl SearchSpace {
+    /// The sequences of `n` segments allowed by `rules` alone.
+    pub fn from_rules(n: usize, rules: &SequenceRules) -> SearchSpace {
+        let mut domains = vec![[true, true]; n];
+        if n > 0 {
+            if let Some(s) = rules.start {
+                domains[0] = [false, false];
+                domains[0][idx(s)] = true;
+            }
+            if let Some(e) = rules.end {
+                let d = domains[n - 1];
+                domains[n - 1] = [false, false];
+                domains[n - 1][idx(e)] = d[idx(e)];
+            }
+        }
+        let mut no_switch = vec![false; n + 1];
+        no_switch[0] = true;
+        no_switch[n] = true;
+        SearchSpace {
+            n,
+            domains,
+            no_switch,
+            max_switches: rules
+                .max_switches
+                .unwrap_or(usize::MAX)
+                .min(n.saturating_sub(1)),
+        }
+    }
+
+    /// Removes posture `p` from segment `j`'s domain.
+    pub fn forbid(&mut self, j: usize, p: Posture) {
+        self.domains[j][idx(p)] = false;
+    }
+
+    /// Whether segment `j` may take posture `p` (ignoring the other segments).
+    pub fn allows(&self, j: usize, p: Posture) -> bool {
+        self.domains[j][idx(p)]
+    }
+
+    /// Whether `seq` (length `n`) belongs to the space.
+    pub fn contains(&self, seq: &[Posture]) -> bool {
+        if seq.len() != self.n {
+            return false;
+        }
+        let mut switches = 0;
+        for (j, &p) in seq.iter().enumerate() {
+            if !self.allows(j, p) {
+                return false;
+            }
+            if j > 0 && seq[j - 1] != p {
+                if self.no_switch[j] {
+                    return false;
+                }
+                switches += 1;
+            }
+        }
+        switches <= self.max_switches
+    }
+
+    /// `suf[j][p]`: fewest switches on segments `j..n` given segment `j` has posture `p`
+    /// (`INF` when impossible).
+    fn suffix_min(&self) -> Vec<[usize; 2]> {
+        let n = self.n;
+        let mut suf = vec![[INF; 2]; n + 1];
+        for j in (0..n).rev() {
+            for p in POSTURES {
+                if !self.allows(j, p) {
+                    continue;
+                }
+                if j + 1 == n {
+                    suf[j][idx(p)] = 0;
+                    continue;
+                }
+                let mut best = INF;
+                for q in POSTURES {
+                    let rest = suf[j + 1][idx(q)];
+                    if rest >= INF {
+                        continue;
+                    }
+                    if q != p {
+                        if self.no_switch[j + 1] {
+                            continue;
+                        }
+                        best = best.min(rest + 1);
+                    } else {
+                        best = best.min(rest);
+                    }
+                }
+                suf[j][idx(p)] = best;
+            }
+        }
+        suf
+    }
+
+    /// Number of sequences in the space (saturating at `u64::MAX`).
+    pub fn count(&self) -> u64 {
+        let n = self.n;
+        if n == 0 {
+            return 0;
+        }
+        let m = self.max_switches;
+        // ways[p][s]: prefixes ending in p with s switches.
+        let mut ways = vec![[0u128; 2]; m + 1];
+        for p in POSTURES {
+            if self.allows(0, p) {
+                ways[0][idx(p)] = 1;
+            }
+        }
+        for j in 1..n {
+            let mut next = vec![[0u128; 2]; m + 1];
+            for s in 0..=m {
+                for p in POSTURES {
+                    let w = ways[s][idx(p)];
+                    if w == 0 {
+                        continue;
+                    }
+                    for q in POSTURES {
+                        if !self.allows(j, q) {
+                            continue;
+                        }
+                        if q == p {
+                            next[s][idx(q)] = next[s][idx(q)].saturating_add(w);
+                        } else if !self.no_switch[j] && s < m {
+                            next[s + 1][idx(q)] = next[s + 1][idx(q)].saturating_add(w);
+                        }
+                    }
+                }
+            }
+            ways = next;
+        }
+        let total: u128 = ways
+            .iter()
+            .map(|w| w[0].saturating_add(w[1]))
+            .fold(0u128, |a, b| a.saturating_add(b));
+        total.min(u64::MAX as u128) as u64
+    }
+
+    /// Every sequence of the space, in lexicographic order (`+` < `-`).
+    pub fn enumerate(&self) -> Vec<Vec<Posture>> {
+        let suf = self.suffix_min();
+        let mut out = Vec::new();
+        let mut cur = Vec::with_capacity(self.n);
+        if self.n > 0 {
+            self.dfs(&suf, &mut cur, 0, &mut out);
+        }
+        out
+    }
+
+    fn dfs(
+        &self,
+        suf: &[[usize; 2]],
+        cur: &mut Vec<Posture>,
+        switches: usize,
+        out: &mut Vec<Vec<Posture>>,
+    ) {
+        if cur.len() == self.n {
+            out.push(cur.clone());
+            return;
+        }
+        for p in self.children(cur, switches, suf) {
+            let s = switches + usize::from(cur.last().is_some_and(|&l| l != p));
+            cur.push(p);
+            self.dfs(suf, cur, s, out);
+            cur.pop();
+        }
+    }
+
+    /// Postures that can extend `prefix` (with `switches` switches so far) into a member of
+    /// the space, in branching order (`+` first).
+    fn children(&self, prefix: &[Posture], switches: usize, suf: &[[usize; 2]]) -> Vec<Posture> {
+        let l = prefix.len();
+        let cands: Vec<Posture> = match prefix.last() {
+            None => POSTURES.to_vec(),
+            Some(&last) => super::graph::ModeGraph::new().posture_successors(last),
+        };
+        cands
+            .into_iter()
+            .filter(|&p| {
+                let mut s = switches;
+                if let Some(&last) = prefix.last() {
+                    if last != p {
+                        if self.no_switch[l] {
+                            return false;
+                        }
+                        s += 1;
+                    }
+                }
+                suf[l][idx(p)] < INF && s + suf[l][idx(p)] <= self.max_switches
+            })
+            .collect()
+    }
+
+    /// For a partial sequence (`None` = unfixed), the postures each segment takes in at least
+    /// one member of the space that agrees with the fixed ones; `None` when there is no such
+    /// member.
+    pub fn completion_domains(&self, partial: &[Option<Posture>]) -> Option<Vec<[bool; 2]>> {
+        let n = self.n;
+        if partial.len() != n || n == 0 {
+            return None;
+        }
+        let allowed = |j: usize, p: Posture| self.allows(j, p) && partial[j].is_none_or(|f| f == p);
+        // fwd[j][p]: fewest switches on segments 0..=j with segment j = p.
+        let mut fwd = vec![[INF; 2]; n];
+        let mut bwd = vec![[INF; 2]; n];
+        for p in POSTURES {
+            if allowed(0, p) {
+                fwd[0][idx(p)] = 0;
+            }
+            if allowed(n - 1, p) {
+                bwd[n - 1][idx(p)] = 0;
+            }
+        }
+        for j in 1..n {
+            for p in POSTURES {
+                if !allowed(j, p) {
+                    continue;
+                }
+                let mut best = fwd[j - 1][idx(p)];
+                if !self.no_switch[j] {
+                    best = best.min(fwd[j - 1][idx(p.flipped())].saturating_add(1));
+                }
+                fwd[j][idx(p)] = best.min(INF);
+            }
+        }
+        for j in (0..n - 1).rev() {
+            for p in POSTURES {
+                if !allowed(j, p) {
+                    continue;
+                }
+                let mut best = bwd[j + 1][idx(p)];
+                if !self.no_switch[j + 1] {
+                    best = best.min(bwd[j + 1][idx(p.flipped())].saturating_add(1));
+                }
+                bwd[j][idx(p)] = best.min(INF);
+            }
+        }
+        let mut dom = vec![[false; 2]; n];
+        let mut any = false;
+        for j in 0..n {
+            for p in POSTURES {
+                let f = fwd[j][idx(p)];
+                let b = bwd[j][idx(p)];
+                if f < INF && b < INF && f + b <= self.max_switches {
+                    dom[j][idx(p)] = true;
+                    any = true;
+                }
+            }
+            if !dom[j][0] && !dom[j][1] {
+                return None;
+            }
+        }
+        any.then_some(dom)
+    }
+
+    /// The partial sequence with every segment whose completion domain is a single posture
+    /// fixed to it (`None` when `partial` has no completion in the space).
+    pub fn propagate(&self, partial: &[Option<Posture>]) -> Option<Vec<Option<Posture>>> {
+        let dom = self.completion_domains(partial)?;
+        Some(
+            dom.iter()
+                .map(|d| match d {
+                    [true, false] => Some(Posture::Plus),
+                    [false, true] => Some(Posture::Minus),
+                    _ => None,
+                })
+                .collect(),
+        )
+    }
+
+    /// Branching: the postures that can extend the fixed prefix `prefix` (its switches
+    /// counted), in order `+`, `-`, taken from the mode graph's posture successors.
+    pub fn extensions(&self, prefix: &[Posture]) -> Vec<Posture> {
+        if prefix.len() >= self.n {
+            return Vec::new();
+        }
+        let suf = self.suffix_min();
+        let switches = prefix.windows(2).filter(|w| w[0] != w[1]).count();
+        self.children(prefix, switches, &suf)
+    }
+}
+
+/// Number of posture sequences of `n` segments allowed by `rules`.
+pub fn count_sequences(n: usize, rules: &SequenceRules) -> u64 {
+    SearchSpace::from_rules(n, rules).count()
+}
+
+/// The posture sequences of `n` segments allowed by `rules`, in lexicographic order.
+pub fn enumerate_sequences(n: usize, rules: &SequenceRules) -> Vec<Vec<Posture>> {
+    SearchSpace::from_rules(n, rules).enumerate()
+}
+
+/// Whether `seq` satisfies `rules`.
+pub fn rules_allow(seq: &[Posture], rules: &SequenceRules) -> bool {
+    !seq.is_empty()
+        && rules.start.is_none_or(|s| seq[0] == s)
+        && rules.end.is_none_or(|e| seq[seq.len() - 1] == e)
+        && rules
+            .max_switches
+            .is_none_or(|m| seq.windows(2).filter(|w| w[0] != w[1]).count() <= m)
+}
+
+/// Relative slack of the presolve's cone test: a posture is excluded only when it violates the
+/// cone by more than this (times |F|), so presolve never removes a feasible posture.
+pub const PRESOLVE_SLACK: f64 = 1e-9;
+
+/// Presolve of posture-only constraints: the space of `rules`, restricted by
+/// - attitude cones at instants whose acceleration the problem fixes (a waypoint with a given
+///   acceleration; the first and last waypoint when their acceleration is `None`, i.e. 0;
+///   an interval starting exactly at t = 0 with a hover start): there `F = m (a + g e3)` is
+///   known and the cone `eta (F . u) >= |F| cos(theta)` decides the posture of the segment
+///   owning the instant (both when `F = 0`);
+/// - interior waypoints with a given acceleration other than `-g e3`: free fall is
+///   impossible there, so the posture cannot switch.
+///
+/// Returns the space; an empty domain means the problem is infeasible.
+pub fn presolve(problem: &Problem, rules: &SequenceRules) -> SearchSpace {
+    let n = problem.segment_count();
+    let mut space = SearchSpace::from_rules(n, rules);
+    if n == 0 {
+        return space;
+    }
+    let k = problem.waypoints.len() - 1;
+    let g = problem.gravity;
+    let accel = |i: usize| -> Option<[f64; 3]> {
+        let w = &problem.waypoints[i];
+        match w.acceleration {
+            Some(a) => Some(a),
+            None if i == 0 || i == k => Some([0.0; 3]),
+            None => None,
+        }
+    };
+    let apply = |space: &mut SearchSpace, seg: usize, a: [f64; 3], axis: [f64; 3], half: f64| {
+        let f = [a[0], a[1], a[2] + g];
+        let norm = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        let norm_u = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+        if !(norm > 0.0) || !(norm_u > 0.0) || !norm.is_finite() {
+            return;
+        }
+        let dot = (f[0] * axis[0] + f[1] * axis[1] + f[2] * axis[2]) / norm_u;
+        let c = half.cos();
+        for p in POSTURES {
+            if p.eta() * dot < norm * (c - PRESOLVE_SLACK) {
+                space.forbid(seg, p);
+            }
+        }
+    };
+    for con in &problem.attitude {
+        match con.when {
+            AttitudeWhen::Waypoint(i) if i <= k => {
+                if let Some(a) = accel(i) {
+                    apply(&mut space, i.min(n - 1), a, con.axis, con.half_angle);
+                }
+            }
+            AttitudeWhen::Interval { t0, .. } if t0 == 0.0 => {
+                if let Some(a) = accel(0) {
+                    apply(&mut space, 0, a, con.axis, con.half_angle);
+                }
+            }
+            _ => {}
+        }
+    }
+    for i in 1..k {
+        if let Some(a) = problem.waypoints[i].acceleration {
+            if a[0] != 0.0 || a[1] != 0.0 || a[2] != -g {
+                space.no_switch[i] = true;
+            }
+        }
+    }
+    space
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn all_sequences(n: usize) -> Vec<Vec<Posture>> {
+        (0..1usize << n)
+            .map(|b| {
+                (0..n)
+                    .map(|j| {
+                        if b >> (n - 1 - j) & 1 == 0 {
+                            Posture::Plus
+                        } else {
+                            Posture::Minus
+                        }
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn count_and_enumeration_match_brute_force() {
+        for n in 1..=7 {
+            for start in [None, Some(Posture::Plus), Some(Posture::Minus)] {
+                for end in [None, Some(Posture::Plus), Some(Posture::Minus)] {
+                    for max in [None, Some(0), Some(1), Some(2), Some(5)] {
+                        let rules = SequenceRules {
+                            start,
+                            end,
+                            max_switches: max,
+                        };
+                        let brute: Vec<_> = all_sequences(n)
+                            .into_iter()
+                            .filter(|s| rules_allow(s, &rules))
+                            .collect();
+                        assert_eq!(
+                            count_sequences(n, &rules),
+                            brute.len() as u64,
+                            "{n} {rules:?}"
+                        );
+                        assert_eq!(enumerate_sequences(n, &rules), brute, "{n} {rules:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn completion_domains_match_brute_force() {
+        let n = 5;
+        let rules = SequenceRules {
+            start: Some(Posture::Plus),
+            end: None,
+            max_switches: Some(2),
+        };
+        let mut space = SearchSpace::from_rules(n, &rules);
+        space.no_switch[3] = true;
+        space.forbid(4, Posture::Plus);
+        let members: Vec<_> = all_sequences(n)
+            .into_iter()
+            .filter(|s| space.contains(s))
+            .collect();
+        assert_eq!(space.count(), members.len() as u64);
+        assert_eq!(space.enumerate(), members);
+        for mask in 0..3usize.pow(n as u32) {
+            let partial: Vec<Option<Posture>> = (0..n)
+                .map(|j| match mask / 3usize.pow(j as u32) % 3 {
+                    0 => None,
+                    1 => Some(Posture::Plus),
+                    _ => Some(Posture::Minus),
+                })
+                .collect();
+            let agree: Vec<_> = members
+                .iter()
+                .filter(|s| (0..n).all(|j| partial[j].is_none_or(|p| p == s[j])))
+                .collect();
+            let dom = space.completion_domains(&partial);
+            if agree.is_empty() {
+                assert!(dom.is_none());
+            } else {
+                let dom = dom.unwrap();
+                for j in 0..n {
+                    for p in POSTURES {
+                        assert_eq!(dom[j][idx(p)], agree.iter().any(|s| s[j] == p));
+                    }
+                }
+            }
+        }
+    }
+}
