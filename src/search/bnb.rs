@@ -30,7 +30,7 @@ pub const LEAF_BATCH: usize = 8;
 pub const EXHAUSTIVE_CHUNK: usize = 256;
 /// Payloads kept by [`exhaustive`] for the acceptance checks (the cheapest ones); others are
 /// solved again when needed (counted in `qp_solves`).
-pub const EXHAUSTIVE_KEEP: usize = 64;
+pub const EXHAUSTIVE_KEEP: usize = 1024;
 
 /// The relaxation oracle: lower bound and payload for the completions of a partial sequence,
 /// `None` when none is feasible.
@@ -668,7 +668,8 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
         switch_cost,
         max_switches: space.max_switches,
     };
-    if let Some(seq) = incumbent::solve(&model) {
+    let proposal = incumbent::solve(&model);
+    if let Some(seq) = proposal {
         if space.contains(&seq) {
             let leaf = full(&seq);
             if let Some(Some((c, p))) = eng.solve_batch(std::slice::from_ref(&leaf))?.pop() {
