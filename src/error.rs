@@ -19,7 +19,12 @@ pub struct InputError {
 impl InputError {
     /// A new error without a line number.
     pub fn new(file: &str, key: &str, expected: impl Into<String>) -> InputError {
-        InputError { file: file.to_string(), key: key.to_string(), line: None, expected: expected.into() }
+        InputError {
+            file: file.to_string(),
+            key: key.to_string(),
+            line: None,
+            expected: expected.into(),
+        }
     }
 }
 

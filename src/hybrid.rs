@@ -33,7 +33,10 @@ pub struct HybridTrajectory {
 
 impl HybridTrajectory {
     /// Runs charts -> yaw on a translation whose segments carry their postures.
-    pub fn build(problem: &Problem, translation: &Translation) -> Result<HybridTrajectory, PlanError> {
+    pub fn build(
+        problem: &Problem,
+        translation: &Translation,
+    ) -> Result<HybridTrajectory, PlanError> {
         let _ = (problem, translation);
         todo!("flatness chain")
     }

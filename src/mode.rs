@@ -94,10 +94,22 @@ pub struct Mode {
 impl Mode {
     /// All four modes in the fixed order +N, -N, +S, -S.
     pub const ALL: [Mode; 4] = [
-        Mode { posture: Posture::Plus, chart: Chart::N },
-        Mode { posture: Posture::Minus, chart: Chart::N },
-        Mode { posture: Posture::Plus, chart: Chart::S },
-        Mode { posture: Posture::Minus, chart: Chart::S },
+        Mode {
+            posture: Posture::Plus,
+            chart: Chart::N,
+        },
+        Mode {
+            posture: Posture::Minus,
+            chart: Chart::N,
+        },
+        Mode {
+            posture: Posture::Plus,
+            chart: Chart::S,
+        },
+        Mode {
+            posture: Posture::Minus,
+            chart: Chart::S,
+        },
     ];
     /// Label such as `"+N"`.
     pub fn label(self) -> String {

@@ -42,6 +42,10 @@ pub struct Plan {
     pub status: Status,
     /// Human-readable detail ("" when optimal).
     pub message: String,
+    /// m/s^2, the problem's gravity (written in every output, whatever the status).
+    pub gravity: f64,
+    /// The problem's vehicle (written in every output, whatever the status).
+    pub vehicle: crate::problem::Vehicle,
     /// The chosen sequence and its trajectory (optimal or limit-reached only).
     pub found: Option<Found>,
     /// Search record.

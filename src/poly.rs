@@ -80,10 +80,11 @@ impl Segment {
 pub fn locate(knots: &[f64], t: f64) -> (usize, f64) {
     let nseg = knots.len() - 1;
     // Largest j with knots[j] <= t, clamped to the last segment.
-    let mut j = match knots.binary_search_by(|k| k.partial_cmp(&t).unwrap_or(std::cmp::Ordering::Less)) {
-        Ok(i) => i,
-        Err(i) => i.saturating_sub(1),
-    };
+    let mut j =
+        match knots.binary_search_by(|k| k.partial_cmp(&t).unwrap_or(std::cmp::Ordering::Less)) {
+            Ok(i) => i,
+            Err(i) => i.saturating_sub(1),
+        };
     if j >= nseg {
         j = nseg - 1;
     }
@@ -94,7 +95,10 @@ pub fn locate(knots: &[f64], t: f64) -> (usize, f64) {
 /// time when it is not on that grid.
 pub fn sample_times(end: f64, rate_hz: f64) -> Vec<f64> {
     let n = (end * rate_hz + 1e-9).floor() as usize;
-    let mut t: Vec<f64> = (0..=n).map(|i| i as f64 / rate_hz).filter(|&x| x <= end).collect();
+    let mut t: Vec<f64> = (0..=n)
+        .map(|i| i as f64 / rate_hz)
+        .filter(|&x| x <= end)
+        .collect();
     if (t.last().copied().unwrap_or(-1.0) - end).abs() > 1e-9 {
         t.push(end);
     }
@@ -110,7 +114,8 @@ mod tests {
         let c = [0.3, -1.0, 2.0, 0.5, -0.25, 0.125, 0.01, -0.02];
         for k in 0..4 {
             let h = 1e-5;
-            let fd = (eval_derivative(&c, k, 0.7 + h) - eval_derivative(&c, k, 0.7 - h)) / (2.0 * h);
+            let fd =
+                (eval_derivative(&c, k, 0.7 + h) - eval_derivative(&c, k, 0.7 - h)) / (2.0 * h);
             assert!((fd - eval_derivative(&c, k + 1, 0.7)).abs() < 1e-6);
         }
     }

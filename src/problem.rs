@@ -71,7 +71,10 @@ pub struct Waypoint {
 impl Waypoint {
     /// A waypoint with only a position.
     pub fn at(position: [f64; 3]) -> Waypoint {
-        Waypoint { position, ..Waypoint::default() }
+        Waypoint {
+            position,
+            ..Waypoint::default()
+        }
     }
 }
 
@@ -231,7 +234,10 @@ impl Problem {
             vehicle: Vehicle::crazyflie2(),
             timing,
             waypoints,
-            modes: Modes::Search { method: SearchMethod::BranchAndBound, rules: SequenceRules::default() },
+            modes: Modes::Search {
+                method: SearchMethod::BranchAndBound,
+                rules: SequenceRules::default(),
+            },
             chart_hysteresis: 0.5,
             attitude: Vec::new(),
             corridors: Vec::new(),
@@ -253,7 +259,9 @@ impl Problem {
                 .waypoints
                 .windows(2)
                 .map(|w| {
-                    let d: f64 = (0..3).map(|i| (w[1].position[i] - w[0].position[i]).powi(2)).sum();
+                    let d: f64 = (0..3)
+                        .map(|i| (w[1].position[i] - w[0].position[i]).powi(2))
+                        .sum();
                     d.sqrt() / v
                 })
                 .collect(),

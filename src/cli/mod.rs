@@ -44,7 +44,10 @@ pub struct Failure {
 impl Failure {
     /// Invalid input or usage: exit status 2.
     pub fn input(message: impl Into<String>) -> Failure {
-        Failure { code: 2, message: message.into() }
+        Failure {
+            code: 2,
+            message: message.into(),
+        }
     }
 }
 

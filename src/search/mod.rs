@@ -24,7 +24,12 @@ pub struct SearchOptions {
 
 impl Default for SearchOptions {
     fn default() -> Self {
-        SearchOptions { method: SearchMethod::BranchAndBound, threads: 0, node_limit: None, time_limit: None }
+        SearchOptions {
+            method: SearchMethod::BranchAndBound,
+            threads: 0,
+            node_limit: None,
+            time_limit: None,
+        }
     }
 }
 
