@@ -1,1 +1,566 @@
-//! Rigid-body simulation (eqs. 1-2) of a planned trajectory: feed-forward rotor speeds or a bidirectional geometric tracking controller.
+//! Rigid-body simulation (eqs. 1-2) of a planned trajectory: feed-forward rotor speeds or a
+//! bidirectional geometric tracking controller.
+//!
+//! Model (paper eqs. 1-2, quaternion kinematics, no motor dynamics):
+//!
+//! ```text
+//! r' = v,   m v' = -m g e3 + f b3,   b3 = R(q) e3,
+//! q' = q (x) [0, w] / 2,   J w' = M - w x J w,
+//! [m1, m2, m3, f] = A [sgn(s_i) s_i^2]          (eq. 3, errata 2)
+//! ```
+//!
+//! integrated with classical RK4 at `rate_hz` (500 Hz as in the paper), the inputs evaluated
+//! at every stage's time and state, `q` renormalised after every step.
+//!
+//! Controllers:
+//! - [`Controller::FeedForward`]: the trajectory's rotor speeds `s_i(t)` only (open loop);
+//! - [`Controller::Se3`]: the geometric tracking controller on SO(3) of Lee, Leok and
+//!   McClamroch (2010), made bidirectional (see [`Gains`] and `docs/simulation.md`): the
+//!   desired attitude is the planned quaternion, rotated towards `eta F_c / |F_c|` only when
+//!   the commanded force `F_c` is well away from zero; the net thrust `f = F_c . b3` is signed.
+
+use crate::hybrid::HybridTrajectory;
+use crate::problem::Vehicle;
+use crate::state::State;
+
+/// Which inputs drive the simulated vehicle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Controller {
+    /// The trajectory's rotor speeds, open loop.
+    FeedForward,
+    /// Bidirectional geometric tracking controller on SE(3).
+    Se3,
+}
+
+impl Controller {
+    /// `"feedforward"` or `"se3"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Controller::FeedForward => "feedforward",
+            Controller::Se3 => "se3",
+        }
+    }
+    /// Parses the names above.
+    pub fn from_name(s: &str) -> Option<Controller> {
+        match s {
+            "feedforward" => Some(Controller::FeedForward),
+            "se3" => Some(Controller::Se3),
+            _ => None,
+        }
+    }
+}
+
+/// Gains of the SE(3) controller, as natural frequencies and damping ratios (independent of
+/// the vehicle): position `kx = wx^2`, `kv = 2 zx wx` (per unit mass), attitude
+/// `kR = J wR^2`, `kw = J 2 zR wR` (per axis).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gains {
+    /// rad/s, position loop natural frequency.
+    pub position_frequency: f64,
+    /// Position loop damping ratio.
+    pub position_damping: f64,
+    /// rad/s, attitude loop natural frequency.
+    pub attitude_frequency: f64,
+    /// Attitude loop damping ratio.
+    pub attitude_damping: f64,
+    /// Below this `|F_c| / (m g)` the desired attitude is the planned one (no correction).
+    pub correction_off: f64,
+    /// Above this `|F_c| / (m g)` the full correction towards `eta F_c / |F_c|` applies
+    /// (smoothly blended in between).
+    pub correction_on: f64,
+    /// rad, largest correction of the planned attitude.
+    pub max_correction: f64,
+}
+
+impl Default for Gains {
+    /// Gains for the 30 g Crazyflie: position 4 rad/s, attitude 25 rad/s, both critically
+    /// damped; correction blended in between 0.1 and 0.3 m g, at most 0.6 rad.
+    fn default() -> Self {
+        Gains {
+            position_frequency: 4.0,
+            position_damping: 1.0,
+            attitude_frequency: 25.0,
+            attitude_damping: 1.0,
+            correction_off: 0.1,
+            correction_on: 0.3,
+            max_correction: 0.6,
+        }
+    }
+}
+
+/// Options of [`simulate`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimOptions {
+    /// Hz, RK4 steps per second (the step is `end / ceil(end * rate)`).
+    pub rate_hz: f64,
+    /// Controller.
+    pub controller: Controller,
+    /// Controller gains (SE(3) only).
+    pub gains: Gains,
+    /// m, added to the planned initial position (a disturbance for the closed loop).
+    pub initial_position_offset: [f64; 3],
+    /// Simulate only `[0, min(duration, end)]` (None: the whole trajectory).
+    pub duration: Option<f64>,
+    /// Clip the commanded rotor speeds to `max_rotor_speed` (the report still says whether
+    /// the limit was exceeded).
+    pub saturate: bool,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            rate_hz: 500.0,
+            controller: Controller::Se3,
+            gains: Gains::default(),
+            initial_position_offset: [0.0; 3],
+            duration: None,
+            saturate: false,
+        }
+    }
+}
+
+/// Tracking errors and actuator use of one simulation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimReport {
+    /// Controller used.
+    pub controller: Controller,
+    /// Hz.
+    pub rate_hz: f64,
+    /// RK4 steps taken.
+    pub steps: usize,
+    /// s, simulated time.
+    pub duration: f64,
+    /// m, root mean square of |r - r_d| over the step instants (0 and the end included).
+    pub rms_position_error: f64,
+    /// m, max |r - r_d| over the step instants.
+    pub max_position_error: f64,
+    /// m, |r - r_d| at the end.
+    pub final_position_error: f64,
+    /// rad, max angle between the simulated and the planned attitude.
+    pub max_attitude_error: f64,
+    /// Degrees, the same.
+    pub max_attitude_error_deg: f64,
+    /// rad/s, max |s_i| commanded at the step instants.
+    pub max_abs_rotor_speed: f64,
+    /// rad/s, the vehicle's limit.
+    pub max_rotor_speed: f64,
+    /// Whether any commanded |s_i| exceeded the limit.
+    pub rotor_limit_exceeded: bool,
+    /// Whether the state became non-finite (the simulation stopped there; errors up to then).
+    pub diverged: bool,
+}
+
+// ---------------------------------------------------------------------------------------
+// Small vector / quaternion helpers ([w, x, y, z], Hamilton, body to world).
+
+type V3 = [f64; 3];
+type Q = [f64; 4];
+
+fn add(a: V3, b: V3) -> V3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn scale(a: V3, k: f64) -> V3 {
+    [a[0] * k, a[1] * k, a[2] * k]
+}
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn norm(a: V3) -> f64 {
+    dot(a, a).sqrt()
+}
+fn mul3(k: V3, a: V3) -> V3 {
+    [k[0] * a[0], k[1] * a[1], k[2] * a[2]]
+}
+
+/// Hamilton product.
+fn qmul(a: Q, b: Q) -> Q {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+fn qconj(q: Q) -> Q {
+    [q[0], -q[1], -q[2], -q[3]]
+}
+fn qnormalize(q: Q) -> Q {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
+}
+/// R(q) v (body to world).
+fn qrot(q: Q, v: V3) -> V3 {
+    let p = qmul(qmul(q, [0.0, v[0], v[1], v[2]]), qconj(q));
+    [p[1], p[2], p[3]]
+}
+/// R(q)^T v (world to body).
+fn qrot_t(q: Q, v: V3) -> V3 {
+    qrot(qconj(q), v)
+}
+/// Rotation by `angle` about the unit `axis`.
+fn qaxis(axis: V3, angle: f64) -> Q {
+    let (s, c) = (0.5 * angle).sin_cos();
+    [c, axis[0] * s, axis[1] * s, axis[2] * s]
+}
+/// Angle of the rotation between two attitudes, in [0, pi].
+pub fn attitude_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
+    let d = qmul(qconj(a), b);
+    2.0 * (norm([d[1], d[2], d[3]])).atan2(d[0].abs())
+}
+
+// ---------------------------------------------------------------------------------------
+// Allocation (eq. 3, errata 2).
+
+/// Body moments and net thrust `[m1, m2, m3], f` of signed rotor speeds, `A [sgn(s) s^2]`.
+pub fn wrench(vehicle: &Vehicle, rotor_speeds: [f64; 4]) -> ([f64; 3], f64) {
+    let u = rotor_speeds.map(|s| s * s.abs());
+    let kl = vehicle.k_f * vehicle.arm_length;
+    (
+        [
+            kl * (u[1] - u[3]),
+            kl * (u[2] - u[0]),
+            vehicle.k_m * (u[0] - u[1] + u[2] - u[3]),
+        ],
+        vehicle.k_f * (u[0] + u[1] + u[2] + u[3]),
+    )
+}
+
+/// Signed rotor speeds producing `moments` and `thrust`: `u = A^-1 [m1, m2, m3, f]`,
+/// `s_i = sgn(u_i) sqrt(|u_i|)` (the closed-form inverse of the '+' layout).
+pub fn allocate(vehicle: &Vehicle, moments: [f64; 3], thrust: f64) -> [f64; 4] {
+    let kl = vehicle.k_f * vehicle.arm_length;
+    let s = thrust / vehicle.k_f; // u1 + u2 + u3 + u4
+    let d = moments[2] / vehicle.k_m; // (u1 + u3) - (u2 + u4)
+    let a = moments[0] / kl; // u2 - u4
+    let b = moments[1] / kl; // u3 - u1
+    let u13 = 0.5 * (s + d);
+    let u24 = 0.5 * (s - d);
+    let u = [
+        0.5 * (u13 - b),
+        0.5 * (u24 + a),
+        0.5 * (u13 + b),
+        0.5 * (u24 - a),
+    ];
+    u.map(|x| x.signum() * x.abs().sqrt())
+}
+
+// ---------------------------------------------------------------------------------------
+// Dynamics.
+
+/// `[r, v, q, w]`.
+#[derive(Clone, Copy, Debug)]
+struct X {
+    r: V3,
+    v: V3,
+    q: Q,
+    w: V3,
+}
+
+impl X {
+    fn axpy(&self, h: f64, d: &X) -> X {
+        X {
+            r: add(self.r, scale(d.r, h)),
+            v: add(self.v, scale(d.v, h)),
+            q: [
+                self.q[0] + h * d.q[0],
+                self.q[1] + h * d.q[1],
+                self.q[2] + h * d.q[2],
+                self.q[3] + h * d.q[3],
+            ],
+            w: add(self.w, scale(d.w, h)),
+        }
+    }
+    fn finite(&self) -> bool {
+        self.r
+            .iter()
+            .chain(&self.v)
+            .chain(&self.q)
+            .chain(&self.w)
+            .all(|x| x.is_finite())
+    }
+}
+
+/// Eqs. (1)-(2) with quaternion kinematics.
+fn derivative(x: &X, moments: V3, thrust: f64, vehicle: &Vehicle, gravity: f64) -> X {
+    let j = vehicle.inertia;
+    let b3 = qrot(x.q, [0.0, 0.0, 1.0]);
+    let acc = add([0.0, 0.0, -gravity], scale(b3, thrust / vehicle.mass));
+    let qd = qmul(x.q, [0.0, x.w[0], x.w[1], x.w[2]]).map(|c| 0.5 * c);
+    let jw = mul3(j, x.w);
+    let rhs = sub(moments, cross(x.w, jw));
+    X {
+        r: x.v,
+        v: acc,
+        q: qd,
+        w: [rhs[0] / j[0], rhs[1] / j[1], rhs[2] / j[2]],
+    }
+}
+
+/// The planned force `F = m (a + g e3)` (eq. 5).
+fn planned_force(s: &State, vehicle: &Vehicle, gravity: f64) -> V3 {
+    scale(add(s.acceleration, [0.0, 0.0, gravity]), vehicle.mass)
+}
+
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// The bidirectional SE(3) controller: rotor speeds for state `x` tracking `d`.
+fn se3(x: &X, d: &State, vehicle: &Vehicle, gravity: f64, g: &Gains) -> [f64; 4] {
+    let m = vehicle.mass;
+    let j = vehicle.inertia;
+    let ex = sub(x.r, d.position);
+    let ev = sub(x.v, d.velocity);
+    let kx = g.position_frequency * g.position_frequency;
+    let kv = 2.0 * g.position_damping * g.position_frequency;
+    // Commanded force: planned F plus PD feedback (Lee et al. eq. 15, per unit mass gains).
+    let fc = sub(
+        planned_force(d, vehicle, gravity),
+        scale(add(scale(ex, kx), scale(ev, kv)), m),
+    );
+    let fc_norm = norm(fc);
+    let eta = d.mode.posture.eta();
+
+    // Desired attitude: the planned one, rotated towards b3c = eta F_c / |F_c| when |F_c| is
+    // well away from zero (never near a free-fall switch, where F_c's direction is noise).
+    let qd = qnormalize(d.quaternion);
+    let b3d = qrot(qd, [0.0, 0.0, 1.0]);
+    let weight = smoothstep(
+        (fc_norm / (m * gravity) - g.correction_off) / (g.correction_on - g.correction_off),
+    );
+    let mut qc = qd;
+    if weight > 0.0 {
+        let b3c = scale(fc, eta / fc_norm);
+        let axis = cross(b3d, b3c);
+        let sin = norm(axis);
+        let angle = sin.atan2(dot(b3d, b3c));
+        if sin > 1e-12 {
+            let turn = (weight * angle).min(g.max_correction);
+            qc = qmul(qaxis(scale(axis, 1.0 / sin), turn), qd);
+        }
+    }
+
+    // Signed net thrust along the actual b3.
+    let b3 = qrot(x.q, [0.0, 0.0, 1.0]);
+    let thrust = dot(fc, b3);
+
+    // Attitude errors (Lee et al. eqs. 10-11) in quaternion form: R_c^T R = q_e,
+    // e_R = vee(R_e - R_e^T)/2 = 2 w_e v_e.
+    let qe = qmul(qconj(qc), x.q);
+    let er = scale([qe[1], qe[2], qe[3]], 2.0 * qe[0]);
+    // Planned rates as feed-forward, expressed in the actual body frame: R^T R_c w_d.
+    let wd = qrot_t(x.q, qrot(qc, d.angular_velocity));
+    let wdd = qrot_t(x.q, qrot(qc, d.angular_acceleration));
+    let ew = sub(x.w, wd);
+    let kr = scale(j, g.attitude_frequency * g.attitude_frequency);
+    let kw = scale(j, 2.0 * g.attitude_damping * g.attitude_frequency);
+    // M = -kR e_R - kw e_w + w x J w - J (hat(w) R^T R_c w_d - R^T R_c w_d').
+    let jw = mul3(j, x.w);
+    let ff = sub(cross(x.w, wd), wdd);
+    let moments = sub(
+        sub(cross(x.w, jw), add(mul3(kr, er), mul3(kw, ew))),
+        mul3(j, ff),
+    );
+    allocate(vehicle, moments, thrust)
+}
+
+/// Simulates `traj` with `options` (no I/O). Errors only for invalid options.
+pub fn simulate(traj: &HybridTrajectory, options: &SimOptions) -> Result<SimReport, String> {
+    simulate_reference(
+        |t| traj.state(t),
+        traj.end_time(),
+        traj.gravity,
+        &traj.vehicle,
+        options,
+    )
+}
+
+/// Simulates any reference given as its full state (the planned flat-output state and inputs)
+/// at every instant of `[0, end]`. [`simulate`] is this with `HybridTrajectory::state`.
+pub fn simulate_reference<F: Fn(f64) -> State>(
+    reference: F,
+    end: f64,
+    gravity: f64,
+    vehicle: &Vehicle,
+    options: &SimOptions,
+) -> Result<SimReport, String> {
+    if !(options.rate_hz.is_finite() && options.rate_hz > 0.0) {
+        return Err(format!(
+            "rate: expected a positive number of steps per second, found {}",
+            options.rate_hz
+        ));
+    }
+    let end = match options.duration {
+        Some(d) if d.is_finite() && d > 0.0 => d.min(end),
+        Some(d) => {
+            return Err(format!(
+                "duration: expected a positive number of seconds, found {d}"
+            ));
+        }
+        None => end,
+    };
+    if !(end.is_finite() && end > 0.0) {
+        return Err(format!(
+            "end time: expected a positive number of seconds, found {end}"
+        ));
+    }
+    let steps = ((end * options.rate_hz - 1e-9).ceil() as usize).max(1);
+    if steps > 100_000_000 {
+        return Err(format!("rate: {} steps over {end} s is too many", steps));
+    }
+    let h = end / steps as f64;
+
+    let start = reference(0.0);
+    let mut x = X {
+        r: add(start.position, options.initial_position_offset),
+        v: start.velocity,
+        q: qnormalize(start.quaternion),
+        w: start.angular_velocity,
+    };
+    let inputs = |x: &X, d: &State| -> [f64; 4] {
+        let s = match options.controller {
+            Controller::FeedForward => d.rotor_speeds,
+            Controller::Se3 => se3(x, d, vehicle, gravity, &options.gains),
+        };
+        if options.saturate {
+            s.map(|si| si.clamp(-vehicle.max_rotor_speed, vehicle.max_rotor_speed))
+        } else {
+            s
+        }
+    };
+
+    let mut sum_sq = 0.0;
+    let mut samples = 0usize;
+    let mut max_pos = 0.0f64;
+    let mut max_att = 0.0f64;
+    let mut max_rotor = 0.0f64;
+    let mut final_pos = 0.0;
+    let mut diverged = false;
+    let mut d0 = start;
+    for n in 0..=steps {
+        let t = n as f64 * h;
+        // Errors at the step instant.
+        let e = norm(sub(x.r, d0.position));
+        sum_sq += e * e;
+        samples += 1;
+        max_pos = max_pos.max(e);
+        max_att = max_att.max(attitude_angle(x.q, qnormalize(d0.quaternion)));
+        final_pos = e;
+        if n == steps {
+            let s = inputs(&x, &d0);
+            max_rotor = s.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
+            break;
+        }
+        // RK4, inputs at every stage's time and state.
+        let t1 = if n + 1 == steps { end } else { t + h };
+        let dm = reference(t + 0.5 * h);
+        let d1 = reference(t1);
+        let f = |x: &X, s: [f64; 4]| {
+            let (m, thrust) = wrench(vehicle, s);
+            derivative(x, m, thrust, vehicle, gravity)
+        };
+        let s1 = inputs(&x, &d0);
+        max_rotor = s1.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
+        let k1 = f(&x, s1);
+        let x2 = x.axpy(0.5 * h, &k1);
+        let k2 = f(&x2, inputs(&x2, &dm));
+        let x3 = x.axpy(0.5 * h, &k2);
+        let k3 = f(&x3, inputs(&x3, &dm));
+        let x4 = x.axpy(h, &k3);
+        let k4 = f(&x4, inputs(&x4, &d1));
+        let mut next = x;
+        for (k, wgt) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
+            next = next.axpy(h * wgt / 6.0, k);
+        }
+        next.q = qnormalize(next.q);
+        if !next.finite() {
+            diverged = true;
+            break;
+        }
+        x = next;
+        d0 = d1;
+    }
+    let rms = (sum_sq / samples as f64).sqrt();
+    Ok(SimReport {
+        controller: options.controller,
+        rate_hz: options.rate_hz,
+        steps,
+        duration: end,
+        rms_position_error: rms,
+        max_position_error: max_pos,
+        final_position_error: final_pos,
+        max_attitude_error: max_att,
+        max_attitude_error_deg: max_att.to_degrees(),
+        max_abs_rotor_speed: max_rotor,
+        max_rotor_speed: vehicle.max_rotor_speed,
+        rotor_limit_exceeded: max_rotor > vehicle.max_rotor_speed,
+        diverged,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn allocation_inverts_wrench() {
+        let v = Vehicle::crazyflie2();
+        for s in [
+            [2000.0, -1500.0, 1800.0, 900.0],
+            [-2100.0, -2000.0, -1900.0, -2200.0],
+            [0.0, 10.0, -10.0, 0.0],
+        ] {
+            let (m, f) = wrench(&v, s);
+            let back = allocate(&v, m, f);
+            for i in 0..4 {
+                assert!((back[i] - s[i]).abs() < 1e-6 * 2500.0, "{back:?} vs {s:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn wrench_matches_matrix_a() {
+        // A of the spec, written out, times u.
+        let v = Vehicle::crazyflie2();
+        let (kf, km, l) = (v.k_f, v.k_m, v.arm_length);
+        let a = [
+            [0.0, kf * l, 0.0, -kf * l],
+            [-kf * l, 0.0, kf * l, 0.0],
+            [km, -km, km, -km],
+            [kf, kf, kf, kf],
+        ];
+        let s = [1234.0, -2100.0, 777.0, 1900.0];
+        let u = s.map(|x: f64| x * x.abs());
+        let r: Vec<f64> = a
+            .iter()
+            .map(|row| (0..4).map(|i| row[i] * u[i]).sum())
+            .collect();
+        let (m, f) = wrench(&v, s);
+        for i in 0..3 {
+            assert!((m[i] - r[i]).abs() <= 1e-12 * r[i].abs().max(1e-9));
+        }
+        assert!((f - r[3]).abs() <= 1e-12 * r[3].abs());
+    }
+
+    #[test]
+    fn quaternion_rotation_is_hamilton_body_to_world() {
+        // 90 degrees about z maps e1 to e2.
+        let q = qaxis([0.0, 0.0, 1.0], std::f64::consts::FRAC_PI_2);
+        let v = qrot(q, [1.0, 0.0, 0.0]);
+        assert!((v[0]).abs() < 1e-12 && (v[1] - 1.0).abs() < 1e-12);
+        assert!(
+            (attitude_angle(q, [1.0, 0.0, 0.0, 0.0]) - std::f64::consts::FRAC_PI_2).abs() < 1e-12
+        );
+    }
+}
