@@ -1,0 +1,284 @@
+//! Plot tests: the SVG is well-formed XML with the expected series and labels.
+
+use flipsnap::charts::ChartInterval;
+use flipsnap::mode::{Chart, Posture};
+use flipsnap::plot::{FigureData, render};
+
+/// A minimal XML well-formedness checker: tags nest and close, attributes are quoted,
+/// entities are known, one root element. Returns the element names in document order.
+fn check_xml(s: &str) -> Result<Vec<String>, String> {
+    let b = s.as_bytes();
+    let mut i = 0;
+    let mut stack: Vec<String> = Vec::new();
+    let mut names = Vec::new();
+    let mut roots = 0;
+    let check_text = |t: &str| -> Result<(), String> {
+        let mut rest = t;
+        while let Some(p) = rest.find('&') {
+            let e = rest[p..].find(';').ok_or("unterminated entity")?;
+            let ent = &rest[p + 1..p + e];
+            let ok = matches!(ent, "lt" | "gt" | "amp" | "quot" | "apos")
+                || (ent.starts_with('#') && ent.len() > 1);
+            if !ok {
+                return Err(format!("unknown entity &{ent};"));
+            }
+            rest = &rest[p + e + 1..];
+        }
+        if t.contains('<') {
+            return Err("'<' in text".into());
+        }
+        Ok(())
+    };
+    while i < b.len() {
+        if b[i] != b'<' {
+            let j = s[i..].find('<').map(|j| i + j).unwrap_or(b.len());
+            let text = &s[i..j];
+            if stack.is_empty() && !text.trim().is_empty() {
+                return Err(format!("text outside the root: {text:?}"));
+            }
+            check_text(text)?;
+            i = j;
+            continue;
+        }
+        if s[i..].starts_with("<?") {
+            i += s[i..].find("?>").ok_or("unterminated <?")? + 2;
+            continue;
+        }
+        if s[i..].starts_with("<!--") {
+            i += s[i..].find("-->").ok_or("unterminated comment")? + 3;
+            continue;
+        }
+        if s[i..].starts_with("<!") {
+            i += s[i..].find('>').ok_or("unterminated <!")? + 1;
+            continue;
+        }
+        // A tag: find its end outside quotes.
+        let mut j = i + 1;
+        let mut quote: Option<u8> = None;
+        while j < b.len() {
+            match (quote, b[j]) {
+                (None, b'"') | (None, b'\'') => quote = Some(b[j]),
+                (Some(q), c) if c == q => quote = None,
+                (None, b'>') => break,
+                (None, b'<') => return Err(format!("'<' inside a tag at {j}")),
+                _ => {}
+            }
+            j += 1;
+        }
+        if j >= b.len() {
+            return Err("unterminated tag".into());
+        }
+        let tag = &s[i + 1..j];
+        i = j + 1;
+        if let Some(name) = tag.strip_prefix('/') {
+            let open = stack
+                .pop()
+                .ok_or_else(|| format!("</{name}> without opening tag"))?;
+            if open != name.trim() {
+                return Err(format!("<{open}> closed by </{name}>"));
+            }
+            continue;
+        }
+        let self_closing = tag.ends_with('/');
+        let body = tag.trim_end_matches('/');
+        let name_end = body.find(|c: char| c.is_whitespace()).unwrap_or(body.len());
+        let name = &body[..name_end];
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_alphanumeric() || c == '-' || c == ':' || c == '_')
+        {
+            return Err(format!("bad element name {name:?}"));
+        }
+        // Attributes: name="value" pairs.
+        let mut rest = body[name_end..].trim();
+        let mut seen = Vec::new();
+        while !rest.is_empty() {
+            let eq = rest
+                .find('=')
+                .ok_or_else(|| format!("attribute without value in <{name}>: {rest:?}"))?;
+            let an = rest[..eq].trim();
+            if an.is_empty() || seen.contains(&an) {
+                return Err(format!("bad or duplicate attribute {an:?} in <{name}>"));
+            }
+            seen.push(an);
+            let after = rest[eq + 1..].trim_start();
+            let q = after.chars().next().ok_or("missing attribute value")?;
+            if q != '"' && q != '\'' {
+                return Err(format!("unquoted attribute {an} in <{name}>"));
+            }
+            let close = after[1..].find(q).ok_or("unterminated attribute value")?;
+            check_text(&after[1..1 + close])?;
+            rest = after[close + 2..].trim_start();
+        }
+        if stack.is_empty() {
+            roots += 1;
+        }
+        names.push(name.to_string());
+        if !self_closing {
+            stack.push(name.to_string());
+        }
+    }
+    if !stack.is_empty() {
+        return Err(format!("unclosed elements {stack:?}"));
+    }
+    if roots != 1 {
+        return Err(format!("{roots} root elements"));
+    }
+    Ok(names)
+}
+
+#[test]
+fn checker_rejects_malformed_xml() {
+    assert!(check_xml("<svg><g></g></svg>").is_ok());
+    assert!(check_xml("<svg><g></svg>").is_err());
+    assert!(check_xml("<svg><g/></svg><svg/>").is_err());
+    assert!(check_xml("<svg a=1/>").is_err());
+    assert!(check_xml("<svg><text>a < b</text></svg>").is_err());
+    assert!(check_xml("<svg><text>a &nbsp; b</text></svg>").is_err());
+    assert!(check_xml("<svg><text>a &lt; b</text></svg>").is_ok());
+}
+
+/// A planar flip: y from 0 to 10 m, z up and down, b3 turning over, postures + + - -,
+/// charts N then S.
+fn flip_data() -> FigureData {
+    let n = 400;
+    let end = 8.0;
+    let t: Vec<f64> = (0..=n).map(|i| end * i as f64 / n as f64).collect();
+    let pi = std::f64::consts::PI;
+    let position = t
+        .iter()
+        .map(|&t| [0.0, 10.0 * t / end, 2.5 * (pi * t / end).sin()])
+        .collect();
+    let acceleration = t
+        .iter()
+        .map(|&t| {
+            [
+                0.0,
+                3.0 * (2.0 * pi * t / end).sin(),
+                -9.81 * (pi * t / end).sin(),
+            ]
+        })
+        .collect();
+    let b3 = t
+        .iter()
+        .map(|&t| {
+            let a = pi * (t / end).min(0.75) / 0.75;
+            [0.0, -a.sin(), a.cos()]
+        })
+        .collect();
+    let knots = [0.0, 2.0, 4.0, 6.0, 8.0];
+    FigureData {
+        name: "flip & <test>".into(),
+        gravity: 9.81,
+        t,
+        position,
+        acceleration,
+        b3,
+        waypoints: knots
+            .iter()
+            .map(|&k| [0.0, 10.0 * k / end, 2.5 * (pi * k / end).sin()])
+            .collect(),
+        postures: vec![
+            (0.0, 2.0, Posture::Plus),
+            (2.0, 4.0, Posture::Plus),
+            (4.0, 6.0, Posture::Minus),
+            (6.0, 8.0, Posture::Minus),
+        ],
+        charts: vec![
+            ChartInterval {
+                start: 0.0,
+                end: 3.1,
+                chart: Chart::N,
+            },
+            ChartInterval {
+                start: 3.1,
+                end: 8.0,
+                chart: Chart::S,
+            },
+        ],
+        switch_times: vec![4.0],
+    }
+}
+
+#[test]
+fn figure_is_well_formed_with_expected_series() {
+    let svg = render(&flip_data()).unwrap();
+    if let Ok(path) = std::env::var("FLIPSNAP_PLOT_DUMP") {
+        std::fs::write(path, &svg).unwrap();
+    }
+    let names = check_xml(&svg).unwrap_or_else(|e| panic!("malformed SVG: {e}"));
+    assert_eq!(names[0], "svg");
+    // Curves: 2 paths + acceleration (one piece per posture) + 3 b3 components, plus the
+    // legend samples and mesh lines: count the long polylines (> 100 points).
+    let long = svg
+        .split("<polyline")
+        .skip(1)
+        .filter(|p| {
+            p.split("points=\"")
+                .nth(1)
+                .map(|q| q.split('"').next().unwrap().split(' ').count() > 100)
+                .unwrap_or(false)
+        })
+        .count();
+    assert_eq!(long, 2 + 2 + 3, "long polylines");
+    let texts: Vec<String> = svg
+        .split("<text")
+        .skip(1)
+        .map(|t| {
+            t.split_once('>')
+                .unwrap()
+                .1
+                .split("</text>")
+                .next()
+                .unwrap()
+                .trim()
+                .to_string()
+        })
+        .map(|t| {
+            t.replace("&apos;", "'")
+                .replace("&quot;", "\"")
+                .replace("&lt;", "<")
+                .replace("&gt;", ">")
+                .replace("&amp;", "&")
+        })
+        .collect();
+    assert!(
+        texts.iter().any(|t| t == "flipsnap: flip & <test>"),
+        "title"
+    );
+    for label in [
+        "x [m]",
+        "y [m]",
+        "z [m]",
+        "y'' [m/s²]",
+        "z'' [m/s²]",
+        "t [s]",
+        "free fall (0, -g)",
+        "posture +",
+        "posture -",
+        "chart N",
+        "chart S",
+        "b3 x",
+        "b3 y",
+        "b3 z",
+        "start",
+        "goal",
+        "free-fall switch",
+        "chart switch",
+    ] {
+        assert!(texts.iter().any(|t| t == label), "missing label {label:?}");
+    }
+    // Waypoints: 3 interior circles per path view (+ 1 legend circle each).
+    assert_eq!(names.iter().filter(|n| *n == "circle").count(), 2 * (3 + 1));
+}
+
+#[test]
+fn bad_data_is_an_error() {
+    let mut d = flip_data();
+    d.b3[7][0] = f64::NAN;
+    assert!(render(&d).is_err());
+    let mut d = flip_data();
+    d.position.pop();
+    assert!(render(&d).is_err());
+}
