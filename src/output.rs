@@ -312,8 +312,16 @@ fn sep_message(m: &str) -> String {
 /// with a message naming the key.
 pub fn trajectory_json(plan: &Plan, rate_hz: f64) -> Value {
     let carries = matches!(plan.status, Status::Optimal | Status::LimitReached);
-    let found = match (&plan.found, carries) {
-        (Some(f), true) => f,
+    let found = match (&plan.found, plan.status) {
+        (Some(f), _) if carries => f,
+        (None, Status::Optimal) => {
+            // "optimal" always carries a trajectory; a plan without one is an internal error.
+            let msg = format!(
+                "status optimal without a trajectory{}",
+                sep_message(&plan.message)
+            );
+            return without_trajectory(plan, "error", &msg);
+        }
         _ => return without_trajectory(plan, status_name(plan.status), &plan.message),
     };
     if !(rate_hz.is_finite() && rate_hz > 0.0) {
