@@ -499,7 +499,14 @@ pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
     }
     let status = get(json, "", "status")?;
     match status.as_str() {
-        Some("optimal") | Some("limit_reached") => {}
+        Some("optimal") => {}
+        Some("limit_reached") if json.get("segments").is_some() => {}
+        Some("limit_reached") => {
+            return Err(
+                "status: \"limit_reached\" without a trajectory (the search found no incumbent)"
+                    .into(),
+            );
+        }
         Some(s @ ("infeasible" | "not_flyable" | "error")) => {
             let msg = json.get("message").and_then(|m| m.as_str()).unwrap_or("");
             return Err(format!(

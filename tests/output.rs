@@ -462,3 +462,35 @@ fn invalid_rate_is_status_error() {
         assert!(v["message"].as_str().unwrap().contains("rate"));
     }
 }
+
+#[test]
+fn json_numbers_round_trip_exactly() {
+    // The coefficients are "exact f64 values": serde_json writes the shortest representation
+    // that reads back to the same double; check that its reader does read it back exactly
+    // on coefficient-like magnitudes and on arbitrary bit patterns.
+    let mut seed = 88172645463325252u64;
+    let mut bad = Vec::new();
+    for i in 0..50_000 {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        let x = if i % 2 == 0 {
+            f64::from_bits(seed)
+        } else {
+            ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 10f64.powi((seed % 13) as i32 - 6)
+        };
+        if !x.is_finite() {
+            continue;
+        }
+        let v: Value = serde_json::from_str(&serde_json::to_string(&json!([x])).unwrap()).unwrap();
+        if v[0].as_f64() != Some(x) {
+            bad.push(x);
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "{} numbers changed, e.g. {:?}",
+        bad.len(),
+        &bad[..bad.len().min(3)]
+    );
+}
