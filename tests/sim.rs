@@ -341,3 +341,97 @@ fn invalid_options_are_errors() {
     };
     assert!(simulate_reference(|t| r.state(t), 1.0, G, &r.vehicle, &o).is_err());
 }
+
+// ---------------------------------------------------------------------------------------
+// Trajectories planned by the real pipeline: the flatness chain's inputs, integrated, must
+// reproduce the planned trajectory (an independent check of states, rates and rotor speeds).
+
+mod pipeline {
+    use flipsnap::hybrid::HybridTrajectory;
+    use flipsnap::mode::Posture::{self, Minus, Plus};
+    use flipsnap::plan::{PlanOptions, Status, plan};
+    use flipsnap::problem::{Modes, Problem, Timing, Waypoint};
+    use flipsnap::sim::{Controller, SimOptions, simulate};
+
+    pub fn planned(
+        name: &str,
+        wps: &[[f64; 3]],
+        postures: &[Posture],
+        speed: f64,
+    ) -> HybridTrajectory {
+        let mut p = Problem::new(
+            name,
+            wps.iter().map(|&w| Waypoint::at(w)).collect(),
+            Timing::NominalSpeed(speed),
+        );
+        p.modes = Modes::Fixed(postures.to_vec());
+        let plan = plan(&p, &PlanOptions::default()).unwrap();
+        assert_eq!(plan.status, Status::Optimal, "{name}: {}", plan.message);
+        plan.found.unwrap().trajectory
+    }
+
+    /// Feed-forward within 1 cm for the first second and (these gentle trajectories) within
+    /// 0.1 mm overall; the closed loop under 1 mm RMS; the closed loop corrects an offset.
+    pub fn check(traj: &HybridTrajectory, name: &str) {
+        let ff = SimOptions {
+            controller: Controller::FeedForward,
+            ..SimOptions::default()
+        };
+        let first = simulate(
+            traj,
+            &SimOptions {
+                duration: Some(1.0),
+                ..ff.clone()
+            },
+        )
+        .unwrap();
+        assert!(
+            first.max_position_error < 0.01,
+            "{name} feed-forward, first second: {first:?}"
+        );
+        let se3 = simulate(traj, &SimOptions::default()).unwrap();
+        assert!(se3.rms_position_error < 1e-3, "{name} se3: {se3:?}");
+        assert!(!se3.diverged);
+        let off = SimOptions {
+            initial_position_offset: [0.05, -0.05, 0.05],
+            ..SimOptions::default()
+        };
+        let r = simulate(traj, &off).unwrap();
+        assert!(
+            r.final_position_error < 0.2 * r.max_position_error,
+            "{name} offset: {r:?}"
+        );
+    }
+
+    #[test]
+    fn upright_is_reproduced_by_its_own_inputs() {
+        let traj = planned(
+            "upright",
+            &[[0.0, 0.0, 0.0], [1.0, 0.5, 1.0], [2.0, 1.5, 1.0]],
+            &[Plus, Plus],
+            1.0,
+        );
+        check(&traj, "upright");
+        let ff = SimOptions {
+            controller: Controller::FeedForward,
+            ..SimOptions::default()
+        };
+        let r = simulate(&traj, &ff).unwrap();
+        assert!(r.max_position_error < 1e-4, "{r:?}");
+        assert!(r.max_attitude_error < 1e-4, "{r:?}");
+    }
+
+    #[test]
+    fn flip_through_free_fall_is_tracked() {
+        let wps = [
+            [0.0, 0.0, 0.0],
+            [0.0, 2.5, 1.0],
+            [0.0, 5.0, 2.5],
+            [0.0, 7.5, 4.0],
+            [0.0, 10.0, 5.0],
+        ];
+        let traj = planned("flip", &wps, &[Plus, Plus, Minus, Minus], 2.0);
+        assert_eq!(traj.switch_waypoints, vec![2]);
+        check(&traj, "flip");
+    }
+}
