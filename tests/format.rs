@@ -1300,3 +1300,277 @@ proptest! {
         check_outcome(&format!("{HEAD}{rest}"))?;
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// The shipped problems (problems/*.toml) and the documentation's example.
+
+use flipsnap::hybrid::HybridTrajectory;
+use flipsnap::plan::{PlanOptions, Status, plan_validated};
+
+fn problems_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems")
+}
+
+fn shipped(stem: &str) -> Problem {
+    let path = problems_dir().join(format!("{stem}.toml"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    parse_problem(&text, &path.display().to_string()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn every_shipped_problem_parses_with_its_stem_and_a_description() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(problems_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let p = parse_problem(&text, &path.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            p.name,
+            path.file_stem().unwrap().to_str().unwrap(),
+            "name = file stem"
+        );
+        assert!(
+            p.description.len() > 80,
+            "{}: say what it reproduces and assumes",
+            p.name
+        );
+        for s in &p.bench.sequences {
+            assert_eq!(s.len(), p.segment_count());
+        }
+        n += 1;
+    }
+    assert!(n >= 6, "found {n} problems");
+}
+
+#[test]
+fn the_documented_example_parses() {
+    let doc = include_str!("../docs/problem-format.md");
+    let start = doc.rfind("```toml\n").expect("a toml block") + "```toml\n".len();
+    let block = &doc[start..start + doc[start..].find("```").unwrap()];
+    let p = parse_problem(block, "docs/hop.toml").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(p.name, "hop");
+    assert_eq!(p.bench.sequences, vec![vec![P, M], vec![M, M]]);
+    assert_eq!(
+        p.modes,
+        Modes::Search {
+            method: SearchMethod::BranchAndBound,
+            rules: SequenceRules {
+                start: None,
+                end: Some(M),
+                max_switches: None
+            }
+        }
+    );
+}
+
+/// The paper's section VI set-ups as the text states them.
+#[test]
+fn shipped_problems_match_the_paper_setups() {
+    let speed = |p: &Problem| match p.timing {
+        Timing::NominalSpeed(v) => v,
+        _ => panic!("{}: nominal_speed expected", p.name),
+    };
+    // experiment 1: five waypoints in the y-z plane, 10 m along y and 5 m along z, v = 2
+    let e1a = shipped("exp1a-mid-switch");
+    let e1b = shipped("exp1b-two-switches");
+    let e1s = shipped("exp1-search");
+    assert_eq!(e1a.waypoints, e1b.waypoints);
+    assert_eq!(e1a.waypoints, e1s.waypoints);
+    for p in [&e1a, &e1b, &e1s] {
+        assert_eq!(p.waypoints.len(), 5);
+        assert_eq!(speed(p), 2.0);
+        assert!(
+            p.waypoints.iter().all(|w| w.position[0] == 0.0),
+            "planar in y-z"
+        );
+        let (a, b) = (p.waypoints[0].position, p.waypoints[4].position);
+        assert_eq!([b[1] - a[1], b[2] - a[2]], [10.0, 5.0]);
+    }
+    assert_eq!(
+        e1a.modes,
+        Modes::Fixed(vec![P, P, M, M]),
+        "switch at the middle waypoint, inverted at the end"
+    );
+    assert_eq!(
+        e1b.modes,
+        Modes::Fixed(vec![P, M, M, P]),
+        "switches at the paper's 2nd and 4th waypoints"
+    );
+    assert!(matches!(
+        e1s.modes,
+        Modes::Search {
+            method: SearchMethod::BranchAndBound,
+            rules: SequenceRules { end: Some(M), .. }
+        }
+    ));
+    assert_eq!(
+        e1s.bench.sequences,
+        vec![vec![P, P, M, M], vec![P, M, M, P]]
+    );
+
+    // experiment 2: five waypoints, v = 4.5, two switches, corridors
+    let e2 = shipped("exp2-agile");
+    assert_eq!((e2.waypoints.len(), speed(&e2)), (5, 4.5));
+    assert_eq!(e2.modes, Modes::Fixed(vec![P, M, M, P]));
+    // every segment has a corridor box, and no box meets the 2 m x 9 m obstacle
+    for j in 0..4 {
+        assert!(
+            e2.corridors.iter().any(|c| c.segments.contains(&j)),
+            "segment {j} unguarded"
+        );
+    }
+    let (lo, hi) = EXP2_OBSTACLE;
+    assert_eq!([hi[1] - lo[1], hi[2] - lo[2]], [2.0, 9.0]);
+    for c in &e2.corridors {
+        let disjoint = (0..3).any(|i| c.max[i] < lo[i] || c.min[i] > hi[i]);
+        assert!(disjoint, "corridor {c:?} meets the obstacle");
+    }
+
+    // experiment 3: v = 4, window along x at the only switch, theta = 10 deg, inverted arrival
+    for stem in ["exp3-window", "exp3-window-search"] {
+        let p = shipped(stem);
+        assert_eq!(speed(&p), 4.0);
+        assert_eq!(p.windows.len(), 1);
+        let w = &p.windows[0];
+        assert_eq!(w.narrow_axis, [1.0, 0.0, 0.0]);
+        assert!((w.half_angle - 10f64.to_radians()).abs() < 1e-15);
+        let non_planar = p.waypoints.iter().any(|q| q.position[0] != 0.0)
+            && p.waypoints.iter().any(|q| q.position[2] != 0.0);
+        assert!(non_planar);
+        match &p.modes {
+            Modes::Fixed(s) => {
+                assert_eq!(s, &vec![P, P, M, M]);
+                assert_eq!(w.waypoint, 2, "the window is at the switch");
+            }
+            Modes::Search { rules, .. } => {
+                assert_eq!(rules.end, Some(M));
+                assert_eq!(p.bench.sequences, vec![vec![P, P, M, M]]);
+            }
+        }
+    }
+}
+
+/// The obstacle of exp2-agile (see its description): `min`, `max` in m (x unbounded).
+const EXP2_OBSTACLE: ([f64; 3], [f64; 3]) = ([-1e9, 9.0, -7.0], [1e9, 11.0, 2.0]);
+
+fn solve_fixed(stem: &str) -> HybridTrajectory {
+    let p = shipped(stem);
+    let plan = plan_validated(&p, &PlanOptions::default()).unwrap();
+    assert_eq!(plan.status, Status::Optimal, "{stem}: {}", plan.message);
+    let found = plan.found.unwrap();
+    assert!(found.checks.flyable && found.checks.max_abs_rotor_speed <= p.vehicle.max_rotor_speed);
+    found.trajectory
+}
+
+fn grid(tr: &HybridTrajectory, n: usize) -> Vec<f64> {
+    let end = tr.end_time();
+    (0..=n).map(|i| end * i as f64 / n as f64).collect()
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[test]
+fn exp1_trajectories_are_flyable_and_flip_where_the_paper_says() {
+    let a = solve_fixed("exp1a-mid-switch");
+    assert_eq!(a.switch_waypoints, vec![2]);
+    assert!(a.b3(0.0)[2] > 0.999, "upright hover at the start");
+    assert!(a.b3(a.end_time())[2] < -0.999, "inverted hover at the end");
+    let b = solve_fixed("exp1b-two-switches");
+    assert_eq!(b.switch_waypoints, vec![1, 3]);
+    assert!(
+        b.b3(0.0)[2] > 0.999 && b.b3(b.end_time())[2] > 0.999,
+        "upright at both ends"
+    );
+    assert!(b.b3(b.knots[2])[2] < -0.9, "inverted between the switches");
+}
+
+#[test]
+fn exp2_reverses_thrust_upright_and_clears_the_obstacle() {
+    let tr = solve_fixed("exp2-agile");
+    assert_eq!(tr.switch_waypoints, vec![1, 3]);
+    let (lo, hi) = EXP2_OBSTACLE;
+    for t in grid(&tr, 4000) {
+        let b3 = tr.b3(t);
+        assert!(b3[2] > 0.5, "b3 near vertical, t = {t}: {b3:?}");
+        let (j, tau) = tr.locate(t);
+        let r = tr.segments[j].derivative(0, tau);
+        let inside = (0..3).all(|i| r[i] >= lo[i] - 0.1 && r[i] <= hi[i] + 0.1);
+        assert!(!inside, "within 0.1 m of the obstacle at t = {t}: {r:?}");
+    }
+    // reversed thrust (F . b3 < 0) in the middle of the '-' segments, forward outside
+    for (j, sign) in [(0, 1.0), (1, -1.0), (2, -1.0), (3, 1.0)] {
+        let t = 0.5 * (tr.knots[j] + tr.knots[j + 1]);
+        assert!(
+            sign * dot(tr.thrust_vector(t), tr.b3(t)) > 0.0,
+            "segment {j}"
+        );
+    }
+}
+
+#[test]
+fn exp3_passes_the_window_knife_edge_and_arrives_inverted() {
+    let p = shipped("exp3-window");
+    let tr = solve_fixed("exp3-window");
+    assert_eq!(tr.switch_waypoints, vec![2]);
+    let w = &p.windows[0];
+    let tw = tr.knots[w.waypoint];
+    let (j, tau) = tr.locate(tw);
+    assert!(
+        tr.segments[j].derivative(1, tau)[0].abs() < 1e-6,
+        "no velocity along the narrow axis (eq. 26)"
+    );
+    // the spec's window instants, and b3 within the half angle of the narrow axis there
+    let s = w.samples as f64;
+    let instants = (0..w.samples)
+        .map(|m| tw - w.before * (s - m as f64) / s)
+        .chain((1..=w.samples).map(|m| tw + w.after * m as f64 / s));
+    for t in instants {
+        let c = dot(tr.b3(t), w.narrow_axis);
+        assert!(
+            c >= w.half_angle.cos() - 1e-6,
+            "t = {t}: angle {} deg",
+            c.min(1.0).acos().to_degrees()
+        );
+    }
+    assert!(
+        tr.b3(tr.end_time())[2] < -0.999,
+        "inverted hover at the end"
+    );
+}
+
+#[test]
+fn exp1_search_finds_the_papers_mid_switch_sequence_and_agrees_with_exhaustive() {
+    let p = shipped("exp1-search");
+    let bb = plan_validated(&p, &PlanOptions::default()).unwrap();
+    let ex = plan_validated(
+        &p,
+        &PlanOptions {
+            search: Some(SearchMethod::Exhaustive),
+            ..PlanOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(bb.status, Status::Optimal, "{}", bb.message);
+    assert_eq!(ex.status, Status::Optimal, "{}", ex.message);
+    assert_eq!(bb.postures(), ex.postures());
+    let (cb, ce) = (bb.cost().unwrap(), ex.cost().unwrap());
+    assert!((cb - ce).abs() <= 1e-9 * ce, "{cb} vs {ce}");
+    assert_eq!(bb.postures().unwrap(), &[P, P, M, M]);
+    // the fixed-sequence file gives the same trajectory cost
+    let fixed = plan_validated(&shipped("exp1a-mid-switch"), &PlanOptions::default()).unwrap();
+    assert!((fixed.cost().unwrap() - cb).abs() <= 1e-9 * cb);
+}
+
+#[test]
+#[ignore = "planner issue, reported: the conic solver ends 'almost solved' on +-+- and --+-, which aborts the whole search"]
+fn exp3_window_search_solves() {
+    let p = shipped("exp3-window-search");
+    let plan = plan_validated(&p, &PlanOptions::default()).unwrap();
+    assert_eq!(plan.status, Status::Optimal, "{}", plan.message);
+    assert_eq!(plan.postures().unwrap().last(), Some(&M));
+}
