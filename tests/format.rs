@@ -1042,10 +1042,10 @@ fn every_bad_input_names_file_key_and_line() {
             None => {
                 // no line to point at for keys that are absent altogether; elsewhere a line
                 // must still be in range when given
-                if let Some(l) = e.line {
-                    if l == 0 || l > c.text.lines().count() + 1 {
-                        fail(format!("line {l} out of range"));
-                    }
+                if let Some(l) = e.line
+                    && (l == 0 || l > c.text.lines().count() + 1)
+                {
+                    fail(format!("line {l} out of range"));
                 }
             }
         }
@@ -1280,7 +1280,7 @@ proptest! {
             v
         };
         let mut chosen: Vec<(usize, usize, f64)> = picks.iter().map(|(ix, x)| { let (s, e) = spans[ix.index(spans.len())]; (s, e, *x) }).collect();
-        chosen.sort_by(|a, b| b.0.cmp(&a.0));
+        chosen.sort_by_key(|c| std::cmp::Reverse(c.0));
         chosen.dedup_by_key(|c| c.0);
         let mut t = text.to_string();
         for (s, e, x) in chosen {
