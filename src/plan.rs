@@ -5,6 +5,7 @@ use crate::error::{InputError, PlanError};
 use crate::hybrid::HybridTrajectory;
 use crate::mode::Posture;
 use crate::problem::{Modes, Problem, SearchMethod, Vehicle};
+use crate::search::graph::{ModeGraph, validate_trajectory};
 use crate::search::{self, Found, SearchOptions, SearchStats, SearchStatus};
 use crate::translation::{Outcome, TranslationProgram};
 use std::time::Instant;
@@ -187,6 +188,13 @@ pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, 
                     plan.message = e.to_string();
                 }
             }
+        }
+    }
+    // Every planned trajectory's mode sequence must be a walk of the mode graph.
+    if let Some(found) = &plan.found {
+        if let Err(e) = validate_trajectory(&ModeGraph::new(), &found.trajectory) {
+            plan.status = Status::Error;
+            plan.message = format!("planned mode sequence is not a walk of the mode graph: {e}");
         }
     }
     if plan.status != Status::Optimal && plan.status != Status::LimitReached {
