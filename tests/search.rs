@@ -454,3 +454,387 @@ fn milp_incumbent_changes_work_not_answer() {
         );
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// The real pipeline: TranslationProgram (relaxation) and the flatness chain (flyability).
+// ---------------------------------------------------------------------------------------
+
+mod real {
+    use super::*;
+    use flipsnap::PlanError;
+    use flipsnap::problem::{
+        AttitudeConstraint, AttitudeWhen, Problem, SearchMethod, Timing, Waypoint,
+    };
+    use flipsnap::search::graph::{ModeGraph, validate_trajectory, validate_walk};
+    use flipsnap::search::{SearchOptions, search};
+    use flipsnap::translation::{Outcome, TranslationProgram};
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+
+    /// A random planar-ish problem: `n` segments, waypoints in a 2 m box, durations 0.7-1.2 s,
+    /// random attitude cones at waypoints and on intervals.
+    pub fn random_problem(n: usize, seed: u64) -> Problem {
+        let mut x = seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(1);
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let waypoints: Vec<Waypoint> = (0..=n)
+            .map(|j| {
+                Waypoint::at([
+                    0.2 * (next() - 0.5),
+                    0.7 * j as f64 + 0.3 * next(),
+                    1.2 * next(),
+                ])
+            })
+            .collect();
+        let durations: Vec<f64> = (0..n).map(|_| 0.7 + 0.5 * next()).collect();
+        let end: f64 = durations.iter().sum();
+        let mut p = Problem::new(
+            &format!("random-{n}-{seed}"),
+            waypoints,
+            Timing::Durations(durations),
+        );
+        let ncones = (next() * 4.0) as usize;
+        for _ in 0..ncones {
+            let axis = match (next() * 5.0) as usize {
+                0 => [0.0, 0.0, -1.0],
+                1 => [0.0, 0.0, 1.0],
+                2 => [0.0, 1.0, 0.0],
+                3 => [0.0, -1.0, 0.0],
+                _ => {
+                    let v = [next() - 0.5, next() - 0.5, next() - 0.5];
+                    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-3);
+                    [v[0] / l, v[1] / l, v[2] / l]
+                }
+            };
+            let half_angle = (30.0 + 60.0 * next()).to_radians();
+            let when = if next() < 0.7 {
+                AttitudeWhen::Waypoint(1 + (next() * (n - 1) as f64) as usize)
+            } else {
+                let t0 = next() * end * 0.8;
+                AttitudeWhen::Interval {
+                    t0,
+                    t1: (t0 + 0.3).min(end),
+                    samples: 2 + (next() * 3.0) as usize,
+                }
+            };
+            p.attitude.push(AttitudeConstraint {
+                axis,
+                half_angle,
+                when,
+            });
+        }
+        p
+    }
+
+    type Table = Mutex<HashMap<Vec<Option<Posture>>, Option<f64>>>;
+
+    /// Relaxation through the real program, memoised (the relaxation does not depend on the
+    /// rules, so several rule sets share it). Solver failures are reported as `Err`.
+    fn memo_relax<'a>(
+        program: &'a TranslationProgram,
+        table: &'a Table,
+    ) -> impl Fn(&[Option<Posture>]) -> Result<Option<(f64, f64)>, PlanError> + Sync + 'a {
+        move |a: &[Option<Posture>]| {
+            if let Some(c) = table.lock().unwrap().get(a) {
+                return Ok(c.map(|c| (c, c)));
+            }
+            let c = match program.solve(a)? {
+                Outcome::Solved(t) => Some(t.cost),
+                Outcome::Infeasible => None,
+            };
+            table.lock().unwrap().insert(a.to_vec(), c);
+            Ok(c.map(|c| (c, c)))
+        }
+    }
+
+    fn rules_strategy() -> impl Strategy<Value = SequenceRules> {
+        let posture = prop_oneof![2 => Just(None), 1 => Just(Some(P)), 1 => Just(Some(M))];
+        let max = prop_oneof![Just(None), (0usize..4).prop_map(Some)];
+        (posture.clone(), posture, max).prop_map(|(start, end, max_switches)| SequenceRules {
+            start,
+            end,
+            max_switches,
+        })
+    }
+
+    fn size_strategy() -> impl Strategy<Value = usize> {
+        prop_oneof![6 => Just(3usize), 6 => Just(4usize), 3 => Just(5usize), 2 => Just(6usize), 1 => Just(7usize), 1 => Just(8usize)]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, .. ProptestConfig::default() })]
+
+        /// Real translation, acceptance "always flyable": branch-and-bound (presolved space)
+        /// and exhaustive enumeration agree on status, sequence and cost (1e-7 relative);
+        /// and the bound argument: the relaxation of random partial sequences is at most the
+        /// cost of every completion (infeasible relaxation: no feasible completion).
+        #[test]
+        fn real_bnb_matches_exhaustive(n in size_strategy(), seed in any::<u64>(), rules in rules_strategy(), picks in proptest::collection::vec(0u32..3, 64)) {
+            let mut rules = rules;
+            if n >= 6 {
+                rules.max_switches = Some(rules.max_switches.unwrap_or(2).min(2));
+            }
+            let problem = random_problem(n, seed);
+            let program = TranslationProgram::new(&problem).unwrap();
+            let table: Table = Mutex::new(HashMap::new());
+            let relax = memo_relax(&program, &table);
+            let accept = |_: &[Posture], _: &f64| -> Result<Option<()>, PlanError> { Ok(Some(())) };
+            let opts = CoreOptions::default();
+            let allowed = SearchSpace::from_rules(n, &rules);
+            let ex = bnb::exhaustive(&allowed, &relax, &accept, &opts);
+            // A conic-solver failure on some sequence is the translation's to report; skip.
+            prop_assume!(ex.is_ok());
+            let ex = ex.unwrap();
+            let space = flipsnap::search::sequences::presolve(&problem, &rules);
+            let bb = bnb::branch_and_bound(&space, &relax, &accept, &opts).unwrap();
+            prop_assert_eq!(&ex.status, &bb.status);
+            match (&ex.best, &bb.best) {
+                (Some(a), Some(b)) => {
+                    prop_assert_eq!(&a.postures, &b.postures);
+                    prop_assert!((a.cost - b.cost).abs() <= 1e-7 * a.cost.abs());
+                    prop_assert!(rules_allow(&b.postures, &rules));
+                }
+                (None, None) => {}
+                _ => prop_assert!(false, "one method found a sequence, the other not"),
+            }
+            // Bound argument on random partial sequences (completions among the solved
+            // sequences: every allowed one).
+            let full: Vec<(Vec<Posture>, Option<f64>)> = allowed
+                .enumerate()
+                .into_iter()
+                .map(|s| {
+                    let a: Vec<Option<Posture>> = s.iter().copied().map(Some).collect();
+                    let c = table.lock().unwrap()[&a];
+                    (s, c)
+                })
+                .collect();
+            for k in 0..6 {
+                let partial: Vec<Option<Posture>> = (0..n)
+                    .map(|j| match picks[(k * n + j) % picks.len()] {
+                        0 => None,
+                        1 => Some(P),
+                        _ => Some(M),
+                    })
+                    .collect();
+                let Ok(r) = relax(&partial) else { continue };
+                for (s, c) in &full {
+                    if !(0..n).all(|j| partial[j].is_none_or(|p| p == s[j])) {
+                        continue;
+                    }
+                    match (r, c) {
+                        (Some((lb, _)), Some(c)) => prop_assert!(lb <= c * (1.0 + 1e-7) + 1e-9, "bound {} > completion {}", lb, c),
+                        (None, Some(c)) => prop_assert!(false, "infeasible relaxation, feasible completion of cost {}", c),
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+
+    fn planned(
+        problem: &Problem,
+        rules: &SequenceRules,
+        method: SearchMethod,
+        threads: usize,
+    ) -> flipsnap::search::SearchResult {
+        let program = TranslationProgram::new(problem).unwrap();
+        search(
+            problem,
+            &program,
+            rules,
+            &SearchOptions {
+                method,
+                threads,
+                ..SearchOptions::default()
+            },
+        )
+        .unwrap()
+    }
+
+    /// With the real flyability check (flatness chain + rotor speeds): same answer for both
+    /// methods; the planned trajectories' mode sequences are walks of the mode graph.
+    #[test]
+    fn real_flyability_search_matches_exhaustive_and_walks_the_graph() {
+        let graph = ModeGraph::new();
+        let mut optimal = 0;
+        for seed in 0..10u64 {
+            let n = 3 + (seed % 3) as usize;
+            let problem = random_problem(n, 1000 + seed);
+            let rules = SequenceRules::default();
+            let program = TranslationProgram::new(&problem).unwrap();
+            let ex = search(
+                &problem,
+                &program,
+                &rules,
+                &SearchOptions {
+                    method: SearchMethod::Exhaustive,
+                    ..SearchOptions::default()
+                },
+            );
+            let Ok(ex) = ex else { continue };
+            let bb = search(&problem, &program, &rules, &SearchOptions::default()).unwrap();
+            assert_eq!(ex.status, bb.status, "{}", problem.name);
+            assert_eq!(
+                ex.best.as_ref().map(|b| b.postures.clone()),
+                bb.best.as_ref().map(|b| b.postures.clone())
+            );
+            if let (Some(a), Some(b)) = (&ex.best, &bb.best) {
+                optimal += 1;
+                assert!(
+                    (a.translation.cost - b.translation.cost).abs() <= 1e-7 * a.translation.cost
+                );
+                assert!(b.checks.flyable);
+                validate_trajectory(&graph, &b.trajectory).unwrap();
+                let end = b.trajectory.end_time();
+                let modes: Vec<_> = (0..=400)
+                    .map(|i| b.trajectory.mode_at(end * i as f64 / 400.0))
+                    .collect();
+                validate_walk(&graph, &modes).unwrap();
+                let postures: Vec<_> = b.translation.segments.iter().map(|s| s.posture).collect();
+                assert_eq!(postures, b.postures);
+            }
+        }
+        assert!(
+            optimal >= 3,
+            "too few flyable optima ({optimal}) to exercise the walk check"
+        );
+    }
+
+    /// A problem that needs two flips: upright at the ends (hover), inverted (b3 within 50
+    /// degrees of -e3) at waypoints 2 and 3. Threads 1 and 2: identical answers and statistics.
+    #[test]
+    fn real_threads_identical() {
+        let waypoints: Vec<Waypoint> = [
+            [0.0, 0.0, 0.0],
+            [0.0, 0.8, 0.6],
+            [0.0, 1.6, 1.0],
+            [0.0, 2.4, 1.0],
+            [0.0, 3.2, 0.6],
+            [0.0, 4.0, 0.0],
+        ]
+        .iter()
+        .map(|&p| Waypoint::at(p))
+        .collect();
+        let mut problem = Problem::new("two-flips", waypoints, Timing::Durations(vec![1.0; 5]));
+        for i in [2, 3] {
+            problem.attitude.push(AttitudeConstraint {
+                axis: [0.0, 0.0, -1.0],
+                half_angle: 50f64.to_radians(),
+                when: AttitudeWhen::Waypoint(i),
+            });
+        }
+        for i in [0, 5] {
+            problem.attitude.push(AttitudeConstraint {
+                axis: [0.0, 0.0, 1.0],
+                half_angle: 30f64.to_radians(),
+                when: AttitudeWhen::Waypoint(i),
+            });
+        }
+        let rules = SequenceRules::default();
+        let one = planned(&problem, &rules, SearchMethod::BranchAndBound, 1);
+        let two = planned(&problem, &rules, SearchMethod::BranchAndBound, 2);
+        assert_eq!(one.status, two.status);
+        assert_eq!(
+            one.best.as_ref().map(|b| b.postures.clone()),
+            two.best.as_ref().map(|b| b.postures.clone())
+        );
+        assert_eq!(
+            stats_without_time(&one.stats),
+            stats_without_time(&two.stats)
+        );
+        // Presolve: hover ends with upright cones fix the first and last segments to '+'.
+        let space = flipsnap::search::sequences::presolve(&problem, &rules);
+        assert!(space.allows(0, P) && !space.allows(0, M));
+        assert!(space.allows(4, P) && !space.allows(4, M));
+        if let Some(b) = &one.best {
+            assert_eq!(b.postures[0], P);
+            assert_eq!(b.postures[4], P);
+            assert!(b.postures[2] == M || b.postures[3] == M);
+        }
+    }
+
+    /// A 12-segment problem with attitude cones (inverted, upright, inverted): branch-and-bound
+    /// solves at least 20x fewer QPs than exhaustive enumeration, which solves every allowed
+    /// sequence (`qp_solves == sequences`, checked on every exhaustive run above). A count,
+    /// not a timing.
+    #[test]
+    fn real_bnb_solves_far_fewer_qps_on_twelve_segments() {
+        let n = 12;
+        let waypoints: Vec<Waypoint> = (0..=n)
+            .map(|j| Waypoint::at([0.0, 0.8 * j as f64, if j % 2 == 1 { 0.5 } else { 0.0 }]))
+            .collect();
+        let mut problem = Problem::new("twelve", waypoints, Timing::Durations(vec![0.9; n]));
+        for (i, axis) in [
+            (3, [0.0, 0.0, -1.0]),
+            (7, [0.0, 0.0, 1.0]),
+            (9, [0.0, 0.0, -1.0]),
+        ] {
+            problem.attitude.push(AttitudeConstraint {
+                axis,
+                half_angle: 60f64.to_radians(),
+                when: AttitudeWhen::Waypoint(i),
+            });
+        }
+        let rules = SequenceRules::default();
+        let program = TranslationProgram::new(&problem).unwrap();
+        let table: Table = Mutex::new(HashMap::new());
+        let relax = memo_relax(&program, &table);
+        let accept = |_: &[Posture], _: &f64| -> Result<Option<()>, PlanError> { Ok(Some(())) };
+        let space = flipsnap::search::sequences::presolve(&problem, &rules);
+        let bb = bnb::branch_and_bound(&space, &relax, &accept, &CoreOptions::default()).unwrap();
+        let exhaustive_solves = count_sequences(n, &rules);
+        eprintln!(
+            "12 segments: exhaustive {} QP solves, branch-and-bound {} ({} nodes, {} pruned, {} infeasible, heuristic {})",
+            exhaustive_solves,
+            bb.stats.qp_solves,
+            bb.stats.nodes,
+            bb.stats.pruned,
+            bb.stats.infeasible,
+            bb.stats.heuristic_solves
+        );
+        assert_eq!(bb.status, SearchStatus::Optimal);
+        let best = bb.best.unwrap();
+        let plain = bnb::branch_and_bound(
+            &space,
+            &relax,
+            &accept,
+            &CoreOptions {
+                milp_incumbent: false,
+                ..CoreOptions::default()
+            },
+        )
+        .unwrap();
+        eprintln!(
+            "12 segments without the MILP incumbent: {} QP solves ({} nodes)",
+            plain.stats.qp_solves, plain.stats.nodes
+        );
+        assert_eq!(
+            plain.best.as_ref().map(|b| &b.postures),
+            Some(&best.postures)
+        );
+        assert!(
+            bb.stats.qp_solves * 20 <= exhaustive_solves,
+            "{} vs {}",
+            bb.stats.qp_solves,
+            exhaustive_solves
+        );
+        // Every completion of the proven optimum's competitors was bounded: spot-check that
+        // no single-switch neighbour of the winner is cheaper.
+        for j in 0..n {
+            let mut s = best.postures.clone();
+            s[j] = s[j].flipped();
+            let a: Vec<Option<Posture>> = s.iter().copied().map(Some).collect();
+            if let Some((c, _)) = relax(&a).unwrap() {
+                assert!(
+                    c >= best.cost * (1.0 - 1e-9),
+                    "neighbour {j} cheaper: {c} < {}",
+                    best.cost
+                );
+            }
+        }
+    }
+}
