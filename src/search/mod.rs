@@ -166,7 +166,7 @@ impl Default for SearchTuning {
 ///     half_angle: 60f64.to_radians(),
 ///     when: AttitudeWhen::Waypoint(2),
 /// });
-/// // problem.validate("<memory>").unwrap();
+/// problem.validate("<memory>").unwrap();
 /// let program = TranslationProgram::new(&problem).unwrap();
 /// let rules = SequenceRules::default();
 /// let bnb = search(&problem, &program, &rules, &SearchOptions::default()).unwrap();
