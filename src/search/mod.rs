@@ -122,18 +122,14 @@ pub struct SearchResult {
 }
 
 /// Tuning knobs of [`search_tuned`] beyond [`SearchOptions`].
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct SearchTuning {
-    /// Seed branch-and-bound with the incumbent program ([`incumbent`]). Default true.
-    pub milp_incumbent: bool,
-}
-
-impl Default for SearchTuning {
-    fn default() -> Self {
-        SearchTuning {
-            milp_incumbent: true,
-        }
-    }
+    /// Seed branch-and-bound with the incumbent program ([`incumbent`]): `Some(on)`, or
+    /// `None` (default) for "on exactly when a node or time limit is set". Without a limit
+    /// best-first search expands every node whose bound is below the optimum anyway, and the
+    /// program's estimate solves cost more than the batch expansions they save (measured in
+    /// `docs/search.md`); with a limit it gives a flyable answer and a finite gap early.
+    pub milp_incumbent: Option<bool>,
 }
 
 /// Searches the posture sequences allowed by `rules` for the cheapest flyable one.
@@ -231,7 +227,9 @@ pub fn search_tuned(
         threads: options.threads,
         node_limit: options.node_limit,
         time_limit: options.time_limit,
-        milp_incumbent: tuning.milp_incumbent,
+        milp_incumbent: tuning
+            .milp_incumbent
+            .unwrap_or(options.node_limit.is_some() || options.time_limit.is_some()),
     };
     let relax = translation_relaxation(program);
     let accept = flyability(problem);
