@@ -112,6 +112,46 @@ pub struct CoreResult<P, R> {
     pub best: Option<CoreBest<P, R>>,
     /// Statistics (`sequences` is the size of the searched space).
     pub stats: SearchStats,
+    /// Complete sequences whose relaxation or acceptance check failed (solver error), with
+    /// the best lower bound available for them (see [`LeafFailure`]).
+    pub failures: Vec<LeafFailure>,
+}
+
+/// A complete sequence the search could not evaluate: its relaxation (or the re-solve or
+/// acceptance check of a feasible leaf) ended in [`PlanError::Solver`]. The answer stays
+/// certified when `bound` is [`prunable`] against the incumbent (the sequence can neither
+/// beat nor tie it); otherwise the search reports `LimitReached` with the gap.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LeafFailure {
+    /// The sequence.
+    pub sequence: Vec<Posture>,
+    /// A proven lower bound on its cost: its own cost when only the acceptance check failed,
+    /// else the largest of its inherited bound (the parent node's, branch-and-bound) and the
+    /// relaxations of the sequence with one segment unfixed, else the deepest solvable
+    /// prefix relaxation; `-inf` when none could be solved.
+    pub bound: f64,
+    /// The solver's message.
+    pub message: String,
+}
+
+/// What the engine knows of one partial sequence.
+#[derive(Clone, Debug)]
+enum Relaxed<P> {
+    /// Lower bound (exact cost for a leaf) and payload.
+    Solved(f64, P),
+    /// No completion is feasible.
+    Infeasible,
+    /// The solver failed (message): no bound of its own.
+    Failed(String),
+}
+
+impl<P> Relaxed<P> {
+    fn solved(self) -> Option<(f64, P)> {
+        match self {
+            Relaxed::Solved(c, p) => Some((c, p)),
+            _ => None,
+        }
+    }
 }
 
 fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> Result<T, PlanError> {
@@ -135,9 +175,10 @@ struct Candidate<P, R> {
 struct Engine<'a, P, R> {
     relax: &'a Relax<'a, P>,
     accept: &'a Accept<'a, P, R>,
-    cache: HashMap<Vec<Option<Posture>>, Option<(f64, P)>>,
+    cache: HashMap<Vec<Option<Posture>>, Relaxed<P>>,
     checked: HashMap<Vec<Posture>, bool>,
     candidates: Vec<Candidate<P, R>>,
+    failures: Vec<LeafFailure>,
     stats: SearchStats,
 }
 
@@ -149,6 +190,7 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
             cache: HashMap::new(),
             checked: HashMap::new(),
             candidates: Vec::new(),
+            failures: Vec::new(),
             stats: SearchStats {
                 method: method.to_string(),
                 ..SearchStats::default()
@@ -156,11 +198,13 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
         }
     }
 
-    /// Relaxations of `assigns` (cached; cache misses solved in parallel, in order).
+    /// Relaxations of `assigns` (cached; cache misses solved in parallel, in order). A
+    /// [`PlanError::Solver`] failure is recorded (`failed`) and returned as
+    /// [`Relaxed::Failed`]; any other error aborts the search.
     fn solve_batch(
         &mut self,
         assigns: &[Vec<Option<Posture>>],
-    ) -> Result<Vec<Option<(f64, P)>>, PlanError> {
+    ) -> Result<Vec<Relaxed<P>>, PlanError> {
         let mut misses: Vec<&Vec<Option<Posture>>> = Vec::new();
         for a in assigns {
             if !self.cache.contains_key(a) && !misses.contains(&a) {
@@ -172,12 +216,22 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
             misses.par_iter().map(|a| relax(a)).collect();
         for (a, r) in misses.iter().zip(solved) {
             self.stats.qp_solves += 1;
-            self.cache.insert((*a).clone(), r?);
+            let r = match r {
+                Ok(Some((c, p))) => Relaxed::Solved(c, p),
+                Ok(None) => Relaxed::Infeasible,
+                Err(PlanError::Solver(m)) => {
+                    self.stats.failed += 1;
+                    Relaxed::Failed(m)
+                }
+                Err(e) => return Err(e),
+            };
+            self.cache.insert((*a).clone(), r);
         }
         Ok(assigns.iter().map(|a| self.cache[a].clone()).collect())
     }
 
-    /// Acceptance checks of feasible leaves (each sequence checked once).
+    /// Acceptance checks of feasible leaves (each sequence checked once). A solver failure
+    /// inside the check makes the leaf a [`LeafFailure`] bounded by its own cost.
     fn accept_batch(&mut self, leaves: Vec<(Vec<Posture>, f64, P)>) -> Result<(), PlanError> {
         let leaves: Vec<_> = leaves
             .into_iter()
@@ -187,8 +241,8 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
         let results: Vec<Result<Option<R>, PlanError>> =
             leaves.par_iter().map(|l| accept(&l.0, &l.2)).collect();
         for (l, r) in leaves.into_iter().zip(results) {
-            match r? {
-                Some(acc) => {
+            match r {
+                Ok(Some(acc)) => {
                     self.checked.insert(l.0.clone(), true);
                     self.candidates.push(Candidate {
                         seq: l.0,
@@ -197,13 +251,93 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
                         accepted: acc,
                     });
                 }
-                None => {
+                Ok(None) => {
                     self.checked.insert(l.0, false);
                     self.stats.rejected += 1;
                 }
+                Err(PlanError::Solver(m)) => {
+                    self.checked.insert(l.0.clone(), false);
+                    self.stats.failed += 1;
+                    self.failures.push(LeafFailure {
+                        sequence: l.0,
+                        bound: l.1,
+                        message: m,
+                    });
+                }
+                Err(e) => return Err(e),
             }
         }
         Ok(())
+    }
+
+    /// A complete sequence whose relaxation failed: records it with the best bound available
+    /// (`inherited`, the relaxations with one segment unfixed, else the deepest solvable
+    /// prefix), or counts it as infeasible when one of these relaxations is infeasible
+    /// (every completion of an infeasible relaxation is infeasible).
+    fn fail_leaf(
+        &mut self,
+        seq: Vec<Posture>,
+        inherited: f64,
+        message: String,
+    ) -> Result<(), PlanError> {
+        let n = seq.len();
+        let one_unfixed: Vec<Vec<Option<Posture>>> = (0..n)
+            .rev()
+            .map(|j| {
+                let mut a = full(&seq);
+                a[j] = None;
+                a
+            })
+            .collect();
+        let mut bound = inherited;
+        let mut any = false;
+        for r in self.solve_batch(&one_unfixed)? {
+            match r {
+                Relaxed::Infeasible => {
+                    self.stats.infeasible += 1;
+                    return Ok(());
+                }
+                Relaxed::Solved(c, _) => {
+                    any = true;
+                    bound = bound.max(c);
+                }
+                Relaxed::Failed(_) => {}
+            }
+        }
+        // Prefix relaxations, deepest first (the one with n - 1 fixed was tried above).
+        let mut k = n.saturating_sub(1);
+        while !any && k > 0 {
+            k -= 1;
+            let a: Vec<Option<Posture>> = (0..n).map(|j| (j < k).then(|| seq[j])).collect();
+            match self.solve_batch(std::slice::from_ref(&a))?.pop() {
+                Some(Relaxed::Infeasible) => {
+                    self.stats.infeasible += 1;
+                    return Ok(());
+                }
+                Some(Relaxed::Solved(c, _)) => {
+                    any = true;
+                    bound = bound.max(c);
+                }
+                _ => {}
+            }
+        }
+        self.failures.push(LeafFailure {
+            sequence: seq,
+            bound,
+            message,
+        });
+        Ok(())
+    }
+
+    /// The least bound of the failed leaves that could still beat or tie the incumbent
+    /// (`None`: every failure is harmless and the answer stays certified).
+    fn unresolved_bound(&self) -> Option<f64> {
+        let inc = self.incumbent();
+        self.failures
+            .iter()
+            .filter(|f| !inc.is_some_and(|c| prunable(f.bound, c)))
+            .map(|f| f.bound)
+            .min_by(|a, b| a.total_cmp(b))
     }
 
     fn incumbent(&self) -> Option<f64> {
@@ -269,6 +403,7 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
     eng.stats.sequences = seqs.len() as u64;
     let mut costs: Vec<Option<f64>> = Vec::with_capacity(seqs.len());
     let mut kept: Vec<(f64, usize, P)> = Vec::new();
+    let mut failed: Vec<(usize, String)> = Vec::new();
     let mut limited = false;
     for chunk in seqs.chunks(EXHAUSTIVE_CHUNK) {
         if options
@@ -284,19 +419,30 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
         for (k, r) in solved.into_iter().enumerate() {
             eng.stats.qp_solves += 1;
             eng.stats.nodes += 1;
-            match r? {
-                Some((c, p)) => {
+            match r {
+                Ok(Some((c, p))) => {
                     costs.push(Some(c));
                     kept.push((c, base + k, p));
                 }
-                None => {
+                Ok(None) => {
                     eng.stats.infeasible += 1;
                     costs.push(None);
                 }
+                Err(PlanError::Solver(m)) => {
+                    eng.stats.failed += 1;
+                    failed.push((base + k, m));
+                    costs.push(None);
+                }
+                Err(e) => return Err(e),
             }
         }
         kept.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         kept.truncate(EXHAUSTIVE_KEEP);
+    }
+    // Failed sequences: no cost of their own; bound them by relaxations (one segment
+    // unfixed, else prefixes), in lexicographic order.
+    for (idx, m) in failed {
+        eng.fail_leaf(seqs[idx].clone(), f64::NEG_INFINITY, m)?;
     }
     // Feasible sequences in (cost, sequence) order; sequence index order is lexicographic.
     let mut order: Vec<(f64, usize)> = costs
@@ -323,36 +469,58 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
         let mut leaves = Vec::new();
         for &(c, idx) in &order[i..j] {
             let payload = match kept.iter().find(|k| k.1 == idx) {
-                Some(k) => k.2.clone(),
+                Some(k) => Some(k.2.clone()),
                 None => {
                     eng.stats.qp_solves += 1;
-                    match relax(&full(&seqs[idx]))? {
-                        Some((_, p)) => p,
-                        None => {
+                    match relax(&full(&seqs[idx])) {
+                        Ok(Some((_, p))) => Some(p),
+                        Ok(None) => {
                             return Err(PlanError::Solver(
                                 "a feasible sequence became infeasible on re-solve".into(),
                             ));
                         }
+                        Err(PlanError::Solver(m)) => {
+                            // Its cost is known: a failure bounded by it.
+                            eng.stats.failed += 1;
+                            eng.failures.push(LeafFailure {
+                                sequence: seqs[idx].clone(),
+                                bound: c,
+                                message: m,
+                            });
+                            None
+                        }
+                        Err(e) => return Err(e),
                     }
                 }
             };
-            leaves.push((seqs[idx].clone(), c, payload));
+            if let Some(payload) = payload {
+                leaves.push((seqs[idx].clone(), c, payload));
+            }
         }
         eng.accept_batch(leaves)?;
         i = j;
     }
-    let lower = eng.incumbent();
+    let inc = eng.incumbent();
+    let unresolved = eng.unresolved_bound();
     let best = eng.winner();
     let status = if limited {
+        eng.stats.lower_bound = None;
         SearchStatus::LimitReached { gap: f64::INFINITY }
+    } else if let Some(fb) = unresolved {
+        // A failed sequence might beat or tie the incumbent: not certified.
+        let lb = inc.map_or(fb, |c| c.min(fb));
+        eng.stats.lower_bound = Some(lb).filter(|l| l.is_finite());
+        SearchStatus::LimitReached {
+            gap: inc.map_or(f64::INFINITY, |c| (c - lb).max(0.0)),
+        }
     } else if best.is_some() {
+        eng.stats.lower_bound = inc;
         SearchStatus::Optimal
-    } else if feasible {
+    } else if feasible || eng.stats.rejected > 0 {
         SearchStatus::NotFlyable
     } else {
         SearchStatus::Infeasible
     };
-    eng.stats.lower_bound = if limited { None } else { lower };
     eng.stats.gap = match status {
         SearchStatus::LimitReached { gap } => Some(gap),
         SearchStatus::Optimal => Some(0.0),
@@ -362,6 +530,7 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
         status,
         best,
         stats: eng.stats,
+        failures: eng.failures,
     })
 }
 
@@ -440,28 +609,42 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
             status: SearchStatus::Infeasible,
             best: None,
             stats: eng.stats,
+            failures: Vec::new(),
         });
     };
     let root = eng
         .solve_batch(std::slice::from_ref(&root_assign))?
         .pop()
-        .flatten();
+        .unwrap_or(Relaxed::Infeasible);
     eng.stats.nodes += 1;
-    let Some((c0, _)) = root else {
-        eng.stats.infeasible += 1;
-        return Ok(CoreResult {
-            status: SearchStatus::Infeasible,
-            best: None,
-            stats: eng.stats,
-        });
-    };
     let mut heap = BinaryHeap::new();
-    heap.push(Node {
-        bound: c0,
-        assign: root_assign.clone(),
-    });
-    if options.milp_incumbent && root_assign.iter().any(|a| a.is_none()) {
-        milp_seed(&mut eng, space, &root_assign, c0)?;
+    match root {
+        Relaxed::Infeasible => {
+            eng.stats.infeasible += 1;
+            return Ok(CoreResult {
+                status: SearchStatus::Infeasible,
+                best: None,
+                stats: eng.stats,
+                failures: Vec::new(),
+            });
+        }
+        Relaxed::Solved(c0, _) => {
+            heap.push(Node {
+                bound: c0,
+                assign: root_assign.clone(),
+            });
+            if options.milp_incumbent && root_assign.iter().any(|a| a.is_none()) {
+                milp_seed(&mut eng, space, &root_assign, c0)?;
+            }
+        }
+        // A failed root has no bound (-inf); its children are still searched.
+        Relaxed::Failed(m) => match as_complete(&root_assign) {
+            Some(seq) => eng.fail_leaf(seq, f64::NEG_INFINITY, m)?,
+            None => heap.push(Node {
+                bound: f64::NEG_INFINITY,
+                assign: root_assign.clone(),
+            }),
+        },
     }
     let mut limited = false;
     while let Some(head) = heap.peek() {
@@ -495,11 +678,15 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
                 }
             }
             let assigns: Vec<_> = batch.iter().map(|n| n.assign.clone()).collect();
+            // Leaves enter the heap only when solved: these are cache hits.
             let solved = eng.solve_batch(&assigns)?;
             let leaves = batch
                 .into_iter()
                 .zip(solved)
-                .filter_map(|(n, s)| s.map(|(_, p)| (as_complete(&n.assign).unwrap(), n.bound, p)))
+                .filter_map(|(n, s)| {
+                    s.solved()
+                        .map(|(_, p)| (as_complete(&n.assign).unwrap(), n.bound, p))
+                })
                 .collect();
             eng.accept_batch(leaves)?;
             continue;
@@ -532,37 +719,41 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
         let solved = eng.solve_batch(&assigns)?;
         for ((parent_bound, assign), s) in children.into_iter().zip(solved) {
             eng.stats.nodes += 1;
-            match s {
-                None => eng.stats.infeasible += 1,
-                Some((c, _)) => {
-                    // A child's bound is at least its parent's (more constraints).
-                    let bound = c.max(parent_bound);
-                    let node = Node {
-                        bound: if assign.iter().all(|a| a.is_some()) {
-                            c
-                        } else {
-                            bound
-                        },
-                        assign,
-                    };
-                    if eng.incumbent().is_some_and(|i| prunable(node.bound, i)) {
-                        eng.stats.pruned += 1;
-                    } else {
-                        heap.push(node);
-                    }
+            let leaf = assign.iter().all(|a| a.is_some());
+            let bound = match s {
+                Relaxed::Infeasible => {
+                    eng.stats.infeasible += 1;
+                    continue;
                 }
+                // A leaf keeps its exact cost; a child's bound is at least its parent's
+                // (more constraints).
+                Relaxed::Solved(c, _) if leaf => c,
+                Relaxed::Solved(c, _) => c.max(parent_bound),
+                // No bound of its own: the parent's is valid for it.
+                Relaxed::Failed(m) if leaf => {
+                    eng.fail_leaf(as_complete(&assign).unwrap(), parent_bound, m)?;
+                    continue;
+                }
+                Relaxed::Failed(_) => parent_bound,
+            };
+            if eng.incumbent().is_some_and(|i| prunable(bound, i)) {
+                eng.stats.pruned += 1;
+            } else {
+                heap.push(Node { bound, assign });
             }
         }
     }
     let open_min = heap.iter().map(|n| n.bound).min_by(|a, b| a.total_cmp(b));
     let inc = eng.incumbent();
+    let unresolved = eng.unresolved_bound();
     let feasible_seen = eng.stats.rejected > 0 || inc.is_some();
     let best = eng.winner();
-    let status = if limited {
-        let lb = match (open_min, inc) {
-            (Some(a), Some(b)) => a.min(b),
-            (a, b) => a.or(b).unwrap_or(f64::INFINITY),
-        };
+    let status = if limited || unresolved.is_some() {
+        let lb = [open_min, inc, unresolved]
+            .into_iter()
+            .flatten()
+            .min_by(|a, b| a.total_cmp(b))
+            .unwrap_or(f64::INFINITY);
         eng.stats.lower_bound = Some(lb).filter(|l| l.is_finite());
         SearchStatus::LimitReached {
             gap: inc.map(|c| (c - lb).max(0.0)).unwrap_or(f64::INFINITY),
@@ -584,6 +775,7 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
         status,
         best,
         stats: eng.stats,
+        failures: eng.failures,
     })
 }
 
@@ -623,7 +815,12 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
     let assigns: Vec<_> = posture_assign.iter().map(|x| x.2.clone()).collect();
     let solved = eng.solve_batch(&assigns)?;
     for ((j, k, _), s) in posture_assign.iter().zip(solved) {
-        posture_cost[*j][*k] = s.map(|(c, _)| (c - c0).max(0.0));
+        posture_cost[*j][*k] = match s {
+            Relaxed::Solved(c, _) => Some((c - c0).max(0.0)),
+            Relaxed::Infeasible => None,
+            // Unknown: no penalty (the program only proposes; the search certifies).
+            Relaxed::Failed(_) => Some(0.0),
+        };
     }
     // Single-switch estimates.
     let mut switch_assign: Vec<(usize, usize, Vec<Option<Posture>>)> = Vec::new();
@@ -658,10 +855,16 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
     let solved = eng.solve_batch(&assigns)?;
     for ((i, dir, _), s) in switch_assign.iter().zip(solved) {
         let (kp, kq) = (*dir, 1 - *dir);
-        switch_cost[*i][*dir] = s.map(|(c, _)| {
-            (c - c0 - posture_cost[i - 1][kp].unwrap_or(0.0) - posture_cost[*i][kq].unwrap_or(0.0))
-                .max(0.0)
-        });
+        switch_cost[*i][*dir] = match s {
+            Relaxed::Solved(c, _) => Some(
+                (c - c0
+                    - posture_cost[i - 1][kp].unwrap_or(0.0)
+                    - posture_cost[*i][kq].unwrap_or(0.0))
+                .max(0.0),
+            ),
+            Relaxed::Infeasible => None,
+            Relaxed::Failed(_) => Some(0.0),
+        };
     }
     let model = MilpModel {
         posture_cost,
@@ -672,7 +875,10 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
     if let Some(seq) = proposal {
         if space.contains(&seq) {
             let leaf = full(&seq);
-            if let Some(Some((c, p))) = eng.solve_batch(std::slice::from_ref(&leaf))?.pop() {
+            // A failed or infeasible proposal is simply dropped: the search reaches that
+            // leaf again (and records a failure there) if it matters.
+            if let Some(Relaxed::Solved(c, p)) = eng.solve_batch(std::slice::from_ref(&leaf))?.pop()
+            {
                 let had = eng.candidates.len();
                 eng.accept_batch(vec![(seq, c, p)])?;
                 eng.stats.incumbent_from_milp = eng.candidates.len() > had;

@@ -78,6 +78,10 @@ pub struct SearchStats {
     pub heuristic_solves: u64,
     /// The incumbent program's sequence was flyable and seeded the search.
     pub incumbent_from_milp: bool,
+    /// Convex solves that ended in a solver error ([`PlanError::Solver`], counted in
+    /// `qp_solves`). The search records them and goes on; the answer stays certified when
+    /// no failed sequence can beat or tie it (see [`SearchResult::failures`]).
+    pub failed: u64,
 }
 
 /// How a search ended.
@@ -89,8 +93,9 @@ pub enum SearchStatus {
     Infeasible,
     /// Feasible sequences exist but none is flyable.
     NotFlyable,
-    /// A node or time limit stopped the search; `best` (if any) is within `gap` (absolute
-    /// cost) of the optimum.
+    /// A node or time limit stopped the search, or solver failures left sequences that might
+    /// beat or tie the incumbent (`stats.failed > 0`, [`SearchResult::failures`]): `best` (if
+    /// any) is within `gap` (absolute cost) of the optimum, not proven optimal.
     LimitReached {
         /// Incumbent cost minus proven lower bound.
         gap: f64,
@@ -119,6 +124,67 @@ pub struct SearchResult {
     pub best: Option<Found>,
     /// Statistics.
     pub stats: SearchStats,
+    /// Complete sequences the solver failed on, with their best proven lower bounds.
+    pub failures: Vec<bnb::LeafFailure>,
+}
+
+impl SearchResult {
+    /// The failed sequences that could still beat or tie the answer: the reason a search
+    /// without node or time limit ends in [`SearchStatus::LimitReached`].
+    pub fn uncertified(&self) -> Vec<&bnb::LeafFailure> {
+        let inc = self.best.as_ref().map(|b| b.translation.cost);
+        self.failures
+            .iter()
+            .filter(|f| !inc.is_some_and(|c| bnb::prunable(f.bound, c)))
+            .collect()
+    }
+
+    /// A one-line explanation of the status for the output's `message` (empty when optimal
+    /// with no failure).
+    pub fn message(&self) -> String {
+        let seq = |s: &[Posture]| s.iter().map(|p| p.symbol()).collect::<String>();
+        let failures = match self.failures.first() {
+            None => String::new(),
+            Some(f) => format!(
+                "{} solver failure(s) (first on {}: {})",
+                self.stats.failed,
+                seq(&f.sequence),
+                f.message
+            ),
+        };
+        match &self.status {
+            SearchStatus::Optimal if failures.is_empty() => String::new(),
+            SearchStatus::Optimal => format!(
+                "optimal: {failures}; no failed sequence can beat or tie the answer (bounded by relaxations)"
+            ),
+            SearchStatus::Infeasible => {
+                "no allowed posture sequence admits a trajectory meeting the constraints".into()
+            }
+            SearchStatus::NotFlyable => {
+                "feasible posture sequences exist but none keeps the rotor speeds within max_rotor_speed"
+                    .into()
+            }
+            SearchStatus::LimitReached { gap } => {
+                let open = self.uncertified();
+                if open.is_empty() {
+                    format!(
+                        "search limit reached: the best flyable sequence found is within {gap:.6e} of the proven lower bound (optimality not proven)"
+                    )
+                } else {
+                    let what = if self.best.is_some() {
+                        format!("the best flyable sequence found is within {gap:.6e} of the proven lower bound")
+                    } else {
+                        "no flyable sequence found".to_string()
+                    };
+                    format!(
+                        "not certified: {failures}; {} failed sequence(s) (e.g. {}) might beat or tie the answer; {what} (optimality not proven)",
+                        open.len(),
+                        seq(&open[0].sequence)
+                    )
+                }
+            }
+        }
+    }
 }
 
 /// Tuning knobs of [`search_tuned`] beyond [`SearchOptions`].
@@ -254,6 +320,7 @@ pub fn search_tuned(
         status: result.status,
         best,
         stats,
+        failures: result.failures,
     })
 }
 
