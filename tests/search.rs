@@ -456,6 +456,348 @@ fn milp_incumbent_changes_work_not_answer() {
 }
 
 // ---------------------------------------------------------------------------------------
+// Solver failures inside the search: an oracle that fails (PlanError::Solver) on chosen
+// partial sequences (relaxation) or sequences (acceptance).
+// ---------------------------------------------------------------------------------------
+
+type FailRelax<'a> = &'a (dyn Fn(&[Option<Posture>]) -> bool + Sync);
+type FailAccept<'a> = &'a (dyn Fn(&[Posture]) -> bool + Sync);
+
+fn run_failing(
+    model: &Model,
+    space: &SearchSpace,
+    exhaustive: bool,
+    opts: &CoreOptions,
+    fail_relax: FailRelax<'_>,
+    fail_accept: FailAccept<'_>,
+) -> CoreResult<f64, ()> {
+    let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, flipsnap::PlanError> {
+        if fail_relax(a) {
+            return Err(flipsnap::PlanError::Solver("synthetic failure".into()));
+        }
+        Ok(model.relax(a).map(|c| (c, c)))
+    };
+    let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, flipsnap::PlanError> {
+        if fail_accept(s) {
+            return Err(flipsnap::PlanError::Solver(
+                "synthetic acceptance failure".into(),
+            ));
+        }
+        Ok(model.flyable(s).then_some(()))
+    };
+    if exhaustive {
+        bnb::exhaustive(space, &relax, &accept, opts).unwrap()
+    } else {
+        bnb::branch_and_bound(space, &relax, &accept, opts).unwrap()
+    }
+}
+
+fn seq(s: &str) -> Vec<Posture> {
+    s.chars().map(|c| if c == '+' { P } else { M }).collect()
+}
+
+fn is_full(a: &[Option<Posture>], s: &[Posture]) -> bool {
+    a.len() == s.len() && a.iter().zip(s).all(|(x, y)| *x == Some(*y))
+}
+
+/// Five segments, `+` free and `-` costing 1 (segment 4: 5), switches 0.5: the optimum is
+/// `+++++` (cost 10), then `-++++` (11.5); `++++-` costs 15.5.
+fn five() -> Model {
+    Model {
+        base: 10.0,
+        seg: vec![
+            [Some(0.0), Some(1.0)],
+            [Some(0.0), Some(1.0)],
+            [Some(0.0), Some(1.0)],
+            [Some(0.0), Some(1.0)],
+            [Some(0.0), Some(5.0)],
+        ],
+        switch: vec![[Some(0.5), Some(0.5)]; 6],
+        unflyable_mod: 0,
+    }
+}
+
+fn never(_: &[Posture]) -> bool {
+    false
+}
+
+/// A failed sequence that cannot beat the answer: still certified optimal, the failure is
+/// recorded with a valid bound above the optimum.
+#[test]
+fn failure_on_a_costly_sequence_keeps_the_answer_certified() {
+    let model = five();
+    let space = SearchSpace::from_rules(5, &SequenceRules::default());
+    let target = seq("++++-");
+    let fail = |a: &[Option<Posture>]| is_full(a, &target);
+    for exhaustive in [false, true] {
+        // Without the incumbent program the search creates the failing leaf (its parent's
+        // bound is the optimum) before any incumbent exists.
+        let opts = CoreOptions {
+            milp_incumbent: false,
+            ..CoreOptions::default()
+        };
+        let r = run_failing(&model, &space, exhaustive, &opts, &fail, &never);
+        assert_eq!(r.status, SearchStatus::Optimal, "exhaustive {exhaustive}");
+        let best = r.best.as_ref().unwrap();
+        assert_eq!(best.postures, seq("+++++"));
+        assert_eq!(best.cost, 10.0);
+        assert_eq!(r.stats.failed, 1);
+        assert_eq!(r.stats.gap, Some(0.0));
+        assert_eq!(r.stats.lower_bound, Some(10.0));
+        assert_eq!(r.failures.len(), 1);
+        let f = &r.failures[0];
+        assert_eq!(f.sequence, target);
+        // Valid (at most the true cost 15.5) and above the optimum: relaxations with one
+        // segment unfixed (e.g. the first: 10 + 5 + 0.5).
+        assert!(
+            f.bound <= 15.5 && bnb::prunable(f.bound, 10.0),
+            "bound {}",
+            f.bound
+        );
+        // With the incumbent program: same answer.
+        let r = run_failing(
+            &model,
+            &space,
+            exhaustive,
+            &CoreOptions::default(),
+            &fail,
+            &never,
+        );
+        assert_eq!(r.status, SearchStatus::Optimal);
+        assert_eq!(r.best.unwrap().postures, seq("+++++"));
+    }
+}
+
+/// A failure on the optimum itself: the answer cannot be certified. Both methods return the
+/// best sequence they could evaluate with `LimitReached` and the gap to the failed
+/// sequence's bound (a valid bound: at most its true cost).
+#[test]
+fn failure_on_the_optimum_is_reported_uncertified() {
+    let model = five();
+    let space = SearchSpace::from_rules(5, &SequenceRules::default());
+    let target = seq("+++++");
+    let fail = |a: &[Option<Posture>]| is_full(a, &target);
+    for exhaustive in [false, true] {
+        for milp in [false, true] {
+            let opts = CoreOptions {
+                milp_incumbent: milp,
+                ..CoreOptions::default()
+            };
+            let r = run_failing(&model, &space, exhaustive, &opts, &fail, &never);
+            let SearchStatus::LimitReached { gap } = r.status else {
+                panic!("exhaustive {exhaustive}: {:?}", r.status)
+            };
+            let best = r.best.as_ref().unwrap();
+            // The cheapest sequence that could be solved (ties: lexicographic).
+            assert_eq!(best.postures, seq("-++++"));
+            assert_eq!(best.cost, 11.5);
+            // The failed optimum's relaxations with one segment unfixed all cost 10.
+            assert_eq!(r.stats.lower_bound, Some(10.0));
+            assert_eq!(gap, 1.5);
+            assert_eq!(r.stats.gap, Some(1.5));
+            assert!(r.stats.failed >= 1);
+            assert_eq!(r.failures.len(), 1);
+            assert_eq!(r.failures[0].sequence, target);
+            assert_eq!(r.failures[0].bound, 10.0);
+        }
+    }
+}
+
+/// Acceptance (flatness chain) failing on the optimum: its cost is known and bounds it.
+#[test]
+fn acceptance_failure_on_the_optimum_is_bounded_by_its_cost() {
+    let model = five();
+    let space = SearchSpace::from_rules(5, &SequenceRules::default());
+    let target = seq("+++++");
+    let no = |_: &[Option<Posture>]| false;
+    let fail = |s: &[Posture]| s == target.as_slice();
+    for exhaustive in [false, true] {
+        let r = run_failing(
+            &model,
+            &space,
+            exhaustive,
+            &CoreOptions::default(),
+            &no,
+            &fail,
+        );
+        assert_eq!(r.status, SearchStatus::LimitReached { gap: 1.5 });
+        assert_eq!(r.best.as_ref().unwrap().postures, seq("-++++"));
+        assert_eq!(r.stats.lower_bound, Some(10.0));
+        assert_eq!(r.stats.failed, 1);
+        assert_eq!(r.failures[0].bound, 10.0);
+    }
+}
+
+/// Failures on interior nodes (branch-and-bound searches below them with the parent's bound)
+/// and on the root: the answer is still exact and certified.
+#[test]
+fn failed_interior_nodes_and_root_are_searched_below() {
+    let model = big_model(10, 11);
+    let space = SearchSpace::from_rules(10, &SequenceRules::default());
+    let reference = run(&model, &space, true, &CoreOptions::default());
+    let partial = |a: &[Option<Posture>]| a.iter().any(|x| x.is_none());
+    let root = |a: &[Option<Posture>]| a.iter().all(|x| x.is_none());
+    let depth3 = |a: &[Option<Posture>]| a.iter().filter(|x| x.is_some()).count() == 3;
+    for fail in [&partial as FailRelax<'_>, &root, &depth3] {
+        for milp in [false, true] {
+            let opts = CoreOptions {
+                milp_incumbent: milp,
+                ..CoreOptions::default()
+            };
+            let r = run_failing(&model, &space, false, &opts, fail, &never);
+            assert!(r.stats.failed > 0);
+            assert!(r.failures.is_empty());
+            assert!(
+                same_answer(&r, &reference),
+                "{:?} vs {:?}",
+                r.status,
+                reference.status
+            );
+            assert_eq!(r.stats.gap, Some(0.0));
+        }
+    }
+}
+
+/// Every relaxation with a fixed segment fails: exhaustive bounds each sequence by the root
+/// (the deepest prefix that solves) and cannot certify anything; when the root fails too,
+/// there is no bound at all.
+#[test]
+fn no_bound_at_all_is_reported_honestly() {
+    let model = five();
+    let space = SearchSpace::from_rules(5, &SequenceRules::default());
+    let fixed = |a: &[Option<Posture>]| a.iter().any(|x| x.is_some());
+    let all = |_: &[Option<Posture>]| true;
+    for exhaustive in [false, true] {
+        let r = run_failing(
+            &model,
+            &space,
+            exhaustive,
+            &CoreOptions::default(),
+            &fixed,
+            &never,
+        );
+        assert_eq!(r.status, SearchStatus::LimitReached { gap: f64::INFINITY });
+        assert!(r.best.is_none());
+        assert_eq!(r.stats.lower_bound, Some(10.0));
+        assert_eq!(r.failures.len(), 32);
+        assert!(r.failures.iter().all(|f| f.bound == 10.0));
+        let r = run_failing(
+            &model,
+            &space,
+            exhaustive,
+            &CoreOptions::default(),
+            &all,
+            &never,
+        );
+        assert_eq!(r.status, SearchStatus::LimitReached { gap: f64::INFINITY });
+        assert_eq!(r.stats.lower_bound, None);
+        assert!(r.failures.iter().all(|f| f.bound == f64::NEG_INFINITY));
+    }
+}
+
+/// A relaxation of a failed sequence proven infeasible makes the failure harmless: counted
+/// infeasible, not a failure. Segment 3 cannot fly '-'; every complete sequence with a '-'
+/// there fails (exhaustive solves them all): its relaxations with another segment unfixed
+/// are infeasible.
+#[test]
+fn failed_sequence_with_an_infeasible_relaxation_is_infeasible() {
+    let mut model = five();
+    model.seg[3][1] = None;
+    let space = SearchSpace::from_rules(5, &SequenceRules::default());
+    let fail = |a: &[Option<Posture>]| a.iter().all(|x| x.is_some()) && a[3] == Some(M);
+    for exhaustive in [false, true] {
+        let r = run_failing(
+            &model,
+            &space,
+            exhaustive,
+            &CoreOptions::default(),
+            &fail,
+            &never,
+        );
+        assert_eq!(r.status, SearchStatus::Optimal);
+        assert_eq!(r.best.unwrap().postures, seq("+++++"));
+        assert!(r.failures.is_empty(), "{:?}", r.failures);
+        if exhaustive {
+            assert_eq!(r.stats.failed, 16);
+            assert_eq!(r.stats.infeasible, 16);
+        }
+    }
+}
+
+fn hash_assign(a: &[Option<Posture>], salt: u64) -> u64 {
+    let mut h = salt.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xA5A5;
+    for x in a {
+        let v = match x {
+            None => 1,
+            Some(P) => 2,
+            Some(M) => 3,
+        };
+        h = (h ^ v).wrapping_mul(0x100_0000_01B3);
+        h ^= h >> 29;
+    }
+    h
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, .. ProptestConfig::default() })]
+
+    /// Random failures (relaxations and acceptance checks): both methods stay sound. A
+    /// certified answer (optimal, infeasible, not flyable) is the brute-force answer; an
+    /// uncertified one is a flyable allowed sequence with a lower bound at most the true
+    /// optimum; every failure's bound is at most its sequence's true cost.
+    #[test]
+    fn random_failures_never_give_a_wrong_certified_answer(
+        (model, rules) in model_strategy(7),
+        salt in any::<u64>(),
+        modulus in prop_oneof![Just(2u64), Just(3), Just(5), Just(13)],
+        accept_fails in any::<bool>(),
+    ) {
+        let n = model.n();
+        let space = SearchSpace::from_rules(n, &rules);
+        let fail_relax = |a: &[Option<Posture>]| hash_assign(a, salt) % modulus == 0;
+        let fail_accept = |s: &[Posture]| {
+            let a: Vec<Option<Posture>> = s.iter().copied().map(Some).collect();
+            accept_fails && hash_assign(&a, salt ^ 1) % 3 == 0
+        };
+        let (truth, best) = brute_force(&model, &rules);
+        for exhaustive in [false, true] {
+            for milp in [false, true] {
+                let opts = CoreOptions { milp_incumbent: milp, ..CoreOptions::default() };
+                let r = run_failing(&model, &space, exhaustive, &opts, &fail_relax, &fail_accept);
+                for f in &r.failures {
+                    prop_assert!(rules_allow(&f.sequence, &rules));
+                    let a: Vec<Option<Posture>> = f.sequence.iter().copied().map(Some).collect();
+                    if let Some(c) = model.relax(&a) {
+                        prop_assert!(f.bound <= c + 1e-9 * c.abs(), "bound {} > cost {}", f.bound, c);
+                    }
+                }
+                prop_assert!(r.stats.failed as usize >= r.failures.len());
+                match r.status {
+                    SearchStatus::LimitReached { gap } => {
+                        prop_assert!(r.stats.failed > 0);
+                        prop_assert!(!r.failures.is_empty());
+                        if let Some(b) = &r.best {
+                            prop_assert!(rules_allow(&b.postures, &rules) && model.flyable(&b.postures));
+                            let (_, opt) = best.clone().expect("a flyable sequence exists");
+                            prop_assert!(b.cost >= opt - 1e-9);
+                            let lb = r.stats.lower_bound.unwrap_or(f64::NEG_INFINITY);
+                            prop_assert!(lb <= opt + 1e-9 * opt.abs(), "lower bound {} > optimum {}", lb, opt);
+                            prop_assert!(gap.is_infinite() || (b.cost - lb - gap).abs() <= 1e-9 * b.cost.abs());
+                        } else {
+                            prop_assert!(gap.is_infinite());
+                        }
+                    }
+                    ref s => {
+                        prop_assert_eq!(s, &truth);
+                        prop_assert_eq!(r.best.as_ref().map(|b| (b.postures.clone(), b.cost)), best.clone());
+                    }
+                }
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
 // The real pipeline: TranslationProgram (relaxation) and the flatness chain (flyability).
 // ---------------------------------------------------------------------------------------
 
