@@ -893,6 +893,50 @@ mod real {
         }
     }
 
+    /// Two searches of the same problem agree: certified answers (no limit; a solver failure
+    /// that could hide a better sequence gives `LimitReached`) are identical (sequence, cost
+    /// within 1e-7 relative); an uncertified one brackets the other's optimum.
+    fn agree<R>(
+        ex: &CoreResult<f64, R>,
+        bb: &CoreResult<f64, R>,
+        rules: &SequenceRules,
+    ) -> Result<(), TestCaseError> {
+        let certified =
+            |r: &CoreResult<f64, R>| !matches!(r.status, SearchStatus::LimitReached { .. });
+        for r in [ex, bb] {
+            if let Some(b) = &r.best {
+                prop_assert!(rules_allow(&b.postures, rules));
+            }
+            prop_assert!(certified(r) || r.stats.failed > 0);
+        }
+        match (certified(ex), certified(bb)) {
+            (true, true) => {
+                prop_assert_eq!(&ex.status, &bb.status);
+                match (&ex.best, &bb.best) {
+                    (Some(a), Some(b)) => {
+                        prop_assert_eq!(&a.postures, &b.postures);
+                        prop_assert!((a.cost - b.cost).abs() <= 1e-7 * a.cost.abs());
+                    }
+                    (None, None) => {}
+                    _ => prop_assert!(false, "one method found a sequence, the other not"),
+                }
+            }
+            (true, false) | (false, true) => {
+                let (c, u) = if certified(ex) { (ex, bb) } else { (bb, ex) };
+                if let Some(opt) = c.best.as_ref().map(|b| b.cost) {
+                    if let Some(b) = &u.best {
+                        prop_assert!(b.cost >= opt * (1.0 - 1e-7));
+                    }
+                    if let Some(lb) = u.stats.lower_bound {
+                        prop_assert!(lb <= opt * (1.0 + 1e-7) + 1e-9);
+                    }
+                }
+            }
+            (false, false) => {}
+        }
+        Ok(())
+    }
+
     fn rules_strategy() -> impl Strategy<Value = SequenceRules> {
         let posture = prop_oneof![2 => Just(None), 1 => Just(Some(P)), 1 => Just(Some(M))];
         let max = prop_oneof![Just(None), (0usize..4).prop_map(Some)];
@@ -927,31 +971,22 @@ mod real {
             let accept = |_: &[Posture], _: &f64| -> Result<Option<()>, PlanError> { Ok(Some(())) };
             let opts = CoreOptions::default();
             let allowed = SearchSpace::from_rules(n, &rules);
-            let ex = bnb::exhaustive(&allowed, &relax, &accept, &opts);
-            // A conic-solver failure on some sequence is the translation's to report; skip.
-            prop_assume!(ex.is_ok());
-            let ex = ex.unwrap();
+            let ex = bnb::exhaustive(&allowed, &relax, &accept, &opts).unwrap();
             let space = flipsnap::search::sequences::presolve(&problem, &rules);
             let bb = bnb::branch_and_bound(&space, &relax, &accept, &opts).unwrap();
-            prop_assert_eq!(&ex.status, &bb.status);
-            match (&ex.best, &bb.best) {
-                (Some(a), Some(b)) => {
-                    prop_assert_eq!(&a.postures, &b.postures);
-                    prop_assert!((a.cost - b.cost).abs() <= 1e-7 * a.cost.abs());
-                    prop_assert!(rules_allow(&b.postures, &rules));
-                }
-                (None, None) => {}
-                _ => prop_assert!(false, "one method found a sequence, the other not"),
+            agree(&ex, &bb, &rules)?;
+            if ex.stats.failed + bb.stats.failed > 0 {
+                eprintln!("{}: {} / {} solver failures ({:?} / {:?})", problem.name, ex.stats.failed, bb.stats.failed, ex.status, bb.status);
             }
             // Bound argument on random partial sequences (completions among the solved
-            // sequences: every allowed one).
+            // sequences: every allowed one but those the solver failed on).
             let full: Vec<(Vec<Posture>, Option<f64>)> = allowed
                 .enumerate()
                 .into_iter()
-                .map(|s| {
+                .filter_map(|s| {
                     let a: Vec<Option<Posture>> = s.iter().copied().map(Some).collect();
-                    let c = table.lock().unwrap()[&a];
-                    (s, c)
+                    let c = table.lock().unwrap().get(&a).copied();
+                    c.map(|c| (s, c))
                 })
                 .collect();
             for k in 0..6 {
@@ -1016,9 +1051,17 @@ mod real {
                     method: SearchMethod::Exhaustive,
                     ..SearchOptions::default()
                 },
-            );
-            let Ok(ex) = ex else { continue };
+            )
+            .unwrap();
             let bb = search(&problem, &program, &rules, &SearchOptions::default()).unwrap();
+            // Uncertified (a solver failure might hide a better sequence): nothing to compare.
+            let uncertified = |r: &flipsnap::search::SearchResult| {
+                matches!(r.status, SearchStatus::LimitReached { .. })
+            };
+            if uncertified(&ex) || uncertified(&bb) {
+                assert!(ex.stats.failed + bb.stats.failed > 0);
+                continue;
+            }
             assert_eq!(ex.status, bb.status, "{}", problem.name);
             assert_eq!(
                 ex.best.as_ref().map(|b| b.postures.clone()),
@@ -1178,5 +1221,127 @@ mod real {
                 );
             }
         }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The shipped problems (problems/*.toml).
+// ---------------------------------------------------------------------------------------
+
+mod shipped {
+    use super::*;
+    use flipsnap::hybrid::HybridTrajectory;
+    use flipsnap::problem::{Modes, Problem, SearchMethod};
+    use flipsnap::search::graph::{ModeGraph, validate_trajectory, validate_walk};
+    use flipsnap::search::{SearchOptions, search};
+    use flipsnap::translation::{Outcome, TranslationProgram};
+
+    fn problems() -> Vec<(String, Problem)> {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/problems");
+        let mut files: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+            .collect();
+        files.sort();
+        files
+            .into_iter()
+            .map(|f| {
+                let name = f.display().to_string();
+                let text = std::fs::read_to_string(&f).unwrap();
+                let p = flipsnap::format::parse_problem(&text, &name)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+                (name, p)
+            })
+            .collect()
+    }
+
+    /// The trajectory's mode changes and its densely sampled mode column are walks of the mode
+    /// graph, and its segments carry the sequence.
+    fn assert_walk(name: &str, traj: &HybridTrajectory, postures: &[Posture]) {
+        let graph = ModeGraph::new();
+        validate_trajectory(&graph, traj).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        let end = traj.end_time();
+        let modes: Vec<_> = (0..=1000)
+            .map(|i| traj.mode_at(end * i as f64 / 1000.0))
+            .collect();
+        validate_walk(&graph, &modes).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        assert!(modes.iter().any(|m| m.posture == postures[0]));
+    }
+
+    /// Every shipped problem with a `search` in `[modes]`: branch-and-bound and exhaustive
+    /// enumeration return the same certified optimum (sequence, cost), and the winner's mode
+    /// sequence is a walk of the mode graph. On problems of 16 or more allowed sequences
+    /// branch-and-bound must solve fewer QPs.
+    #[test]
+    fn shipped_search_problems_bnb_equals_exhaustive() {
+        let mut searched = 0;
+        for (name, problem) in problems() {
+            let Modes::Search { rules, .. } = &problem.modes else {
+                continue;
+            };
+            searched += 1;
+            let program = TranslationProgram::new(&problem).unwrap();
+            let run = |method| {
+                let options = SearchOptions {
+                    method,
+                    ..SearchOptions::default()
+                };
+                search(&problem, &program, rules, &options).unwrap()
+            };
+            let bb = run(SearchMethod::BranchAndBound);
+            let ex = run(SearchMethod::Exhaustive);
+            eprintln!(
+                "{name}: {} sequences; branch-and-bound {} QP solves ({} nodes, {} pruned, {} failed); exhaustive {} ({} failed)",
+                bb.stats.sequences,
+                bb.stats.qp_solves,
+                bb.stats.nodes,
+                bb.stats.pruned,
+                bb.stats.failed,
+                ex.stats.qp_solves,
+                ex.stats.failed
+            );
+            assert_eq!(bb.status, SearchStatus::Optimal, "{name}: {}", bb.message());
+            assert_eq!(ex.status, SearchStatus::Optimal, "{name}: {}", ex.message());
+            assert_eq!(bb.stats.sequences, ex.stats.sequences);
+            let (a, b) = (bb.best.as_ref().unwrap(), ex.best.as_ref().unwrap());
+            assert_eq!(a.postures, b.postures, "{name}");
+            assert!(
+                bnb::costs_equal(a.translation.cost, b.translation.cost),
+                "{name}: {} vs {}",
+                a.translation.cost,
+                b.translation.cost
+            );
+            assert!(rules_allow(&a.postures, rules));
+            assert!(a.checks.flyable);
+            assert_eq!(bb.stats.lower_bound, Some(a.translation.cost));
+            if bb.stats.sequences >= 16 {
+                assert!(bb.stats.qp_solves < ex.stats.qp_solves, "{name}");
+            }
+            assert_walk(&name, &a.trajectory, &a.postures);
+        }
+        assert!(searched >= 2, "expected the shipped search problems");
+    }
+
+    /// Every shipped problem with fixed postures: its trajectory's mode sequence is a walk
+    /// of the mode graph.
+    #[test]
+    fn shipped_fixed_problems_are_walks() {
+        let mut fixed = 0;
+        for (name, problem) in problems() {
+            let Modes::Fixed(postures) = &problem.modes else {
+                continue;
+            };
+            fixed += 1;
+            let program = TranslationProgram::new(&problem).unwrap();
+            let Outcome::Solved(t) = program.solve_fixed(postures).unwrap() else {
+                panic!("{name}: infeasible")
+            };
+            let traj = HybridTrajectory::build(&problem, &t).unwrap();
+            let segs: Vec<Posture> = t.segments.iter().map(|s| s.posture).collect();
+            assert_eq!(&segs, postures);
+            assert_walk(&name, &traj, postures);
+        }
+        assert!(fixed >= 4, "expected the shipped fixed problems");
     }
 }
