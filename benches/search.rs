@@ -1,5 +1,6 @@
 //! Branch-and-bound vs exhaustive enumeration on problems of 4 to 16 segments with attitude
-//! constraints: time (criterion) and QP solves (printed once per problem); threads 1 vs 2.
+//! constraints: time (criterion, threads 1 and 2) and QP solves (a table printed once to
+//! stderr before the measurements, for `docs/performance.md`).
 //!
 //! `cargo bench --bench search`
 
@@ -7,9 +8,14 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use flipsnap::problem::{
     AttitudeConstraint, AttitudeWhen, Problem, SearchMethod, SequenceRules, Timing, Waypoint,
 };
-use flipsnap::search::{SearchOptions, search};
+use flipsnap::search::{SearchOptions, SearchResult, SearchTuning, search, search_tuned};
 use flipsnap::translation::TranslationProgram;
 use std::hint::black_box;
+
+/// Segment counts benchmarked.
+const SIZES: [usize; 4] = [4, 8, 12, 16];
+/// Exhaustive enumeration is timed up to this many segments (2^16 solves per run beyond).
+const EXHAUSTIVE_MAX: usize = 12;
 
 /// A zig-zag in the y-z plane with an inverted-attitude cone (b3 within 60 degrees of -e3)
 /// at every third interior waypoint and a sideways cone at some others.
@@ -41,60 +47,120 @@ fn problem(n: usize) -> Problem {
     p
 }
 
+fn options(method: SearchMethod, threads: usize) -> SearchOptions {
+    SearchOptions {
+        method,
+        threads,
+        ..SearchOptions::default()
+    }
+}
+
+fn sequence(r: &SearchResult) -> String {
+    r.best
+        .as_ref()
+        .map(|b| b.postures.iter().map(|p| p.symbol()).collect())
+        .unwrap_or_else(|| "-".into())
+}
+
+/// The QP-solve table (counts do not depend on the machine or the thread count).
+fn print_counts() {
+    let rules = SequenceRules::default();
+    eprintln!(
+        "\n| segments | sequences | status | sequence | B&B qp_solves | B&B nodes | pruned | infeasible | failed | B&B + MILP incumbent qp_solves | exhaustive qp_solves (failed) | B&B = exhaustive |"
+    );
+    eprintln!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for n in SIZES {
+        let p = problem(n);
+        let program = TranslationProgram::new(&p).expect("program");
+        let bnb = search(
+            &p,
+            &program,
+            &rules,
+            &options(SearchMethod::BranchAndBound, 1),
+        )
+        .expect("branch-and-bound");
+        let two = search(
+            &p,
+            &program,
+            &rules,
+            &options(SearchMethod::BranchAndBound, 2),
+        )
+        .expect("branch-and-bound, 2 threads");
+        assert_eq!(
+            bnb.stats.qp_solves, two.stats.qp_solves,
+            "thread-independent counts"
+        );
+        let milp = search_tuned(
+            &p,
+            &program,
+            &rules,
+            &options(SearchMethod::BranchAndBound, 1),
+            &SearchTuning {
+                milp_incumbent: Some(true),
+            },
+        )
+        .expect("branch-and-bound with the MILP incumbent");
+        let (ex, same) = if n <= EXHAUSTIVE_MAX {
+            let ex = search(&p, &program, &rules, &options(SearchMethod::Exhaustive, 0))
+                .expect("exhaustive");
+            let same = ex.status == bnb.status && sequence(&ex) == sequence(&bnb);
+            (
+                ex.stats.qp_solves.to_string(),
+                if same { "yes" } else { "NO" },
+            )
+        } else {
+            // Exhaustive solves every allowed sequence once (tested).
+            (format!("{} (= sequences)", bnb.stats.sequences), "not run")
+        };
+        eprintln!(
+            "| {n} | {} | {:?} | {} | {} | {} | {} | {} | {} | {} | {ex} | {same} |",
+            bnb.stats.sequences,
+            bnb.status,
+            sequence(&bnb),
+            bnb.stats.qp_solves,
+            bnb.stats.nodes,
+            bnb.stats.pruned,
+            bnb.stats.infeasible,
+            bnb.stats.failed,
+            milp.stats.qp_solves,
+        );
+    }
+    eprintln!(
+        "(B&B: the default, MILP incumbent off without limits, 1 and 2 threads give the same counts; \"+ MILP incumbent\" forces it on)\n"
+    );
+}
+
 fn bench(c: &mut Criterion) {
+    print_counts();
     let mut group = c.benchmark_group("search");
     group.sample_size(10);
     let rules = SequenceRules::default();
-    for n in [4usize, 8, 12, 16] {
+    for n in SIZES {
         let p = problem(n);
         let program = TranslationProgram::new(&p).expect("program");
-        let bnb = SearchOptions {
-            threads: 1,
-            ..SearchOptions::default()
-        };
-        let exh = SearchOptions {
-            method: SearchMethod::Exhaustive,
-            threads: 1,
-            ..SearchOptions::default()
-        };
-        let a = search(&p, &program, &rules, &bnb).expect("bnb");
-        let ex_counts = if n <= 12 {
-            let b = search(&p, &program, &rules, &exh).expect("exhaustive");
-            assert_eq!(a.status, b.status);
-            Some(b.stats.qp_solves)
-        } else {
-            None
-        };
-        eprintln!(
-            "n={n}: status {:?}, branch-and-bound qp_solves {} nodes {}; exhaustive qp_solves {:?} (sequences {})",
-            a.status, a.stats.qp_solves, a.stats.nodes, ex_counts, a.stats.sequences
-        );
-        group.bench_with_input(
-            BenchmarkId::new("branch-and-bound/threads1", n),
-            &n,
-            |bch, _| {
-                bch.iter(|| black_box(search(&p, &program, &rules, &bnb).unwrap().stats.qp_solves))
-            },
-        );
-        if n >= 12 {
-            let two = SearchOptions {
-                threads: 2,
-                ..SearchOptions::default()
-            };
+        for threads in [1usize, 2] {
+            let bnb = options(SearchMethod::BranchAndBound, threads);
             group.bench_with_input(
-                BenchmarkId::new("branch-and-bound/threads2", n),
+                BenchmarkId::new(format!("branch-and-bound/threads{threads}"), n),
                 &n,
                 |bch, _| {
                     bch.iter(|| {
-                        black_box(search(&p, &program, &rules, &two).unwrap().stats.qp_solves)
+                        black_box(search(&p, &program, &rules, &bnb).unwrap().stats.qp_solves)
                     })
                 },
             );
-        }
-        if n <= 12 {
-            group.bench_with_input(BenchmarkId::new("exhaustive/threads1", n), &n, |bch, _| {
-                bch.iter(|| black_box(search(&p, &program, &rules, &exh).unwrap().stats.qp_solves))
-            });
+            if n <= EXHAUSTIVE_MAX {
+                let exh = options(SearchMethod::Exhaustive, threads);
+                group.bench_with_input(
+                    BenchmarkId::new(format!("exhaustive/threads{threads}"), n),
+                    &n,
+                    |bch, _| {
+                        bch.iter(|| {
+                            black_box(search(&p, &program, &rules, &exh).unwrap().stats.qp_solves)
+                        })
+                    },
+                );
+            }
         }
     }
     group.finish();
