@@ -738,6 +738,37 @@ fn hash_assign(a: &[Option<Posture>], salt: u64) -> u64 {
     h
 }
 
+/// Failures do not make the search depend on the thread count: same answer, statistics and
+/// failure list for 1, 2 and the default pool.
+#[test]
+fn failures_are_thread_independent() {
+    let model = big_model(12, 7);
+    let space = SearchSpace::from_rules(12, &SequenceRules::default());
+    let fail = |a: &[Option<Posture>]| hash_assign(a, 3) % 4 == 0;
+    let accept_fail = |s: &[Posture]| s[11] == M && s[10] == P;
+    for exhaustive in [false, true] {
+        let runs: Vec<_> = [1, 2, 0]
+            .into_iter()
+            .map(|threads| {
+                let opts = CoreOptions {
+                    threads,
+                    ..CoreOptions::default()
+                };
+                run_failing(&model, &space, exhaustive, &opts, &fail, &accept_fail)
+            })
+            .collect();
+        assert!(runs[0].stats.failed > 0);
+        for r in &runs[1..] {
+            assert!(same_answer(&runs[0], r));
+            assert_eq!(
+                stats_without_time(&runs[0].stats),
+                stats_without_time(&r.stats)
+            );
+            assert_eq!(runs[0].failures, r.failures);
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, .. ProptestConfig::default() })]
 
