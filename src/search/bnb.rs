@@ -442,7 +442,16 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
     // Failed sequences: no cost of their own; bound them by relaxations (one segment
     // unfixed, else prefixes), in lexicographic order.
     for (idx, m) in failed {
-        eng.fail_leaf(seqs[idx].clone(), f64::NEG_INFINITY, m)?;
+        if limited {
+            // Out of time: no fallback solves (the gap is infinite anyway).
+            eng.failures.push(LeafFailure {
+                sequence: seqs[idx].clone(),
+                bound: f64::NEG_INFINITY,
+                message: m,
+            });
+        } else {
+            eng.fail_leaf(seqs[idx].clone(), f64::NEG_INFINITY, m)?;
+        }
     }
     // Feasible sequences in (cost, sequence) order; sequence index order is lexicographic.
     let mut order: Vec<(f64, usize)> = costs
@@ -454,10 +463,13 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
     let feasible = !order.is_empty();
     let mut i = 0;
     while i < order.len() {
-        if let Some(cstar) = eng.incumbent() {
-            if !(order[i].0 - cstar <= TIE_REL * order[i].0) {
-                break;
-            }
+        // Past the tie band of the least accepted cost (a NaN cost also stops).
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        if eng
+            .incumbent()
+            .is_some_and(|cstar| !(order[i].0 - cstar <= TIE_REL * order[i].0))
+        {
+            break;
         }
         let mut j = i + 1;
         while j < order.len()
@@ -872,17 +884,14 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
         max_switches: space.max_switches,
     };
     let proposal = incumbent::solve(&model);
-    if let Some(seq) = proposal {
-        if space.contains(&seq) {
-            let leaf = full(&seq);
-            // A failed or infeasible proposal is simply dropped: the search reaches that
-            // leaf again (and records a failure there) if it matters.
-            if let Some(Relaxed::Solved(c, p)) = eng.solve_batch(std::slice::from_ref(&leaf))?.pop()
-            {
-                let had = eng.candidates.len();
-                eng.accept_batch(vec![(seq, c, p)])?;
-                eng.stats.incumbent_from_milp = eng.candidates.len() > had;
-            }
+    if let Some(seq) = proposal.filter(|s| space.contains(s)) {
+        let leaf = full(&seq);
+        // A failed or infeasible proposal is simply dropped: the search reaches that leaf
+        // again (and records a failure there) if it matters.
+        if let Some(Relaxed::Solved(c, p)) = eng.solve_batch(std::slice::from_ref(&leaf))?.pop() {
+            let had = eng.candidates.len();
+            eng.accept_batch(vec![(seq, c, p)])?;
+            eng.stats.incumbent_from_milp = eng.candidates.len() > had;
         }
     }
     eng.stats.heuristic_solves = eng.stats.qp_solves - before;
