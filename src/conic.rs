@@ -60,6 +60,9 @@ pub struct ConicProgram {
     pub boxes: Vec<BoxSample>,
     /// Attitude cone samples.
     pub cones: Vec<ConeSample>,
+    /// Expected order of the optimal cost J (SI), e.g. the optimum of the equalities alone;
+    /// 0 when unknown. Only used to scale the objective.
+    pub cost_hint: f64,
 }
 
 /// Result of a conic solve.
@@ -124,74 +127,86 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     {
         return Err(PlanError::Solver("malformed conic program".into()));
     }
+    // Time unit u = mean duration; on segment j the variables are the monomial coefficients
+    // of p_j(s) = x(T_j s), s in [0, 1] (each segment in its own normalised time, so that
+    // short and long segments are equally well scaled): x^(d) = T_j^-d p^(d), and in the
+    // time unit u, x_u^(d) = u^d x^(d) = T'_j^-d p^(d) with T'_j = T_j / u.
     let unit = p.durations.iter().sum::<f64>() / n as f64;
     let tau: Vec<f64> = p.durations.iter().map(|&t| t / unit).collect();
     let up = [1.0, unit, unit * unit, unit * unit * unit];
     let g = p.gravity * unit * unit;
     let nv = 24 * n;
 
-    // P = 2 H, upper triangle.
+    // P = 2 H / sqrt(J0), upper triangle, with H_j = T'_j^-7 Q01 and J0 the expected optimum
+    // (time unit u): the primal cost and the equality multipliers then have comparable
+    // magnitudes (about sqrt(J0)); this does not move the optimum. Unscaled (costs up to
+    // 1e7) or fully scaled (cost 1) objectives both stall Clarabel on some test programs.
+    let obj_scale = 1.0 / (p.cost_hint * unit.powi(7)).max(1.0).sqrt();
     let (mut pr, mut pc, mut pv) = (Vec::new(), Vec::new(), Vec::new());
     for (j, &t) in tau.iter().enumerate() {
+        let w = t.powi(-7);
         for axis in 0..3 {
             for i in 4..8 {
                 for k in i..8 {
-                    let e = (i + k - 7) as i32;
-                    let h = falling(i, 4) * falling(k, 4) * t.powi(e) / e as f64;
+                    let h = falling(i, 4) * falling(k, 4) / (i + k - 7) as f64;
                     pr.push(var(j, axis, i));
                     pc.push(var(j, axis, k));
-                    pv.push(2.0 * h);
+                    pv.push(2.0 * h * w * obj_scale);
                 }
             }
         }
     }
     let pm = CscMatrix::new_from_triplets(nv, nv, pr, pc, pv);
+    // (segment, s) of waypoint k: the start of segment k, the end of the last.
+    let at = |k: usize| if k < n { (k, 0.0) } else { (n - 1, 1.0) };
+    // Row of T'_j^d x_u^(d) = p^(d)(s) for axis `axis`, scaled by `f`.
+    let row = |j: usize, axis: usize, d: usize, s: f64, f: f64| -> Vec<(usize, f64)> {
+        let r = deriv_row(d, s);
+        (0..8).map(|i| (var(j, axis, i), f * r[i])).collect()
+    };
 
     let mut eq = Builder::new();
-    // Waypoint positions and fixed derivatives: at the start of segment k (end of the last).
+    // Waypoint positions and fixed derivatives.
     for (k, kn) in p.knots.iter().enumerate() {
-        let (j, s) = if k < n { (k, 0.0) } else { (n - 1, tau[n - 1]) };
+        let (j, s) = at(k);
         let Some(pos) = kn[0] else {
             return Err(PlanError::Solver("waypoint position missing".into()));
         };
         for (d, val) in kn.iter().enumerate() {
             if let Some(val) = val {
-                let r = deriv_row(d, s);
+                let td = tau[j].powi(d as i32);
                 for axis in 0..3 {
-                    let e: Vec<(usize, f64)> = (0..8).map(|i| (var(j, axis, i), r[i])).collect();
-                    eq.row(&e, val[axis] * up[d]);
+                    eq.row(&row(j, axis, d, s, 1.0), val[axis] * up[d] * td);
                 }
             }
         }
         // The end position of segment k-1 (interior waypoints).
         if k > 0 && k < n {
-            let r = deriv_row(0, tau[k - 1]);
             for axis in 0..3 {
-                let e: Vec<(usize, f64)> = (0..8).map(|i| (var(k - 1, axis, i), r[i])).collect();
-                eq.row(&e, pos[axis]);
+                eq.row(&row(k - 1, axis, 0, 1.0, 1.0), pos[axis]);
             }
         }
     }
-    // Continuity of orders 1..4 at interior waypoints.
+    // Continuity of orders 1..4 at interior waypoints (in the time unit u, times m^d with
+    // m the shorter of the two normalised durations).
     for k in 1..n {
+        let m = tau[k - 1].min(tau[k]);
         for d in 1..=4 {
-            let re = deriv_row(d, tau[k - 1]);
-            let rs = deriv_row(d, 0.0);
+            let fe = (m / tau[k - 1]).powi(d as i32);
+            let fs = (m / tau[k]).powi(d as i32);
             for axis in 0..3 {
-                let mut e: Vec<(usize, f64)> =
-                    (0..8).map(|i| (var(k - 1, axis, i), re[i])).collect();
-                e.extend((0..8).map(|i| (var(k, axis, i), -rs[i])));
+                let mut e = row(k - 1, axis, d, 1.0, fe);
+                e.extend(row(k, axis, d, 0.0, -fs));
                 eq.row(&e, 0.0);
             }
         }
     }
     // Window velocity planes (eq. 26).
     for &(k, u) in &p.velocity_planes {
-        let (j, s) = if k < n { (k, 0.0) } else { (n - 1, tau[n - 1]) };
-        let r = deriv_row(1, s);
+        let (j, s) = at(k);
         let mut e = Vec::new();
         for axis in 0..3 {
-            e.extend((0..8).map(|i| (var(j, axis, i), u[axis] * r[i])));
+            e.extend(row(j, axis, 1, s, u[axis]));
         }
         eq.row(&e, 0.0);
     }
@@ -200,39 +215,44 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     // Corridor samples: p <= max and -p <= -min.
     let mut all = eq;
     for bx in &p.boxes {
-        let r = deriv_row(0, bx.tau / unit);
+        let s = bx.tau / p.durations[bx.segment];
         for axis in 0..3 {
-            let e: Vec<(usize, f64)> = (0..8).map(|i| (var(bx.segment, axis, i), r[i])).collect();
-            all.row(&e, bx.max[axis]);
-            let e: Vec<(usize, f64)> = (0..8).map(|i| (var(bx.segment, axis, i), -r[i])).collect();
-            all.row(&e, -bx.min[axis]);
+            all.row(&row(bx.segment, axis, 0, s, 1.0), bx.max[axis]);
+            all.row(&row(bx.segment, axis, 0, s, -1.0), -bx.min[axis]);
         }
     }
-    // Half-spaces (cos = 0): eta u . (a + g e3) >= 0  <=>  -eta u . a + s = eta u_z g.
+    // Cones on T'^2 w_u = p'' + T'^2 g_u e3 (a positive multiple of w: same cone).
+    // Half-spaces (cos = 0): eta u . w >= 0  <=>  -eta u . p'' + s = eta u_z T'^2 g_u.
     let half: Vec<&ConeSample> = p.cones.iter().filter(|c| c.cos_half_angle <= 0.0).collect();
     let socs: Vec<&ConeSample> = p.cones.iter().filter(|c| c.cos_half_angle > 0.0).collect();
     for c in &half {
-        let r = deriv_row(2, c.tau / unit);
+        let s = c.tau / p.durations[c.segment];
+        let gz = g * tau[c.segment] * tau[c.segment];
         let mut e = Vec::new();
         for axis in 0..3 {
-            e.extend((0..8).map(|i| (var(c.segment, axis, i), -c.eta * c.axis[axis] * r[i])));
+            e.extend(row(c.segment, axis, 2, s, -c.eta * c.axis[axis]));
         }
-        all.row(&e, c.eta * c.axis[2] * g);
+        all.row(&e, c.eta * c.axis[2] * gz);
     }
     let n_nonneg = all.rows - n_eq;
-    // SOC: s0 = eta u . w, s_{1..3} = cos w, w = a + g e3 (scaled), s = b - A x.
+    // SOC: s0 = eta u . w, s_{1..3} = cos w, s = b - A x.
     for c in &socs {
-        let r = deriv_row(2, c.tau / unit);
+        let s = c.tau / p.durations[c.segment];
+        let gz = g * tau[c.segment] * tau[c.segment];
         let mut e = Vec::new();
         for axis in 0..3 {
-            e.extend((0..8).map(|i| (var(c.segment, axis, i), -c.eta * c.axis[axis] * r[i])));
+            e.extend(row(c.segment, axis, 2, s, -c.eta * c.axis[axis]));
         }
-        all.row(&e, c.eta * c.axis[2] * g);
+        all.row(&e, c.eta * c.axis[2] * gz);
         for axis in 0..3 {
-            let e: Vec<(usize, f64)> = (0..8)
-                .map(|i| (var(c.segment, axis, i), -c.cos_half_angle * r[i]))
-                .collect();
-            all.row(&e, if axis == 2 { c.cos_half_angle * g } else { 0.0 });
+            all.row(
+                &row(c.segment, axis, 2, s, -c.cos_half_angle),
+                if axis == 2 {
+                    c.cos_half_angle * gz
+                } else {
+                    0.0
+                },
+            );
         }
     }
     let am = CscMatrix::new_from_triplets(all.rows, nv, all.ri, all.ci, all.v);
@@ -246,9 +266,9 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     let q = vec![0.0; nv];
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
-        .tol_feas(1e-10)
+        .tol_gap_abs(1e-9)
+        .tol_gap_rel(1e-9)
+        .tol_feas(1e-9)
         .max_iter(200)
         .build()
         .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
@@ -262,10 +282,10 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
             .map(|j| {
                 let mut c = [[0.0; 8]; 3];
                 for (axis, ca) in c.iter_mut().enumerate() {
-                    let mut ui = 1.0;
+                    let mut ti = 1.0;
                     for (i, ci) in ca.iter_mut().enumerate() {
-                        *ci = x[var(j, axis, i)] / ui;
-                        ui *= unit;
+                        *ci = x[var(j, axis, i)] / ti;
+                        ti *= p.durations[j];
                     }
                 }
                 c

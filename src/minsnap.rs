@@ -122,10 +122,13 @@ pub struct Inconsistent;
 /// values of a knot (fixed or solved) are its left-side values; segment k starts at
 /// `value_k + offset_k` (also at knot 0) and ends at `value_{k+1}`.
 ///
-/// At the optimum the snap (order 4) is continuous at an interior knot where the *jerk* (order
-/// 3) is free (natural condition of the variational problem: the jump of the snap multiplies
-/// the variation of the jerk). Where the jerk is fixed, continuity of the snap is not implied;
-/// impose it with [`KnotSystem::snap_continuity`] rows in [`KnotSystem::solve_constrained`].
+/// At the optimum of [`KnotSystem::solve`] the snap (order 4) is continuous at an interior
+/// knot where the *jerk* (order 3) is free: the jump of the snap multiplies the variation of
+/// the jerk in the first variation (natural condition). Where the jerk is fixed, continuity
+/// of the snap is not implied; impose it with [`KnotSystem::snap_continuity`] rows in
+/// [`KnotSystem::solve_constrained`]. Such a row at knot k involves the knot values of k-1
+/// and k+1, so it also breaks the natural condition at a free-jerk neighbour: impose the rows
+/// at every interior knot as soon as one is needed.
 #[derive(Clone, Debug)]
 pub struct KnotSystem {
     /// Time unit (mean duration), s.

@@ -345,32 +345,37 @@ impl TranslationProgram {
                 None => cones.push(sample),
             }
         }
-        let program = ConicProgram {
+        let mut program = ConicProgram {
             durations: self.durations.clone(),
             gravity: self.gravity,
             knots: eqs,
             velocity_planes: planes,
             boxes: self.boxes.clone(),
             cones,
+            cost_hint: 0.0,
         };
+        // The fast path always runs: it answers equality-only programs, detects conflicting
+        // equalities and gives Clarabel the scale of the cost.
+        let fast = self.fast_path(&program)?;
         if force != Some(Solver::Clarabel) {
-            let Some(coeffs) = self.fast_path(&program)? else {
+            let Some((coeffs, _)) = &fast else {
                 return Ok(Outcome::Infeasible);
             };
             let ok = force == Some(Solver::FastPath)
-                || (program.boxes.iter().all(|b| box_holds(b, &coeffs))
+                || (program.boxes.iter().all(|b| box_holds(b, coeffs))
                     && program
                         .cones
                         .iter()
-                        .all(|c| conic::cone_holds(c, &coeffs, self.gravity, TOL)));
+                        .all(|c| conic::cone_holds(c, coeffs, self.gravity, TOL)));
             if ok {
                 return Ok(Outcome::Solved(self.translation(
-                    &coeffs,
+                    coeffs,
                     postures,
                     Solver::FastPath,
                 )));
             }
         }
+        program.cost_hint = fast.map_or(0.0, |(_, j)| j);
         match conic::solve(&program)? {
             ConicOutcome::Solved(coeffs) => Ok(Outcome::Solved(self.translation(
                 &coeffs,
@@ -382,7 +387,7 @@ impl TranslationProgram {
     }
 
     /// Equality-only optimum by the banded knot system; `None` when the equalities conflict.
-    fn fast_path(&self, p: &ConicProgram) -> Result<Option<Vec<[[f64; 8]; 3]>>, PlanError> {
+    fn fast_path(&self, p: &ConicProgram) -> Result<Option<(Vec<[[f64; 8]; 3]>, f64)>, PlanError> {
         let n = self.durations.len();
         let mask: Vec<[bool; 4]> = p
             .knots
@@ -434,7 +439,7 @@ impl TranslationProgram {
         }
         let vals: [&[[f64; 4]]; 3] = [&values[0], &values[1], &values[2]];
         let offs: [&[[f64; 4]]; 3] = [&zeros, &zeros, &zeros];
-        let Ok((kv, _)) = sys.solve_constrained(&vals, &offs, &rows) else {
+        let Ok((kv, cost)) = sys.solve_constrained(&vals, &offs, &rows) else {
             return Ok(None);
         };
         let coeffs = (0..n)
@@ -446,7 +451,7 @@ impl TranslationProgram {
                 c
             })
             .collect();
-        Ok(Some(coeffs))
+        Ok(Some((coeffs, cost)))
     }
 
     fn translation(

@@ -77,12 +77,22 @@ fn rel(a: f64, b: f64) -> f64 {
 #[test]
 fn fast_path_matches_clarabel_on_random_problems() {
     let mut rng = Rng(0x9e3779b97f4a7c15);
-    for case in 0..12 {
+    let mut infeasible = 0;
+    for case in 0..200 {
         let n = 1 + case % 6;
         let p = random_problem(&mut rng, n);
         let prog = TranslationProgram::new(&p).unwrap();
         let post = some(&random_postures(&mut rng, &p));
-        let a = solved(prog.solve(&post).unwrap());
+        let Outcome::Solved(a) = prog.solve(&post).unwrap() else {
+            // Fixed derivatives can determine whole segments, and snap continuity between
+            // them then fails: Clarabel must not find a solution either.
+            assert!(!matches!(
+                prog.solve_with(&post, Solver::Clarabel),
+                Ok(Outcome::Solved(_))
+            ));
+            infeasible += 1;
+            continue;
+        };
         let b = solved(prog.solve_with(&post, Solver::Clarabel).unwrap());
         assert_eq!(a.solver, Solver::FastPath);
         assert_eq!(b.solver, Solver::Clarabel);
@@ -92,19 +102,768 @@ fn fast_path_matches_clarabel_on_random_problems() {
             a.cost,
             b.cost
         );
-        for (sa, sb) in a.segments.iter().zip(&b.segments) {
-            for ax in 0..3 {
-                for d in 0..=4 {
+        // Derivatives agree relative to their size along the trajectory (the cost is flat
+        // to first order near the optimum, so coefficients agree less tightly than costs).
+        for d in 0..=4 {
+            let mut pairs = Vec::new();
+            for (sa, sb) in a.segments.iter().zip(&b.segments) {
+                for ax in 0..3 {
                     for &tau in &[0.0, 0.37 * sa.duration, sa.duration] {
-                        let x = eval_derivative(&sa.coeffs[ax], d, tau);
-                        let y = eval_derivative(&sb.coeffs[ax], d, tau);
-                        assert!(
-                            (x - y).abs() < 1e-5 * (1.0 + x.abs()),
-                            "case {case} d{d}: {x} vs {y}"
-                        );
+                        pairs.push((
+                            eval_derivative(&sa.coeffs[ax], d, tau),
+                            eval_derivative(&sb.coeffs[ax], d, tau),
+                        ));
                     }
+                }
+            }
+            let scale = pairs.iter().map(|p| p.0.abs()).fold(1.0, f64::max);
+            for (x, y) in pairs {
+                assert!(
+                    (x - y).abs() < 1e-4 * scale,
+                    "case {case} d{d}: {x} vs {y} (scale {scale})"
+                );
+            }
+        }
+    }
+    assert!(infeasible < 20, "{infeasible} infeasible");
+}
+
+/// Exact integral of the squared fourth derivative of `sum c_i tau^i` on [0, t] (test-side).
+fn exact_snap_cost(c: &[f64; 8], t: f64) -> f64 {
+    let mut s = [0.0; 4];
+    for i in 4..8 {
+        s[i - 4] = c[i] * (i * (i - 1) * (i - 2) * (i - 3)) as f64;
+    }
+    // square of the cubic, then integrate term by term
+    let mut sq = [0.0; 7];
+    for a in 0..4 {
+        for b in 0..4 {
+            sq[a + b] += s[a] * s[b];
+        }
+    }
+    sq.iter()
+        .enumerate()
+        .map(|(p, v)| v * t.powi(p as i32 + 1) / (p + 1) as f64)
+        .sum()
+}
+
+#[test]
+fn rest_to_rest_matches_closed_form() {
+    // Euler-Lagrange: x^(8) = 0, so the optimum is the unique degree-7 polynomial with
+    // x(0) = 0, x(T) = D and zero velocity, acceleration and jerk at both ends.
+    let (dist, t) = (2.5f64, 1.7f64);
+    let mut m = DMatrix::<f64>::zeros(8, 8);
+    let mut rhs = DVector::<f64>::zeros(8);
+    for d in 0..4 {
+        for i in d..8 {
+            let f: f64 = ((i - d + 1)..=i).map(|x| x as f64).product();
+            if i == d {
+                m[(d, i)] = f;
+            }
+            m[(4 + d, i)] = f * t.powi((i - d) as i32);
+        }
+    }
+    rhs[4] = dist;
+    let c = m.lu().solve(&rhs).unwrap();
+    let expect: [f64; 8] = std::array::from_fn(|i| c[i]);
+    let cost = exact_snap_cost(&expect, t);
+    let p = Problem::new(
+        "r2r",
+        vec![Waypoint::at([0.0; 3]), Waypoint::at([dist, 0.0, 0.0])],
+        Timing::Durations(vec![t]),
+    );
+    let prog = TranslationProgram::new(&p).unwrap();
+    for solver in [Solver::FastPath, Solver::Clarabel] {
+        let tr = solved(prog.solve_with(&[Some(Plus)], solver).unwrap());
+        assert!(
+            rel(tr.cost, cost) < 1e-8,
+            "{solver:?}: {} vs {cost}",
+            tr.cost
+        );
+        let seg = &tr.segments[0];
+        for i in 0..8 {
+            assert!(
+                (seg.coeffs[0][i] - expect[i]).abs() < 1e-7 * expect[i].abs().max(1.0),
+                "{solver:?} c{i}"
+            );
+            assert!(seg.coeffs[1][i].abs() < 1e-9 && seg.coeffs[2][i].abs() < 1e-9);
+        }
+    }
+    // hermite_segment reproduces it from the boundary derivatives.
+    let h = hermite_segment([0.0; 4], [dist, 0.0, 0.0, 0.0], t);
+    for i in 0..8 {
+        assert!((h[i] - expect[i]).abs() < 1e-9 * expect[i].abs().max(1.0));
+    }
+}
+
+/// Instants (global) of the attitude and window constraints of `p`, with axis and cos.
+fn cone_instants(p: &Problem) -> Vec<(f64, [f64; 3], f64)> {
+    let knots = p.knot_times();
+    let mut out = Vec::new();
+    for a in &p.attitude {
+        match a.when {
+            AttitudeWhen::Waypoint(i) => out.push((knots[i], a.axis, a.half_angle.cos())),
+            AttitudeWhen::Interval { t0, t1, samples } => {
+                for m in 0..samples {
+                    out.push((
+                        t0 + (t1 - t0) * m as f64 / (samples - 1) as f64,
+                        a.axis,
+                        a.half_angle.cos(),
+                    ));
                 }
             }
         }
     }
+    for w in &p.windows {
+        let tw = knots[w.waypoint];
+        let s = w.samples as f64;
+        for m in 0..w.samples {
+            out.push((
+                tw - w.before * (s - m as f64) / s,
+                w.narrow_axis,
+                w.half_angle.cos(),
+            ));
+        }
+        for m in 1..=w.samples {
+            out.push((
+                tw + w.after * m as f64 / s,
+                w.narrow_axis,
+                w.half_angle.cos(),
+            ));
+        }
+    }
+    out
+}
+
+/// Checks every constraint of the problem on the solution's polynomials.
+fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
+    let n = p.segment_count();
+    let knots = p.knot_times();
+    let segs = &tr.segments;
+    assert_eq!(segs.len(), n);
+    let at = |k: usize, d: usize| {
+        if k < n {
+            segs[k].derivative(d, 0.0)
+        } else {
+            segs[n - 1].derivative(d, segs[n - 1].duration)
+        }
+    };
+    let close = |a: [f64; 3], b: [f64; 3], tol: f64, what: &str| {
+        for i in 0..3 {
+            assert!(
+                (a[i] - b[i]).abs() <= tol * (1.0 + b[i].abs()),
+                "{what}: {a:?} vs {b:?}"
+            );
+        }
+    };
+    for (k, w) in p.waypoints.iter().enumerate() {
+        close(at(k, 0), w.position, 1e-9, &format!("position {k}"));
+        let hover = if k == 0 || k == n {
+            Some([0.0; 3])
+        } else {
+            None
+        };
+        for (d, v) in [(1, w.velocity), (2, w.acceleration), (3, w.jerk)] {
+            if let Some(v) = v.or(hover) {
+                close(at(k, d), v, 1e-8, &format!("order {d} at {k}"));
+            }
+        }
+        if k > 0 && k < n {
+            for d in 1..=4 {
+                let l = segs[k - 1].derivative(d, segs[k - 1].duration);
+                let r = segs[k].derivative(d, 0.0);
+                let sc = 1e-7 * (1.0 + l.iter().map(|x| x.abs()).fold(0.0, f64::max));
+                for i in 0..3 {
+                    assert!(
+                        (l[i] - r[i]).abs() <= sc,
+                        "continuity of order {d} at {k}: {l:?} vs {r:?}"
+                    );
+                }
+            }
+            if let (Some(a), Some(b)) = (post[k - 1], post[k]) {
+                if a != b {
+                    close(
+                        at(k, 2),
+                        [0.0, 0.0, -p.gravity],
+                        1e-9,
+                        &format!("free fall at {k}"),
+                    );
+                }
+            }
+        }
+        assert_eq!(segs[k.min(n - 1)].start, knots[k.min(n - 1)]);
+    }
+    for (t, axis, cos) in cone_instants(p) {
+        let (j, tau) = locate(&knots, t);
+        let Some(post) = post[j] else { continue };
+        let a = segs[j].derivative(2, tau);
+        let w = [a[0], a[1], a[2] + p.gravity];
+        let wn = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        let lhs = post.eta() * (w[0] * axis[0] + w[1] * axis[1] + w[2] * axis[2]);
+        assert!(
+            lhs >= cos * wn - 1e-6 * (p.gravity + wn),
+            "cone at t={t}: {lhs} < {}",
+            cos * wn
+        );
+    }
+    for c in &p.corridors {
+        for &j in &c.segments {
+            for m in 0..c.samples {
+                let tau = segs[j].duration * m as f64 / (c.samples - 1) as f64;
+                let x = segs[j].derivative(0, tau);
+                for i in 0..3 {
+                    assert!(
+                        x[i] <= c.max[i] + 1e-7 && x[i] >= c.min[i] - 1e-7,
+                        "corridor seg {j} sample {m}: {x:?}"
+                    );
+                }
+            }
+        }
+    }
+    for w in &p.windows {
+        let v = at(w.waypoint, 1);
+        let dot = v[0] * w.narrow_axis[0] + v[1] * w.narrow_axis[1] + v[2] * w.narrow_axis[2];
+        assert!(
+            dot.abs() < 1e-8 * (1.0 + v.iter().map(|x| x.abs()).sum::<f64>()),
+            "window velocity {dot}"
+        );
+    }
+    let cost: f64 = segs.iter().map(|s| s.snap_cost()).sum();
+    assert_eq!(cost, tr.cost);
+    for (s, q) in segs.iter().zip(post) {
+        assert_eq!(s.posture, q.unwrap_or(Plus));
+    }
+}
+
+fn unit(v: [f64; 3]) -> [f64; 3] {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    [v[0] / n, v[1] / n, v[2] / n]
+}
+
+/// Four segments with every constraint kind.
+fn rich_problem() -> Problem {
+    let mut wps = vec![
+        Waypoint::at([0.0, 0.0, 1.0]),
+        Waypoint::at([1.0, 0.5, 1.5]),
+        Waypoint::at([2.0, 0.0, 2.0]),
+        Waypoint::at([2.5, -0.5, 1.5]),
+        Waypoint::at([3.0, 0.0, 1.0]),
+    ];
+    wps[3].velocity = Some([1.0, 0.2, -0.3]);
+    wps[2].jerk = Some([0.5, -0.5, 1.0]);
+    let mut p = Problem::new("rich", wps, Timing::Durations(vec![1.2, 0.9, 1.0, 1.3]));
+    // Near-vertical thrust inside segment 0 (active: the move needs tilt).
+    p.attitude.push(AttitudeConstraint {
+        axis: [0.0, 0.0, 1.0],
+        half_angle: 25f64.to_radians(),
+        when: AttitudeWhen::Interval {
+            t0: 0.3,
+            t1: 0.9,
+            samples: 4,
+        },
+    });
+    // Upside down at waypoint 3 (segment 3 flies '-').
+    p.attitude.push(AttitudeConstraint {
+        axis: [0.0, 0.0, -1.0],
+        half_angle: 60f64.to_radians(),
+        when: AttitudeWhen::Waypoint(3),
+    });
+    p.corridors.push(Corridor {
+        segments: vec![0, 1],
+        min: [-0.3, -0.3, 0.75],
+        max: [2.1, 0.56, 2.1],
+        samples: 9,
+    });
+    p.windows.push(Window {
+        waypoint: 1,
+        narrow_axis: unit([1.0, -1.0, 0.2]),
+        half_angle: 80f64.to_radians(),
+        before: 0.2,
+        after: 0.2,
+        samples: 2,
+    });
+    p
+}
+
+#[test]
+fn every_constraint_kind_is_met() {
+    let p = rich_problem();
+    let prog = TranslationProgram::new(&p).unwrap();
+    let post = vec![Some(Plus), Some(Plus), Some(Minus), Some(Minus)];
+    let tr = solved(prog.solve(&post).unwrap());
+    assert_eq!(
+        tr.solver,
+        Solver::Clarabel,
+        "the rich problem has active inequalities"
+    );
+    check_all(&p, &post, &tr);
+    // The equality-only optimum violates something (so the constraints above were active)
+    // and is cheaper.
+    let eq = solved(prog.solve_with(&post, Solver::FastPath).unwrap());
+    assert!(eq.cost < tr.cost);
+    // Deterministic: bit-identical on a second solve.
+    assert_eq!(solved(prog.solve(&post).unwrap()), tr);
+    // Partial sequences too.
+    for q in [
+        vec![Some(Plus), None, Some(Minus), Some(Minus)],
+        vec![None; 4],
+    ] {
+        let t = solved(prog.solve(&q).unwrap());
+        check_all(&p, &q, &t);
+        assert!(t.cost <= tr.cost * (1.0 + 1e-9));
+    }
+}
+
+#[test]
+fn equality_programs_satisfy_their_constraints() {
+    let mut rng = Rng(12345);
+    let mut infeasible = 0;
+    for case in 0..100 {
+        let n = 2 + case % 5;
+        let mut p = random_problem(&mut rng, n);
+        // A window plane that couples the axes, with cones dropped (unfixed segments).
+        p.windows.push(Window {
+            waypoint: 1,
+            narrow_axis: unit(rng.vec3(1.0)),
+            half_angle: 0.5,
+            before: 0.05,
+            after: 0.05,
+            samples: 1,
+        });
+        p.waypoints[1].velocity = None;
+        let prog = TranslationProgram::new(&p).unwrap();
+        let full = random_postures(&mut rng, &p);
+        let post: Vec<Option<Posture>> = full
+            .iter()
+            .enumerate()
+            .map(|(j, &s)| if j == 0 || j == 1 { None } else { Some(s) })
+            .collect();
+        let a = match prog.solve_with(&post, Solver::FastPath).unwrap() {
+            Outcome::Solved(a) => a,
+            Outcome::Infeasible => {
+                // e.g. fixed acceleration and jerk at the window waypoint: snap continuity
+                // determines the velocity, the plane overdetermines it. Clarabel must not find
+                // a solution (it certifies the infeasibility or stops without an answer:
+                // interior-point methods do not certify inconsistent equalities reliably).
+                assert!(!matches!(
+                    prog.solve_with(&post, Solver::Clarabel),
+                    Ok(Outcome::Solved(_))
+                ));
+                infeasible += 1;
+                continue;
+            }
+        };
+        check_all(&p, &post, &a);
+        let d = solved(prog.solve_with(&post, Solver::Clarabel).unwrap());
+        assert!(
+            rel(a.cost, d.cost) < 1e-8,
+            "case {case}: {} vs {}",
+            a.cost,
+            d.cost
+        );
+        let b = solved(prog.solve_with(&vec![None; n], Solver::Clarabel).unwrap());
+        let c = solved(prog.solve_with(&vec![None; n], Solver::FastPath).unwrap());
+        assert!(
+            rel(b.cost, c.cost) < 1e-8,
+            "case {case}: {} vs {}",
+            b.cost,
+            c.cost
+        );
+    }
+    assert!(infeasible < 40, "{infeasible} infeasible cases");
+}
+
+#[test]
+fn relaxation_is_a_lower_bound() {
+    let mut rng = Rng(777);
+    for case in 0..10 {
+        let n = 2 + case % 4;
+        let mut p = random_problem(&mut rng, n);
+        for w in p.waypoints.iter_mut() {
+            w.acceleration = None;
+        }
+        if case % 2 == 0 {
+            // a cone on the second segment (active or not)
+            let t = p.knot_times();
+            p.attitude.push(AttitudeConstraint {
+                axis: [0.0, 0.0, 1.0],
+                half_angle: 30f64.to_radians(),
+                when: AttitudeWhen::Interval {
+                    t0: t[1] + 0.1 * (t[2] - t[1]),
+                    t1: t[1] + 0.9 * (t[2] - t[1]),
+                    samples: 3,
+                },
+            });
+        }
+        let prog = TranslationProgram::new(&p).unwrap();
+        let full = random_postures(&mut rng, &p);
+        let Outcome::Solved(tf) = prog.solve_fixed(&full).unwrap() else {
+            continue;
+        };
+        for mask in 1..(1u32 << n) {
+            let q: Vec<Option<Posture>> = full
+                .iter()
+                .enumerate()
+                .map(|(j, &s)| if mask >> j & 1 == 1 { None } else { Some(s) })
+                .collect();
+            let tq = solved(prog.solve(&q).unwrap());
+            assert!(
+                tq.cost <= tf.cost * (1.0 + 1e-9),
+                "case {case} mask {mask}: {} > {}",
+                tq.cost,
+                tf.cost
+            );
+        }
+    }
+}
+
+#[test]
+fn infeasible_programs_are_reported() {
+    let base = || {
+        Problem::new(
+            "inf",
+            vec![
+                Waypoint::at([0.0; 3]),
+                Waypoint::at([1.0, 0.0, 0.0]),
+                Waypoint::at([2.0, 1.0, 0.0]),
+            ],
+            Timing::Durations(vec![1.0, 1.5]),
+        )
+    };
+    let pp = [Some(Plus), Some(Plus)];
+    // Corridor excluding a waypoint.
+    let mut p = base();
+    p.corridors.push(Corridor {
+        segments: vec![1],
+        min: [-1.0, -1.0, -1.0],
+        max: [1.5, 2.0, 1.0],
+        samples: 4,
+    });
+    assert_eq!(
+        TranslationProgram::new(&p).unwrap().solve(&pp).unwrap(),
+        Outcome::Infeasible
+    );
+    // ... and the same box on segment 0 only is fine.
+    p.corridors[0].segments = vec![0];
+    assert!(matches!(
+        TranslationProgram::new(&p).unwrap().solve(&pp).unwrap(),
+        Outcome::Solved(_)
+    ));
+    // A cone contradicting the hover acceleration at the start.
+    let mut p = base();
+    p.attitude.push(AttitudeConstraint {
+        axis: [1.0, 0.0, 0.0],
+        half_angle: 20f64.to_radians(),
+        when: AttitudeWhen::Waypoint(0),
+    });
+    let prog = TranslationProgram::new(&p).unwrap();
+    assert_eq!(prog.solve(&pp).unwrap(), Outcome::Infeasible);
+    assert_eq!(
+        prog.solve_with(&pp, Solver::Clarabel).unwrap(),
+        Outcome::Infeasible
+    );
+    assert!(matches!(
+        prog.solve(&[None, Some(Plus)]).unwrap(),
+        Outcome::Solved(_)
+    ));
+    // '-' at hover with axis +e3 contradicts too; '-' with axis -e3 is fine.
+    let mut p = base();
+    p.attitude.push(AttitudeConstraint {
+        axis: [0.0, 0.0, 1.0],
+        half_angle: 20f64.to_radians(),
+        when: AttitudeWhen::Waypoint(2),
+    });
+    let prog = TranslationProgram::new(&p).unwrap();
+    assert_eq!(
+        prog.solve(&[Some(Plus), Some(Minus)]).unwrap(),
+        Outcome::Infeasible
+    );
+    assert!(matches!(prog.solve(&pp).unwrap(), Outcome::Solved(_)));
+    // Conflicting accelerations: the file's acceleration at a free-fall waypoint.
+    let mut p = base();
+    p.waypoints[1].acceleration = Some([0.0, 0.0, -9.0]);
+    let prog = TranslationProgram::new(&p).unwrap();
+    assert_eq!(
+        prog.solve(&[Some(Plus), Some(Minus)]).unwrap(),
+        Outcome::Infeasible
+    );
+    assert!(matches!(prog.solve(&pp).unwrap(), Outcome::Solved(_)));
+    p.waypoints[1].acceleration = Some([0.0, 0.0, -9.81]);
+    let prog = TranslationProgram::new(&p).unwrap();
+    assert!(matches!(
+        prog.solve(&[Some(Plus), Some(Minus)]).unwrap(),
+        Outcome::Solved(_)
+    ));
+    // A cone inside a segment that the equalities make impossible: one rest-to-rest segment
+    // in z is fully determined (z == 0), and '+' with a half-space on -e3 needs a_z <= -g.
+    // Only Clarabel can see it (certificate).
+    let mut p = Problem::new(
+        "cert",
+        vec![Waypoint::at([0.0; 3]), Waypoint::at([1.0, 0.0, 0.0])],
+        Timing::Durations(vec![1.0]),
+    );
+    p.attitude.push(AttitudeConstraint {
+        axis: [0.0, 0.0, -1.0],
+        half_angle: std::f64::consts::FRAC_PI_2,
+        when: AttitudeWhen::Interval {
+            t0: 0.4,
+            t1: 0.6,
+            samples: 2,
+        },
+    });
+    let prog = TranslationProgram::new(&p).unwrap();
+    assert_eq!(prog.solve(&[Some(Plus)]).unwrap(), Outcome::Infeasible);
+    assert!(matches!(
+        prog.solve(&[Some(Minus)]).unwrap(),
+        Outcome::Solved(_)
+    ));
+    assert!(matches!(prog.solve(&[None]).unwrap(), Outcome::Solved(_)));
+    // Snap continuity that fixed derivatives contradict: every segment fully determined.
+    let mut p = base();
+    p.waypoints.push(Waypoint::at([3.0, 1.0, 0.0]));
+    p.timing = Timing::Durations(vec![1.0, 1.5, 1.0]);
+    for k in [1, 2] {
+        p.waypoints[k].velocity = Some([1.0, 0.0, 0.0]);
+        p.waypoints[k].acceleration = Some([0.0, 0.5, 0.0]);
+        p.waypoints[k].jerk = Some([0.0, 0.0, 0.0]);
+    }
+    let prog = TranslationProgram::new(&p).unwrap();
+    let ppp = [Some(Plus); 3];
+    assert_eq!(prog.solve(&ppp).unwrap(), Outcome::Infeasible);
+    assert_eq!(
+        prog.solve_with(&ppp, Solver::Clarabel).unwrap(),
+        Outcome::Infeasible
+    );
+}
+
+/// Dense KKT of the single-axis Hermite program with offsets (monomial coefficients, SI):
+/// returns left-side knot values and cost. `extra` rows act on left-side values.
+fn dense_knot_solve(
+    dur: &[f64],
+    axes: usize,
+    fixed: &[[bool; 4]],
+    values: &[Vec<[f64; 4]>],
+    offsets: &[Vec<[f64; 4]>],
+    extra: &[KnotEquality],
+    snap_rows: &[(usize, usize)],
+) -> (Vec<Vec<[f64; 4]>>, f64) {
+    let n = dur.len();
+    let nv = axes * 8 * n;
+    let var = |a: usize, j: usize, i: usize| (a * n + j) * 8 + i;
+    let fact = |i: usize, d: usize| -> f64 { ((i - d + 1)..=i).map(|x| x as f64).product() };
+    // derivative row of segment j at tau
+    let drow = |j: usize, d: usize, tau: f64| -> Vec<(usize, f64)> {
+        (d..8)
+            .map(|i| (i, fact(i, d) * tau.powi((i - d) as i32)))
+            .collect()
+    };
+    let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+    // left value of knot k, order d, axis a as a linear form
+    let left = |a: usize, k: usize, d: usize| -> (Vec<(usize, f64)>, f64) {
+        if k == 0 {
+            // value = start of seg 0 - offset
+            (
+                drow(0, d, 0.0)
+                    .into_iter()
+                    .map(|(i, c)| (var(a, 0, i), c))
+                    .collect(),
+                -offsets[a][0][d],
+            )
+        } else {
+            (
+                drow(k - 1, d, dur[k - 1])
+                    .into_iter()
+                    .map(|(i, c)| (var(a, k - 1, i), c))
+                    .collect(),
+                0.0,
+            )
+        }
+    };
+    for a in 0..axes {
+        for k in 0..=n {
+            for d in 0..4 {
+                if k > 0 && k < n {
+                    // right - left = offset
+                    let mut r: Vec<(usize, f64)> = drow(k, d, 0.0)
+                        .into_iter()
+                        .map(|(i, c)| (var(a, k, i), c))
+                        .collect();
+                    r.extend(
+                        drow(k - 1, d, dur[k - 1])
+                            .into_iter()
+                            .map(|(i, c)| (var(a, k - 1, i), -c)),
+                    );
+                    rows.push((r, offsets[a][k][d]));
+                }
+                if fixed[k][d] {
+                    let (r, c0) = left(a, k, d);
+                    rows.push((r, values[a][k][d] - c0));
+                }
+            }
+        }
+        for &(ax, k) in snap_rows {
+            if ax == a {
+                let mut r: Vec<(usize, f64)> = drow(k - 1, 4, dur[k - 1])
+                    .into_iter()
+                    .map(|(i, c)| (var(a, k - 1, i), c))
+                    .collect();
+                r.extend(drow(k, 4, 0.0).into_iter().map(|(i, c)| (var(a, k, i), -c)));
+                rows.push((r, 0.0));
+            }
+        }
+    }
+    for e in extra {
+        let mut r = Vec::new();
+        let mut rhs = e.rhs;
+        for &(a, k, d, c) in &e.terms {
+            let (l, c0) = left(a, k, d);
+            r.extend(l.into_iter().map(|(v, x)| (v, c * x)));
+            rhs -= c * c0;
+        }
+        rows.push((r, rhs));
+    }
+    let m = rows.len();
+    let mut kkt = DMatrix::<f64>::zeros(nv + m, nv + m);
+    let mut b = DVector::<f64>::zeros(nv + m);
+    for a in 0..axes {
+        for j in 0..n {
+            for i in 4..8 {
+                for k in 4..8 {
+                    let e = (i + k - 7) as i32;
+                    kkt[(var(a, j, i), var(a, j, k))] =
+                        2.0 * fact(i, 4) * fact(k, 4) * dur[j].powi(e) / e as f64;
+                }
+            }
+        }
+    }
+    for (r, (row, rhs)) in rows.iter().enumerate() {
+        for &(v, c) in row {
+            kkt[(nv + r, v)] += c;
+            kkt[(v, nv + r)] += c;
+        }
+        b[nv + r] = *rhs;
+    }
+    let x = kkt.lu().solve(&b).expect("KKT solvable");
+    let mut out = vec![vec![[0.0; 4]; n + 1]; axes];
+    let mut cost = 0.0;
+    for a in 0..axes {
+        for k in 0..=n {
+            for d in 0..4 {
+                let (l, c0) = left(a, k, d);
+                out[a][k][d] = l.iter().map(|&(v, c)| c * x[v]).sum::<f64>() + c0;
+            }
+        }
+        for j in 0..n {
+            let c: [f64; 8] = std::array::from_fn(|i| x[var(a, j, i)]);
+            cost += exact_snap_cost(&c, dur[j]);
+        }
+    }
+    (out, cost)
+}
+
+#[test]
+fn knot_system_with_offsets_matches_dense_kkt() {
+    let mut rng = Rng(4242);
+    for case in 0..8 {
+        let n = 1 + case % 5;
+        let dur: Vec<f64> = (0..n).map(|_| rng.range(0.3, 3.0)).collect();
+        let mut fixed = vec![[true; 4]; n + 1];
+        for f in fixed.iter_mut().take(n).skip(1) {
+            for d in 0..4 {
+                f[d] = d == 0 || rng.next() < 0.3;
+            }
+        }
+        let draw = |rng: &mut Rng| -> Vec<[f64; 4]> {
+            (0..=n)
+                .map(|_| {
+                    [
+                        rng.range(-2.0, 2.0),
+                        rng.range(-2.0, 2.0),
+                        rng.range(-2.0, 2.0),
+                        rng.range(-2.0, 2.0),
+                    ]
+                })
+                .collect()
+        };
+        let values = [draw(&mut rng), draw(&mut rng)];
+        let offsets = [draw(&mut rng), draw(&mut rng)];
+        let sys = KnotSystem::new(&dur, &fixed).unwrap();
+        // single axis
+        let (kv, cost) = sys.solve(&values[0], &offsets[0]);
+        let (dk, dc) = dense_knot_solve(&dur, 1, &fixed, &values[..1], &offsets[..1], &[], &[]);
+        assert!(rel(cost, dc) < 1e-8, "case {case}: {cost} vs {dc}");
+        for k in 0..=n {
+            for d in 0..4 {
+                assert!(
+                    (kv[k][d] - dk[0][k][d]).abs() < 1e-7 * (1.0 + dk[0][k][d].abs()),
+                    "case {case} knot {k} order {d}"
+                );
+            }
+        }
+        if n < 2 {
+            continue;
+        }
+        // two axes, snap continuity on axis 0 at knot 1, and a row coupling the axes
+        let snap = sys.snap_continuity(0, 1, &offsets[0]);
+        let couple = KnotEquality {
+            terms: vec![(0, n - 1, 1, 0.6), (1, n - 1, 1, 0.8), (1, 1, 2, -0.3)],
+            rhs: 0.25,
+        };
+        let vals: [&[[f64; 4]]; 2] = [&values[0], &values[1]];
+        let offs: [&[[f64; 4]]; 2] = [&offsets[0], &offsets[1]];
+        let rows = [snap, couple.clone()];
+        let Ok((kv, cost)) = sys.solve_constrained(&vals, &offs, &rows) else {
+            // only legitimate when the coupling row hits fixed entries only
+            assert!(fixed[n - 1][1] && fixed[1][2]);
+            continue;
+        };
+        let (dk, dc) = dense_knot_solve(&dur, 2, &fixed, &values, &offsets, &[couple], &[(0, 1)]);
+        assert!(
+            rel(cost, dc) < 1e-8,
+            "case {case} constrained: {cost} vs {dc}"
+        );
+        for a in 0..2 {
+            for k in 0..=n {
+                for d in 0..4 {
+                    assert!(
+                        (kv[a][k][d] - dk[a][k][d]).abs() < 1e-6 * (1.0 + dk[a][k][d].abs()),
+                        "case {case} axis {a} knot {k} order {d}"
+                    );
+                }
+            }
+        }
+        // The snap really is continuous on axis 0 at knot 1 (right side = left + offset).
+        let seg = |j: usize| {
+            hermite_segment(
+                [
+                    kv[0][j][0] + offsets[0][j][0],
+                    kv[0][j][1] + offsets[0][j][1],
+                    kv[0][j][2] + offsets[0][j][2],
+                    kv[0][j][3] + offsets[0][j][3],
+                ],
+                kv[0][j + 1],
+                dur[j],
+            )
+        };
+        let (s0, s1) = (seg(0), seg(1));
+        let (l, r) = (
+            eval_derivative(&s0, 4, dur[0]),
+            eval_derivative(&s1, 4, 0.0),
+        );
+        assert!((l - r).abs() < 1e-6 * (1.0 + l.abs()), "snap {l} vs {r}");
+    }
+}
+
+#[test]
+fn segments_are_si_and_timed() {
+    let mut rng = Rng(99);
+    let p = random_problem(&mut rng, 3);
+    let prog = TranslationProgram::new(&p).unwrap();
+    let tr = solved(prog.solve(&[Some(Plus), None, Some(Minus)]).unwrap());
+    let knots = p.knot_times();
+    for (j, s) in tr.segments.iter().enumerate() {
+        assert_eq!(s.start, knots[j]);
+        assert_eq!(s.duration, p.durations()[j]);
+    }
+    let _: &Segment = &tr.segments[0];
 }
