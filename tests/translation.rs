@@ -652,7 +652,7 @@ fn dense_knot_solve(
     let var = |a: usize, j: usize, i: usize| (a * n + j) * 8 + i;
     let fact = |i: usize, d: usize| -> f64 { ((i - d + 1)..=i).map(|x| x as f64).product() };
     // derivative row of segment j at tau
-    let drow = |j: usize, d: usize, tau: f64| -> Vec<(usize, f64)> {
+    let drow = |_j: usize, d: usize, tau: f64| -> Vec<(usize, f64)> {
         (d..8)
             .map(|i| (i, fact(i, d) * tau.powi((i - d) as i32)))
             .collect()
