@@ -10,7 +10,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 /// A zig-zag climb with durations 0.6..1.4 s and a posture change every third segment.
-fn problem(n: usize, cone: Option<f64>) -> (Problem, Vec<Option<Posture>>) {
+fn problem(n: usize, cone: Option<f64>, jerk: bool) -> (Problem, Vec<Option<Posture>>) {
     let wps: Vec<Waypoint> = (0..=n)
         .map(|k| {
             let a = k as f64 * 0.9;
@@ -21,6 +21,10 @@ fn problem(n: usize, cone: Option<f64>) -> (Problem, Vec<Option<Posture>>) {
         .map(|j| 0.6 + 0.8 * ((j * 7 % 5) as f64 / 4.0))
         .collect();
     let mut p = Problem::new("bench", wps, Timing::Durations(durations));
+    if jerk {
+        // A jerk fixed at an interior waypoint: snap continuity rows (Schur complement).
+        p.waypoints[n / 2].jerk = Some([0.5, -0.5, 0.0]);
+    }
     if let Some(deg) = cone {
         // b3 within `deg` degrees of +e3 in the middle of segment 1 (a '+' segment).
         let t = p.knot_times();
@@ -44,8 +48,13 @@ fn problem(n: usize, cone: Option<f64>) -> (Problem, Vec<Option<Posture>>) {
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("translation");
     for &n in &[4usize, 8, 16, 32] {
-        for (kind, cone) in [("eq", None), ("cone85", Some(85.0)), ("cone5", Some(5.0))] {
-            let (p, post) = problem(n, cone);
+        for (kind, cone, jerk) in [
+            ("eq", None, false),
+            ("eq-jerk", None, true),
+            ("cone85", Some(85.0), false),
+            ("cone5", Some(5.0), false),
+        ] {
+            let (p, post) = problem(n, cone, jerk);
             let prog = TranslationProgram::new(&p).unwrap();
             // The automatic path (fast path; with the cone, fast path plus check and
             // Clarabel only if the cone is violated).

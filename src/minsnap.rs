@@ -528,40 +528,76 @@ impl KnotSystem {
             active.push(Row { terms, rhs, scale });
         }
         if !active.is_empty() {
-            let m = active.len();
-            // Y_r = A^-1 C_r^T per axis.
-            let mut ys: Vec<Vec<Vec<[f64; 4]>>> = Vec::with_capacity(m);
-            for r in &active {
-                let mut y = vec![vec![[0.0; 4]; n + 1]; na];
-                let mut used = vec![false; na];
-                for &(a, k, d, c) in &r.terms {
-                    y[a][k][d] += c;
-                    used[a] = true;
-                }
-                for a in 0..na {
-                    if used[a] {
-                        self.banded_solve(&mut y[a]);
+            // Y_r = A^-1 C_r^T, kept only on the axes the row touches (A is the same
+            // block-diagonal matrix on every axis).
+            let ys: Vec<Vec<(usize, Vec<[f64; 4]>)>> = active
+                .iter()
+                .map(|r| {
+                    let mut y: Vec<(usize, Vec<[f64; 4]>)> = Vec::new();
+                    for &(a, k, d, c) in &r.terms {
+                        let i = match y.iter().position(|e| e.0 == a) {
+                            Some(i) => i,
+                            None => {
+                                y.push((a, vec![[0.0; 4]; n + 1]));
+                                y.len() - 1
+                            }
+                        };
+                        y[i].1[k][d] += c;
                     }
-                }
-                ys.push(y);
-            }
+                    for (_, ya) in y.iter_mut() {
+                        self.banded_solve(ya);
+                    }
+                    y
+                })
+                .collect();
+            let apply_y = |r: &Row, y: &[(usize, Vec<[f64; 4]>)]| -> f64 {
+                r.terms
+                    .iter()
+                    .map(|&(a, k, d, c)| y.iter().find(|e| e.0 == a).map_or(0.0, |e| c * e.1[k][d]))
+                    .sum()
+            };
             let apply = |r: &Row, z: &[Vec<[f64; 4]>]| -> f64 {
                 r.terms.iter().map(|&(a, k, d, c)| c * z[a][k][d]).sum()
             };
-            let mut s = vec![vec![0.0; m]; m];
-            let mut res = vec![0.0; m];
-            for i in 0..m {
-                for j in 0..m {
-                    s[i][j] = apply(&active[i], &ys[j]);
+            // Rows on disjoint sets of axes are independent: one Schur system per group.
+            let masks: Vec<u64> = active
+                .iter()
+                .map(|r| r.terms.iter().fold(0u64, |m, t| m | (1u64 << (t.0 % 64))))
+                .collect();
+            let mut groups: Vec<(u64, Vec<usize>)> = Vec::new();
+            for (i, &mi) in masks.iter().enumerate() {
+                let mut m = mi;
+                let mut members = vec![i];
+                let mut g = 0;
+                while g < groups.len() {
+                    if groups[g].0 & m != 0 {
+                        let (gm, gv) = groups.remove(g);
+                        m |= gm;
+                        members.extend(gv);
+                    } else {
+                        g += 1;
+                    }
                 }
-                res[i] = apply(&active[i], &zs) - active[i].rhs;
+                members.sort_unstable();
+                groups.push((m, members));
             }
-            let lam = psd_solve(&mut s, &res);
-            for (j, y) in ys.iter().enumerate() {
-                for a in 0..na {
-                    for k in 0..=n {
-                        for d in 0..4 {
-                            zs[a][k][d] -= lam[j] * y[a][k][d];
+            for (_, members) in &groups {
+                let m = members.len();
+                let mut sm = vec![vec![0.0; m]; m];
+                let mut res = vec![0.0; m];
+                for (i, &ri) in members.iter().enumerate() {
+                    for (j, &rj) in members.iter().enumerate() {
+                        sm[i][j] = apply_y(&active[ri], &ys[rj]);
+                    }
+                    res[i] = apply(&active[ri], &zs) - active[ri].rhs;
+                }
+                let lam = psd_solve(&mut sm, &res);
+                for (j, &rj) in members.iter().enumerate() {
+                    for (a, ya) in &ys[rj] {
+                        for k in 0..=n {
+                            for d in 0..4 {
+                                zs[*a][k][d] -= lam[j] * ya[k][d];
+                            }
                         }
                     }
                 }
@@ -692,6 +728,68 @@ mod tests {
             coeffs: [c, [0.0; 8], [0.0; 8]],
         };
         assert!((cost - seg.snap_cost()).abs() < 1e-9 * seg.snap_cost());
+    }
+
+    #[test]
+    fn snap_is_continuous_where_the_jerk_is_free() {
+        // Natural condition: free jerk => continuous snap (with offsets applied).
+        let dur = [0.7, 1.9, 0.4, 1.2];
+        let mut fixed = [[true; 4]; 5];
+        fixed[1] = [true, false, true, false];
+        fixed[2] = [true, true, false, false];
+        fixed[3] = [true, false, false, false];
+        let values: Vec<[f64; 4]> = (0..5)
+            .map(|k| [k as f64, 0.5, -0.25 * k as f64, 0.1])
+            .collect();
+        let offsets: Vec<[f64; 4]> = (0..5).map(|k| [0.0, 0.1 * k as f64, -0.2, 0.3]).collect();
+        let sys = KnotSystem::new(&dur, &fixed).unwrap();
+        let (v, _) = sys.solve(&values, &offsets);
+        let seg = |j: usize| {
+            let d0 = std::array::from_fn(|d| v[j][d] + offsets[j][d]);
+            hermite_segment(d0, v[j + 1], dur[j])
+        };
+        for k in 1..4 {
+            let l = eval_derivative(&seg(k - 1), 4, dur[k - 1]);
+            let r = eval_derivative(&seg(k), 4, 0.0);
+            assert!(
+                (l - r).abs() < 1e-8 * (1.0 + l.abs()),
+                "knot {k}: {l} vs {r}"
+            );
+            // and the fixed values are kept
+            for d in 0..4 {
+                if fixed[k][d] {
+                    assert_eq!(v[k][d], values[k][d]);
+                }
+            }
+        }
+        // A fixed interior jerk breaks it unless imposed.
+        fixed[2][3] = true;
+        let sys = KnotSystem::new(&dur, &fixed).unwrap();
+        let rows: Vec<KnotEquality> = (1..4)
+            .map(|k| sys.snap_continuity(0, k, &offsets))
+            .collect();
+        let (v2, _) = sys
+            .solve_constrained(&[&values], &[&offsets], &rows)
+            .unwrap();
+        let seg = |j: usize| {
+            let d0 = std::array::from_fn(|d| v2[0][j][d] + offsets[j][d]);
+            hermite_segment(d0, v2[0][j + 1], dur[j])
+        };
+        for k in 1..4 {
+            let l = eval_derivative(&seg(k - 1), 4, dur[k - 1]);
+            let r = eval_derivative(&seg(k), 4, 0.0);
+            assert!(
+                (l - r).abs() < 1e-7 * (1.0 + l.abs()),
+                "constrained knot {k}: {l} vs {r}"
+            );
+        }
+        let (v3, _) = sys.solve(&values, &offsets);
+        let seg = |j: usize| {
+            let d0 = std::array::from_fn(|d| v3[j][d] + offsets[j][d]);
+            hermite_segment(d0, v3[j + 1], dur[j])
+        };
+        let jump = (eval_derivative(&seg(1), 4, dur[1]) - eval_derivative(&seg(2), 4, 0.0)).abs();
+        assert!(jump > 1e-6, "fixed jerk: snap jump {jump} expected");
     }
 
     #[test]
