@@ -629,12 +629,29 @@ impl KnotSystem {
     }
 }
 
-/// Solves S x = r for symmetric PSD S by pivoted Cholesky; directions with negligible pivots
-/// (dependent rows) get x = 0 there (the caller verifies consistency).
+/// Solves S x = r for symmetric PSD S by pivoted Cholesky on the Jacobi-scaled matrix
+/// (unit diagonal); directions with negligible pivots (dependent rows) get x = 0 there (the
+/// caller verifies consistency).
 fn psd_solve(s: &mut [Vec<f64>], r: &[f64]) -> Vec<f64> {
     let m = r.len();
-    let maxd = (0..m).map(|i| s[i][i].abs()).fold(0.0, f64::max);
-    let tol = 1e-12 * maxd.max(f64::MIN_POSITIVE);
+    let dmax = (0..m).map(|i| s[i][i]).fold(0.0, f64::max);
+    // D^-1/2; a row whose diagonal is negligible has no effect on the free unknowns.
+    let dinv: Vec<f64> = (0..m)
+        .map(|i| {
+            if s[i][i] > 1e-300 && s[i][i] > 1e-14 * dmax {
+                1.0 / s[i][i].sqrt()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    for i in 0..m {
+        for j in 0..m {
+            s[i][j] *= dinv[i] * dinv[j];
+        }
+    }
+    let r: Vec<f64> = (0..m).map(|i| r[i] * dinv[i]).collect();
+    let tol = 1e-11;
     let mut perm: Vec<usize> = (0..m).collect();
     let mut l = vec![vec![0.0; m]; m];
     let mut rank = 0;
@@ -690,7 +707,7 @@ fn psd_solve(s: &mut [Vec<f64>], r: &[f64]) -> Vec<f64> {
     }
     let mut out = vec![0.0; m];
     for i in 0..rank {
-        out[perm[i]] = x[i];
+        out[perm[i]] = x[i] * dinv[perm[i]];
     }
     out
 }
