@@ -1,13 +1,16 @@
 //! Clarabel path of the translational program: cones (posture-aware attitude constraints,
-//! errata 3), corridor inequalities and equalities, with the time unit rescaled to the mean
-//! segment duration.
+//! errata 3), corridor inequalities and equalities.
 //!
 //! Formulation (independent of the Hermite fast path): the variables are the monomial
-//! coefficients of every segment and axis in scaled local time `s = tau / u` (`u` the mean
-//! duration), `x[(j * 3 + axis) * 8 + i]`. The cost is the exact snap integral, `P = 2 H`
-//! (upper triangle); the equalities (waypoints, continuity of orders 1..4, fixed knot
-//! derivatives, window velocity) form a zero cone, the corridor samples a nonnegative cone
-//! and each attitude cone a second-order cone of dimension 4 (a half-space at 90 degrees).
+//! coefficients of every segment and axis, `x[(j * 3 + axis) * 8 + i]`, of `p_j(s) = x(T_j s)`
+//! in the segment's normalised time `s in [0, 1]`; derivatives are expressed in the time unit
+//! `u` = mean segment duration (`x_u^(d) = (T_j / u)^-d p^(d)`). Both scalings matter: with
+//! one global unit, short segments next to long ones make Clarabel stall or report false
+//! infeasibility. The cost is the exact snap integral, `P = 2 H / sqrt(J0)` (upper triangle,
+//! `J0` an estimate of the optimum); the equalities (waypoints, continuity of orders 1..4,
+//! fixed knot derivatives, window velocity) form a zero cone, the corridor samples a
+//! nonnegative cone and each attitude cone a second-order cone of dimension 4 (a half-space
+//! at 90 degrees).
 
 use crate::error::PlanError;
 use crate::poly::falling;

@@ -867,3 +867,44 @@ fn segments_are_si_and_timed() {
     }
     let _: &Segment = &tr.segments[0];
 }
+
+#[test]
+fn inactive_cones_keep_the_fast_path() {
+    // A wide cone that the equality-only optimum already meets: the fast path answers, and
+    // Clarabel (with the cone) finds the same optimum.
+    let wps = vec![
+        Waypoint::at([0.0, 0.0, 1.0]),
+        Waypoint::at([1.0, 0.5, 1.2]),
+        Waypoint::at([2.0, 0.0, 1.0]),
+    ];
+    let mut p = Problem::new("wide", wps, Timing::Durations(vec![1.5, 1.5]));
+    p.attitude.push(AttitudeConstraint {
+        axis: [0.0, 0.0, 1.0],
+        half_angle: 80f64.to_radians(),
+        when: AttitudeWhen::Interval {
+            t0: 0.2,
+            t1: 2.8,
+            samples: 11,
+        },
+    });
+    p.corridors.push(Corridor {
+        segments: vec![0, 1],
+        min: [-1.0, -1.0, 0.0],
+        max: [3.0, 2.0, 3.0],
+        samples: 8,
+    });
+    let prog = TranslationProgram::new(&p).unwrap();
+    let post = [Some(Plus), Some(Plus)];
+    let a = solved(prog.solve(&post).unwrap());
+    assert_eq!(a.solver, Solver::FastPath);
+    check_all(&p, &post, &a);
+    let b = solved(prog.solve_with(&post, Solver::Clarabel).unwrap());
+    assert!(rel(a.cost, b.cost) < 1e-8, "{} vs {}", a.cost, b.cost);
+    // Tightening the cone to 10 degrees makes it active: Clarabel, higher cost, still met.
+    p.attitude[0].half_angle = 10f64.to_radians();
+    let prog = TranslationProgram::new(&p).unwrap();
+    let c = solved(prog.solve(&post).unwrap());
+    assert_eq!(c.solver, Solver::Clarabel);
+    assert!(c.cost > a.cost * (1.0 + 1e-6));
+    check_all(&p, &post, &c);
+}
