@@ -87,6 +87,15 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// The unit vector along `v` (axes are normalised on reading; be safe for code-built ones).
+fn unit_axis(v: [f64; 3], key: &str) -> Result<[f64; 3], PlanError> {
+    let n = dot(v, v).sqrt();
+    if !(n > 0.0 && n.is_finite()) {
+        return Err(bad(key, "a non-zero finite axis"));
+    }
+    Ok([v[0] / n, v[1] / n, v[2] / n])
+}
+
 fn cone_cos(half_angle: f64) -> f64 {
     let c = half_angle.cos();
     if c < 1e-12 { 0.0 } else { c }
@@ -140,6 +149,7 @@ impl TranslationProgram {
         };
         let mut cones = Vec::new();
         for a in &problem.attitude {
+            let axis = unit_axis(a.axis, "attitude.axis")?;
             let times: Vec<f64> = match a.when {
                 AttitudeWhen::Waypoint(i) => {
                     if i > n {
@@ -162,7 +172,7 @@ impl TranslationProgram {
                 cones.push(ConeSpec {
                     segment,
                     tau,
-                    axis: a.axis,
+                    axis,
                     cos: cone_cos(a.half_angle),
                 });
             }
@@ -172,7 +182,8 @@ impl TranslationProgram {
             if w.waypoint > n {
                 return Err(bad("window.waypoint", "an existing waypoint"));
             }
-            planes.push((w.waypoint, w.narrow_axis));
+            let axis = unit_axis(w.narrow_axis, "window.narrow_axis")?;
+            planes.push((w.waypoint, axis));
             let tw = knots[w.waypoint];
             let s = w.samples.max(1);
             let sf = s as f64;
@@ -185,7 +196,7 @@ impl TranslationProgram {
                 cones.push(ConeSpec {
                     segment,
                     tau,
-                    axis: w.narrow_axis,
+                    axis,
                     cos: cone_cos(w.half_angle),
                 });
             }
