@@ -142,6 +142,146 @@ pub struct KnotSystem {
     l: Vec<M4>,
     /// ... and W_k = L_k^-1 B_k (B_k the masked block (k, k+1)).
     w: Vec<M4>,
+    /// Snap continuity at every interior knot, inside a banded KKT system.
+    snap: Option<SnapKkt>,
+}
+
+/// Scaled snap-continuity row at interior knot k: `sum cv[i] . v_{k-1+i} + sum co[i] .
+/// o_{k-1+i} = 0` (v the left-side knot values, o the offsets, time unit u).
+#[derive(Clone, Debug)]
+struct SnapRow {
+    cv: [[f64; 4]; 3],
+    co: [[f64; 4]; 2],
+    /// Every knot value the row touches is fixed: a constant, checked per solve.
+    constant: bool,
+}
+
+/// The KKT system `[[A, C^T], [C, 0]]` of the snap-continuity rows C, ordered by knot
+/// (slots 5k..5k+3: orders 0..3 of knot k, slot 5k+4: the multiplier of knot k), banded with
+/// half-bandwidth 9 and factorised by band LU with partial pivoting.
+#[derive(Clone, Debug)]
+struct SnapKkt {
+    rows: Vec<SnapRow>,
+    lu: BandLu,
+}
+
+/// Band LU with partial pivoting (the scheme of LAPACK gbtrf/gbtrs: interchanges and
+/// multipliers applied step by step).
+#[derive(Clone, Debug)]
+struct BandLu {
+    n: usize,
+    kl: usize,
+    ku: usize,
+    w: usize,
+    a: Vec<f64>,
+    piv: Vec<usize>,
+}
+
+impl BandLu {
+    fn new(n: usize, kl: usize, ku: usize) -> BandLu {
+        let w = 2 * kl + ku + 1;
+        BandLu {
+            n,
+            kl,
+            ku,
+            w,
+            a: vec![0.0; n * w],
+            piv: vec![0; n],
+        }
+    }
+    /// Storage of entry (i, j), `i - kl <= j <= i + kl + ku`.
+    fn idx(&self, i: usize, j: usize) -> usize {
+        i * self.w + (j + self.kl - i)
+    }
+    fn add(&mut self, i: usize, j: usize, v: f64) {
+        let k = self.idx(i, j);
+        self.a[k] += v;
+    }
+    fn factor(&mut self) -> Option<()> {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let amax = self.a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let tol = 1e-13 * amax;
+        for i in 0..n {
+            let last = (i + kl).min(n - 1);
+            let mut p = i;
+            let mut best = self.a[self.idx(i, i)].abs();
+            for r in (i + 1)..=last {
+                let v = self.a[self.idx(r, i)].abs();
+                if v > best {
+                    best = v;
+                    p = r;
+                }
+            }
+            if !(best > tol) {
+                return None;
+            }
+            self.piv[i] = p;
+            let jmax = (i + kl + ku).min(n - 1);
+            if p != i {
+                for j in i..=jmax {
+                    let (x, y) = (self.idx(i, j), self.idx(p, j));
+                    self.a.swap(x, y);
+                }
+            }
+            let d = self.a[self.idx(i, i)];
+            for r in (i + 1)..=last {
+                let ri = self.idx(r, i);
+                let m = self.a[ri] / d;
+                self.a[ri] = m;
+                if m != 0.0 {
+                    for j in (i + 1)..=jmax {
+                        let t = self.a[self.idx(i, j)];
+                        let rj = self.idx(r, j);
+                        self.a[rj] -= m * t;
+                    }
+                }
+            }
+        }
+        Some(())
+    }
+    fn solve(&self, b: &mut [f64]) {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        for i in 0..n {
+            let p = self.piv[i];
+            if p != i {
+                b.swap(i, p);
+            }
+            let bi = b[i];
+            for r in (i + 1)..=(i + kl).min(n - 1) {
+                b[r] -= self.a[self.idx(r, i)] * bi;
+            }
+        }
+        for i in (0..n).rev() {
+            let mut s = b[i];
+            for j in (i + 1)..=(i + kl + ku).min(n - 1) {
+                s -= self.a[self.idx(i, j)] * b[j];
+            }
+            b[i] = s / self.a[self.idx(i, i)];
+        }
+    }
+}
+
+/// Per segment Hessians in scaled derivatives [start; end] for scaled durations `tau`.
+fn segment_hessians(tau: &[f64]) -> Vec<M8> {
+    let b = basis();
+    tau.iter()
+        .map(|&t| {
+            // T^(d_m + d_n - 7) with d in 0..3: powers -7..=-1.
+            let inv = 1.0 / t;
+            let mut p = [0.0; 7]; // p[e] = T^-(7 - e), e = d_m + d_n
+            p[6] = inv;
+            for e in (0..6).rev() {
+                p[e] = p[e + 1] * inv;
+            }
+            let mut h = [[0.0; 8]; 8];
+            for i in 0..8 {
+                for j in 0..8 {
+                    h[i][j] = b.h01[i][j] * p[i % 4 + j % 4];
+                }
+            }
+            h
+        })
+        .collect()
 }
 
 fn chol4(a: &M4, scale: f64) -> Option<M4> {
@@ -203,26 +343,7 @@ impl KnotSystem {
         }
         let unit = durations.iter().sum::<f64>() / n as f64;
         let tau: Vec<f64> = durations.iter().map(|&t| t / unit).collect();
-        let b = basis();
-        let hess: Vec<M8> = tau
-            .iter()
-            .map(|&t| {
-                // T^(d_m + d_n - 7) with d in 0..3: powers -7..=-1.
-                let inv = 1.0 / t;
-                let mut p = [0.0; 7]; // p[e] = T^-(7 - e), e = d_m + d_n
-                p[6] = inv;
-                for e in (0..6).rev() {
-                    p[e] = p[e + 1] * inv;
-                }
-                let mut h = [[0.0; 8]; 8];
-                for i in 0..8 {
-                    for j in 0..8 {
-                        h[i][j] = b.h01[i][j] * p[i % 4 + j % 4];
-                    }
-                }
-                h
-            })
-            .collect();
+        let hess = segment_hessians(&tau);
         let mut sys = KnotSystem {
             unit,
             tau,
@@ -230,9 +351,203 @@ impl KnotSystem {
             hess,
             l: Vec::new(),
             w: Vec::new(),
+            snap: None,
         };
         sys.factor()?;
         Some(sys)
+    }
+
+    /// Like [`KnotSystem::new`], with the snap also continuous at every interior knot
+    /// (continuity of orders 0..4 on the left-side values; with offsets, right = left +
+    /// offset for orders 0..3 and the snap continuous). The snap rows enter a banded KKT
+    /// system (one factorisation, O(n)). A row whose knot values are all fixed is a constant,
+    /// checked by [`KnotSystem::solve_constrained`] ([`KnotSystem::solve`] ignores it).
+    /// Returns `None` when the KKT system is singular (e.g. dependent rows); the caller may
+    /// then use [`KnotSystem::snap_continuity`] rows with a plain system instead.
+    pub fn with_snap_continuity(durations: &[f64], fixed: &[[bool; 4]]) -> Option<KnotSystem> {
+        let n = durations.len();
+        if n == 0 || fixed.len() != n + 1 || durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
+        {
+            return None;
+        }
+        // Reuse the Hessians of the plain system (its factorisation may fail here).
+        let unit = durations.iter().sum::<f64>() / n as f64;
+        let mut sys = KnotSystem {
+            unit,
+            tau: durations.iter().map(|&t| t / unit).collect(),
+            fixed: fixed.to_vec(),
+            hess: Vec::new(),
+            l: Vec::new(),
+            w: Vec::new(),
+            snap: None,
+        };
+        sys.hess = segment_hessians(&sys.tau);
+        let b = basis();
+        let mut rows = Vec::with_capacity(n.saturating_sub(1));
+        for k in 1..n {
+            let (t0, t1) = (sys.tau[k - 1], sys.tau[k]);
+            let f = t0.min(t1).powi(4);
+            let tp = |t: f64| [1.0, t, t * t, t * t * t];
+            let (p0, p1) = (tp(t0), tp(t1));
+            let mut r = SnapRow {
+                cv: [[0.0; 4]; 3],
+                co: [[0.0; 4]; 2],
+                constant: true,
+            };
+            for d in 0..4 {
+                // snap at the end of segment k-1 minus snap at the start of segment k
+                let e_start = f * b.snap1[d] * p0[d] / t0.powi(4);
+                let e_end = f * b.snap1[4 + d] * p0[d] / t0.powi(4);
+                let s_start = f * b.snap0[d] * p1[d] / t1.powi(4);
+                let s_end = f * b.snap0[4 + d] * p1[d] / t1.powi(4);
+                r.cv[0][d] = e_start;
+                r.cv[1][d] = e_end - s_start;
+                r.cv[2][d] = -s_end;
+                r.co[0][d] = e_start;
+                r.co[1][d] = -s_start;
+            }
+            for i in 0..3 {
+                for d in 0..4 {
+                    if !fixed[k - 1 + i][d] && r.cv[i][d] != 0.0 {
+                        r.constant = false;
+                    }
+                }
+            }
+            rows.push(r);
+        }
+        let nn = 5 * (n + 1);
+        let mut lu = BandLu::new(nn, 9, 9);
+        for k in 0..=n {
+            let a = sys.diag_block(k);
+            let scale = (0..4)
+                .map(|i| a[i][i].abs())
+                .fold(0.0, f64::max)
+                .max(f64::MIN_POSITIVE);
+            let fx = fixed[k];
+            for i in 0..4 {
+                for j in 0..4 {
+                    let v = if fx[i] || fx[j] {
+                        if i == j { scale } else { 0.0 }
+                    } else {
+                        a[i][j]
+                    };
+                    if v != 0.0 {
+                        lu.add(5 * k + i, 5 * k + j, v);
+                    }
+                }
+            }
+            if k < n {
+                for i in 0..4 {
+                    for j in 0..4 {
+                        if !fx[i] && !fixed[k + 1][j] {
+                            let v = sys.hess[k][i][4 + j];
+                            lu.add(5 * k + i, 5 * (k + 1) + j, v);
+                            lu.add(5 * (k + 1) + j, 5 * k + i, v);
+                        }
+                    }
+                }
+            }
+            let lam = 5 * k + 4;
+            if k == 0 || k == n || rows[k - 1].constant {
+                lu.add(lam, lam, 1.0);
+            } else {
+                let r = &rows[k - 1];
+                for i in 0..3 {
+                    for d in 0..4 {
+                        let kk = k - 1 + i;
+                        if !fixed[kk][d] && r.cv[i][d] != 0.0 {
+                            lu.add(lam, 5 * kk + d, r.cv[i][d]);
+                            lu.add(5 * kk + d, lam, r.cv[i][d]);
+                        }
+                    }
+                }
+            }
+        }
+        lu.factor()?;
+        sys.snap = Some(SnapKkt { rows, lu });
+        Some(sys)
+    }
+
+    /// Whether snap continuity is imposed at every interior knot
+    /// ([`KnotSystem::with_snap_continuity`]).
+    pub fn has_snap_continuity(&self) -> bool {
+        self.snap.is_some()
+    }
+
+    /// Free knot values solving the (masked) optimality system for scaled fixed values `v`
+    /// and offsets `o`; checks the constant snap rows when `check`.
+    fn base_solve(
+        &self,
+        v: &[[f64; 4]],
+        o: &[[f64; 4]],
+        check: bool,
+    ) -> Result<Vec<[f64; 4]>, Inconsistent> {
+        let mut z = self.rhs(v, o);
+        let Some(kkt) = &self.snap else {
+            self.banded_solve(&mut z);
+            return Ok(z);
+        };
+        let n = self.tau.len();
+        let mut b = vec![0.0; 5 * (n + 1)];
+        for k in 0..=n {
+            b[5 * k..5 * k + 4].copy_from_slice(&z[k]);
+        }
+        for (i, r) in kkt.rows.iter().enumerate() {
+            let k = i + 1;
+            let mut c = 0.0;
+            let mut mag = 0.0f64;
+            for q in 0..3 {
+                for d in 0..4 {
+                    if self.fixed[k - 1 + q][d] {
+                        let t = r.cv[q][d] * v[k - 1 + q][d];
+                        c += t;
+                        mag = mag.max(t.abs());
+                    }
+                }
+            }
+            for q in 0..2 {
+                for d in 0..4 {
+                    let t = r.co[q][d] * o[k - 1 + q][d];
+                    c += t;
+                    mag = mag.max(t.abs());
+                }
+            }
+            if r.constant {
+                if check && c.abs() > 1e-9 * mag.max(1.0) {
+                    return Err(Inconsistent);
+                }
+            } else {
+                b[5 * k + 4] = -c;
+            }
+        }
+        kkt.lu.solve(&mut b);
+        for k in 0..=n {
+            z[k].copy_from_slice(&b[5 * k..5 * k + 4]);
+            for d in 0..4 {
+                if self.fixed[k][d] {
+                    z[k][d] = 0.0;
+                }
+            }
+        }
+        Ok(z)
+    }
+
+    /// `y <- A^-1 y` on the free unknowns (with the snap rows: the KKT inverse with a zero
+    /// right-hand side for the rows), for the Schur complement of extra rows.
+    fn inverse_apply(&self, y: &mut [[f64; 4]]) {
+        let Some(kkt) = &self.snap else {
+            self.banded_solve(y);
+            return;
+        };
+        let n = self.tau.len();
+        let mut b = vec![0.0; 5 * (n + 1)];
+        for k in 0..=n {
+            b[5 * k..5 * k + 4].copy_from_slice(&y[k]);
+        }
+        kkt.lu.solve(&mut b);
+        for k in 0..=n {
+            y[k].copy_from_slice(&b[5 * k..5 * k + 4]);
+        }
     }
 
     fn diag_block(&self, k: usize) -> M4 {
@@ -433,8 +748,9 @@ impl KnotSystem {
     /// knot (orders 0..3, SI) and the snap cost.
     pub fn solve(&self, values: &[[f64; 4]], offsets: &[[f64; 4]]) -> (Vec<[f64; 4]>, f64) {
         let (mut v, o) = self.scaled_inputs(values, offsets);
-        let mut z = self.rhs(&v, &o);
-        self.banded_solve(&mut z);
+        let z = self
+            .base_solve(&v, &o, false)
+            .unwrap_or_else(|_| vec![[0.0; 4]; v.len()]);
         for (vk, zk) in v.iter_mut().zip(&z) {
             for d in 0..4 {
                 vk[d] += zk[d];
@@ -490,8 +806,7 @@ impl KnotSystem {
         let mut zs = Vec::with_capacity(na);
         for a in 0..na {
             let (v, o) = self.scaled_inputs(values[a], offsets.get(a).copied().unwrap_or(&[]));
-            let mut z = self.rhs(&v, &o);
-            self.banded_solve(&mut z);
+            let z = self.base_solve(&v, &o, true)?;
             vs.push(v);
             os.push(o);
             zs.push(z);
@@ -545,7 +860,7 @@ impl KnotSystem {
                         y[i].1[k][d] += c;
                     }
                     for (_, ya) in y.iter_mut() {
-                        self.banded_solve(ya);
+                        self.inverse_apply(ya);
                     }
                     y
                 })
@@ -807,6 +1122,70 @@ mod tests {
         };
         let jump = (eval_derivative(&seg(1), 4, dur[1]) - eval_derivative(&seg(2), 4, 0.0)).abs();
         assert!(jump > 1e-6, "fixed jerk: snap jump {jump} expected");
+    }
+
+    #[test]
+    fn banded_snap_kkt_matches_schur_rows() {
+        // Two independent ways of imposing snap continuity at every interior knot.
+        let mut seed = 0x2545f4914f6cdd1du64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut kkt_used = 0;
+        let mut compared = 0;
+        for case in 0..40 {
+            let n = 2 + case % 6;
+            let dur: Vec<f64> = (0..n).map(|_| 0.2 + 3.0 * rnd()).collect();
+            let mut fixed = vec![[true; 4]; n + 1];
+            for f in fixed.iter_mut().take(n).skip(1) {
+                for (d, fd) in f.iter_mut().enumerate() {
+                    *fd = d == 0 || rnd() < 0.4;
+                }
+            }
+            let values: Vec<[f64; 4]> = (0..=n)
+                .map(|_| std::array::from_fn(|_| 4.0 * rnd() - 2.0))
+                .collect();
+            let offsets: Vec<[f64; 4]> = (0..=n)
+                .map(|_| std::array::from_fn(|_| rnd() - 0.5))
+                .collect();
+            let plain = KnotSystem::new(&dur, &fixed).unwrap();
+            let rows: Vec<KnotEquality> = (1..n)
+                .map(|k| plain.snap_continuity(0, k, &offsets))
+                .collect();
+            let a = plain.solve_constrained(&[&values], &[&offsets], &rows);
+            let Some(kkt) = KnotSystem::with_snap_continuity(&dur, &fixed) else {
+                continue;
+            };
+            kkt_used += 1;
+            let b = kkt.solve_constrained(&[&values], &[&offsets], &[]);
+            match (a, b) {
+                (Ok((va, ca)), Ok((vb, cb))) => {
+                    compared += 1;
+                    assert!(
+                        (ca - cb).abs() <= 1e-8 * ca.abs().max(1e-12),
+                        "case {case}: {ca} vs {cb}"
+                    );
+                    for k in 0..=n {
+                        for d in 0..4 {
+                            let (x, y) = (va[0][k][d], vb[0][k][d]);
+                            assert!(
+                                (x - y).abs() < 1e-7 * (1.0 + x.abs()),
+                                "case {case} knot {k} order {d}: {x} vs {y}"
+                            );
+                        }
+                    }
+                }
+                (Err(Inconsistent), Err(Inconsistent)) => {}
+                (a, b) => panic!("case {case}: {:?} vs {:?}", a.map(|x| x.1), b.map(|x| x.1)),
+            }
+        }
+        assert!(
+            kkt_used >= 30 && compared >= 20,
+            "banded KKT used in {kkt_used} cases, {compared} compared"
+        );
     }
 
     #[test]

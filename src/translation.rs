@@ -412,8 +412,34 @@ impl TranslationProgram {
                 ]
             })
             .collect();
-        let sys = KnotSystem::new(&self.durations, &mask)
-            .ok_or_else(|| PlanError::Solver("singular knot system".into()))?;
+        // Snap continuity is the natural condition at a knot whose jerk is free, but only as
+        // long as no snap equality touches that jerk: a snap row at knot k involves the knot
+        // values of k-1 and k+1. So once some interior jerk is fixed, impose snap continuity
+        // at every interior knot: inside a banded KKT system, or (when that is singular,
+        // e.g. dependent rows) as Schur-complement rows of the plain system.
+        let zeros = vec![[0.0; 4]; n + 1];
+        let mut rows = Vec::new();
+        let need_snap = (1..n).any(|k| mask[k][3]);
+        let kkt = if need_snap {
+            KnotSystem::with_snap_continuity(&self.durations, &mask)
+        } else {
+            None
+        };
+        let sys = match kkt {
+            Some(sys) => sys,
+            None => {
+                let sys = KnotSystem::new(&self.durations, &mask)
+                    .ok_or_else(|| PlanError::Solver("singular knot system".into()))?;
+                if need_snap {
+                    for k in 1..n {
+                        for a in 0..3 {
+                            rows.push(sys.snap_continuity(a, k, &zeros));
+                        }
+                    }
+                }
+                sys
+            }
+        };
         let mut values = [
             vec![[0.0; 4]; n + 1],
             vec![[0.0; 4]; n + 1],
@@ -425,19 +451,6 @@ impl TranslationProgram {
                     for a in 0..3 {
                         values[a][k][d] = v[a];
                     }
-                }
-            }
-        }
-        let zeros = vec![[0.0; 4]; n + 1];
-        let mut rows = Vec::new();
-        // Snap continuity is the natural condition at a knot whose jerk is free, but only as
-        // long as no explicit snap row touches that jerk: a row at knot k involves the knot
-        // values of k-1 and k+1. So once some interior jerk is fixed, impose snap continuity
-        // at every interior knot.
-        if (1..n).any(|k| mask[k][3]) {
-            for k in 1..n {
-                for a in 0..3 {
-                    rows.push(sys.snap_continuity(a, k, &zeros));
                 }
             }
         }
