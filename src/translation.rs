@@ -96,9 +96,13 @@ fn unit_axis(v: [f64; 3], key: &str) -> Result<[f64; 3], PlanError> {
     Ok([v[0] / n, v[1] / n, v[2] / n])
 }
 
-fn cone_cos(half_angle: f64) -> f64 {
+/// cos(half_angle), 0 at 90 degrees (a half-space); the format allows (0, pi/2].
+fn cone_cos(half_angle: f64, key: &str) -> Result<f64, PlanError> {
+    if !(half_angle > 0.0 && half_angle <= std::f64::consts::FRAC_PI_2 + 1e-12) {
+        return Err(bad(key, "a half angle in (0, 90] degrees"));
+    }
     let c = half_angle.cos();
-    if c < 1e-12 { 0.0 } else { c }
+    Ok(if c < 1e-12 { 0.0 } else { c })
 }
 
 impl TranslationProgram {
@@ -173,7 +177,7 @@ impl TranslationProgram {
                     segment,
                     tau,
                     axis,
-                    cos: cone_cos(a.half_angle),
+                    cos: cone_cos(a.half_angle, "attitude.half_angle_deg")?,
                 });
             }
         }
@@ -197,7 +201,7 @@ impl TranslationProgram {
                     segment,
                     tau,
                     axis,
-                    cos: cone_cos(w.half_angle),
+                    cos: cone_cos(w.half_angle, "window.half_angle_deg")?,
                 });
             }
         }

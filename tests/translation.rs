@@ -908,3 +908,73 @@ fn inactive_cones_keep_the_fast_path() {
     assert!(c.cost > a.cost * (1.0 + 1e-6));
     check_all(&p, &post, &c);
 }
+
+#[test]
+fn bad_programs_are_errors_not_panics() {
+    let two = || vec![Waypoint::at([0.0; 3]), Waypoint::at([1.0, 0.0, 0.0])];
+    assert!(
+        TranslationProgram::new(&Problem::new(
+            "one",
+            vec![Waypoint::at([0.0; 3])],
+            Timing::NominalSpeed(1.0)
+        ))
+        .is_err()
+    );
+    assert!(
+        TranslationProgram::new(&Problem::new(
+            "nan",
+            two(),
+            Timing::Durations(vec![f64::NAN])
+        ))
+        .is_err()
+    );
+    assert!(
+        TranslationProgram::new(&Problem::new(
+            "zero",
+            vec![Waypoint::at([0.0; 3]); 2],
+            Timing::NominalSpeed(1.0)
+        ))
+        .is_err()
+    );
+    let mut p = Problem::new("cone", two(), Timing::Durations(vec![1.0]));
+    p.attitude.push(AttitudeConstraint {
+        axis: [0.0; 3],
+        half_angle: 0.3,
+        when: AttitudeWhen::Waypoint(0),
+    });
+    assert!(TranslationProgram::new(&p).is_err());
+    p.attitude[0].axis = [0.0, 0.0, 2.0];
+    p.attitude[0].half_angle = f64::NAN;
+    assert!(TranslationProgram::new(&p).is_err());
+    p.attitude[0].half_angle = 0.3;
+    p.attitude[0].when = AttitudeWhen::Interval {
+        t0: 0.5,
+        t1: 7.0,
+        samples: 3,
+    };
+    assert!(TranslationProgram::new(&p).is_err());
+    // A non-unit axis is normalised: same answer as the unit axis.
+    p.attitude[0].when = AttitudeWhen::Interval {
+        t0: 0.2,
+        t1: 0.8,
+        samples: 3,
+    };
+    p.attitude[0].half_angle = 5f64.to_radians();
+    let a = TranslationProgram::new(&p)
+        .unwrap()
+        .solve(&[Some(Plus)])
+        .unwrap();
+    p.attitude[0].axis = [0.0, 0.0, 1.0];
+    let b = TranslationProgram::new(&p)
+        .unwrap()
+        .solve(&[Some(Plus)])
+        .unwrap();
+    assert_eq!(a, b);
+    // Wrong number of postures.
+    assert!(
+        TranslationProgram::new(&p)
+            .unwrap()
+            .solve(&[Some(Plus), None])
+            .is_err()
+    );
+}
