@@ -798,6 +798,26 @@ impl KnotSystem {
         offsets: &[&[[f64; 4]]],
         rows: &[KnotEquality],
     ) -> Result<(Vec<Vec<[f64; 4]>>, f64), Inconsistent> {
+        self.constrained(values, offsets, rows, true)
+    }
+
+    /// [`KnotSystem::solve_constrained`] without the cost (the knot values only).
+    pub fn solve_constrained_knots(
+        &self,
+        values: &[&[[f64; 4]]],
+        offsets: &[&[[f64; 4]]],
+        rows: &[KnotEquality],
+    ) -> Result<Vec<Vec<[f64; 4]>>, Inconsistent> {
+        self.constrained(values, offsets, rows, false).map(|r| r.0)
+    }
+
+    fn constrained(
+        &self,
+        values: &[&[[f64; 4]]],
+        offsets: &[&[[f64; 4]]],
+        rows: &[KnotEquality],
+        want_cost: bool,
+    ) -> Result<(Vec<Vec<[f64; 4]>>, f64), Inconsistent> {
         let na = values.len();
         let n = self.tau.len();
         let up = self.powers();
@@ -937,7 +957,9 @@ impl KnotSystem {
                     vs[a][k][d] += zs[a][k][d];
                 }
             }
-            cost += self.scaled_cost(&vs[a], &os[a]);
+            if want_cost {
+                cost += self.scaled_cost(&vs[a], &os[a]);
+            }
             out.push(self.to_si(&vs[a]));
         }
         Ok((out, cost / self.unit.powi(7)))

@@ -58,6 +58,9 @@ struct ConeSpec {
     cos: f64,
 }
 
+/// SI monomial coefficients `[segment][axis]`.
+type Coeffs = Vec<[[f64; 8]; 3]>;
+
 /// Feasibility tolerance of the fast-path check and of constant constraints.
 const TOL: f64 = 1e-9;
 
@@ -373,7 +376,7 @@ impl TranslationProgram {
         // equalities and gives Clarabel the scale of the cost.
         let fast = self.fast_path(&program)?;
         if force != Some(Solver::Clarabel) {
-            let Some((coeffs, _)) = &fast else {
+            let Some(coeffs) = &fast else {
                 return Ok(Outcome::Infeasible);
             };
             let ok = force == Some(Solver::FastPath)
@@ -390,7 +393,9 @@ impl TranslationProgram {
                 )));
             }
         }
-        program.cost_hint = fast.map_or(0.0, |(_, j)| j);
+        program.cost_hint = fast.map_or(0.0, |c| {
+            self.translation(&c, postures, Solver::FastPath).cost
+        });
         match conic::solve(&program)? {
             ConicOutcome::Solved(coeffs) => Ok(Outcome::Solved(self.translation(
                 &coeffs,
@@ -402,7 +407,7 @@ impl TranslationProgram {
     }
 
     /// Equality-only optimum by the banded knot system; `None` when the equalities conflict.
-    fn fast_path(&self, p: &ConicProgram) -> Result<Option<(Vec<[[f64; 8]; 3]>, f64)>, PlanError> {
+    fn fast_path(&self, p: &ConicProgram) -> Result<Option<Coeffs>, PlanError> {
         let n = self.durations.len();
         let mask: Vec<[bool; 4]> = p
             .knots
@@ -467,7 +472,7 @@ impl TranslationProgram {
         }
         let vals: [&[[f64; 4]]; 3] = [&values[0], &values[1], &values[2]];
         let offs: [&[[f64; 4]]; 3] = [&zeros, &zeros, &zeros];
-        let Ok((kv, cost)) = sys.solve_constrained(&vals, &offs, &rows) else {
+        let Ok(kv) = sys.solve_constrained_knots(&vals, &offs, &rows) else {
             return Ok(None);
         };
         let coeffs = (0..n)
@@ -479,7 +484,7 @@ impl TranslationProgram {
                 c
             })
             .collect();
-        Ok(Some((coeffs, cost)))
+        Ok(Some(coeffs))
     }
 
     fn translation(
