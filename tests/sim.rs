@@ -435,3 +435,127 @@ mod pipeline {
         check(&traj, "flip");
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// The `flipsnap simulate` command.
+
+mod cli {
+    use std::path::Path;
+    use std::process::{Command, Output};
+
+    pub fn flipsnap(args: &[&str]) -> Output {
+        Command::new(env!("CARGO_BIN_EXE_flipsnap"))
+            .args(args)
+            .output()
+            .expect("run flipsnap")
+    }
+
+    /// Solves a small climbing problem (fixed postures) to `dir/climb.json`.
+    pub fn solved(dir: &Path) -> String {
+        let toml = "format = 1\nname = \"climb\"\n[timing]\nnominal_speed = 1.5\n\
+                    [[waypoints]]\nposition = [0.0, 0.0, 0.0]\n[[waypoints]]\nposition = [0.0, 2.0, 1.0]\n\
+                    [[waypoints]]\nposition = [1.0, 3.0, 1.5]\n[modes]\npostures = [\"+\", \"+\"]\n";
+        let p = dir.join("climb.toml");
+        std::fs::write(&p, toml).unwrap();
+        let out = dir.join("climb.json");
+        let o = flipsnap(&[
+            "solve",
+            p.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        out.display().to_string()
+    }
+
+    #[test]
+    fn simulate_reports_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = solved(dir.path());
+        let o = flipsnap(&["simulate", &out]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains("position error") && text.contains("se3"),
+            "{text}"
+        );
+        for ctl in ["se3", "feedforward"] {
+            let o = flipsnap(&[
+                "simulate",
+                &out,
+                "--json",
+                "--controller",
+                ctl,
+                "--rate",
+                "400",
+            ]);
+            assert_eq!(o.status.code(), Some(0));
+            let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+            assert_eq!(v["controller"], ctl);
+            assert_eq!(v["rate_hz"], 400.0);
+            assert!(v["rms_position_error"].as_f64().unwrap() < 1e-3, "{v}");
+            assert_eq!(v["rotor_limit_exceeded"], false);
+        }
+        let o = flipsnap(&["simulate", &out, "--json", "--offset", "0.1,0,-0.1"]);
+        assert_eq!(o.status.code(), Some(0));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert!(
+            (v["max_position_error"].as_f64().unwrap() - 0.02f64.sqrt()).abs() < 0.02,
+            "{v}"
+        );
+    }
+
+    #[test]
+    fn bad_inputs_exit_2_naming_file_and_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: &str| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            p.display().to_string()
+        };
+        let missing = dir.path().join("nope.json").display().to_string();
+        let cases = [
+            (missing.clone(), "nope.json"),
+            (write("garbage.json", "{ not json"), "not valid JSON"),
+            (
+                write(
+                    "nosegs.json",
+                    r#"{"format": 1, "status": "optimal", "gravity": 9.81}"#,
+                ),
+                "vehicle",
+            ),
+            (
+                write(
+                    "infeasible.json",
+                    r#"{"format": 1, "status": "infeasible", "message": "no way"}"#,
+                ),
+                "status",
+            ),
+        ];
+        for (file, key) in &cases {
+            let o = flipsnap(&["simulate", file]);
+            assert_eq!(o.status.code(), Some(2), "{file}");
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(
+                err.contains(file.as_str()) && err.contains(key),
+                "{file}: {err}"
+            );
+        }
+        let o = flipsnap(&["simulate", &missing, "--rate", "0"]);
+        assert_eq!(o.status.code(), Some(2));
+        let o = flipsnap(&["simulate", &missing, "--controller", "pid"]);
+        assert_eq!(o.status.code(), Some(2));
+        let o = flipsnap(&["simulate", &missing, "--offset", "1,2"]);
+        assert_eq!(o.status.code(), Some(2));
+    }
+}
