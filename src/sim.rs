@@ -375,11 +375,15 @@ fn se3(x: &X, d: &State, vehicle: &Vehicle, gravity: f64, g: &Gains) -> [f64; 4]
     allocate(vehicle, moments, thrust)
 }
 
-/// Simulates `traj` with `options` (no I/O). Errors only for invalid options.
+/// Simulates `traj` with `options` (no I/O). Errors only for invalid options. The step grid
+/// is aligned with the waypoints and chart switches (see [`simulate_reference`]).
 pub fn simulate(traj: &HybridTrajectory, options: &SimOptions) -> Result<SimReport, String> {
+    let mut breaks = traj.knots.clone();
+    breaks.extend(traj.charts.iter().map(|c| c.start));
     simulate_reference(
         |t| traj.state(t),
         traj.end_time(),
+        &breaks,
         traj.gravity,
         &traj.vehicle,
         options,
@@ -387,10 +391,14 @@ pub fn simulate(traj: &HybridTrajectory, options: &SimOptions) -> Result<SimRepo
 }
 
 /// Simulates any reference given as its full state (the planned flat-output state and inputs)
-/// at every instant of `[0, end]`. [`simulate`] is this with `HybridTrajectory::state`.
+/// at every instant of `[0, end]`. `breaks` are the instants where the inputs may jump (the
+/// waypoints: at a free-fall switch the angular acceleration, hence the moments, is
+/// discontinuous): the steps are aligned with them, so RK4 keeps its order, and the stage at
+/// a break uses the left limit. [`simulate`] is this with `HybridTrajectory::state`.
 pub fn simulate_reference<F: Fn(f64) -> State>(
     reference: F,
     end: f64,
+    breaks: &[f64],
     gravity: f64,
     vehicle: &Vehicle,
     options: &SimOptions,
@@ -415,11 +423,32 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
             "end time: expected a positive number of seconds, found {end}"
         ));
     }
-    let steps = ((end * options.rate_hz - 1e-9).ceil() as usize).max(1);
+    // The step grid: equal steps of at most 1/rate inside every interval between breaks (the
+    // instants where the inputs may jump, e.g. the angular acceleration at a free-fall
+    // switch), so that no RK4 step straddles a discontinuity.
+    let mut grid_breaks: Vec<f64> = breaks
+        .iter()
+        .copied()
+        .filter(|b| b.is_finite() && *b > 0.0 && *b < end)
+        .collect();
+    grid_breaks.push(0.0);
+    grid_breaks.push(end);
+    grid_breaks.sort_by(|a, b| a.total_cmp(b));
+    grid_breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * end.max(1.0));
+    let intervals: Vec<(f64, f64, usize)> = grid_breaks
+        .windows(2)
+        .map(|w| {
+            (
+                w[0],
+                w[1],
+                (((w[1] - w[0]) * options.rate_hz - 1e-9).ceil() as usize).max(1),
+            )
+        })
+        .collect();
+    let steps: usize = intervals.iter().map(|i| i.2).sum();
     if steps > 100_000_000 {
-        return Err(format!("rate: {} steps over {end} s is too many", steps));
+        return Err(format!("rate: {steps} steps over {end} s is too many"));
     }
-    let h = end / steps as f64;
 
     let start = reference(0.0);
     let mut x = X {
@@ -439,6 +468,10 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
             s
         }
     };
+    let f = |x: &X, s: [f64; 4]| {
+        let (m, thrust) = wrench(vehicle, s);
+        derivative(x, m, thrust, vehicle, gravity)
+    };
 
     let mut sum_sq = 0.0;
     let mut samples = 0usize;
@@ -447,49 +480,64 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
     let mut max_rotor = 0.0f64;
     let mut final_pos = 0.0;
     let mut diverged = false;
-    let mut d0 = start;
-    for n in 0..=steps {
-        let t = n as f64 * h;
-        // Errors at the step instant.
-        let e = norm(sub(x.r, d0.position));
+    let mut record = |x: &X, d: &State, s: [f64; 4]| {
+        let e = norm(sub(x.r, d.position));
         sum_sq += e * e;
         samples += 1;
         max_pos = max_pos.max(e);
-        max_att = max_att.max(attitude_angle(x.q, qnormalize(d0.quaternion)));
+        max_att = max_att.max(attitude_angle(x.q, qnormalize(d.quaternion)));
+        max_rotor = s.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
         final_pos = e;
-        if n == steps {
-            let s = inputs(&x, &d0);
-            max_rotor = s.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
-            break;
-        }
-        // RK4, inputs at every stage's time and state.
-        let t1 = if n + 1 == steps { end } else { t + h };
-        let dm = reference(t + 0.5 * h);
-        let d1 = reference(t1);
-        let f = |x: &X, s: [f64; 4]| {
-            let (m, thrust) = wrench(vehicle, s);
-            derivative(x, m, thrust, vehicle, gravity)
+    };
+    let mut last_ref = start.clone();
+    'outer: for &(a, b, n) in &intervals {
+        let h = (b - a) / n as f64;
+        // Right limit at the interval's start (an instant at a waypoint belongs to the segment
+        // that starts there), left limit at its end.
+        let mut d0 = if a == 0.0 {
+            start.clone()
+        } else {
+            reference(a)
         };
-        let s1 = inputs(&x, &d0);
-        max_rotor = s1.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
-        let k1 = f(&x, s1);
-        let x2 = x.axpy(0.5 * h, &k1);
-        let k2 = f(&x2, inputs(&x2, &dm));
-        let x3 = x.axpy(0.5 * h, &k2);
-        let k3 = f(&x3, inputs(&x3, &dm));
-        let x4 = x.axpy(h, &k3);
-        let k4 = f(&x4, inputs(&x4, &d1));
-        let mut next = x;
-        for (k, wgt) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
-            next = next.axpy(h * wgt / 6.0, k);
+        for i in 0..n {
+            let t = a + i as f64 * h;
+            let t1 = if i + 1 == n {
+                b - b.abs().max(1.0) * 4.0 * f64::EPSILON
+            } else {
+                t + h
+            };
+            let dm = reference(t + 0.5 * h);
+            let d1 = reference(t1);
+            // Errors at the step instant, inputs at every stage's time and state (RK4).
+            let s1 = inputs(&x, &d0);
+            record(&x, &d0, s1);
+            let k1 = f(&x, s1);
+            let x2 = x.axpy(0.5 * h, &k1);
+            let k2 = f(&x2, inputs(&x2, &dm));
+            let x3 = x.axpy(0.5 * h, &k2);
+            let k3 = f(&x3, inputs(&x3, &dm));
+            let x4 = x.axpy(h, &k3);
+            let k4 = f(&x4, inputs(&x4, &d1));
+            let mut next = x;
+            for (k, wgt) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
+                next = next.axpy(h * wgt / 6.0, k);
+            }
+            next.q = qnormalize(next.q);
+            if !next.finite() {
+                diverged = true;
+                break 'outer;
+            }
+            x = next;
+            d0 = d1;
         }
-        next.q = qnormalize(next.q);
-        if !next.finite() {
-            diverged = true;
-            break;
-        }
-        x = next;
-        d0 = d1;
+        last_ref = d0;
+    }
+    if !diverged {
+        // The end instant.
+        let d_end = reference(end);
+        let _ = last_ref;
+        let s = inputs(&x, &d_end);
+        record(&x, &d_end, s);
     }
     let rms = (sum_sq / samples as f64).sqrt();
     Ok(SimReport {

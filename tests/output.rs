@@ -93,6 +93,7 @@ fn stats() -> SearchStats {
         rejected: 0,
         lower_bound: Some(12.5),
         seconds: 0.001,
+        ..SearchStats::default()
     }
 }
 

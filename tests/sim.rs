@@ -210,7 +210,7 @@ fn reference_is_consistent() {
 fn hover_is_exact() {
     let r = hover();
     for c in [Controller::FeedForward, Controller::Se3] {
-        let rep = simulate_reference(|t| r.state(t), 3.0, G, &r.vehicle, &opts(c)).unwrap();
+        let rep = simulate_reference(|t| r.state(t), 3.0, &[], G, &r.vehicle, &opts(c)).unwrap();
         assert!(rep.max_position_error < 1e-9, "{c:?}: {rep:?}");
         assert!(rep.max_attitude_error < 1e-9, "{c:?}: {rep:?}");
         assert_eq!(rep.steps, 1500);
@@ -232,14 +232,15 @@ fn wrong_thrust_is_detected() {
         s.rotor_speeds = s.rotor_speeds.map(|x| x * 1.005);
         s
     };
-    let rep = simulate_reference(bad, 3.0, G, &r.vehicle, &opts(Controller::FeedForward)).unwrap();
+    let rep =
+        simulate_reference(bad, 3.0, &[], G, &r.vehicle, &opts(Controller::FeedForward)).unwrap();
     let expected = 0.5 * (1.005f64.powi(2) - 1.0) * G * 9.0;
     assert!(
         (rep.final_position_error - expected).abs() < 1e-3 * expected,
         "{rep:?} vs {expected}"
     );
     // The closed loop rejects it (a steady offset of (1.005^2 - 1) g / kx ~ 6 mm).
-    let rep = simulate_reference(bad, 3.0, G, &r.vehicle, &opts(Controller::Se3)).unwrap();
+    let rep = simulate_reference(bad, 3.0, &[], G, &r.vehicle, &opts(Controller::Se3)).unwrap();
     assert!(rep.final_position_error < 0.01, "{rep:?}");
 }
 
@@ -250,10 +251,17 @@ fn smooth_upright_feedforward_and_closed_loop() {
         duration: Some(1.0),
         ..opts(Controller::FeedForward)
     };
-    let rep = simulate_reference(|t| r.state(t), 4.0, G, &r.vehicle, &ff).unwrap();
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &ff).unwrap();
     assert!(rep.max_position_error < 0.01, "feed-forward: {rep:?}");
-    let rep =
-        simulate_reference(|t| r.state(t), 4.0, G, &r.vehicle, &opts(Controller::Se3)).unwrap();
+    let rep = simulate_reference(
+        |t| r.state(t),
+        4.0,
+        &[],
+        G,
+        &r.vehicle,
+        &opts(Controller::Se3),
+    )
+    .unwrap();
     assert!(rep.rms_position_error < 1e-3, "se3: {rep:?}");
     assert!(rep.max_attitude_error < 1e-3, "se3: {rep:?}");
 }
@@ -265,7 +273,7 @@ fn closed_loop_corrects_an_initial_offset() {
         initial_position_offset: [0.1, -0.05, 0.08],
         ..opts(Controller::Se3)
     };
-    let rep = simulate_reference(|t| r.state(t), 4.0, G, &r.vehicle, &o).unwrap();
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &o).unwrap();
     let e0 = (0.1f64 * 0.1 + 0.05 * 0.05 + 0.08 * 0.08).sqrt();
     assert!((rep.max_position_error - e0).abs() < 0.02, "{rep:?}");
     assert!(rep.final_position_error < 1e-3, "{rep:?}");
@@ -274,7 +282,7 @@ fn closed_loop_corrects_an_initial_offset() {
         initial_position_offset: [0.1, -0.05, 0.08],
         ..opts(Controller::FeedForward)
     };
-    let rep = simulate_reference(|t| r.state(t), 4.0, G, &r.vehicle, &o).unwrap();
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &o).unwrap();
     assert!(rep.final_position_error > 0.9 * e0, "{rep:?}");
 }
 
@@ -286,14 +294,22 @@ fn free_fall_switch_is_tracked() {
     let ff = simulate_reference(
         |t| r.state(t),
         2.0,
+        &[],
         G,
         &r.vehicle,
         &opts(Controller::FeedForward),
     )
     .unwrap();
     assert!(ff.max_position_error < 0.01, "feed-forward: {ff:?}");
-    let rep =
-        simulate_reference(|t| r.state(t), 2.0, G, &r.vehicle, &opts(Controller::Se3)).unwrap();
+    let rep = simulate_reference(
+        |t| r.state(t),
+        2.0,
+        &[],
+        G,
+        &r.vehicle,
+        &opts(Controller::Se3),
+    )
+    .unwrap();
     assert!(rep.rms_position_error < 1e-3, "{rep:?}");
     assert!(rep.max_attitude_error < 1e-3, "{rep:?}");
     // With an offset the closed loop still converges through the switch and the posture flip.
@@ -301,7 +317,7 @@ fn free_fall_switch_is_tracked() {
         initial_position_offset: [0.03, 0.03, -0.03],
         ..opts(Controller::Se3)
     };
-    let rep = simulate_reference(|t| r.state(t), 2.0, G, &r.vehicle, &o).unwrap();
+    let rep = simulate_reference(|t| r.state(t), 2.0, &[], G, &r.vehicle, &o).unwrap();
     assert!(!rep.diverged);
     assert!(rep.final_position_error < 0.01, "{rep:?}");
 }
@@ -316,7 +332,7 @@ fn rk4_converges() {
             rate_hz: rate,
             ..opts(Controller::FeedForward)
         };
-        simulate_reference(|t| r.state(t), 2.0, G, &r.vehicle, &o)
+        simulate_reference(|t| r.state(t), 2.0, &[], G, &r.vehicle, &o)
             .unwrap()
             .max_position_error
     };
@@ -333,13 +349,13 @@ fn invalid_options_are_errors() {
             rate_hz: rate,
             ..SimOptions::default()
         };
-        assert!(simulate_reference(|t| r.state(t), 1.0, G, &r.vehicle, &o).is_err());
+        assert!(simulate_reference(|t| r.state(t), 1.0, &[], G, &r.vehicle, &o).is_err());
     }
     let o = SimOptions {
         duration: Some(-1.0),
         ..SimOptions::default()
     };
-    assert!(simulate_reference(|t| r.state(t), 1.0, G, &r.vehicle, &o).is_err());
+    assert!(simulate_reference(|t| r.state(t), 1.0, &[], G, &r.vehicle, &o).is_err());
 }
 
 // ---------------------------------------------------------------------------------------
@@ -430,9 +446,33 @@ mod pipeline {
             [0.0, 7.5, 4.0],
             [0.0, 10.0, 5.0],
         ];
-        let traj = planned("flip", &wps, &[Plus, Plus, Minus, Minus], 2.0);
+        let traj = planned("flip", &wps, &[Plus, Plus, Minus, Minus], 1.5);
         assert_eq!(traj.switch_waypoints, vec![2]);
         check(&traj, "flip");
+        // The angular acceleration (hence the moments and rotor speeds) jumps at the switch
+        // (the translation fixes the acceleration there, so the 5th derivative is free to
+        // jump); with the step grid aligned on the waypoints the open loop still reproduces
+        // the whole flight, and RK4 keeps its fourth order.
+        let ts = traj.knots[2];
+        let (before, after) = (traj.state(ts - 1e-9), traj.state(ts));
+        assert!(after.thrust <= 0.0 && before.thrust >= 0.0);
+        let run = |rate: f64| {
+            let ff = SimOptions {
+                controller: Controller::FeedForward,
+                rate_hz: rate,
+                ..SimOptions::default()
+            };
+            simulate(&traj, &ff).unwrap()
+        };
+        let (r500, r1000) = (run(500.0), run(1000.0));
+        assert!(
+            r500.max_position_error < 1e-3 && r500.max_attitude_error < 1e-3,
+            "{r500:?}"
+        );
+        assert!(
+            r1000.max_position_error < r500.max_position_error / 8.0,
+            "{r500:?} {r1000:?}"
+        );
     }
 }
 
