@@ -366,8 +366,12 @@ fn round_trip(problem: &Problem) {
     let rate = 50.0;
     let v = trajectory_json(&plan, rate);
     assert_eq!(v["status"], json!("optimal"), "{}", v["message"]);
-    // Key sets of the spec.
+    // Key sets of the spec, in the spec's order.
     assert_eq!(keys(&v), set(&SPEC_KEYS));
+    let ordered: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    assert_eq!(ordered, SPEC_KEYS.to_vec());
+    let ordered: Vec<&str> = v["samples"].as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    assert_eq!(ordered, SPEC_SAMPLES.to_vec());
     assert_eq!(keys(&v["vehicle"]), set(&SPEC_VEHICLE));
     assert_eq!(keys(&v["search"]), set(&SPEC_SEARCH));
     assert_eq!(keys(&v["checks"]), set(&SPEC_CHECKS));
