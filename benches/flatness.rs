@@ -44,7 +44,9 @@ fn bench(c: &mut Criterion) {
     g.bench_function("charts+yaw", |b| {
         b.iter(|| HybridTrajectory::build(black_box(&p), black_box(&tr)).unwrap())
     });
-    g.bench_function("states_500hz", |b| b.iter(|| traj.states(black_box(&times))));
+    g.bench_function("states_500hz", |b| {
+        b.iter(|| traj.states(black_box(&times)))
+    });
     g.bench_function("chain_charts+yaw+states_500hz", |b| {
         b.iter(|| {
             let t = HybridTrajectory::build(black_box(&p), black_box(&tr)).unwrap();

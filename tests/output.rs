@@ -370,7 +370,12 @@ fn round_trip(problem: &Problem) {
     assert_eq!(keys(&v), set(&SPEC_KEYS));
     let ordered: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
     assert_eq!(ordered, SPEC_KEYS.to_vec());
-    let ordered: Vec<&str> = v["samples"].as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    let ordered: Vec<&str> = v["samples"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(|k| k.as_str())
+        .collect();
     assert_eq!(ordered, SPEC_SAMPLES.to_vec());
     assert_eq!(keys(&v["vehicle"]), set(&SPEC_VEHICLE));
     assert_eq!(keys(&v["search"]), set(&SPEC_SEARCH));

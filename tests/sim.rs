@@ -599,3 +599,69 @@ mod cli {
         assert_eq!(o.status.code(), Some(2));
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// Every shipped fixed-posture problem (problems/*.toml), simulated.
+
+#[test]
+fn shipped_fixed_posture_problems_are_tracked() {
+    use flipsnap::plan::{PlanOptions, Status, plan_validated};
+    use flipsnap::problem::Modes;
+    use flipsnap::sim::simulate;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("problems/ exists")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    let mut simulated = Vec::new();
+    for path in &files {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).unwrap();
+        let problem = flipsnap::format::parse_problem(&text, &file).unwrap();
+        if !matches!(problem.modes, Modes::Fixed(_)) {
+            continue;
+        }
+        let plan = plan_validated(&problem, &PlanOptions::default()).unwrap();
+        assert_eq!(plan.status, Status::Optimal, "{file}: {}", plan.message);
+        let traj = plan.found.unwrap().trajectory;
+        let ff = SimOptions {
+            controller: Controller::FeedForward,
+            ..SimOptions::default()
+        };
+        let first = simulate(
+            &traj,
+            &SimOptions {
+                duration: Some(1.0),
+                ..ff.clone()
+            },
+        )
+        .unwrap();
+        assert!(
+            first.max_position_error < 0.01,
+            "{file} feed-forward, first second: {first:?}"
+        );
+        let se3 = simulate(&traj, &SimOptions::default()).unwrap();
+        assert!(se3.rms_position_error < 1e-3, "{file} se3: {se3:?}");
+        assert!(
+            !se3.rotor_limit_exceeded && !se3.diverged,
+            "{file} se3: {se3:?}"
+        );
+        let all = simulate(&traj, &ff).unwrap();
+        eprintln!(
+            "{}: feed-forward max {:.2e} m, se3 rms {:.2e} m, max attitude error {:.2e} rad, max |s| {:.0}",
+            problem.name,
+            all.max_position_error,
+            se3.rms_position_error,
+            se3.max_attitude_error,
+            se3.max_abs_rotor_speed
+        );
+        simulated.push(problem.name);
+    }
+    assert!(
+        !simulated.is_empty(),
+        "no fixed-posture problem in {}",
+        dir.display()
+    );
+}
