@@ -51,12 +51,16 @@ impl FigureData {
     /// from the segments, b3 from the full state).
     pub fn from_trajectory(traj: &HybridTrajectory, name: &str) -> FigureData {
         let end = traj.end_time();
+        // The grid, without the points that (nearly) coincide with a knot, plus the knots
+        // themselves (exactly: the free-fall switches are at knots).
+        let tol = 1e-9 * end.max(1.0);
         let mut t: Vec<f64> = (0..=SAMPLES)
             .map(|i| end * i as f64 / SAMPLES as f64)
+            .filter(|&x| traj.knots.iter().all(|&k| (x - k).abs() > tol))
             .collect();
         t.extend(traj.knots.iter().copied());
         t.sort_by(|a, b| a.total_cmp(b));
-        t.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * end.max(1.0));
+        t.dedup();
         let mut position = Vec::with_capacity(t.len());
         let mut acceleration = Vec::with_capacity(t.len());
         let mut b3 = Vec::with_capacity(t.len());

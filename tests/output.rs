@@ -504,3 +504,36 @@ fn json_numbers_round_trip_exactly() {
         &bad[..bad.len().min(3)]
     );
 }
+
+#[test]
+fn limit_reached_with_incumbent_carries_the_trajectory() {
+    let mut plan = planned(&upright());
+    plan.status = Status::LimitReached;
+    plan.message = "node limit: gap 3.5".into();
+    let v = trajectory_json(&plan, 20.0);
+    assert_eq!(v["status"], json!("limit_reached"));
+    assert_eq!(keys(&v), set(&SPEC_KEYS));
+    let back = read_trajectory(&v).unwrap();
+    assert_eq!(
+        back.segments,
+        plan.found.as_ref().unwrap().trajectory.segments
+    );
+}
+
+#[test]
+fn non_finite_trajectory_becomes_status_error() {
+    let mut plan = planned(&upright());
+    plan.found.as_mut().unwrap().trajectory.segments[1].coeffs[2][5] = f64::NAN;
+    let v = trajectory_json(&plan, 20.0);
+    assert_eq!(v["status"], json!("error"));
+    assert!(
+        v["message"]
+            .as_str()
+            .unwrap()
+            .contains("segments.coefficients"),
+        "{}",
+        v["message"]
+    );
+    assert!(v.get("samples").is_none());
+    no_stray_nulls(&v, "");
+}

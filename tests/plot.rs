@@ -370,3 +370,67 @@ mod cli {
         assert_eq!(o.status.code(), Some(2), "--output is required");
     }
 }
+
+#[test]
+fn figure_of_a_planned_flip() {
+    use flipsnap::mode::Posture::{Minus, Plus};
+    use flipsnap::plan::{PlanOptions, Status, plan};
+    use flipsnap::plot::figure_svg;
+    use flipsnap::problem::{Modes, Problem, Timing, Waypoint};
+    let wps = [
+        [0.0, 0.0, 0.0],
+        [0.0, 2.5, 1.0],
+        [0.0, 5.0, 2.5],
+        [0.0, 7.5, 4.0],
+        [0.0, 10.0, 5.0],
+    ];
+    let mut p = Problem::new(
+        "flip",
+        wps.iter().map(|&w| Waypoint::at(w)).collect(),
+        Timing::NominalSpeed(1.5),
+    );
+    p.modes = Modes::Fixed(vec![Plus, Plus, Minus, Minus]);
+    let plan = plan(&p, &PlanOptions::default()).unwrap();
+    assert_eq!(plan.status, Status::Optimal, "{}", plan.message);
+    let traj = plan.found.unwrap().trajectory;
+    let data = FigureData::from_trajectory(&traj, "flip");
+    // The knots are sampled: at the switch the acceleration is the free-fall point and b3 is
+    // its (finite, unit) limit; the waypoints are the knot positions.
+    let ts = traj.knots[2];
+    let i = data.t.iter().position(|&t| t == ts).unwrap_or_else(|| {
+        let near: Vec<f64> = data
+            .t
+            .iter()
+            .copied()
+            .filter(|t| (t - ts).abs() < 0.01)
+            .collect();
+        panic!(
+            "switch instant {ts} not sampled: {near:?}, knots {:?}",
+            traj.knots
+        )
+    });
+    let a = data.acceleration[i];
+    assert!(
+        a[0].abs() < 1e-9 && a[1].abs() < 1e-9 && (a[2] + 9.81).abs() < 1e-9,
+        "{a:?}"
+    );
+    let b = data.b3[i];
+    assert!(((b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt() - 1.0).abs() < 1e-9);
+    assert_eq!(data.waypoints.len(), 5);
+    for (w, p) in data.waypoints.iter().zip(&wps) {
+        assert!((0..3).all(|k| (w[k] - p[k]).abs() < 1e-9), "{w:?} vs {p:?}");
+    }
+    assert_eq!(data.switch_times, vec![ts]);
+    let svg = figure_svg(&traj, "flip").unwrap();
+    check_xml(&svg).unwrap();
+    for label in [
+        "posture +",
+        "posture -",
+        "chart N",
+        "chart S",
+        "free fall (0, -g)",
+        "y'' [m/s²]",
+    ] {
+        assert!(svg.contains(&label.replace('\'', "&apos;")), "{label}");
+    }
+}

@@ -28,6 +28,13 @@ fn q_north(b3: V3) -> [f64; 4] {
     [(1.0 + c) / k, -b / k, a / k, 0.0]
 }
 
+/// South chart (eq. 11) with yaw 0, for b3 pointing down.
+fn q_south(b3: V3) -> [f64; 4] {
+    let (a, b, c) = (b3[0], b3[1], b3[2]);
+    let k = (2.0 * (1.0 - c)).sqrt();
+    [-b / k, (1.0 - c) / k, 0.0, a / k]
+}
+
 /// A reference: kinematics `kin(t) = (r, v, a)`, attitude axis `b3(t)` and posture `eta(t)`.
 struct Reference<K: Fn(f64) -> (V3, V3, V3), B: Fn(f64) -> V3, E: Fn(f64) -> Posture> {
     kin: K,
@@ -40,7 +47,13 @@ impl<K: Fn(f64) -> (V3, V3, V3), B: Fn(f64) -> V3, E: Fn(f64) -> Posture> Refere
     fn q(&self, t: f64) -> [f64; 4] {
         let b = (self.b3)(t);
         let n = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
-        q_north([b[0] / n, b[1] / n, b[2] / n])
+        let u = [b[0] / n, b[1] / n, b[2] / n];
+        // One chart per reference (decided at t = 0), so that q is smooth.
+        if (self.b3)(0.0)[2] >= 0.0 {
+            q_north(u)
+        } else {
+            q_south(u)
+        }
     }
     /// Body rates: w = 2 Im(q* q'), q' by a central difference.
     fn w(&self, t: f64) -> V3 {
@@ -78,7 +91,11 @@ impl<K: Fn(f64) -> (V3, V3, V3), B: Fn(f64) -> V3, E: Fn(f64) -> Posture> Refere
             t,
             mode: Mode {
                 posture: (self.posture)(t),
-                chart: Chart::N,
+                chart: if (self.b3)(0.0)[2] >= 0.0 {
+                    Chart::N
+                } else {
+                    Chart::S
+                },
             },
             position: r,
             velocity: v,
@@ -116,6 +133,13 @@ fn hover() -> Reference<impl Fn(f64) -> (V3, V3, V3), impl Fn(f64) -> V3, impl F
 /// A smooth upright figure: sinusoids in x, y, z; b3 = F / |F|.
 fn wiggle() -> Reference<impl Fn(f64) -> (V3, V3, V3), impl Fn(f64) -> V3, impl Fn(f64) -> Posture>
 {
+    wiggle_in(Posture::Plus)
+}
+
+/// The same figure flown in `posture`: b3 = eta F / |F| (inverted for `-`, negative thrust).
+fn wiggle_in(
+    posture: Posture,
+) -> Reference<impl Fn(f64) -> (V3, V3, V3), impl Fn(f64) -> V3, impl Fn(f64) -> Posture> {
     let kin = |t: f64| {
         let (ax, wx, ay, wy, az, wz) = (0.5, 2.0, 0.3, 3.0, 0.2, 1.5);
         (
@@ -136,13 +160,14 @@ fn wiggle() -> Reference<impl Fn(f64) -> (V3, V3, V3), impl Fn(f64) -> V3, impl 
             ],
         )
     };
+    let eta = posture.eta();
     Reference {
         kin,
         b3: move |t| {
             let (_, _, a) = kin(t);
-            [a[0], a[1], a[2] + G]
+            [eta * a[0], eta * a[1], eta * (a[2] + G)]
         },
-        posture: |_t| Posture::Plus,
+        posture: move |_t| posture,
         vehicle: Vehicle::crazyflie2(),
     }
 }
@@ -284,6 +309,58 @@ fn closed_loop_corrects_an_initial_offset() {
     };
     let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &o).unwrap();
     assert!(rep.final_position_error > 0.9 * e0, "{rep:?}");
+}
+
+#[test]
+fn inverted_flight_is_tracked_with_negative_thrust() {
+    // Posture -: b3 = -F/|F|, f < 0. The commanded thrust direction eta F_c/|F_c| keeps the
+    // vehicle inverted; a unidirectional controller (b3_c = F_c/|F_c|) would try to flip it.
+    let r = wiggle_in(Posture::Minus);
+    assert!(r.state(0.3).thrust < 0.0 && r.state(0.3).mode.chart == Chart::S);
+    let ff = SimOptions {
+        duration: Some(1.0),
+        ..opts(Controller::FeedForward)
+    };
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &ff).unwrap();
+    assert!(rep.max_position_error < 0.01, "feed-forward: {rep:?}");
+    let o = SimOptions {
+        initial_position_offset: [0.1, -0.05, 0.08],
+        ..opts(Controller::Se3)
+    };
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &o).unwrap();
+    assert!(rep.final_position_error < 1e-3, "{rep:?}");
+    assert!(rep.max_attitude_error < 0.5, "stays inverted: {rep:?}");
+    let rep = simulate_reference(
+        |t| r.state(t),
+        4.0,
+        &[],
+        G,
+        &r.vehicle,
+        &opts(Controller::Se3),
+    )
+    .unwrap();
+    assert!(rep.rms_position_error < 1e-3, "{rep:?}");
+}
+
+#[test]
+fn attitude_correction_is_what_corrects_lateral_errors() {
+    // Without the correction towards eta F_c/|F_c| the feedback acts only along b3: a lateral
+    // offset of a hover stays; with it (the default) it is removed. Both postures.
+    for (r, name) in [
+        (wiggle_in(Posture::Plus), "+"),
+        (wiggle_in(Posture::Minus), "-"),
+    ] {
+        let base = SimOptions {
+            initial_position_offset: [0.1, 0.0, 0.0],
+            ..opts(Controller::Se3)
+        };
+        let mut off = base.clone();
+        off.gains.max_correction = 0.0;
+        let with = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &base).unwrap();
+        let without = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &off).unwrap();
+        assert!(with.final_position_error < 1e-3, "{name}: {with:?}");
+        assert!(without.final_position_error > 0.05, "{name}: {without:?}");
+    }
 }
 
 #[test]
