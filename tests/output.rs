@@ -537,3 +537,93 @@ fn non_finite_trajectory_becomes_status_error() {
     assert!(v.get("samples").is_none());
     no_stray_nulls(&v, "");
 }
+
+/// Every number position of a JSON value, as a path of indices/keys.
+fn number_paths(v: &Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match v {
+        Value::Number(_) => out.push(path.clone()),
+        Value::Array(a) => {
+            for (i, x) in a.iter().enumerate() {
+                path.push(i.to_string());
+                number_paths(x, path, out);
+                path.pop();
+            }
+        }
+        Value::Object(m) => {
+            for (k, x) in m {
+                if k == "samples" {
+                    continue;
+                }
+                path.push(k.clone());
+                number_paths(x, path, out);
+                path.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+fn at_mut<'a>(v: &'a mut Value, path: &[String]) -> &'a mut Value {
+    path.iter().fold(v, |v, k| match v {
+        Value::Array(a) => &mut a[k.parse::<usize>().unwrap()],
+        Value::Object(m) => m.get_mut(k).unwrap(),
+        _ => unreachable!(),
+    })
+}
+
+#[test]
+fn accepted_files_never_panic_downstream() {
+    // Mutate one number of a real file at a time; whatever read_trajectory accepts must
+    // evaluate, simulate and plot without panicking (errors are fine).
+    let plan = planned(&flip());
+    let good = trajectory_json(&plan, 10.0);
+    let mut paths = Vec::new();
+    number_paths(&good, &mut Vec::new(), &mut paths);
+    let mut seed = 0x9E3779B97F4A7C15u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let (mut accepted, mut rejected) = (0, 0);
+    for _ in 0..100 {
+        let path = &paths[(next() % paths.len() as u64) as usize];
+        let mut v = good.clone();
+        let old = at_mut(&mut v, path).as_f64().unwrap();
+        let new = match next() % 6 {
+            0 => 0.0,
+            1 => -old,
+            2 => old * 1e6,
+            3 => 1e-300,
+            4 => old + 1e-3,
+            _ => 1e300,
+        };
+        *at_mut(&mut v, path) = json!(new);
+        let result = std::panic::catch_unwind(|| {
+            let Ok(traj) = read_trajectory(&v) else {
+                return false;
+            };
+            let end = traj.end_time();
+            for k in 0..=20 {
+                let _ = traj.state(end * k as f64 / 20.0);
+            }
+            let opts = flipsnap::sim::SimOptions {
+                duration: Some(0.05),
+                ..Default::default()
+            };
+            let _ = flipsnap::sim::simulate(&traj, &opts);
+            let _ = flipsnap::plot::figure_svg(&traj, "fuzz");
+            true
+        });
+        match result {
+            Ok(true) => accepted += 1,
+            Ok(false) => rejected += 1,
+            Err(_) => panic!("panic after setting {} from {old} to {new}", path.join(".")),
+        }
+    }
+    assert!(
+        accepted > 10 && rejected > 10,
+        "{accepted} accepted, {rejected} rejected"
+    );
+}
