@@ -644,7 +644,7 @@ pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
                 "{p}.start: expected {expected} (consecutive intervals from 0), found {start}"
             ));
         }
-        if !(cend >= start) {
+        if cend < start {
             return Err(format!(
                 "{p}.end: expected at least the start {start}, found {cend}"
             ));

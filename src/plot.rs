@@ -572,7 +572,7 @@ fn b3_panel(area: &Area, d: &FigureData) -> Result<(), String> {
                 [(ts, -1.1), (ts, band_c.1)],
                 6,
                 4,
-                chart_line.stroke_width(2).into(),
+                chart_line.stroke_width(2),
             ))
             .map_err(err)?;
     }
@@ -623,7 +623,7 @@ fn b3_panel(area: &Area, d: &FigureData) -> Result<(), String> {
                     [(x0, y_l), (x1, y_l)],
                     6,
                     4,
-                    c.stroke_width(2).into(),
+                    c.stroke_width(2),
                 ))
                 .map_err(err)?;
         } else {

@@ -434,3 +434,31 @@ fn figure_of_a_planned_flip() {
         assert!(svg.contains(&label.replace('\'', "&apos;")), "{label}");
     }
 }
+
+#[test]
+fn degenerate_figure_still_renders() {
+    // A hover: one point, no acceleration, b3 constant, one posture and one chart.
+    let n = 50;
+    let d = FigureData {
+        name: "hover".into(),
+        gravity: 9.81,
+        t: (0..n).map(|i| i as f64 * 0.1).collect(),
+        position: vec![[1.0, 2.0, 3.0]; n],
+        acceleration: vec![[0.0; 3]; n],
+        b3: vec![[0.0, 0.0, 1.0]; n],
+        waypoints: vec![[1.0, 2.0, 3.0]; 2],
+        postures: vec![(0.0, 4.9, Posture::Plus)],
+        charts: vec![ChartInterval {
+            start: 0.0,
+            end: 4.9,
+            chart: Chart::N,
+        }],
+        switch_times: vec![],
+    };
+    let svg = render(&d).unwrap();
+    check_xml(&svg).unwrap();
+    assert!(
+        svg.contains("y&apos;&apos; [m/s²]"),
+        "default axis of the acceleration plane"
+    );
+}
