@@ -489,7 +489,6 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
         max_rotor = s.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
         final_pos = e;
     };
-    let mut last_ref = start.clone();
     'outer: for &(a, b, n) in &intervals {
         let h = (b - a) / n as f64;
         // Right limit at the interval's start (an instant at a waypoint belongs to the segment
@@ -530,12 +529,10 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
             x = next;
             d0 = d1;
         }
-        last_ref = d0;
     }
     if !diverged {
         // The end instant.
         let d_end = reference(end);
-        let _ = last_ref;
         let s = inputs(&x, &d_end);
         record(&x, &d_end, s);
     }
