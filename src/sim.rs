@@ -101,8 +101,8 @@ pub struct SimOptions {
     pub initial_position_offset: [f64; 3],
     /// Simulate only `[0, min(duration, end)]` (None: the whole trajectory).
     pub duration: Option<f64>,
-    /// Clip the commanded rotor speeds to `max_rotor_speed` (the report still says whether
-    /// the limit was exceeded).
+    /// Clip the applied rotor speeds to `max_rotor_speed` (the report is about the commanded
+    /// ones, so it still says whether the limit was exceeded).
     pub saturate: bool,
 }
 
@@ -457,17 +457,22 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
         q: qnormalize(start.quaternion),
         w: start.angular_velocity,
     };
-    let inputs = |x: &X, d: &State| -> [f64; 4] {
-        let s = match options.controller {
+    // Commanded rotor speeds (reported) ...
+    let command = |x: &X, d: &State| -> [f64; 4] {
+        match options.controller {
             Controller::FeedForward => d.rotor_speeds,
             Controller::Se3 => se3(x, d, vehicle, gravity, &options.gains),
-        };
+        }
+    };
+    // ... and applied ones (clipped to the limit with `saturate`).
+    let applied = |s: [f64; 4]| -> [f64; 4] {
         if options.saturate {
             s.map(|si| si.clamp(-vehicle.max_rotor_speed, vehicle.max_rotor_speed))
         } else {
             s
         }
     };
+    let inputs = |x: &X, d: &State| applied(command(x, d));
     let f = |x: &X, s: [f64; 4]| {
         let (m, thrust) = wrench(vehicle, s);
         derivative(x, m, thrust, vehicle, gravity)
@@ -508,9 +513,9 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
             let dm = reference(t + 0.5 * h);
             let d1 = reference(t1);
             // Errors at the step instant, inputs at every stage's time and state (RK4).
-            let s1 = inputs(&x, &d0);
+            let s1 = command(&x, &d0);
             record(&x, &d0, s1);
-            let k1 = f(&x, s1);
+            let k1 = f(&x, applied(s1));
             let x2 = x.axpy(0.5 * h, &k1);
             let k2 = f(&x2, inputs(&x2, &dm));
             let x3 = x.axpy(0.5 * h, &k2);
@@ -533,7 +538,7 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
     if !diverged {
         // The end instant.
         let d_end = reference(end);
-        let s = inputs(&x, &d_end);
+        let s = command(&x, &d_end);
         record(&x, &d_end, s);
     }
     let rms = (sum_sq / samples as f64).sqrt();

@@ -742,3 +742,31 @@ fn shipped_fixed_posture_problems_are_tracked() {
         dir.display()
     );
 }
+
+#[test]
+fn rotor_limit_is_reported_and_saturation_clips() {
+    let mut r = hover();
+    // Hover needs sqrt(m g / 4 kf) ~ 1786 rad/s; make the limit lower.
+    r.vehicle.max_rotor_speed = 1700.0;
+    let o = opts(Controller::Se3);
+    let rep = simulate_reference(|t| r.state(t), 1.0, &[], G, &r.vehicle, &o).unwrap();
+    assert!(
+        rep.rotor_limit_exceeded && rep.max_abs_rotor_speed > 1700.0,
+        "{rep:?}"
+    );
+    let sat = SimOptions {
+        saturate: true,
+        ..o
+    };
+    let rep = simulate_reference(|t| r.state(t), 1.0, &[], G, &r.vehicle, &sat).unwrap();
+    // The commands are reported (they exceed the limit) but the applied speeds are clipped:
+    // all four rotors at the limit cannot hold the hover, the vehicle sinks by
+    // (1 - (1700 / s_hover)^2) g t^2 / 2 in the first second.
+    assert!(rep.rotor_limit_exceeded, "{rep:?}");
+    let s_hover = (r.vehicle.mass * G / (4.0 * r.vehicle.k_f)).sqrt();
+    let sink = 0.5 * (1.0 - (1700.0 / s_hover).powi(2)) * G;
+    assert!(
+        (rep.final_position_error - sink).abs() < 0.01 * sink,
+        "{rep:?} vs {sink}"
+    );
+}
