@@ -31,15 +31,9 @@ use serde_json::{Map, Value};
 /// Version of the output format written by [`trajectory_json`].
 pub const FORMAT_VERSION: u64 = 1;
 
-/// The `status` string of a plan status.
+/// The `status` string of a plan status (`Status::name`).
 pub fn status_name(status: Status) -> &'static str {
-    match status {
-        Status::Optimal => "optimal",
-        Status::Infeasible => "infeasible",
-        Status::NotFlyable => "not_flyable",
-        Status::LimitReached => "limit_reached",
-        Status::Error => "error",
-    }
+    status.name()
 }
 
 /// Number writer that remembers the first non-finite value and its key.
