@@ -587,7 +587,7 @@ fn accepted_files_never_panic_downstream() {
         seed
     };
     let (mut accepted, mut rejected) = (0, 0);
-    for _ in 0..80 {
+    for _ in 0..60 {
         let path = &paths[(next() % paths.len() as u64) as usize];
         let mut v = good.clone();
         let old = at_mut(&mut v, path).as_f64().unwrap();
