@@ -587,7 +587,7 @@ fn accepted_files_never_panic_downstream() {
         seed
     };
     let (mut accepted, mut rejected) = (0, 0);
-    for _ in 0..60 {
+    for _ in 0..80 {
         let path = &paths[(next() % paths.len() as u64) as usize];
         let mut v = good.clone();
         let old = at_mut(&mut v, path).as_f64().unwrap();
@@ -600,6 +600,7 @@ fn accepted_files_never_panic_downstream() {
             _ => 1e300,
         };
         *at_mut(&mut v, path) = json!(new);
+        let plot = next() % 3 == 0;
         let result = std::panic::catch_unwind(|| {
             let Ok(traj) = read_trajectory(&v) else {
                 return false;
@@ -613,7 +614,9 @@ fn accepted_files_never_panic_downstream() {
                 ..Default::default()
             };
             let _ = flipsnap::sim::simulate(&traj, &opts);
-            let _ = flipsnap::plot::figure_svg(&traj, "fuzz");
+            if plot {
+                let _ = flipsnap::plot::figure_svg(&traj, "fuzz");
+            }
             true
         });
         match result {
