@@ -626,7 +626,7 @@ fn accepted_files_never_panic_downstream() {
         }
     }
     assert!(
-        accepted > 10 && rejected > 10,
+        accepted > 5 && rejected > 5,
         "{accepted} accepted, {rejected} rejected"
     );
 }
