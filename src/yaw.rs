@@ -46,7 +46,13 @@ const KNOT_MERGE: f64 = 1e-9;
 /// jump `psi_S - psi_N` of the reset (16).
 pub fn reset_jump(axes: &[ThrustAxis], knots: &[f64], t: f64) -> [f64; 4] {
     let (j, tau) = locate(knots, t);
-    let b3 = axes[j].b3_jet::<4>(tau);
+    let mut b3 = axes[j].b3_jet::<4>(tau);
+    // Branch: atan2 jumps by 2 pi where a = 0 and b < 0 (e.g. every planar flip in the y-z
+    // plane). A rounding-level |a| is treated as +0 so that the branch (and with it the
+    // yaw after the switch) does not depend on the sign of rounding noise.
+    if b3[0].c[0].abs() <= 1e-12 * b3[1].c[0].abs() {
+        b3[0].c[0] = 0.0;
+    }
     let d: Jet<4> = b3[0].atan2(b3[1]).scale(2.0);
     d.derivatives()
 }

@@ -390,6 +390,18 @@ fn hand_cases() -> Vec<(&'static str, Problem, HybridTrajectory)> {
     v
 }
 
+/// Hand-made cases and real problems solved by the translation pass.
+fn all_cases() -> Vec<(&'static str, Problem, HybridTrajectory)> {
+    let mut v = hand_cases();
+    let p = experiment1();
+    let t = solve(&p, &[P, P, M, M]);
+    v.push(("experiment 1", p, t));
+    let p = sine();
+    let t = solve(&p, &[P, M, M, P]);
+    v.push(("sine", p, t));
+    v
+}
+
 #[test]
 fn hand_cases_have_the_expected_modes() {
     let cases = hand_cases();
@@ -442,7 +454,7 @@ fn hand_cases_have_the_expected_modes() {
 
 #[test]
 fn attitude_and_rates_are_continuous_across_every_switch() {
-    for (name, _, traj) in hand_cases() {
+    for (name, _, traj) in all_cases() {
         let mut instants = traj.switch_times();
         instants.extend(traj.chart_switch_times());
         assert!(!instants.is_empty());
@@ -484,7 +496,7 @@ fn attitude_and_rates_are_continuous_across_every_switch() {
 
 #[test]
 fn rates_match_finite_differences_of_the_attitude() {
-    for (name, _, traj) in hand_cases() {
+    for (name, _, traj) in all_cases() {
         let mut seed = 11u64;
         let mut breaks = traj.knots.clone();
         breaks.extend(traj.chart_switch_times());
@@ -526,7 +538,7 @@ fn rates_match_finite_differences_of_the_attitude() {
 
 #[test]
 fn inputs_satisfy_newton_euler_and_the_allocation() {
-    for (name, p, traj) in hand_cases() {
+    for (name, p, traj) in all_cases() {
         let v = &p.vehicle;
         let mut seed = 5u64;
         let mut times: Vec<f64> = (0..60).map(|_| traj.end_time() * lcg(&mut seed)).collect();
@@ -575,7 +587,7 @@ fn inputs_satisfy_newton_euler_and_the_allocation() {
 /// compares with the planned trajectory: flatness inputs vs integrating the dynamics.
 #[test]
 fn integrating_the_dynamics_with_the_rotor_speeds_reproduces_the_plan() {
-    for (name, p, traj) in hand_cases() {
+    for (name, p, traj) in all_cases() {
         let v = p.vehicle.clone();
         // windows containing a posture switch and a chart switch
         let mut starts = vec![0.3];
@@ -613,25 +625,37 @@ fn integrating_the_dynamics_with_the_rotor_speeds_reproduces_the_plan() {
                 d[12] = (m[2] - (w[0] * iw[1] - w[1] * iw[0])) / i[2];
                 d
             };
-            let n = 200;
-            let h = 0.1 / n as f64;
+            // RK4 in pieces between waypoint knots (the angular acceleration, hence the
+            // moments, may jump at a knot: at a free-fall switch the crackle does), the last
+            // stage of a piece evaluated just before its end knot.
+            let t1 = t0 + 0.1;
+            let mut cuts = vec![t0];
+            cuts.extend(traj.knots.iter().copied().filter(|&k| k > t0 && k < t1));
+            cuts.push(t1);
             let mut t = t0;
-            for _ in 0..n {
-                let add = |x: &[f64; 13], k: &[f64; 13], c: f64| -> [f64; 13] {
-                    let mut y = *x;
+            for w in cuts.windows(2) {
+                let (a, b) = (w[0], w[1]);
+                let n = (((b - a) / 5e-4).ceil() as usize).max(1);
+                let h = (b - a) / n as f64;
+                let at = |s: f64| s.min(b - 1e-12);
+                for i in 0..n {
+                    let add = |x: &[f64; 13], k: &[f64; 13], c: f64| -> [f64; 13] {
+                        let mut y = *x;
+                        for i in 0..13 {
+                            y[i] += c * k[i];
+                        }
+                        y
+                    };
+                    let ti = a + i as f64 * h;
+                    let k1 = rhs(at(ti), &x);
+                    let k2 = rhs(at(ti + 0.5 * h), &add(&x, &k1, 0.5 * h));
+                    let k3 = rhs(at(ti + 0.5 * h), &add(&x, &k2, 0.5 * h));
+                    let k4 = rhs(at(ti + h), &add(&x, &k3, h));
                     for i in 0..13 {
-                        y[i] += c * k[i];
+                        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
                     }
-                    y
-                };
-                let k1 = rhs(t, &x);
-                let k2 = rhs(t + 0.5 * h, &add(&x, &k1, 0.5 * h));
-                let k3 = rhs(t + 0.5 * h, &add(&x, &k2, 0.5 * h));
-                let k4 = rhs(t + h, &add(&x, &k3, h));
-                for i in 0..13 {
-                    x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
                 }
-                t += h;
+                t = b;
             }
             let s1 = traj.state(t);
             let r = [x[0], x[1], x[2]];
@@ -724,7 +748,7 @@ fn reference_yaw(
 
 #[test]
 fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
-    for (name, p, traj) in hand_cases() {
+    for (name, p, traj) in all_cases() {
         let pieces = &traj.yaw;
         let n = pieces.len();
         let durations: Vec<f64> = pieces.iter().map(|y| y.duration).collect();
@@ -769,7 +793,17 @@ fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
                 let right = poly_jet::<4>(&piece.coeffs, 0.0).derivatives();
                 let tol = [1e-9, 1e-5, 1e-3, 1e-1];
                 for q in 0..4 {
-                    let jump = right[q] - left[q];
+                    let mut jump = right[q] - left[q];
+                    if q == 0 {
+                        // any multiple of 2 pi is the same attitude (up to the quaternion sign)
+                        let r = (jump - o[0]).rem_euclid(std::f64::consts::TAU);
+                        jump = o[0]
+                            + if r > std::f64::consts::PI {
+                                r - std::f64::consts::TAU
+                            } else {
+                                r
+                            };
+                    }
                     let sc = o[q].abs().max(1.0);
                     assert!(
                         (jump - o[q]).abs() < tol[q] * sc,
@@ -857,7 +891,7 @@ fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
 
 #[test]
 fn checks_are_consistent_with_dense_states() {
-    for (name, p, traj) in hand_cases() {
+    for (name, p, traj) in all_cases() {
         let c = traj.checks();
         let times = flipsnap::poly::sample_times(traj.end_time(), 1000.0);
         let states = traj.states(&times);
@@ -914,6 +948,18 @@ fn experiment1() -> Problem {
     p
 }
 
+/// Experiment-2-like: a sine of waypoints, + - - +, yaw given at the middle.
+fn sine() -> Problem {
+    let mut wps: Vec<Waypoint> = (0..5)
+        .map(|i| Waypoint::at([0.0, 2.5 * i as f64, if i % 2 == 1 { 1.5 } else { 0.0 }]))
+        .collect();
+    wps[2].yaw = Some(0.7);
+    wps[4].yaw = Some(-0.5);
+    let mut p = Problem::new("sine", wps, Timing::NominalSpeed(4.5));
+    p.modes = Modes::Fixed(vec![P, M, M, P]);
+    p
+}
+
 fn solve(p: &Problem, postures: &[Posture]) -> HybridTrajectory {
     p.validate("<memory>").unwrap();
     let prog = TranslationProgram::new(p).unwrap();
@@ -966,13 +1012,8 @@ fn experiment1_flips_through_free_fall_with_b3_horizontal() {
 
 #[test]
 fn real_problems_with_yaw_and_two_switches() {
-    // Experiment-2-like: a sine of waypoints, + - - +, yaw given at the middle.
-    let mut wps: Vec<Waypoint> = (0..5)
-        .map(|i| Waypoint::at([0.0, 2.5 * i as f64, if i % 2 == 1 { 1.5 } else { 0.0 }]))
-        .collect();
-    wps[2].yaw = Some(0.7);
-    let mut p = Problem::new("sine", wps, Timing::NominalSpeed(4.5));
-    p.modes = Modes::Fixed(vec![P, M, M, P]);
+    let p = sine();
+
     let traj = solve(&p, &[P, M, M, P]);
     assert_eq!(traj.switch_waypoints, vec![1, 3]);
     let s = traj.state(traj.knots[2]);
