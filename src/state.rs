@@ -203,11 +203,12 @@ pub fn rotational(
     chart: Chart,
     vehicle: &Vehicle,
 ) -> Rotational {
-    let b3 = axis.b3_jet::<3>(tau);
+    let (b3, g_norm) = axis.b3_jet_and_g_norm::<3>(tau);
     let q = attitude(&b3, psi, chart);
     let (w, dw) = body_rates(&q);
     let m = moments(vehicle.inertia, w, dw);
-    let f = axis.net_thrust(tau);
+    // f = F . b3 = eta |D| |G| (eq. 1 with b3 = eta sgn(D) G/|G|), exactly 0 at a switch.
+    let f = axis.eta * axis.divisor(tau).abs() * g_norm;
     Rotational {
         quaternion: [q[0].c[0], q[1].c[0], q[2].c[0], q[3].c[0]],
         angular_velocity: w,

@@ -211,6 +211,12 @@ impl ThrustAxis {
     /// limit; the value `eta e3` with zero derivatives is returned to stay finite.
     #[inline]
     pub fn b3_jet<const N: usize>(&self, tau: f64) -> Vec3J<N> {
+        self.b3_jet_and_g_norm(tau).0
+    }
+
+    /// [`ThrustAxis::b3_jet`] and `|G(tau)|` (to get `|F| = |D| |G|` without re-evaluating).
+    #[inline]
+    pub fn b3_jet_and_g_norm<const N: usize>(&self, tau: f64) -> (Vec3J<N>, f64) {
         let g: Vec3J<N> = [
             poly_jet(&self.g[0][..self.len], tau),
             poly_jet(&self.g[1][..self.len], tau),
@@ -218,14 +224,16 @@ impl ThrustAxis {
         ];
         let n2 = g[0].c[0] * g[0].c[0] + g[1].c[0] * g[1].c[0] + g[2].c[0] * g[2].c[0];
         if !(n2 > 0.0) {
-            return [
+            let b3 = [
                 Jet::constant(0.0),
                 Jet::constant(0.0),
                 Jet::constant(self.eta),
             ];
+            return (b3, 0.0);
         }
-        let inv = norm(&g).recip().scale(self.sign);
-        [g[0] * inv, g[1] * inv, g[2] * inv]
+        let n = norm(&g);
+        let inv = n.recip().scale(self.sign);
+        ([g[0] * inv, g[1] * inv, g[2] * inv], n.c[0])
     }
 
     /// Signed net thrust `f = F . b3 = eta |D| |G|` (N), exactly 0 at a switch knot.
