@@ -5,7 +5,7 @@
 
 use crate::charts::{ChartInterval, chart_intervals};
 use crate::checks::Checks;
-use crate::error::PlanError;
+use crate::error::{InputError, PlanError};
 use crate::mode::{Chart, Mode, Posture};
 use crate::poly::Segment;
 use crate::problem::{Problem, Vehicle};
@@ -47,7 +47,8 @@ pub fn switch_waypoints(segments: &[Segment]) -> Vec<usize> {
 impl HybridTrajectory {
     /// Runs charts -> yaw on a translation whose segments carry their postures.
     ///
-    /// Errors ([`PlanError::Flatness`]): segment count not matching the problem, non-finite
+    /// Errors: [`PlanError::Input`] for a chart hysteresis outside (0, 1);
+    /// [`PlanError::Flatness`] for a segment count not matching the problem, non-finite
     /// coefficients, a posture switch that is not a transversal free-fall crossing (names
     /// the waypoint), chart switches too close together, or a singular yaw system.
     pub fn build(
@@ -70,6 +71,14 @@ impl HybridTrajectory {
             return Err(PlanError::Flatness(
                 "translation has non-finite coefficients or durations".to_string(),
             ));
+        }
+        let alpha = problem.chart_hysteresis;
+        if !(alpha > 0.0 && alpha < 1.0) {
+            return Err(PlanError::Input(InputError::new(
+                "<memory>",
+                "modes.chart_hysteresis",
+                format!("a number in (0, 1), found {alpha}"),
+            )));
         }
         let mut knots: Vec<f64> = segments.iter().map(|s| s.start).collect();
         let last = segments.last().unwrap();
