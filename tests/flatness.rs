@@ -305,6 +305,44 @@ fn chart_switches_follow_the_hysteresis_exactly() {
     check_chart_validity(&charts, &c, alpha);
 }
 
+#[test]
+fn chart_hysteresis_ignores_returns_into_the_band() {
+    // c: 0.9 -> -0.72 -> -0.2 -> -0.85 -> 0.3 on one segment: crosses -alpha four times and
+    // never reaches +alpha, so exactly one switch (N -> S at the first crossing).
+    let alpha = 0.5;
+    let axis = ThrustAxis {
+        g: [
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0; 6],
+            [2.06, -9.4505, 9.52725, -3.5495, 0.43275, 0.0],
+        ],
+        len: 6,
+        start_switch: false,
+        end_switch: false,
+        duration: 4.0,
+        eta: 1.0,
+        sign: 1.0,
+        mass: 1.0,
+    };
+    let axes = vec![axis];
+    let knots = vec![0.0, 4.0];
+    let c = |t: f64| flipsnap::charts::vertical_component(&axes, &knots, t);
+    let charts = chart_intervals(&axes, &knots, alpha).unwrap();
+    let reference = reference_switches(&c, 4.0, alpha);
+    assert_eq!(reference.len(), 1);
+    assert_eq!(charts.len(), 2);
+    assert_eq!(charts[1].chart, Chart::S);
+    assert!((charts[1].start - reference[0].0).abs() < 1e-9);
+    assert!((c(charts[1].start) + alpha).abs() < 1e-9);
+    // the later crossings of -alpha exist (they are not switches)
+    let later = (1..400).filter(|i| {
+        let (a, b) = (1.0 + 0.0075 * *i as f64, 1.0 + 0.0075 * (*i + 1) as f64);
+        (c(a) + alpha).signum() != (c(b) + alpha).signum()
+    });
+    assert!(later.count() >= 2);
+    check_chart_validity(&charts, &c, alpha);
+}
+
 /// Inside an N interval c >= -alpha, inside an S interval c <= alpha (up to the interval
 /// ends), and the charts alternate.
 fn check_chart_validity(charts: &[ChartInterval], c: &dyn Fn(f64) -> f64, alpha: f64) {
