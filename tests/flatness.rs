@@ -1123,3 +1123,126 @@ fn chart_switch_near_a_waypoint() {
         assert!(checks.max_abs_rotor_speed.is_finite());
     }
 }
+
+/// Every posture sequence of the experiment-1 layout (what the search feeds the chain):
+/// the chain either builds or reports a flatness error, never panics, and built trajectories
+/// are finite everywhere with continuous attitude and rates at every switch.
+#[test]
+fn every_posture_sequence_of_a_real_problem() {
+    let p = experiment1();
+    let prog = TranslationProgram::new(&p).unwrap();
+    let mut built = 0;
+    for code in 0..16u32 {
+        let seq: Vec<Posture> = (0..4)
+            .map(|j| if code >> (3 - j) & 1 == 0 { P } else { M })
+            .collect();
+        let tr = match prog.solve_fixed(&seq).unwrap() {
+            Outcome::Solved(t) => t,
+            Outcome::Infeasible => continue,
+        };
+        let traj = match HybridTrajectory::build(&p, &tr) {
+            Ok(t) => t,
+            Err(e) => {
+                assert!(
+                    matches!(e, flipsnap::PlanError::Flatness(_)),
+                    "{seq:?}: {e}"
+                );
+                continue;
+            }
+        };
+        built += 1;
+        let times = flipsnap::poly::sample_times(traj.end_time(), 100.0);
+        for s in traj.states(&times) {
+            assert!(all_finite(&s), "{seq:?} at {}", s.t);
+        }
+        let c = traj.checks();
+        assert!(
+            c.max_abs_rotor_speed.is_finite() && c.max_body_rate.is_finite(),
+            "{seq:?}"
+        );
+        for t in traj
+            .switch_times()
+            .into_iter()
+            .chain(traj.chart_switch_times())
+        {
+            let l = traj.state(t - 1e-7);
+            let r = traj.state(t + 1e-7);
+            assert!(all_finite(&traj.state(t)));
+            assert!(
+                q_close(l.quaternion, r.quaternion, 1e-5),
+                "{seq:?} q at {t}"
+            );
+            let wn = norm(l.angular_velocity).max(1.0);
+            assert!(
+                dist3(l.angular_velocity, r.angular_velocity) < 1e-5 * wn,
+                "{seq:?} w at {t}"
+            );
+        }
+    }
+    assert!(built >= 8, "{built}");
+}
+
+/// Random hand-made flips (random thrust directions, knots, hysteresis): the chain never
+/// panics, and where it builds the chart instants sit on the guards and the attitude is
+/// continuous at every switch.
+#[test]
+fn random_flips_are_robust() {
+    let mut seed = 2024u64;
+    for case in 0..25 {
+        let r = |s: &mut u64, a: f64, b: f64| a + (b - a) * lcg(s);
+        let ts = r(&mut seed, 1.5, 3.5);
+        let mut acc = [[0.0; 6]; 3];
+        // a = s u(s) - g e3 with random u of degree 2
+        for ax in 0..3 {
+            for i in 0..3 {
+                acc[ax][i + 1] = r(&mut seed, -1.5, 1.5);
+            }
+        }
+        acc[2][0] = -G;
+        let mut knots = vec![0.0];
+        let k1 = r(&mut seed, 0.4, ts - 0.4);
+        knots.extend([k1, ts]);
+        let k3 = r(&mut seed, ts + 0.4, 4.6);
+        knots.extend([k3, 5.0]);
+        let h = Hand::new(knots, ts, acc, [0.0; 3], [0.0; 3]);
+        let mut p = h.problem(&[]);
+        p.chart_hysteresis = r(&mut seed, 0.1, 0.9);
+        let postures = if case % 2 == 0 {
+            [P, P, M, M]
+        } else {
+            [M, M, P, P]
+        };
+        let traj = match HybridTrajectory::build(&p, &h.translation(&postures)) {
+            Ok(t) => t,
+            Err(e) => {
+                assert!(
+                    matches!(e, flipsnap::PlanError::Flatness(_)),
+                    "case {case}: {e}"
+                );
+                continue;
+            }
+        };
+        let c = |s: f64| traj.b3(s)[2];
+        check_chart_validity(&traj.charts, &c, p.chart_hysteresis);
+        for t in traj
+            .switch_times()
+            .into_iter()
+            .chain(traj.chart_switch_times())
+        {
+            let l = traj.state(t - 1e-7);
+            let rr = traj.state(t + 1e-7);
+            assert!(all_finite(&traj.state(t)), "case {case}");
+            assert!(
+                q_close(l.quaternion, rr.quaternion, 1e-5),
+                "case {case} q at {t}"
+            );
+            let wn = norm(l.angular_velocity).max(1.0);
+            assert!(
+                dist3(l.angular_velocity, rr.angular_velocity) < 1e-5 * wn,
+                "case {case} w at {t}"
+            );
+        }
+        let times = flipsnap::poly::sample_times(5.0, 50.0);
+        assert!(traj.states(&times).iter().all(all_finite), "case {case}");
+    }
+}
