@@ -20,13 +20,13 @@
 //! by bisection on `c(t) -+ alpha` itself to 1e-12 s. A tangency (`c` touching `-+alpha`
 //! without crossing) is not a switch.
 //!
-//! Edge case: a crossing within [`KNOT_SNAP`] (1e-6 s) of a waypoint knot would create a
-//! yaw piece of that length (an ill-conditioned yaw solve). Such a switch is moved onto the
-//! knot; both charts are valid there (c is within about `|c'| * 1e-6` of the guard value, far
-//! from the singular points c = -+1). At a free-fall switch knot this makes the posture and the
-//! chart change at the same instant (both resets apply; the posture reset is the identity).
-//! A crossing within 1e-6 s of the end time is dropped (the old chart is kept to the end), and
-//! two switches closer than 1e-6 s are a [`PlanError::Flatness`].
+//! Edge cases: a crossing within [`KNOT_SNAP`] (1e-6 s) of the end time is dropped (the old
+//! chart is kept to the end; it is still regular there); one within 1e-6 s of the start, or
+//! two switches closer than that, is a [`PlanError::Flatness`]. A crossing within
+//! [`POSTURE_SEPARATION`] (1e-8 s) of a posture-switch instant is moved to that distance (same
+//! side), so that a flip and a chart switch never share an instant. Crossings near other
+//! waypoint knots are left exact here; the yaw pass decides how to avoid short yaw pieces
+//! ([`crate::yaw::yaw_pass`]).
 
 use crate::error::PlanError;
 use crate::mode::Chart;
@@ -44,8 +44,11 @@ pub struct ChartInterval {
     pub chart: Chart,
 }
 
-/// A chart switch closer than this to a waypoint knot is moved onto the knot, s.
+/// Chart switches closer than this to the start, the end or each other are not resolved, s.
 pub const KNOT_SNAP: f64 = 1e-6;
+
+/// A chart switch is kept at least this far from a posture-switch instant, s.
+pub const POSTURE_SEPARATION: f64 = 1e-8;
 
 /// Accuracy of the switching instants, s.
 pub const SWITCH_TIME_TOL: f64 = 1e-12;
@@ -150,10 +153,17 @@ pub fn chart_intervals(
                 "chart switches closer than {KNOT_SNAP:e} s near t = {ts:.6} s"
             )));
         }
+        // Keep a chart switch off a posture-switch instant (a flip and a chart switch at
+        // the same instant is not an edge of the mode graph).
         let mut t = ts;
-        for &k in knots {
-            if (k - ts).abs() < KNOT_SNAP {
-                t = k;
+        for (j, ax) in axes.iter().enumerate() {
+            let k = knots[j];
+            if ax.start_switch && (t - k).abs() < POSTURE_SEPARATION {
+                t = if t < k {
+                    k - POSTURE_SEPARATION
+                } else {
+                    k + POSTURE_SEPARATION
+                };
             }
         }
         if let Some(&(tp, _)) = snapped.last() {

@@ -78,6 +78,9 @@ pub fn reset_offsets(
 /// knot-derivative system degrades like (piece / segment)^-7). See [`yaw_pass`].
 pub const NEAR_KNOT_FRACTION: f64 = 0.05;
 
+/// Yaw pieces shorter than this are not solved, s.
+pub const MIN_PIECE: f64 = 1e-6;
+
 /// Largest |c| at a waypoint for a chart switch to be moved onto it (both charts are regular
 /// well inside |c| < 1).
 const SNAP_MAX_ABS_C: f64 = 0.95;
@@ -85,40 +88,66 @@ const SNAP_MAX_ABS_C: f64 = 0.95;
 /// Runs the yaw pass. `knots` are the waypoint instants, `charts` the chart intervals and
 /// `axes` the segments' thrust axes.
 ///
-/// Near-knot rule: when a chart switch lies within [`NEAR_KNOT_FRACTION`] of the adjacent
-/// segment durations from an interior waypoint knot (and not on it),
-/// - a waypoint without a yaw value is not made a yaw knot (the yaw is one polynomial across
-///   it; the chart switch stays exactly on the guard);
-/// - a waypoint with a yaw value keeps its knot and the chart switch is moved onto it
-///   (`charts` is updated; the guard value is then missed by about `|c'|` times the shift),
-///   provided `|c| <= 0.95` there; otherwise the short piece is kept.
+/// Near-knot rules (a chart switch close to a waypoint knot would make a short yaw piece: the
+/// knot-derivative system degrades like `(piece / segment)^-7`). "Close" means within
+/// [`NEAR_KNOT_FRACTION`] of the adjacent segment durations.
+/// - Close to the end time: the last chart switch is dropped (the old chart kept to the end)
+///   when the old chart stays regular there (`c > -0.95` for N, `c < 0.95` for S on 32
+///   instants of the remainder).
+/// - Close to an interior waypoint without a yaw value: the waypoint is not made a yaw knot
+///   (the yaw is one polynomial across it; the chart switch stays exactly on the guard).
+/// - Close to an interior waypoint with a yaw value that is not a posture switch: the chart
+///   switch is moved onto the waypoint (`charts` is updated; the guard value is then missed by
+///   about `|c'|` times the shift), provided `|c| <= 0.95` there.
+/// - Otherwise the short piece is kept; pieces shorter than [`MIN_PIECE`] are a
+///   [`PlanError::Flatness`].
 ///
 /// The knot-derivative solve is [`KnotSystem`]; when it reports a singular system (its pivot
 /// test rejects strongly disparate piece durations) a dense, Jacobi-scaled, fully pivoted
-/// solve of the same program is used instead.
+/// solve of the same program is used instead ([`dense_knot_solve`]).
 pub fn yaw_pass(
     problem: &Problem,
     knots: &[f64],
-    charts: &mut [ChartInterval],
+    charts: &mut Vec<ChartInterval>,
     axes: &[ThrustAxis],
 ) -> Result<Vec<YawPiece>, PlanError> {
     let nk = knots.len();
+    let end = knots[nk - 1];
+    let c_at = |t: f64| crate::charts::vertical_component(axes, knots, t);
+    // End rule.
+    if charts.len() >= 2 {
+        let last = charts.len() - 1;
+        let t = charts[last].start;
+        if end - t < NEAR_KNOT_FRACTION * (end - knots[nk - 2]) {
+            let old = charts[last - 1].chart;
+            let regular = (0..=32).all(|i| {
+                let c = c_at(t + (end - t) * i as f64 / 32.0);
+                match old {
+                    Chart::N => c > -SNAP_MAX_ABS_C,
+                    Chart::S => c < SNAP_MAX_ABS_C,
+                }
+            });
+            if regular {
+                charts.pop();
+                charts[last - 1].end = end;
+            }
+        }
+    }
+    // Interior waypoint rules.
     let mut keep_wp = vec![true; nk];
     for s in 1..charts.len() {
         let t = charts[s].start;
         for i in 1..nk.saturating_sub(1) {
             let tw = knots[i];
             let reach = NEAR_KNOT_FRACTION * (tw - knots[i - 1]).min(knots[i + 1] - tw);
-            let d = (t - tw).abs();
-            if d <= KNOT_MERGE || d >= reach {
+            if (t - tw).abs() >= reach {
                 continue;
             }
             if problem.waypoints[i].yaw.is_none() {
                 keep_wp[i] = false;
-            } else {
-                let c = crate::charts::vertical_component(axes, knots, tw);
+            } else if !axes[i].start_switch {
                 let inside = charts[s - 1].start < tw && tw < charts[s].end;
-                if c.abs() <= SNAP_MAX_ABS_C && inside {
+                if c_at(tw).abs() <= SNAP_MAX_ABS_C && inside {
                     charts[s - 1].end = tw;
                     charts[s].start = tw;
                 }
@@ -143,9 +172,10 @@ pub fn yaw_pass(
     yk.sort_by(|a, b| a.0.total_cmp(&b.0));
     let n = yk.len();
     let durations: Vec<f64> = yk.windows(2).map(|w| w[1].0 - w[0].0).collect();
-    if let Some(d) = durations.iter().find(|&&d| !(d > 0.0)) {
+    if let Some(k) = durations.iter().position(|&d| !(d >= MIN_PIECE)) {
         return Err(PlanError::Flatness(format!(
-            "yaw pass: a yaw piece of duration {d:e} s"
+            "yaw pass: a yaw piece of {:.3e} s at t = {:.6} s (a chart switch too close to a waypoint with a yaw value)",
+            durations[k], yk[k].0
         )));
     }
     let mut fixed = vec![[false; 4]; n];

@@ -1246,3 +1246,63 @@ fn random_flips_are_robust() {
         assert!(traj.states(&times).iter().all(all_finite), "case {case}");
     }
 }
+
+/// A flip whose guard crossing falls exactly on the free-fall instant: b3(t_s) = -u(0)/|u(0)|
+/// with c(t_s) = -alpha. The chart switch is kept 1e-8 s off the posture switch (a flip and a
+/// chart switch never share an instant), the free-fall waypoint is not a yaw knot, and with a
+/// yaw value there the chain reports an error instead of solving a 1e-8 s yaw piece.
+#[test]
+fn chart_switch_at_a_free_fall_instant() {
+    let alpha: f64 = 0.5;
+    let u0 = alpha / (1.0 - alpha * alpha).sqrt();
+    let mut acc = [[0.0; 6]; 3];
+    acc[0][2] = 0.2;
+    acc[1][1] = 1.0;
+    acc[2][0] = -G;
+    acc[2][1] = u0;
+    acc[2][2] = 1.0;
+    let h = Hand::new(vec![0.0, 1.2, 2.5, 3.6, 5.0], 2.5, acc, [0.0; 3], [0.0; 3]);
+    let (_, traj) = build(&h, &[P, P, M, M], &[]);
+    assert!((traj.b3(2.5)[2] + alpha).abs() < 1e-12);
+    let sw = traj.chart_switch_times();
+    assert_eq!(sw.len(), 1);
+    let d = (sw[0] - 2.5).abs();
+    assert!(d >= 1e-8 * (1.0 - 1e-6) && d < 1e-7, "{d:e}");
+    flipsnap::search::graph::mode_changes(&traj).expect("a walk of the mode graph");
+    assert!(traj.yaw.iter().all(|y| (y.start - 2.5).abs() > 1e-9));
+    for t in [sw[0], 2.5] {
+        let l = traj.state(t - 1e-7);
+        let r = traj.state(t + 1e-7);
+        assert!(all_finite(&traj.state(t)));
+        assert!(q_close(l.quaternion, r.quaternion, 1e-5));
+        assert!(
+            dist3(l.angular_velocity, r.angular_velocity)
+                < 1e-5 * norm(l.angular_velocity).max(1.0)
+        );
+    }
+    let p = h.problem(&[None, None, Some(0.3), None, None]);
+    let err = HybridTrajectory::build(&p, &h.translation(&[P, P, M, M])).unwrap_err();
+    assert!(matches!(err, flipsnap::PlanError::Flatness(_)), "{err}");
+}
+
+/// A guard crossing just before the end time: the last chart switch is dropped when the old
+/// chart stays regular to the end.
+#[test]
+fn chart_switch_just_before_the_end_is_dropped() {
+    let base = flip(1.0);
+    let (_, t0) = build(&base, &[P, P, M, M], &[]);
+    let ts = t0.chart_switch_times()[0];
+    let mut h = flip(1.0);
+    h.knots = vec![0.0, 1.2, 2.5, 3.0, ts + 0.005];
+    let (_, traj) = build(&h, &[P, P, M, M], &[]);
+    assert_eq!(traj.charts.len(), 1);
+    assert_eq!(traj.charts[0].chart, Chart::N);
+    assert_eq!(traj.charts[0].end, traj.end_time());
+    let c_end = traj.b3(traj.end_time())[2];
+    assert!(c_end < -0.5 && c_end > -0.95);
+    let s = traj.state(traj.end_time());
+    assert!(all_finite(&s));
+    for d in 1..3 {
+        assert!(traj.yaw_at(traj.end_time())[d].abs() < 1e-9);
+    }
+}
