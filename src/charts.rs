@@ -27,6 +27,8 @@
 //! side), so that a flip and a chart switch never share an instant. Crossings near other
 //! waypoint knots are left exact here; the yaw pass decides how to avoid short yaw pieces
 //! ([`crate::yaw::yaw_pass`]).
+// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::error::PlanError;
 use crate::mode::Chart;
@@ -166,12 +168,12 @@ pub fn chart_intervals(
                 };
             }
         }
-        if let Some(&(tp, _)) = snapped.last() {
-            if t - tp < KNOT_SNAP {
-                return Err(PlanError::Flatness(format!(
-                    "chart switches closer than {KNOT_SNAP:e} s near t = {t:.6} s"
-                )));
-            }
+        if let Some(&(tp, _)) = snapped.last()
+            && t - tp < KNOT_SNAP
+        {
+            return Err(PlanError::Flatness(format!(
+                "chart switches closer than {KNOT_SNAP:e} s near t = {t:.6} s"
+            )));
         }
         snapped.push((t, ch));
     }

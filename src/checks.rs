@@ -10,6 +10,8 @@
 //!   farther than [`SWITCH_EXCLUSION`] (0.05 s) from every posture-switch instant (where
 //!   `|F|` vanishes by construction); if there are no switches, over all grid instants; if
 //!   the exclusion removes every instant, `+inf`.
+// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::hybrid::HybridTrajectory;
 use crate::poly::sample_times;

@@ -2,6 +2,8 @@
 //! any instant (paper sections III-IV with the errata). This is the flatness chain's entry
 //! point; its parts live in [`crate::thrust`], [`crate::charts`], [`crate::yaw`],
 //! [`crate::state`] and [`crate::checks`]. Method notes: `docs/flatness.md`.
+// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::charts::{ChartInterval, chart_intervals};
 use crate::checks::Checks;

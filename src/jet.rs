@@ -9,6 +9,8 @@
 //!
 //! Vectors and quaternions of jets are plain arrays, with the helpers [`dot`], [`cross`],
 //! [`norm`], [`qmul`] and [`qconj`].
+// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 

@@ -15,6 +15,8 @@
 //! which is smooth and exact, including at the knot itself (the limit), without loss of digits
 //! near it. The signed net thrust is `f = F . b3 = eta |D| |G|`, exactly 0 at the switch.
 //! Across a transversal switch `b3` is continuous: eta flips and so does the sign of `F`.
+// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::error::PlanError;
 use crate::jet::{Jet, Vec3J, norm, poly_jet};

@@ -16,6 +16,8 @@
 //!   Then `q_N(b3) (x) q_psi(psi_N) = +-q_S(b3) (x) q_psi(psi_S)` holds as functions of time
 //!   to third order at the switch, so the attitude, body rates and angular accelerations are
 //!   continuous there (checked numerically in the tests).
+// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::charts::{ChartInterval, chart_at};
 use crate::error::PlanError;
@@ -77,6 +79,9 @@ pub fn reset_offsets(
 /// interior waypoint knot would make a short yaw piece (an ill-conditioned yaw solve: the
 /// knot-derivative system degrades like (piece / segment)^-7). See [`yaw_pass`].
 pub const NEAR_KNOT_FRACTION: f64 = 0.05;
+
+/// A yaw knot: time, waypoint index if any, chart switch `(from, to)` if any.
+type YawKnot = (f64, Option<usize>, Option<(Chart, Chart)>);
 
 /// Yaw pieces shorter than this are not solved, s.
 pub const MIN_PIECE: f64 = 1e-6;
@@ -155,7 +160,7 @@ pub fn yaw_pass(
         }
     }
     // Yaw knots: (time, waypoint index if any, chart switch (from, to) if any).
-    let mut yk: Vec<(f64, Option<usize>, Option<(Chart, Chart)>)> = knots
+    let mut yk: Vec<YawKnot> = knots
         .iter()
         .enumerate()
         .filter(|(i, _)| keep_wp[*i])
@@ -185,13 +190,11 @@ pub fn yaw_pass(
         if let Some((from, to)) = sw {
             offsets[k] = reset_offsets(axes, knots, t, from, to);
         }
-        if let Some(i) = wp {
-            if let Some(psi) = problem.waypoints[i].yaw {
-                // Given in the chart active at the waypoint (the new chart at a switch);
-                // KnotSystem values are left-side values: left = right - offset.
-                fixed[k][0] = true;
-                values[k][0] = psi - offsets[k][0];
-            }
+        if let Some(psi) = wp.and_then(|i| problem.waypoints[i].yaw) {
+            // Given in the chart active at the waypoint (the new chart at a switch);
+            // KnotSystem values are left-side values: left = right - offset.
+            fixed[k][0] = true;
+            values[k][0] = psi - offsets[k][0];
         }
     }
     // First knot: psi(0) (waypoint yaw or 0), derivatives 1..3 zero; no jump at t = 0.
@@ -366,7 +369,9 @@ pub fn yaw_jet<const N: usize>(pieces: &[YawPiece], t: f64) -> (Jet<N>, Chart) {
 mod tests {
     use super::*;
 
-    fn case(durations: &[f64]) -> (Vec<[bool; 4]>, Vec<[f64; 4]>, Vec<[f64; 4]>) {
+    type Case = (Vec<[bool; 4]>, Vec<[f64; 4]>, Vec<[f64; 4]>);
+
+    fn case(durations: &[f64]) -> Case {
         let n = durations.len() + 1;
         let mut fixed = vec![[false; 4]; n];
         fixed[0] = [true; 4];

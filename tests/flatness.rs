@@ -1,5 +1,6 @@
 //! Tests of the flatness chain (thrust axis, charts, yaw, states, checks) on translations
 //! built by hand from chosen polynomials, and on real problems solved by the translation pass.
+#![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
 use flipsnap::charts::{ChartInterval, chart_intervals};
 use flipsnap::hybrid::HybridTrajectory;
@@ -1267,7 +1268,7 @@ fn chart_switch_at_a_free_fall_instant() {
     let sw = traj.chart_switch_times();
     assert_eq!(sw.len(), 1);
     let d = (sw[0] - 2.5).abs();
-    assert!(d >= 1e-8 * (1.0 - 1e-6) && d < 1e-7, "{d:e}");
+    assert!((1e-8 * (1.0 - 1e-6)..1e-7).contains(&d), "{d:e}");
     flipsnap::search::graph::mode_changes(&traj).expect("a walk of the mode graph");
     assert!(traj.yaw.iter().all(|y| (y.start - 2.5).abs() > 1e-9));
     for t in [sw[0], 2.5] {
