@@ -307,42 +307,34 @@ impl<const N: usize> Div<f64> for Jet<N> {
 }
 
 /// Jet of the polynomial `sum c_i tau^i` at `tau` (Taylor coefficients of `p(tau + h)` in
-/// `h`), by repeated synthetic division (Horner shifts).
+/// `h`), by the truncated Horner Taylor shift: pass `k` runs `a[i] += tau a[i+1]` for
+/// `i = n-2 down to k`, after which `a[k]` is the `k`-th Taylor coefficient.
 #[inline]
 pub fn poly_jet<const N: usize>(coeffs: &[f64], tau: f64) -> Jet<N> {
-    let mut out = [0.0; N];
     let n = coeffs.len();
-    if n == 0 {
-        return Jet { c: out };
+    if n > 16 {
+        let mut a = coeffs.to_vec();
+        return taylor_shift(&mut a, tau);
     }
-    // b holds the working coefficients; each pass divides by (x - tau) and yields the next
-    // Taylor coefficient as the remainder.
     let mut b = [0.0; 16];
-    let mut buf: Vec<f64>;
-    let work: &mut [f64] = if n <= 16 {
-        b[..n].copy_from_slice(coeffs);
-        &mut b[..n]
-    } else {
-        buf = coeffs.to_vec();
-        &mut buf[..]
-    };
-    let mut len = n;
-    for o in out.iter_mut() {
-        if len == 0 {
+    b[..n].copy_from_slice(coeffs);
+    taylor_shift(&mut b[..n], tau)
+}
+
+#[inline]
+fn taylor_shift<const N: usize>(a: &mut [f64], tau: f64) -> Jet<N> {
+    let n = a.len();
+    let mut out = [0.0; N];
+    for (k, o) in out.iter_mut().enumerate() {
+        if k >= n {
             break;
         }
-        // Synthetic division of work[0..len] by (x - tau): quotient in work[1..len] shifted.
-        let mut acc = 0.0;
-        for i in (0..len).rev() {
-            acc = acc * tau + work[i];
-            work[i] = acc;
+        let mut i = n - 1;
+        while i > k {
+            a[i - 1] += tau * a[i];
+            i -= 1;
         }
-        // work[0] = p(tau) (remainder); work[1..len] = quotient coefficients.
-        *o = work[0];
-        for i in 0..len - 1 {
-            work[i] = work[i + 1];
-        }
-        len -= 1;
+        *o = a[k];
     }
     Jet { c: out }
 }

@@ -148,16 +148,18 @@ pub fn moments(inertia: [f64; 3], w: [f64; 3], dw: [f64; 3]) -> [f64; 3] {
 /// Signed rotor speeds from the net thrust and moments (inverse of the spec's allocation).
 #[inline]
 pub fn rotor_speeds(vehicle: &Vehicle, f: f64, m: [f64; 3]) -> [f64; 4] {
-    let kf = vehicle.k_f;
-    let kfl = kf * vehicle.arm_length;
-    let km = vehicle.k_m;
-    let s13 = 0.5 * (f / kf + m[2] / km);
-    let s24 = 0.5 * (f / kf - m[2] / km);
+    let ikf = 1.0 / vehicle.k_f;
+    let ikfl = ikf / vehicle.arm_length;
+    let f_kf = f * ikf;
+    let m3_km = m[2] / vehicle.k_m;
+    let s13 = 0.5 * (f_kf + m3_km);
+    let s24 = 0.5 * (f_kf - m3_km);
+    let (m1, m2) = (m[0] * ikfl, m[1] * ikfl);
     let u = [
-        0.5 * (s13 - m[1] / kfl),
-        0.5 * (s24 + m[0] / kfl),
-        0.5 * (s13 + m[1] / kfl),
-        0.5 * (s24 - m[0] / kfl),
+        0.5 * (s13 - m2),
+        0.5 * (s24 + m1),
+        0.5 * (s13 + m2),
+        0.5 * (s24 - m1),
     ];
     u.map(|ui| ui.signum() * ui.abs().sqrt())
 }
