@@ -86,18 +86,21 @@ type YawKnot = (f64, Option<usize>, Option<(Chart, Chart)>);
 /// Yaw pieces shorter than this are not solved, s.
 pub const MIN_PIECE: f64 = 1e-6;
 
-/// Largest |c| at a waypoint for a chart switch to be moved onto it (both charts are regular
-/// well inside |c| < 1).
+/// Largest |c| at a waypoint for a chart switch to be moved onto it, and for the old chart
+/// to be kept to the end (both charts are regular well inside |c| < 1); raised to
+/// `(1 + alpha)/2` for a hysteresis alpha above 0.9.
 const SNAP_MAX_ABS_C: f64 = 0.95;
 
 /// Runs the yaw pass. `knots` are the waypoint instants, `charts` the chart intervals and
 /// `axes` the segments' thrust axes.
 ///
 /// Near-knot rules (a chart switch close to a waypoint knot would make a short yaw piece: the
-/// knot-derivative system degrades like `(piece / segment)^-7`). "Close" means within
-/// [`NEAR_KNOT_FRACTION`] of the adjacent segment durations.
+/// knot-derivative system degrades like `(piece / neighbour)^-7`). "Close" to an interior
+/// waypoint means within `min(0.05 max(T_l, T_r), 0.5 min(T_l, T_r))` of it (`T_l`, `T_r` the
+/// adjacent segment durations, 0.05 = [`NEAR_KNOT_FRACTION`]); close to the end, within 5 % of
+/// the last segment.
 /// - Close to the end time: the last chart switch is dropped (the old chart kept to the end)
-///   when the old chart stays regular there (`c > -0.95` for N, `c < 0.95` for S on 32
+///   when the old chart stays regular there (`c > -0.95` for N, `c < 0.95` for S on 33
 ///   instants of the remainder).
 /// - Close to an interior waypoint without a yaw value: the waypoint is not made a yaw knot
 ///   (the yaw is one polynomial across it; the chart switch stays exactly on the guard).
@@ -119,6 +122,8 @@ pub fn yaw_pass(
     let nk = knots.len();
     let end = knots[nk - 1];
     let c_at = |t: f64| crate::charts::vertical_component(axes, knots, t);
+    // Both charts are regular well inside |c| < 1.
+    let c_max = SNAP_MAX_ABS_C.max(0.5 * (1.0 + problem.chart_hysteresis));
     // End rule.
     if charts.len() >= 2 {
         let last = charts.len() - 1;
@@ -128,8 +133,8 @@ pub fn yaw_pass(
             let regular = (0..=32).all(|i| {
                 let c = c_at(t + (end - t) * i as f64 / 32.0);
                 match old {
-                    Chart::N => c > -SNAP_MAX_ABS_C,
-                    Chart::S => c < SNAP_MAX_ABS_C,
+                    Chart::N => c > -c_max,
+                    Chart::S => c < c_max,
                 }
             });
             if regular {
@@ -144,7 +149,8 @@ pub fn yaw_pass(
         let t = charts[s].start;
         for i in 1..nk.saturating_sub(1) {
             let tw = knots[i];
-            let reach = NEAR_KNOT_FRACTION * (tw - knots[i - 1]).min(knots[i + 1] - tw);
+            let (tl, tr) = (tw - knots[i - 1], knots[i + 1] - tw);
+            let reach = (NEAR_KNOT_FRACTION * tl.max(tr)).min(0.5 * tl.min(tr));
             if (t - tw).abs() >= reach {
                 continue;
             }
@@ -152,7 +158,7 @@ pub fn yaw_pass(
                 keep_wp[i] = false;
             } else if !axes[i].start_switch {
                 let inside = charts[s - 1].start < tw && tw < charts[s].end;
-                if c_at(tw).abs() <= SNAP_MAX_ABS_C && inside {
+                if c_at(tw).abs() <= c_max && inside {
                     charts[s - 1].end = tw;
                     charts[s].start = tw;
                 }
