@@ -1307,3 +1307,95 @@ fn chart_switch_just_before_the_end_is_dropped() {
         assert!(traj.yaw_at(traj.end_time())[d].abs() < 1e-9);
     }
 }
+
+/// The repository's example problems with fixed postures (paper experiments 1-3): the chain
+/// builds, every sample is finite, the attitude and rates are continuous at every switch, the
+/// dynamics (eq. 1) hold, and the paper's observations on b3 at the switches hold.
+#[test]
+fn example_problems_with_fixed_postures() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems");
+    let mut seen = 0;
+    for name in [
+        "exp1a-mid-switch",
+        "exp1b-two-switches",
+        "exp2-agile",
+        "exp3-window",
+    ] {
+        let path = dir.join(format!("{name}.toml"));
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        seen += 1;
+        let p = flipsnap::format::parse_problem(&text, name).unwrap();
+        let Modes::Fixed(postures) = p.modes.clone() else {
+            panic!("{name}: fixed postures expected");
+        };
+        let traj = solve(&p, &postures);
+        let times = flipsnap::poly::sample_times(traj.end_time(), 200.0);
+        for s in traj.states(&times) {
+            assert!(all_finite(&s), "{name} at {}", s.t);
+            let b3 = rotate(s.quaternion, [0.0, 0.0, 1.0]);
+            let lhs = s.acceleration.map(|a| p.vehicle.mass * a);
+            let rhs = [
+                s.thrust * b3[0],
+                s.thrust * b3[1],
+                -p.vehicle.mass * p.gravity + s.thrust * b3[2],
+            ];
+            assert!(
+                dist3(lhs, rhs) < 1e-9 * p.vehicle.mass * p.gravity,
+                "{name} eq. 1 at {}",
+                s.t
+            );
+        }
+        for t in traj
+            .switch_times()
+            .into_iter()
+            .chain(traj.chart_switch_times())
+        {
+            let l = traj.state(t - 1e-7);
+            let r = traj.state(t + 1e-7);
+            assert!(all_finite(&traj.state(t)), "{name}");
+            assert!(
+                q_close(l.quaternion, r.quaternion, 1e-5),
+                "{name}: q at {t}"
+            );
+            let wn = norm(l.angular_velocity).max(1.0);
+            assert!(
+                dist3(l.angular_velocity, r.angular_velocity) < 1e-5 * wn,
+                "{name}: w at {t}"
+            );
+        }
+        for iv in traj.charts.iter().skip(1) {
+            let target = if iv.chart == Chart::S {
+                -p.chart_hysteresis
+            } else {
+                p.chart_hysteresis
+            };
+            assert!(
+                (traj.b3(iv.start)[2] - target).abs() < 1e-9,
+                "{name}: guard at {}",
+                iv.start
+            );
+        }
+        flipsnap::search::graph::mode_changes(&traj).expect("mode-graph walk");
+        let c = traj.checks();
+        assert!(c.max_abs_rotor_speed.is_finite(), "{name}");
+        if name == "exp1a-mid-switch" {
+            // upright start, inverted end (the b3 direction at the switch depends on the
+            // layout, which the paper does not give; see the symmetric experiment1() test)
+            assert_eq!(traj.charts[0].chart, Chart::N);
+            assert_eq!(traj.charts.last().unwrap().chart, Chart::S);
+        }
+        if name == "exp2-agile" {
+            // Fig. 6: b3 stays near vertical through both switches (no flight-orientation change).
+            for ts in traj.switch_times() {
+                assert!(
+                    traj.b3(ts)[2] > 0.7,
+                    "{name}: b3 at {ts}: {:?}",
+                    traj.b3(ts)
+                );
+            }
+        }
+    }
+    assert!(seen > 0, "no example problems found in {}", dir.display());
+}
