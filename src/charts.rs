@@ -14,7 +14,7 @@
 //!
 //! vanishes. All real roots of `P` in `[0, T]` are isolated by recursive derivative-root
 //! isolation (the roots of `P'` split `[0, T]` into monotone pieces, each holding at most one
-//! root, found by safeguarded regula falsi), in scaled time `u = tau/T`. Between consecutive
+//! root, found by Newton safeguarded by bisection), in scaled time `u = tau/T`. Between consecutive
 //! roots (and knots) `c -+ alpha` keeps its sign, so testing `c` at the midpoint of each
 //! piece tells whether the active guard holds there; the switching instant is then refined
 //! by bisection on `c(t) -+ alpha` itself to 1e-12 s. A tangency (`c` touching `-+alpha`
@@ -129,7 +129,17 @@ pub fn chart_intervals(
             let tm = t0 + mid;
             if fires {
                 let target = if chart == Chart::N { -alpha } else { alpha };
-                let ts = bisect_crossing(axes, knots, target, prev_t, tm);
+                // Bracket: the polynomial root w[0] +- 1e-10 s when it brackets the crossing
+                // of c itself (the usual case), else the two midpoints.
+                let r = t0 + w[0];
+                let (lo, hi) = ((r - 1e-10).max(prev_t), (r + 1e-10).min(tm));
+                let h = |t: f64| vertical_component(axes, knots, t) - target;
+                let tight = (h(lo) > 0.0) != (h(hi) > 0.0) && (h(prev_t) > 0.0) == (h(lo) > 0.0);
+                let ts = if tight {
+                    bisect_crossing(axes, knots, target, lo, hi)
+                } else {
+                    bisect_crossing(axes, knots, target, prev_t, tm)
+                };
                 chart = match chart {
                     Chart::N => Chart::S,
                     Chart::S => Chart::N,
@@ -287,7 +297,7 @@ pub fn real_roots(p: &[f64], a: f64, b: f64) -> Vec<f64> {
             continue;
         }
         if v0.signum() != v1.signum() && v1 != 0.0 {
-            push(monotone_root(p, x0, x1, v0, v1), &mut out);
+            push(monotone_root(p, &dp, x0, x1, v0), &mut out);
         }
     }
     if eval(p, b) == 0.0 {
@@ -296,46 +306,32 @@ pub fn real_roots(p: &[f64], a: f64, b: f64) -> Vec<f64> {
     out
 }
 
-/// The root of `p` in `(x0, x1)` where `p` is monotone and changes sign (Illinois regula
-/// falsi, with bisection steps as safeguard).
-fn monotone_root(p: &[f64], mut x0: f64, mut x1: f64, mut v0: f64, mut v1: f64) -> f64 {
-    let mut side = 0i32;
-    for it in 0..200 {
-        if x1 - x0 <= 4.0 * f64::EPSILON * x0.abs().max(x1.abs()).max(1e-300) {
-            break;
-        }
-        let mut x = if it % 4 == 3 {
-            0.5 * (x0 + x1)
-        } else {
-            (x0 * v1 - x1 * v0) / (v1 - v0)
-        };
-        if !(x > x0 && x < x1) {
-            x = 0.5 * (x0 + x1);
-            if !(x > x0 && x < x1) {
-                break;
-            }
-        }
+/// The root of `p` in `(x0, x1)` where `p` is monotone and changes sign (`v0 = p(x0)`):
+/// Newton's method on the derivative `dp`, safeguarded by bisection of the sign bracket.
+fn monotone_root(p: &[f64], dp: &[f64], mut x0: f64, mut x1: f64, v0: f64) -> f64 {
+    let s0 = v0.signum();
+    let mut x = 0.5 * (x0 + x1);
+    for _ in 0..100 {
         let v = eval(p, x);
         if v == 0.0 {
             return x;
         }
-        if v.signum() == v0.signum() {
+        if v.signum() == s0 {
             x0 = x;
-            v0 = v;
-            if side == -1 {
-                v1 *= 0.5;
-            }
-            side = -1;
         } else {
             x1 = x;
-            v1 = v;
-            if side == 1 {
-                v0 *= 0.5;
-            }
-            side = 1;
         }
+        let mut xn = x - v / eval(dp, x);
+        if !(xn > x0 && xn < x1) {
+            xn = 0.5 * (x0 + x1);
+        }
+        let tiny = 2.0 * f64::EPSILON * xn.abs().max(1e-300);
+        if (xn - x).abs() <= tiny || x1 - x0 <= 2.0 * tiny {
+            return xn;
+        }
+        x = xn;
     }
-    if v0.abs() < v1.abs() { x0 } else { x1 }
+    x
 }
 
 #[cfg(test)]
