@@ -391,6 +391,63 @@ mod tests {
         (fixed, values, offsets)
     }
 
+    /// The reset on derivatives 0..3 makes the attitude jets of both charts agree to third
+    /// order (up to the quaternion sign) for random smooth b3(t) and psi_N(t).
+    #[test]
+    fn reset_on_jets_makes_the_attitude_agree_to_third_order() {
+        use crate::jet::{Jet, Vec3J};
+        use crate::state::attitude;
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let mut ran = 0;
+        for _ in 0..100 {
+            let v: Vec3J<4> = std::array::from_fn(|_| Jet {
+                c: [rnd(), rnd(), rnd(), rnd()],
+            });
+            let n = crate::jet::norm(&v);
+            if n.c[0] < 0.2 || (v[2].c[0] / n.c[0]).abs() > 0.9 {
+                continue;
+            }
+            ran += 1;
+            let b3: Vec3J<4> = [v[0] / n, v[1] / n, v[2] / n];
+            let psi_n = Jet {
+                c: [3.0 * rnd(), rnd(), rnd(), rnd()],
+            };
+            let d = b3[0].atan2(b3[1]).scale(2.0);
+            let qn = attitude(&b3, psi_n, Chart::N);
+            let qs = attitude(&b3, psi_n + d, Chart::S);
+            let sign = if (0..4).map(|i| qn[i].c[0] * qs[i].c[0]).sum::<f64>() < 0.0 {
+                -1.0
+            } else {
+                1.0
+            };
+            for i in 0..4 {
+                for k in 0..4 {
+                    assert!(
+                        (qn[i].c[k] - sign * qs[i].c[k]).abs() < 1e-10,
+                        "component {i} order {k}"
+                    );
+                }
+            }
+            // without the derivative offsets (value only) the first derivative differs
+            let mut d0 = Jet::<4>::constant(d.c[0]);
+            d0.c[1] = 0.0;
+            let qs0 = attitude(&b3, psi_n + d0, Chart::S);
+            let diff: f64 = (0..4)
+                .map(|i| (qn[i].c[1] - sign * qs0[i].c[1]).abs())
+                .sum();
+            if d.c[1].abs() > 1e-3 {
+                assert!(diff > 1e-6);
+            }
+        }
+        assert!(ran > 40, "{ran}");
+    }
+
     #[test]
     fn dense_fallback_matches_the_banded_solver() {
         let d = [1.0, 0.7, 1.3, 0.9];
