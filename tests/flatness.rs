@@ -1386,6 +1386,16 @@ fn example_problems_with_fixed_postures() {
             assert_eq!(traj.charts[0].chart, Chart::N);
             assert_eq!(traj.charts.last().unwrap().chart, Chart::S);
         }
+        if name == "exp3-window" {
+            // Fig. 7 / errata 3: knife edge through the window (a free-fall switch there):
+            // b3 within the window's half angle of the narrow axis at the passage.
+            let w = &p.windows[0];
+            let t = traj.knots[w.waypoint];
+            let b = traj.b3(t);
+            let cosang =
+                (b[0] * w.narrow_axis[0] + b[1] * w.narrow_axis[1] + b[2] * w.narrow_axis[2]).abs();
+            assert!(cosang >= w.half_angle.cos() - 1e-9, "{name}: b3 {b:?}");
+        }
         if name == "exp2-agile" {
             // Fig. 6: b3 stays near vertical through both switches (no flight-orientation change).
             for ts in traj.switch_times() {
