@@ -9,7 +9,8 @@
 //! - `min_thrust_norm_off_switch` = min of `|F| = m |r'' + g e3|` over the grid instants
 //!   farther than [`SWITCH_EXCLUSION`] (0.05 s) from every posture-switch instant (where
 //!   `|F|` vanishes by construction); if there are no switches, over all grid instants; if
-//!   the exclusion removes every instant, `+inf`.
+//!   the exclusion removes every instant (a trajectory shorter than about 0.1 s), over all
+//!   grid instants.
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
@@ -61,6 +62,7 @@ pub fn evaluate(traj: &HybridTrajectory) -> Checks {
     let mut max_s: f64 = 0.0;
     let mut max_w: f64 = 0.0;
     let mut min_f = f64::INFINITY;
+    let mut min_all = f64::INFINITY;
     let mut all_finite = true;
     for t in check_grid(traj) {
         let (j, tau) = traj.locate(t);
@@ -88,6 +90,6 @@ pub fn evaluate(traj: &HybridTrajectory) -> Checks {
         max_abs_rotor_speed: max_s,
         flyable: all_finite && max_s <= traj.vehicle.max_rotor_speed,
         max_body_rate: if all_finite { max_w } else { f64::INFINITY },
-        min_thrust_norm_off_switch: min_f,
+        min_thrust_norm_off_switch: if min_f.is_finite() { min_f } else { min_all },
     }
 }
