@@ -76,11 +76,13 @@ pub fn evaluate(traj: &HybridTrajectory) -> Checks {
         let wn = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
         all_finite &= wn.is_finite();
         max_w = max_w.max(wn);
+        let thrust_norm = axes[j].thrust_norm(tau);
+        min_all = min_all.min(thrust_norm);
         if switch_times
             .iter()
             .all(|&ts| (t - ts).abs() > SWITCH_EXCLUSION)
         {
-            min_f = min_f.min(axes[j].thrust_norm(tau));
+            min_f = min_f.min(thrust_norm);
         }
     }
     if !all_finite {
