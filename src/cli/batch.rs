@@ -299,6 +299,10 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
     }
     io::write_atomic(&args.output_dir.join("summary.csv"), csv(&rows).as_bytes())?;
     if args.table {
+        println!(
+            "Planned {} problem(s): postures per segment ('+' thrust along b3, '-' reversed), snap cost J, convex solves of the posture search, wall time.\n",
+            rows.len()
+        );
         print!("{}", table(&rows));
     }
     for r in rows.iter().filter(|r| r.code == 2) {
@@ -306,13 +310,19 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
     }
     let code = rows.iter().map(|r| r.code).max().unwrap_or(0);
     let optimal = rows.iter().filter(|r| r.status == "optimal").count();
+    let dir = args.output_dir.display();
     eprintln!(
-        "{} problems: {} optimal, {} without trajectory, {} invalid; JSON and summary.csv in {}",
+        "{} problems: {} optimal, {} without trajectory, {} invalid.",
         rows.len(),
         optimal,
         rows.iter().filter(|r| r.code == 1).count(),
         rows.iter().filter(|r| r.code == 2).count(),
-        args.output_dir.display()
     );
+    eprintln!("Trajectories (JSON, docs/trajectory-format.md): {dir}/NAME.json; table: {dir}/summary.csv");
+    if args.plots {
+        eprintln!(
+            "Figures (path from above and side, acceleration with the free-fall point, b3 with posture and chart zones): {dir}/NAME.svg"
+        );
+    }
     Ok(code)
 }
