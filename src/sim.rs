@@ -221,37 +221,13 @@ pub fn attitude_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
 // ---------------------------------------------------------------------------------------
 // Allocation (eq. 3, errata 2).
 
-/// Body moments and net thrust `[m1, m2, m3], f` of signed rotor speeds, `A [sgn(s) s^2]`.
-pub fn wrench(vehicle: &Vehicle, rotor_speeds: [f64; 4]) -> ([f64; 3], f64) {
-    let u = rotor_speeds.map(|s| s * s.abs());
-    let kl = vehicle.k_f * vehicle.arm_length;
-    (
-        [
-            kl * (u[1] - u[3]),
-            kl * (u[2] - u[0]),
-            vehicle.k_m * (u[0] - u[1] + u[2] - u[3]),
-        ],
-        vehicle.k_f * (u[0] + u[1] + u[2] + u[3]),
-    )
-}
+/// Body moments and net thrust of signed rotor speeds (the planner's allocation, eq. 3 with
+/// errata 2): `A [sgn(s) s^2]`.
+pub use crate::state::allocate as wrench;
 
-/// Signed rotor speeds producing `moments` and `thrust`: `u = A^-1 [m1, m2, m3, f]`,
-/// `s_i = sgn(u_i) sqrt(|u_i|)` (the closed-form inverse of the '+' layout).
+/// Signed rotor speeds producing `moments` and `thrust` (the planner's inverse allocation).
 pub fn allocate(vehicle: &Vehicle, moments: [f64; 3], thrust: f64) -> [f64; 4] {
-    let kl = vehicle.k_f * vehicle.arm_length;
-    let s = thrust / vehicle.k_f; // u1 + u2 + u3 + u4
-    let d = moments[2] / vehicle.k_m; // (u1 + u3) - (u2 + u4)
-    let a = moments[0] / kl; // u2 - u4
-    let b = moments[1] / kl; // u3 - u1
-    let u13 = 0.5 * (s + d);
-    let u24 = 0.5 * (s - d);
-    let u = [
-        0.5 * (u13 - b),
-        0.5 * (u24 + a),
-        0.5 * (u13 + b),
-        0.5 * (u24 - a),
-    ];
-    u.map(|x| x.signum() * x.abs().sqrt())
+    crate::state::rotor_speeds(vehicle, thrust, moments)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -562,46 +538,6 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn allocation_inverts_wrench() {
-        let v = Vehicle::crazyflie2();
-        for s in [
-            [2000.0, -1500.0, 1800.0, 900.0],
-            [-2100.0, -2000.0, -1900.0, -2200.0],
-            [0.0, 10.0, -10.0, 0.0],
-        ] {
-            let (m, f) = wrench(&v, s);
-            let back = allocate(&v, m, f);
-            for i in 0..4 {
-                assert!((back[i] - s[i]).abs() < 1e-6 * 2500.0, "{back:?} vs {s:?}");
-            }
-        }
-    }
-
-    #[test]
-    fn wrench_matches_matrix_a() {
-        // A of the spec, written out, times u.
-        let v = Vehicle::crazyflie2();
-        let (kf, km, l) = (v.k_f, v.k_m, v.arm_length);
-        let a = [
-            [0.0, kf * l, 0.0, -kf * l],
-            [-kf * l, 0.0, kf * l, 0.0],
-            [km, -km, km, -km],
-            [kf, kf, kf, kf],
-        ];
-        let s = [1234.0, -2100.0, 777.0, 1900.0];
-        let u = s.map(|x: f64| x * x.abs());
-        let r: Vec<f64> = a
-            .iter()
-            .map(|row| (0..4).map(|i| row[i] * u[i]).sum())
-            .collect();
-        let (m, f) = wrench(&v, s);
-        for i in 0..3 {
-            assert!((m[i] - r[i]).abs() <= 1e-12 * r[i].abs().max(1e-9));
-        }
-        assert!((f - r[3]).abs() <= 1e-12 * r[3].abs());
-    }
 
     #[test]
     fn quaternion_rotation_is_hamilton_body_to_world() {

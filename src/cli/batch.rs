@@ -318,7 +318,9 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
         rows.iter().filter(|r| r.code == 1).count(),
         rows.iter().filter(|r| r.code == 2).count(),
     );
-    eprintln!("Trajectories (JSON, docs/trajectory-format.md): {dir}/NAME.json; table: {dir}/summary.csv");
+    eprintln!(
+        "Trajectories (JSON, docs/trajectory-format.md): {dir}/NAME.json; table: {dir}/summary.csv"
+    );
     if args.plots {
         eprintln!(
             "Figures (path from above and side, acceleration with the free-fall point, b3 with posture and chart zones): {dir}/NAME.svg"
