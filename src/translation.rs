@@ -11,6 +11,16 @@
 //! posture-independent constraint and those of fixed segments, and drops the free-fall
 //! constraint at a waypoint next to an unfixed segment and the attitude cones on unfixed
 //! segments.
+//!
+//! Constraints that the equalities make constant are evaluated directly, before any solve:
+//! corridor samples at the segment ends (waypoint positions), cones at instants whose
+//! acceleration is fixed (hover ends, file accelerations, free fall: `F = 0` meets every cone),
+//! window velocities at waypoints with a fixed velocity. A violated constant, or conflicting
+//! equalities (a file acceleration at a free-fall waypoint other than `-g e3`; snap continuity
+//! contradicting fully fixed segments), is [`Outcome::Infeasible`].
+//!
+//! Snap continuity: the fast path imposes it at every interior knot as soon as one interior
+//! jerk is fixed (see [`crate::minsnap::KnotSystem`]); otherwise it is the natural condition.
 
 use crate::conic::{self, BoxSample, ConeSample, ConicOutcome, ConicProgram};
 use crate::error::{InputError, PlanError};
