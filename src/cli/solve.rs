@@ -25,6 +25,21 @@ pub struct SolveArgs {
     /// Also draw the paper's figures for the trajectory into this SVG file.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Stop branch-and-bound after this many nodes and return the best flyable sequence found
+    /// with its proven gap (status `limit_reached`).
+    #[arg(long)]
+    pub node_limit: Option<usize>,
+    /// Stop the search after this many seconds (status `limit_reached` with the proven gap).
+    #[arg(long, value_parser = parse_seconds)]
+    pub time_limit: Option<f64>,
+}
+
+/// clap value parser for `--time-limit`.
+pub fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("expected a positive number of seconds, got `{s}`")),
+    }
 }
 
 /// clap value parser for `--search`.
