@@ -101,8 +101,8 @@ pub struct SimOptions {
     pub initial_position_offset: [f64; 3],
     /// Simulate only `[0, min(duration, end)]` (None: the whole trajectory).
     pub duration: Option<f64>,
-    /// Clip the commanded rotor speeds to `max_rotor_speed` (the report still says whether
-    /// the limit was exceeded).
+    /// Clip the applied rotor speeds to `max_rotor_speed` (the report is about the commanded
+    /// ones, so it still says whether the limit was exceeded).
     pub saturate: bool,
 }
 
@@ -221,37 +221,13 @@ pub fn attitude_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
 // ---------------------------------------------------------------------------------------
 // Allocation (eq. 3, errata 2).
 
-/// Body moments and net thrust `[m1, m2, m3], f` of signed rotor speeds, `A [sgn(s) s^2]`.
-pub fn wrench(vehicle: &Vehicle, rotor_speeds: [f64; 4]) -> ([f64; 3], f64) {
-    let u = rotor_speeds.map(|s| s * s.abs());
-    let kl = vehicle.k_f * vehicle.arm_length;
-    (
-        [
-            kl * (u[1] - u[3]),
-            kl * (u[2] - u[0]),
-            vehicle.k_m * (u[0] - u[1] + u[2] - u[3]),
-        ],
-        vehicle.k_f * (u[0] + u[1] + u[2] + u[3]),
-    )
-}
+/// Body moments and net thrust of signed rotor speeds (the planner's allocation, eq. 3 with
+/// errata 2): `A [sgn(s) s^2]`.
+pub use crate::state::allocate as wrench;
 
-/// Signed rotor speeds producing `moments` and `thrust`: `u = A^-1 [m1, m2, m3, f]`,
-/// `s_i = sgn(u_i) sqrt(|u_i|)` (the closed-form inverse of the '+' layout).
+/// Signed rotor speeds producing `moments` and `thrust` (the planner's inverse allocation).
 pub fn allocate(vehicle: &Vehicle, moments: [f64; 3], thrust: f64) -> [f64; 4] {
-    let kl = vehicle.k_f * vehicle.arm_length;
-    let s = thrust / vehicle.k_f; // u1 + u2 + u3 + u4
-    let d = moments[2] / vehicle.k_m; // (u1 + u3) - (u2 + u4)
-    let a = moments[0] / kl; // u2 - u4
-    let b = moments[1] / kl; // u3 - u1
-    let u13 = 0.5 * (s + d);
-    let u24 = 0.5 * (s - d);
-    let u = [
-        0.5 * (u13 - b),
-        0.5 * (u24 + a),
-        0.5 * (u13 + b),
-        0.5 * (u24 - a),
-    ];
-    u.map(|x| x.signum() * x.abs().sqrt())
+    crate::state::rotor_speeds(vehicle, thrust, moments)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -375,11 +351,15 @@ fn se3(x: &X, d: &State, vehicle: &Vehicle, gravity: f64, g: &Gains) -> [f64; 4]
     allocate(vehicle, moments, thrust)
 }
 
-/// Simulates `traj` with `options` (no I/O). Errors only for invalid options.
+/// Simulates `traj` with `options` (no I/O). Errors only for invalid options. The step grid
+/// is aligned with the waypoints and chart switches (see [`simulate_reference`]).
 pub fn simulate(traj: &HybridTrajectory, options: &SimOptions) -> Result<SimReport, String> {
+    let mut breaks = traj.knots.clone();
+    breaks.extend(traj.charts.iter().map(|c| c.start));
     simulate_reference(
         |t| traj.state(t),
         traj.end_time(),
+        &breaks,
         traj.gravity,
         &traj.vehicle,
         options,
@@ -387,10 +367,14 @@ pub fn simulate(traj: &HybridTrajectory, options: &SimOptions) -> Result<SimRepo
 }
 
 /// Simulates any reference given as its full state (the planned flat-output state and inputs)
-/// at every instant of `[0, end]`. [`simulate`] is this with `HybridTrajectory::state`.
+/// at every instant of `[0, end]`. `breaks` are the instants where the inputs may jump (the
+/// waypoints: at a free-fall switch the angular acceleration, hence the moments, is
+/// discontinuous): the steps are aligned with them, so RK4 keeps its order, and the stage at
+/// a break uses the left limit. [`simulate`] is this with `HybridTrajectory::state`.
 pub fn simulate_reference<F: Fn(f64) -> State>(
     reference: F,
     end: f64,
+    breaks: &[f64],
     gravity: f64,
     vehicle: &Vehicle,
     options: &SimOptions,
@@ -415,11 +399,32 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
             "end time: expected a positive number of seconds, found {end}"
         ));
     }
-    let steps = ((end * options.rate_hz - 1e-9).ceil() as usize).max(1);
+    // The step grid: equal steps of at most 1/rate inside every interval between breaks (the
+    // instants where the inputs may jump, e.g. the angular acceleration at a free-fall
+    // switch), so that no RK4 step straddles a discontinuity.
+    let mut grid_breaks: Vec<f64> = breaks
+        .iter()
+        .copied()
+        .filter(|b| b.is_finite() && *b > 0.0 && *b < end)
+        .collect();
+    grid_breaks.push(0.0);
+    grid_breaks.push(end);
+    grid_breaks.sort_by(|a, b| a.total_cmp(b));
+    grid_breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * end.max(1.0));
+    let intervals: Vec<(f64, f64, usize)> = grid_breaks
+        .windows(2)
+        .map(|w| {
+            (
+                w[0],
+                w[1],
+                (((w[1] - w[0]) * options.rate_hz - 1e-9).ceil() as usize).max(1),
+            )
+        })
+        .collect();
+    let steps: usize = intervals.iter().map(|i| i.2).sum();
     if steps > 100_000_000 {
-        return Err(format!("rate: {} steps over {end} s is too many", steps));
+        return Err(format!("rate: {steps} steps over {end} s is too many"));
     }
-    let h = end / steps as f64;
 
     let start = reference(0.0);
     let mut x = X {
@@ -428,16 +433,25 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
         q: qnormalize(start.quaternion),
         w: start.angular_velocity,
     };
-    let inputs = |x: &X, d: &State| -> [f64; 4] {
-        let s = match options.controller {
+    // Commanded rotor speeds (reported) ...
+    let command = |x: &X, d: &State| -> [f64; 4] {
+        match options.controller {
             Controller::FeedForward => d.rotor_speeds,
             Controller::Se3 => se3(x, d, vehicle, gravity, &options.gains),
-        };
+        }
+    };
+    // ... and applied ones (clipped to the limit with `saturate`).
+    let applied = |s: [f64; 4]| -> [f64; 4] {
         if options.saturate {
             s.map(|si| si.clamp(-vehicle.max_rotor_speed, vehicle.max_rotor_speed))
         } else {
             s
         }
+    };
+    let inputs = |x: &X, d: &State| applied(command(x, d));
+    let f = |x: &X, s: [f64; 4]| {
+        let (m, thrust) = wrench(vehicle, s);
+        derivative(x, m, thrust, vehicle, gravity)
     };
 
     let mut sum_sq = 0.0;
@@ -447,49 +461,61 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
     let mut max_rotor = 0.0f64;
     let mut final_pos = 0.0;
     let mut diverged = false;
-    let mut d0 = start;
-    for n in 0..=steps {
-        let t = n as f64 * h;
-        // Errors at the step instant.
-        let e = norm(sub(x.r, d0.position));
+    let mut record = |x: &X, d: &State, s: [f64; 4]| {
+        let e = norm(sub(x.r, d.position));
         sum_sq += e * e;
         samples += 1;
         max_pos = max_pos.max(e);
-        max_att = max_att.max(attitude_angle(x.q, qnormalize(d0.quaternion)));
+        max_att = max_att.max(attitude_angle(x.q, qnormalize(d.quaternion)));
+        max_rotor = s.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
         final_pos = e;
-        if n == steps {
-            let s = inputs(&x, &d0);
-            max_rotor = s.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
-            break;
-        }
-        // RK4, inputs at every stage's time and state.
-        let t1 = if n + 1 == steps { end } else { t + h };
-        let dm = reference(t + 0.5 * h);
-        let d1 = reference(t1);
-        let f = |x: &X, s: [f64; 4]| {
-            let (m, thrust) = wrench(vehicle, s);
-            derivative(x, m, thrust, vehicle, gravity)
+    };
+    'outer: for &(a, b, n) in &intervals {
+        let h = (b - a) / n as f64;
+        // Right limit at the interval's start (an instant at a waypoint belongs to the segment
+        // that starts there), left limit at its end.
+        let mut d0 = if a == 0.0 {
+            start.clone()
+        } else {
+            reference(a)
         };
-        let s1 = inputs(&x, &d0);
-        max_rotor = s1.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
-        let k1 = f(&x, s1);
-        let x2 = x.axpy(0.5 * h, &k1);
-        let k2 = f(&x2, inputs(&x2, &dm));
-        let x3 = x.axpy(0.5 * h, &k2);
-        let k3 = f(&x3, inputs(&x3, &dm));
-        let x4 = x.axpy(h, &k3);
-        let k4 = f(&x4, inputs(&x4, &d1));
-        let mut next = x;
-        for (k, wgt) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
-            next = next.axpy(h * wgt / 6.0, k);
+        for i in 0..n {
+            let t = a + i as f64 * h;
+            let t1 = if i + 1 == n {
+                b - b.abs().max(1.0) * 4.0 * f64::EPSILON
+            } else {
+                t + h
+            };
+            let dm = reference(t + 0.5 * h);
+            let d1 = reference(t1);
+            // Errors at the step instant, inputs at every stage's time and state (RK4).
+            let s1 = command(&x, &d0);
+            record(&x, &d0, s1);
+            let k1 = f(&x, applied(s1));
+            let x2 = x.axpy(0.5 * h, &k1);
+            let k2 = f(&x2, inputs(&x2, &dm));
+            let x3 = x.axpy(0.5 * h, &k2);
+            let k3 = f(&x3, inputs(&x3, &dm));
+            let x4 = x.axpy(h, &k3);
+            let k4 = f(&x4, inputs(&x4, &d1));
+            let mut next = x;
+            for (k, wgt) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
+                next = next.axpy(h * wgt / 6.0, k);
+            }
+            next.q = qnormalize(next.q);
+            if !next.finite() {
+                diverged = true;
+                break 'outer;
+            }
+            x = next;
+            d0 = d1;
         }
-        next.q = qnormalize(next.q);
-        if !next.finite() {
-            diverged = true;
-            break;
-        }
-        x = next;
-        d0 = d1;
+    }
+    if !diverged {
+        // The end instant.
+        let d_end = reference(end);
+        let s = command(&x, &d_end);
+        record(&x, &d_end, s);
     }
     let rms = (sum_sq / samples as f64).sqrt();
     Ok(SimReport {
@@ -512,46 +538,6 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn allocation_inverts_wrench() {
-        let v = Vehicle::crazyflie2();
-        for s in [
-            [2000.0, -1500.0, 1800.0, 900.0],
-            [-2100.0, -2000.0, -1900.0, -2200.0],
-            [0.0, 10.0, -10.0, 0.0],
-        ] {
-            let (m, f) = wrench(&v, s);
-            let back = allocate(&v, m, f);
-            for i in 0..4 {
-                assert!((back[i] - s[i]).abs() < 1e-6 * 2500.0, "{back:?} vs {s:?}");
-            }
-        }
-    }
-
-    #[test]
-    fn wrench_matches_matrix_a() {
-        // A of the spec, written out, times u.
-        let v = Vehicle::crazyflie2();
-        let (kf, km, l) = (v.k_f, v.k_m, v.arm_length);
-        let a = [
-            [0.0, kf * l, 0.0, -kf * l],
-            [-kf * l, 0.0, kf * l, 0.0],
-            [km, -km, km, -km],
-            [kf, kf, kf, kf],
-        ];
-        let s = [1234.0, -2100.0, 777.0, 1900.0];
-        let u = s.map(|x: f64| x * x.abs());
-        let r: Vec<f64> = a
-            .iter()
-            .map(|row| (0..4).map(|i| row[i] * u[i]).sum())
-            .collect();
-        let (m, f) = wrench(&v, s);
-        for i in 0..3 {
-            assert!((m[i] - r[i]).abs() <= 1e-12 * r[i].abs().max(1e-9));
-        }
-        assert!((f - r[3]).abs() <= 1e-12 * r[3].abs());
-    }
 
     #[test]
     fn quaternion_rotation_is_hamilton_body_to_world() {

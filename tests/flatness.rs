@@ -1,5 +1,6 @@
 //! Tests of the flatness chain (thrust axis, charts, yaw, states, checks) on translations
 //! built by hand from chosen polynomials, and on real problems solved by the translation pass.
+#![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
 use flipsnap::charts::{ChartInterval, chart_intervals};
 use flipsnap::hybrid::HybridTrajectory;
@@ -305,6 +306,44 @@ fn chart_switches_follow_the_hysteresis_exactly() {
     check_chart_validity(&charts, &c, alpha);
 }
 
+#[test]
+fn chart_hysteresis_ignores_returns_into_the_band() {
+    // c: 0.9 -> -0.72 -> -0.2 -> -0.85 -> 0.3 on one segment: crosses -alpha four times and
+    // never reaches +alpha, so exactly one switch (N -> S at the first crossing).
+    let alpha = 0.5;
+    let axis = ThrustAxis {
+        g: [
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0; 6],
+            [2.06, -9.4505, 9.52725, -3.5495, 0.43275, 0.0],
+        ],
+        len: 6,
+        start_switch: false,
+        end_switch: false,
+        duration: 4.0,
+        eta: 1.0,
+        sign: 1.0,
+        mass: 1.0,
+    };
+    let axes = vec![axis];
+    let knots = vec![0.0, 4.0];
+    let c = |t: f64| flipsnap::charts::vertical_component(&axes, &knots, t);
+    let charts = chart_intervals(&axes, &knots, alpha).unwrap();
+    let reference = reference_switches(&c, 4.0, alpha);
+    assert_eq!(reference.len(), 1);
+    assert_eq!(charts.len(), 2);
+    assert_eq!(charts[1].chart, Chart::S);
+    assert!((charts[1].start - reference[0].0).abs() < 1e-9);
+    assert!((c(charts[1].start) + alpha).abs() < 1e-9);
+    // the later crossings of -alpha exist (they are not switches)
+    let later = (1..400).filter(|i| {
+        let (a, b) = (1.0 + 0.0075 * *i as f64, 1.0 + 0.0075 * (*i + 1) as f64);
+        (c(a) + alpha).signum() != (c(b) + alpha).signum()
+    });
+    assert!(later.count() >= 2);
+    check_chart_validity(&charts, &c, alpha);
+}
+
 /// Inside an N interval c >= -alpha, inside an S interval c <= alpha (up to the interval
 /// ends), and the charts alternate.
 fn check_chart_validity(charts: &[ChartInterval], c: &dyn Fn(f64) -> f64, alpha: f64) {
@@ -390,6 +429,18 @@ fn hand_cases() -> Vec<(&'static str, Problem, HybridTrajectory)> {
     v
 }
 
+/// Hand-made cases and real problems solved by the translation pass.
+fn all_cases() -> Vec<(&'static str, Problem, HybridTrajectory)> {
+    let mut v = hand_cases();
+    let p = experiment1();
+    let t = solve(&p, &[P, P, M, M]);
+    v.push(("experiment 1", p, t));
+    let p = sine();
+    let t = solve(&p, &[P, M, M, P]);
+    v.push(("sine", p, t));
+    v
+}
+
 #[test]
 fn hand_cases_have_the_expected_modes() {
     let cases = hand_cases();
@@ -442,7 +493,7 @@ fn hand_cases_have_the_expected_modes() {
 
 #[test]
 fn attitude_and_rates_are_continuous_across_every_switch() {
-    for (name, _, traj) in hand_cases() {
+    for (name, _, traj) in all_cases() {
         let mut instants = traj.switch_times();
         instants.extend(traj.chart_switch_times());
         assert!(!instants.is_empty());
@@ -484,7 +535,7 @@ fn attitude_and_rates_are_continuous_across_every_switch() {
 
 #[test]
 fn rates_match_finite_differences_of_the_attitude() {
-    for (name, _, traj) in hand_cases() {
+    for (name, _, traj) in all_cases() {
         let mut seed = 11u64;
         let mut breaks = traj.knots.clone();
         breaks.extend(traj.chart_switch_times());
@@ -526,7 +577,7 @@ fn rates_match_finite_differences_of_the_attitude() {
 
 #[test]
 fn inputs_satisfy_newton_euler_and_the_allocation() {
-    for (name, p, traj) in hand_cases() {
+    for (name, p, traj) in all_cases() {
         let v = &p.vehicle;
         let mut seed = 5u64;
         let mut times: Vec<f64> = (0..60).map(|_| traj.end_time() * lcg(&mut seed)).collect();
@@ -575,7 +626,7 @@ fn inputs_satisfy_newton_euler_and_the_allocation() {
 /// compares with the planned trajectory: flatness inputs vs integrating the dynamics.
 #[test]
 fn integrating_the_dynamics_with_the_rotor_speeds_reproduces_the_plan() {
-    for (name, p, traj) in hand_cases() {
+    for (name, p, traj) in all_cases() {
         let v = p.vehicle.clone();
         // windows containing a posture switch and a chart switch
         let mut starts = vec![0.3];
@@ -613,25 +664,37 @@ fn integrating_the_dynamics_with_the_rotor_speeds_reproduces_the_plan() {
                 d[12] = (m[2] - (w[0] * iw[1] - w[1] * iw[0])) / i[2];
                 d
             };
-            let n = 200;
-            let h = 0.1 / n as f64;
+            // RK4 in pieces between waypoint knots (the angular acceleration, hence the
+            // moments, may jump at a knot: at a free-fall switch the crackle does), the last
+            // stage of a piece evaluated just before its end knot.
+            let t1 = t0 + 0.1;
+            let mut cuts = vec![t0];
+            cuts.extend(traj.knots.iter().copied().filter(|&k| k > t0 && k < t1));
+            cuts.push(t1);
             let mut t = t0;
-            for _ in 0..n {
-                let add = |x: &[f64; 13], k: &[f64; 13], c: f64| -> [f64; 13] {
-                    let mut y = *x;
+            for w in cuts.windows(2) {
+                let (a, b) = (w[0], w[1]);
+                let n = (((b - a) / 5e-4).ceil() as usize).max(1);
+                let h = (b - a) / n as f64;
+                let at = |s: f64| s.min(b - 1e-12);
+                for i in 0..n {
+                    let add = |x: &[f64; 13], k: &[f64; 13], c: f64| -> [f64; 13] {
+                        let mut y = *x;
+                        for i in 0..13 {
+                            y[i] += c * k[i];
+                        }
+                        y
+                    };
+                    let ti = a + i as f64 * h;
+                    let k1 = rhs(at(ti), &x);
+                    let k2 = rhs(at(ti + 0.5 * h), &add(&x, &k1, 0.5 * h));
+                    let k3 = rhs(at(ti + 0.5 * h), &add(&x, &k2, 0.5 * h));
+                    let k4 = rhs(at(ti + h), &add(&x, &k3, h));
                     for i in 0..13 {
-                        y[i] += c * k[i];
+                        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
                     }
-                    y
-                };
-                let k1 = rhs(t, &x);
-                let k2 = rhs(t + 0.5 * h, &add(&x, &k1, 0.5 * h));
-                let k3 = rhs(t + 0.5 * h, &add(&x, &k2, 0.5 * h));
-                let k4 = rhs(t + h, &add(&x, &k3, h));
-                for i in 0..13 {
-                    x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
                 }
-                t += h;
+                t = b;
             }
             let s1 = traj.state(t);
             let r = [x[0], x[1], x[2]];
@@ -724,7 +787,7 @@ fn reference_yaw(
 
 #[test]
 fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
-    for (name, p, traj) in hand_cases() {
+    for (name, p, traj) in all_cases() {
         let pieces = &traj.yaw;
         let n = pieces.len();
         let durations: Vec<f64> = pieces.iter().map(|y| y.duration).collect();
@@ -769,7 +832,17 @@ fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
                 let right = poly_jet::<4>(&piece.coeffs, 0.0).derivatives();
                 let tol = [1e-9, 1e-5, 1e-3, 1e-1];
                 for q in 0..4 {
-                    let jump = right[q] - left[q];
+                    let mut jump = right[q] - left[q];
+                    if q == 0 {
+                        // any multiple of 2 pi is the same attitude (up to the quaternion sign)
+                        let r = (jump - o[0]).rem_euclid(std::f64::consts::TAU);
+                        jump = o[0]
+                            + if r > std::f64::consts::PI {
+                                r - std::f64::consts::TAU
+                            } else {
+                                r
+                            };
+                    }
                     let sc = o[q].abs().max(1.0);
                     assert!(
                         (jump - o[q]).abs() < tol[q] * sc,
@@ -857,7 +930,7 @@ fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
 
 #[test]
 fn checks_are_consistent_with_dense_states() {
-    for (name, p, traj) in hand_cases() {
+    for (name, p, traj) in all_cases() {
         let c = traj.checks();
         let times = flipsnap::poly::sample_times(traj.end_time(), 1000.0);
         let states = traj.states(&times);
@@ -914,6 +987,18 @@ fn experiment1() -> Problem {
     p
 }
 
+/// Experiment-2-like: a sine of waypoints, + - - +, yaw given at the middle.
+fn sine() -> Problem {
+    let mut wps: Vec<Waypoint> = (0..5)
+        .map(|i| Waypoint::at([0.0, 2.5 * i as f64, if i % 2 == 1 { 1.5 } else { 0.0 }]))
+        .collect();
+    wps[2].yaw = Some(0.7);
+    wps[4].yaw = Some(-0.5);
+    let mut p = Problem::new("sine", wps, Timing::NominalSpeed(4.5));
+    p.modes = Modes::Fixed(vec![P, M, M, P]);
+    p
+}
+
 fn solve(p: &Problem, postures: &[Posture]) -> HybridTrajectory {
     p.validate("<memory>").unwrap();
     let prog = TranslationProgram::new(p).unwrap();
@@ -966,13 +1051,8 @@ fn experiment1_flips_through_free_fall_with_b3_horizontal() {
 
 #[test]
 fn real_problems_with_yaw_and_two_switches() {
-    // Experiment-2-like: a sine of waypoints, + - - +, yaw given at the middle.
-    let mut wps: Vec<Waypoint> = (0..5)
-        .map(|i| Waypoint::at([0.0, 2.5 * i as f64, if i % 2 == 1 { 1.5 } else { 0.0 }]))
-        .collect();
-    wps[2].yaw = Some(0.7);
-    let mut p = Problem::new("sine", wps, Timing::NominalSpeed(4.5));
-    p.modes = Modes::Fixed(vec![P, M, M, P]);
+    let p = sine();
+
     let traj = solve(&p, &[P, M, M, P]);
     assert_eq!(traj.switch_waypoints, vec![1, 3]);
     let s = traj.state(traj.knots[2]);
@@ -1043,4 +1123,289 @@ fn chart_switch_near_a_waypoint() {
         let checks = traj.checks();
         assert!(checks.max_abs_rotor_speed.is_finite());
     }
+}
+
+/// Every posture sequence of the experiment-1 layout (what the search feeds the chain):
+/// the chain either builds or reports a flatness error, never panics, and built trajectories
+/// are finite everywhere with continuous attitude and rates at every switch.
+#[test]
+fn every_posture_sequence_of_a_real_problem() {
+    let p = experiment1();
+    let prog = TranslationProgram::new(&p).unwrap();
+    let mut built = 0;
+    for code in 0..16u32 {
+        let seq: Vec<Posture> = (0..4)
+            .map(|j| if code >> (3 - j) & 1 == 0 { P } else { M })
+            .collect();
+        let tr = match prog.solve_fixed(&seq).unwrap() {
+            Outcome::Solved(t) => t,
+            Outcome::Infeasible => continue,
+        };
+        let traj = match HybridTrajectory::build(&p, &tr) {
+            Ok(t) => t,
+            Err(e) => {
+                assert!(
+                    matches!(e, flipsnap::PlanError::Flatness(_)),
+                    "{seq:?}: {e}"
+                );
+                continue;
+            }
+        };
+        built += 1;
+        let times = flipsnap::poly::sample_times(traj.end_time(), 100.0);
+        for s in traj.states(&times) {
+            assert!(all_finite(&s), "{seq:?} at {}", s.t);
+        }
+        let c = traj.checks();
+        assert!(
+            c.max_abs_rotor_speed.is_finite() && c.max_body_rate.is_finite(),
+            "{seq:?}"
+        );
+        for t in traj
+            .switch_times()
+            .into_iter()
+            .chain(traj.chart_switch_times())
+        {
+            let l = traj.state(t - 1e-7);
+            let r = traj.state(t + 1e-7);
+            assert!(all_finite(&traj.state(t)));
+            assert!(
+                q_close(l.quaternion, r.quaternion, 1e-5),
+                "{seq:?} q at {t}"
+            );
+            let wn = norm(l.angular_velocity).max(1.0);
+            assert!(
+                dist3(l.angular_velocity, r.angular_velocity) < 1e-5 * wn,
+                "{seq:?} w at {t}"
+            );
+        }
+    }
+    assert!(built >= 8, "{built}");
+}
+
+/// Random hand-made flips (random thrust directions, knots, hysteresis): the chain never
+/// panics, and where it builds the chart instants sit on the guards and the attitude is
+/// continuous at every switch.
+#[test]
+fn random_flips_are_robust() {
+    let mut seed = 2024u64;
+    for case in 0..25 {
+        let r = |s: &mut u64, a: f64, b: f64| a + (b - a) * lcg(s);
+        let ts = r(&mut seed, 1.5, 3.5);
+        let mut acc = [[0.0; 6]; 3];
+        // a = s u(s) - g e3 with random u of degree 2
+        for ax in 0..3 {
+            for i in 0..3 {
+                acc[ax][i + 1] = r(&mut seed, -1.5, 1.5);
+            }
+        }
+        acc[2][0] = -G;
+        let mut knots = vec![0.0];
+        let k1 = r(&mut seed, 0.4, ts - 0.4);
+        knots.extend([k1, ts]);
+        let k3 = r(&mut seed, ts + 0.4, 4.6);
+        knots.extend([k3, 5.0]);
+        let h = Hand::new(knots, ts, acc, [0.0; 3], [0.0; 3]);
+        let mut p = h.problem(&[]);
+        p.chart_hysteresis = r(&mut seed, 0.1, 0.9);
+        let postures = if case % 2 == 0 {
+            [P, P, M, M]
+        } else {
+            [M, M, P, P]
+        };
+        let traj = match HybridTrajectory::build(&p, &h.translation(&postures)) {
+            Ok(t) => t,
+            Err(e) => {
+                assert!(
+                    matches!(e, flipsnap::PlanError::Flatness(_)),
+                    "case {case}: {e}"
+                );
+                continue;
+            }
+        };
+        let c = |s: f64| traj.b3(s)[2];
+        check_chart_validity(&traj.charts, &c, p.chart_hysteresis);
+        for t in traj
+            .switch_times()
+            .into_iter()
+            .chain(traj.chart_switch_times())
+        {
+            let l = traj.state(t - 1e-7);
+            let rr = traj.state(t + 1e-7);
+            assert!(all_finite(&traj.state(t)), "case {case}");
+            assert!(
+                q_close(l.quaternion, rr.quaternion, 1e-5),
+                "case {case} q at {t}"
+            );
+            let wn = norm(l.angular_velocity).max(1.0);
+            assert!(
+                dist3(l.angular_velocity, rr.angular_velocity) < 1e-5 * wn,
+                "case {case} w at {t}"
+            );
+        }
+        let times = flipsnap::poly::sample_times(5.0, 50.0);
+        assert!(traj.states(&times).iter().all(all_finite), "case {case}");
+    }
+}
+
+/// A flip whose guard crossing falls exactly on the free-fall instant: b3(t_s) = -u(0)/|u(0)|
+/// with c(t_s) = -alpha. The chart switch is kept 1e-8 s off the posture switch (a flip and a
+/// chart switch never share an instant), the free-fall waypoint is not a yaw knot, and with a
+/// yaw value there the chain reports an error instead of solving a 1e-8 s yaw piece.
+#[test]
+fn chart_switch_at_a_free_fall_instant() {
+    let alpha: f64 = 0.5;
+    let u0 = alpha / (1.0 - alpha * alpha).sqrt();
+    let mut acc = [[0.0; 6]; 3];
+    acc[0][2] = 0.2;
+    acc[1][1] = 1.0;
+    acc[2][0] = -G;
+    acc[2][1] = u0;
+    acc[2][2] = 1.0;
+    let h = Hand::new(vec![0.0, 1.2, 2.5, 3.6, 5.0], 2.5, acc, [0.0; 3], [0.0; 3]);
+    let (_, traj) = build(&h, &[P, P, M, M], &[]);
+    assert!((traj.b3(2.5)[2] + alpha).abs() < 1e-12);
+    let sw = traj.chart_switch_times();
+    assert_eq!(sw.len(), 1);
+    let d = (sw[0] - 2.5).abs();
+    assert!((1e-8 * (1.0 - 1e-6)..1e-7).contains(&d), "{d:e}");
+    flipsnap::search::graph::mode_changes(&traj).expect("a walk of the mode graph");
+    assert!(traj.yaw.iter().all(|y| (y.start - 2.5).abs() > 1e-9));
+    for t in [sw[0], 2.5] {
+        let l = traj.state(t - 1e-7);
+        let r = traj.state(t + 1e-7);
+        assert!(all_finite(&traj.state(t)));
+        assert!(q_close(l.quaternion, r.quaternion, 1e-5));
+        assert!(
+            dist3(l.angular_velocity, r.angular_velocity)
+                < 1e-5 * norm(l.angular_velocity).max(1.0)
+        );
+    }
+    let p = h.problem(&[None, None, Some(0.3), None, None]);
+    let err = HybridTrajectory::build(&p, &h.translation(&[P, P, M, M])).unwrap_err();
+    assert!(matches!(err, flipsnap::PlanError::Flatness(_)), "{err}");
+}
+
+/// A guard crossing just before the end time: the last chart switch is dropped when the old
+/// chart stays regular to the end.
+#[test]
+fn chart_switch_just_before_the_end_is_dropped() {
+    let base = flip(1.0);
+    let (_, t0) = build(&base, &[P, P, M, M], &[]);
+    let ts = t0.chart_switch_times()[0];
+    let mut h = flip(1.0);
+    h.knots = vec![0.0, 1.2, 2.5, 3.0, ts + 0.005];
+    let (_, traj) = build(&h, &[P, P, M, M], &[]);
+    assert_eq!(traj.charts.len(), 1);
+    assert_eq!(traj.charts[0].chart, Chart::N);
+    assert_eq!(traj.charts[0].end, traj.end_time());
+    let c_end = traj.b3(traj.end_time())[2];
+    assert!(c_end < -0.5 && c_end > -0.95);
+    let s = traj.state(traj.end_time());
+    assert!(all_finite(&s));
+    for d in 1..3 {
+        assert!(traj.yaw_at(traj.end_time())[d].abs() < 1e-9);
+    }
+}
+
+/// The repository's example problems with fixed postures (paper experiments 1-3): the chain
+/// builds, every sample is finite, the attitude and rates are continuous at every switch, the
+/// dynamics (eq. 1) hold, and the paper's observations on b3 at the switches hold.
+#[test]
+fn example_problems_with_fixed_postures() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems");
+    let mut seen = 0;
+    for name in [
+        "exp1a-mid-switch",
+        "exp1b-two-switches",
+        "exp2-agile",
+        "exp3-window",
+    ] {
+        let path = dir.join(format!("{name}.toml"));
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        seen += 1;
+        let p = flipsnap::format::parse_problem(&text, name).unwrap();
+        let Modes::Fixed(postures) = p.modes.clone() else {
+            panic!("{name}: fixed postures expected");
+        };
+        let traj = solve(&p, &postures);
+        let times = flipsnap::poly::sample_times(traj.end_time(), 200.0);
+        for s in traj.states(&times) {
+            assert!(all_finite(&s), "{name} at {}", s.t);
+            let b3 = rotate(s.quaternion, [0.0, 0.0, 1.0]);
+            let lhs = s.acceleration.map(|a| p.vehicle.mass * a);
+            let rhs = [
+                s.thrust * b3[0],
+                s.thrust * b3[1],
+                -p.vehicle.mass * p.gravity + s.thrust * b3[2],
+            ];
+            assert!(
+                dist3(lhs, rhs) < 1e-9 * p.vehicle.mass * p.gravity,
+                "{name} eq. 1 at {}",
+                s.t
+            );
+        }
+        for t in traj
+            .switch_times()
+            .into_iter()
+            .chain(traj.chart_switch_times())
+        {
+            let l = traj.state(t - 1e-7);
+            let r = traj.state(t + 1e-7);
+            assert!(all_finite(&traj.state(t)), "{name}");
+            assert!(
+                q_close(l.quaternion, r.quaternion, 1e-5),
+                "{name}: q at {t}"
+            );
+            let wn = norm(l.angular_velocity).max(1.0);
+            assert!(
+                dist3(l.angular_velocity, r.angular_velocity) < 1e-5 * wn,
+                "{name}: w at {t}"
+            );
+        }
+        for iv in traj.charts.iter().skip(1) {
+            let target = if iv.chart == Chart::S {
+                -p.chart_hysteresis
+            } else {
+                p.chart_hysteresis
+            };
+            assert!(
+                (traj.b3(iv.start)[2] - target).abs() < 1e-9,
+                "{name}: guard at {}",
+                iv.start
+            );
+        }
+        flipsnap::search::graph::mode_changes(&traj).expect("mode-graph walk");
+        let c = traj.checks();
+        assert!(c.max_abs_rotor_speed.is_finite(), "{name}");
+        if name == "exp1a-mid-switch" {
+            // upright start, inverted end (the b3 direction at the switch depends on the
+            // layout, which the paper does not give; see the symmetric experiment1() test)
+            assert_eq!(traj.charts[0].chart, Chart::N);
+            assert_eq!(traj.charts.last().unwrap().chart, Chart::S);
+        }
+        if name == "exp3-window" {
+            // Fig. 7 / errata 3: knife edge through the window (a free-fall switch there):
+            // b3 within the window's half angle of the narrow axis at the passage.
+            let w = &p.windows[0];
+            let t = traj.knots[w.waypoint];
+            let b = traj.b3(t);
+            let cosang =
+                (b[0] * w.narrow_axis[0] + b[1] * w.narrow_axis[1] + b[2] * w.narrow_axis[2]).abs();
+            assert!(cosang >= w.half_angle.cos() - 1e-9, "{name}: b3 {b:?}");
+        }
+        if name == "exp2-agile" {
+            // Fig. 6: b3 stays near vertical through both switches (no flight-orientation change).
+            for ts in traj.switch_times() {
+                assert!(
+                    traj.b3(ts)[2] > 0.7,
+                    "{name}: b3 at {ts}: {:?}",
+                    traj.b3(ts)
+                );
+            }
+        }
+    }
+    assert!(seen > 0, "no example problems found in {}", dir.display());
 }

@@ -366,8 +366,17 @@ fn round_trip(problem: &Problem) {
     let rate = 50.0;
     let v = trajectory_json(&plan, rate);
     assert_eq!(v["status"], json!("optimal"), "{}", v["message"]);
-    // Key sets of the spec.
+    // Key sets of the spec, in the spec's order.
     assert_eq!(keys(&v), set(&SPEC_KEYS));
+    let ordered: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    assert_eq!(ordered, SPEC_KEYS.to_vec());
+    let ordered: Vec<&str> = v["samples"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(|k| k.as_str())
+        .collect();
+    assert_eq!(ordered, SPEC_SAMPLES.to_vec());
     assert_eq!(keys(&v["vehicle"]), set(&SPEC_VEHICLE));
     assert_eq!(keys(&v["search"]), set(&SPEC_SEARCH));
     assert_eq!(keys(&v["checks"]), set(&SPEC_CHECKS));
@@ -493,5 +502,131 @@ fn json_numbers_round_trip_exactly() {
         "{} numbers changed, e.g. {:?}",
         bad.len(),
         &bad[..bad.len().min(3)]
+    );
+}
+
+#[test]
+fn limit_reached_with_incumbent_carries_the_trajectory() {
+    let mut plan = planned(&upright());
+    plan.status = Status::LimitReached;
+    plan.message = "node limit: gap 3.5".into();
+    let v = trajectory_json(&plan, 20.0);
+    assert_eq!(v["status"], json!("limit_reached"));
+    assert_eq!(keys(&v), set(&SPEC_KEYS));
+    let back = read_trajectory(&v).unwrap();
+    assert_eq!(
+        back.segments,
+        plan.found.as_ref().unwrap().trajectory.segments
+    );
+}
+
+#[test]
+fn non_finite_trajectory_becomes_status_error() {
+    let mut plan = planned(&upright());
+    plan.found.as_mut().unwrap().trajectory.segments[1].coeffs[2][5] = f64::NAN;
+    let v = trajectory_json(&plan, 20.0);
+    assert_eq!(v["status"], json!("error"));
+    assert!(
+        v["message"]
+            .as_str()
+            .unwrap()
+            .contains("segments.coefficients"),
+        "{}",
+        v["message"]
+    );
+    assert!(v.get("samples").is_none());
+    no_stray_nulls(&v, "");
+}
+
+/// Every number position of a JSON value, as a path of indices/keys.
+fn number_paths(v: &Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match v {
+        Value::Number(_) => out.push(path.clone()),
+        Value::Array(a) => {
+            for (i, x) in a.iter().enumerate() {
+                path.push(i.to_string());
+                number_paths(x, path, out);
+                path.pop();
+            }
+        }
+        Value::Object(m) => {
+            for (k, x) in m {
+                if k == "samples" {
+                    continue;
+                }
+                path.push(k.clone());
+                number_paths(x, path, out);
+                path.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+fn at_mut<'a>(v: &'a mut Value, path: &[String]) -> &'a mut Value {
+    path.iter().fold(v, |v, k| match v {
+        Value::Array(a) => &mut a[k.parse::<usize>().unwrap()],
+        Value::Object(m) => m.get_mut(k).unwrap(),
+        _ => unreachable!(),
+    })
+}
+
+#[test]
+fn accepted_files_never_panic_downstream() {
+    // Mutate one number of a real file at a time; whatever read_trajectory accepts must
+    // evaluate, simulate and plot without panicking (errors are fine).
+    let plan = planned(&flip());
+    let good = trajectory_json(&plan, 10.0);
+    let mut paths = Vec::new();
+    number_paths(&good, &mut Vec::new(), &mut paths);
+    let mut seed = 0x9E3779B97F4A7C15u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let (mut accepted, mut rejected) = (0, 0);
+    for _ in 0..80 {
+        let path = &paths[(next() % paths.len() as u64) as usize];
+        let mut v = good.clone();
+        let old = at_mut(&mut v, path).as_f64().unwrap();
+        let new = match next() % 6 {
+            0 => 0.0,
+            1 => -old,
+            2 => old * 1e6,
+            3 => 1e-300,
+            4 => old + 1e-3,
+            _ => 1e300,
+        };
+        *at_mut(&mut v, path) = json!(new);
+        let plot = next() % 3 == 0;
+        let result = std::panic::catch_unwind(|| {
+            let Ok(traj) = read_trajectory(&v) else {
+                return false;
+            };
+            let end = traj.end_time();
+            for k in 0..=20 {
+                let _ = traj.state(end * k as f64 / 20.0);
+            }
+            let opts = flipsnap::sim::SimOptions {
+                duration: Some(0.05),
+                ..Default::default()
+            };
+            let _ = flipsnap::sim::simulate(&traj, &opts);
+            if plot {
+                let _ = flipsnap::plot::figure_svg(&traj, "fuzz");
+            }
+            true
+        });
+        match result {
+            Ok(true) => accepted += 1,
+            Ok(false) => rejected += 1,
+            Err(_) => panic!("panic after setting {} from {old} to {new}", path.join(".")),
+        }
+    }
+    assert!(
+        accepted > 5 && rejected > 5,
+        "{accepted} accepted, {rejected} rejected"
     );
 }

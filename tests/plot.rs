@@ -282,3 +282,183 @@ fn bad_data_is_an_error() {
     d.position.pop();
     assert!(render(&d).is_err());
 }
+
+// ---------------------------------------------------------------------------------------
+// The `flipsnap plot` command (and figures of real trajectories).
+
+mod cli {
+    use super::check_xml;
+    use std::process::{Command, Output};
+
+    fn flipsnap(args: &[&str]) -> Output {
+        Command::new(env!("CARGO_BIN_EXE_flipsnap"))
+            .args(args)
+            .output()
+            .expect("run flipsnap")
+    }
+
+    #[test]
+    fn plot_writes_a_well_formed_svg() {
+        let dir = tempfile::tempdir().unwrap();
+        let toml = "format = 1\nname = \"climb\"\n[timing]\nnominal_speed = 1.5\n\
+                    [[waypoints]]\nposition = [0.0, 0.0, 0.0]\n[[waypoints]]\nposition = [0.0, 2.0, 1.0]\n\
+                    [[waypoints]]\nposition = [1.0, 3.0, 1.5]\n[modes]\npostures = [\"+\", \"+\"]\n";
+        let p = dir.path().join("climb.toml");
+        std::fs::write(&p, toml).unwrap();
+        let out = dir.path().join("climb.json");
+        let o = flipsnap(&[
+            "solve",
+            p.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let fig = dir.path().join("fig.svg");
+        let o = flipsnap(&[
+            "plot",
+            out.to_str().unwrap(),
+            "--output",
+            fig.to_str().unwrap(),
+        ]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let svg = std::fs::read_to_string(&fig).unwrap();
+        let names = check_xml(&svg).unwrap();
+        assert_eq!(names[0], "svg");
+        assert!(svg.contains("flipsnap: climb"));
+        assert!(svg.contains("chart N") && svg.contains("posture +") && !svg.contains("posture -"));
+        // No temporary file left next to it.
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 3);
+    }
+
+    #[test]
+    fn bad_inputs_exit_2_and_write_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let fig = dir.path().join("fig.svg");
+        let bad = dir.path().join("bad.json");
+        std::fs::write(
+            &bad,
+            r#"{"format": 1, "status": "not_flyable", "message": "too fast"}"#,
+        )
+        .unwrap();
+        let missing = dir.path().join("missing.json");
+        for (file, key) in [(&bad, "status"), (&missing, "missing.json")] {
+            let o = flipsnap(&[
+                "plot",
+                file.to_str().unwrap(),
+                "--output",
+                fig.to_str().unwrap(),
+            ]);
+            assert_eq!(o.status.code(), Some(2));
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(
+                err.contains(file.to_str().unwrap()) && err.contains(key),
+                "{err}"
+            );
+            assert!(!fig.exists());
+        }
+        let o = flipsnap(&["plot", bad.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "--output is required");
+    }
+}
+
+#[test]
+fn figure_of_a_planned_flip() {
+    use flipsnap::mode::Posture::{Minus, Plus};
+    use flipsnap::plan::{PlanOptions, Status, plan};
+    use flipsnap::plot::figure_svg;
+    use flipsnap::problem::{Modes, Problem, Timing, Waypoint};
+    let wps = [
+        [0.0, 0.0, 0.0],
+        [0.0, 2.5, 1.0],
+        [0.0, 5.0, 2.5],
+        [0.0, 7.5, 4.0],
+        [0.0, 10.0, 5.0],
+    ];
+    let mut p = Problem::new(
+        "flip",
+        wps.iter().map(|&w| Waypoint::at(w)).collect(),
+        Timing::NominalSpeed(1.5),
+    );
+    p.modes = Modes::Fixed(vec![Plus, Plus, Minus, Minus]);
+    let plan = plan(&p, &PlanOptions::default()).unwrap();
+    assert_eq!(plan.status, Status::Optimal, "{}", plan.message);
+    let traj = plan.found.unwrap().trajectory;
+    let data = FigureData::from_trajectory(&traj, "flip");
+    // The knots are sampled: at the switch the acceleration is the free-fall point and b3 is
+    // its (finite, unit) limit; the waypoints are the knot positions.
+    let ts = traj.knots[2];
+    let i = data.t.iter().position(|&t| t == ts).unwrap_or_else(|| {
+        let near: Vec<f64> = data
+            .t
+            .iter()
+            .copied()
+            .filter(|t| (t - ts).abs() < 0.01)
+            .collect();
+        panic!(
+            "switch instant {ts} not sampled: {near:?}, knots {:?}",
+            traj.knots
+        )
+    });
+    let a = data.acceleration[i];
+    assert!(
+        a[0].abs() < 1e-9 && a[1].abs() < 1e-9 && (a[2] + 9.81).abs() < 1e-9,
+        "{a:?}"
+    );
+    let b = data.b3[i];
+    assert!(((b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt() - 1.0).abs() < 1e-9);
+    assert_eq!(data.waypoints.len(), 5);
+    for (w, p) in data.waypoints.iter().zip(&wps) {
+        assert!((0..3).all(|k| (w[k] - p[k]).abs() < 1e-9), "{w:?} vs {p:?}");
+    }
+    assert_eq!(data.switch_times, vec![ts]);
+    let svg = figure_svg(&traj, "flip").unwrap();
+    check_xml(&svg).unwrap();
+    for label in [
+        "posture +",
+        "posture -",
+        "chart N",
+        "chart S",
+        "free fall (0, -g)",
+        "y'' [m/s²]",
+    ] {
+        assert!(svg.contains(&label.replace('\'', "&apos;")), "{label}");
+    }
+}
+
+#[test]
+fn degenerate_figure_still_renders() {
+    // A hover: one point, no acceleration, b3 constant, one posture and one chart.
+    let n = 50;
+    let d = FigureData {
+        name: "hover".into(),
+        gravity: 9.81,
+        t: (0..n).map(|i| i as f64 * 0.1).collect(),
+        position: vec![[1.0, 2.0, 3.0]; n],
+        acceleration: vec![[0.0; 3]; n],
+        b3: vec![[0.0, 0.0, 1.0]; n],
+        waypoints: vec![[1.0, 2.0, 3.0]; 2],
+        postures: vec![(0.0, 4.9, Posture::Plus)],
+        charts: vec![ChartInterval {
+            start: 0.0,
+            end: 4.9,
+            chart: Chart::N,
+        }],
+        switch_times: vec![],
+    };
+    let svg = render(&d).unwrap();
+    check_xml(&svg).unwrap();
+    assert!(
+        svg.contains("y&apos;&apos; [m/s²]"),
+        "default axis of the acceleration plane"
+    );
+}

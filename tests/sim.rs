@@ -28,6 +28,13 @@ fn q_north(b3: V3) -> [f64; 4] {
     [(1.0 + c) / k, -b / k, a / k, 0.0]
 }
 
+/// South chart (eq. 11) with yaw 0, for b3 pointing down.
+fn q_south(b3: V3) -> [f64; 4] {
+    let (a, b, c) = (b3[0], b3[1], b3[2]);
+    let k = (2.0 * (1.0 - c)).sqrt();
+    [-b / k, (1.0 - c) / k, 0.0, a / k]
+}
+
 /// A reference: kinematics `kin(t) = (r, v, a)`, attitude axis `b3(t)` and posture `eta(t)`.
 struct Reference<K: Fn(f64) -> (V3, V3, V3), B: Fn(f64) -> V3, E: Fn(f64) -> Posture> {
     kin: K,
@@ -40,7 +47,13 @@ impl<K: Fn(f64) -> (V3, V3, V3), B: Fn(f64) -> V3, E: Fn(f64) -> Posture> Refere
     fn q(&self, t: f64) -> [f64; 4] {
         let b = (self.b3)(t);
         let n = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
-        q_north([b[0] / n, b[1] / n, b[2] / n])
+        let u = [b[0] / n, b[1] / n, b[2] / n];
+        // One chart per reference (decided at t = 0), so that q is smooth.
+        if (self.b3)(0.0)[2] >= 0.0 {
+            q_north(u)
+        } else {
+            q_south(u)
+        }
     }
     /// Body rates: w = 2 Im(q* q'), q' by a central difference.
     fn w(&self, t: f64) -> V3 {
@@ -78,7 +91,11 @@ impl<K: Fn(f64) -> (V3, V3, V3), B: Fn(f64) -> V3, E: Fn(f64) -> Posture> Refere
             t,
             mode: Mode {
                 posture: (self.posture)(t),
-                chart: Chart::N,
+                chart: if (self.b3)(0.0)[2] >= 0.0 {
+                    Chart::N
+                } else {
+                    Chart::S
+                },
             },
             position: r,
             velocity: v,
@@ -116,6 +133,13 @@ fn hover() -> Reference<impl Fn(f64) -> (V3, V3, V3), impl Fn(f64) -> V3, impl F
 /// A smooth upright figure: sinusoids in x, y, z; b3 = F / |F|.
 fn wiggle() -> Reference<impl Fn(f64) -> (V3, V3, V3), impl Fn(f64) -> V3, impl Fn(f64) -> Posture>
 {
+    wiggle_in(Posture::Plus)
+}
+
+/// The same figure flown in `posture`: b3 = eta F / |F| (inverted for `-`, negative thrust).
+fn wiggle_in(
+    posture: Posture,
+) -> Reference<impl Fn(f64) -> (V3, V3, V3), impl Fn(f64) -> V3, impl Fn(f64) -> Posture> {
     let kin = |t: f64| {
         let (ax, wx, ay, wy, az, wz) = (0.5, 2.0, 0.3, 3.0, 0.2, 1.5);
         (
@@ -136,13 +160,14 @@ fn wiggle() -> Reference<impl Fn(f64) -> (V3, V3, V3), impl Fn(f64) -> V3, impl 
             ],
         )
     };
+    let eta = posture.eta();
     Reference {
         kin,
         b3: move |t| {
             let (_, _, a) = kin(t);
-            [a[0], a[1], a[2] + G]
+            [eta * a[0], eta * a[1], eta * (a[2] + G)]
         },
-        posture: |_t| Posture::Plus,
+        posture: move |_t| posture,
         vehicle: Vehicle::crazyflie2(),
     }
 }
@@ -210,7 +235,7 @@ fn reference_is_consistent() {
 fn hover_is_exact() {
     let r = hover();
     for c in [Controller::FeedForward, Controller::Se3] {
-        let rep = simulate_reference(|t| r.state(t), 3.0, G, &r.vehicle, &opts(c)).unwrap();
+        let rep = simulate_reference(|t| r.state(t), 3.0, &[], G, &r.vehicle, &opts(c)).unwrap();
         assert!(rep.max_position_error < 1e-9, "{c:?}: {rep:?}");
         assert!(rep.max_attitude_error < 1e-9, "{c:?}: {rep:?}");
         assert_eq!(rep.steps, 1500);
@@ -232,14 +257,15 @@ fn wrong_thrust_is_detected() {
         s.rotor_speeds = s.rotor_speeds.map(|x| x * 1.005);
         s
     };
-    let rep = simulate_reference(bad, 3.0, G, &r.vehicle, &opts(Controller::FeedForward)).unwrap();
+    let rep =
+        simulate_reference(bad, 3.0, &[], G, &r.vehicle, &opts(Controller::FeedForward)).unwrap();
     let expected = 0.5 * (1.005f64.powi(2) - 1.0) * G * 9.0;
     assert!(
         (rep.final_position_error - expected).abs() < 1e-3 * expected,
         "{rep:?} vs {expected}"
     );
     // The closed loop rejects it (a steady offset of (1.005^2 - 1) g / kx ~ 6 mm).
-    let rep = simulate_reference(bad, 3.0, G, &r.vehicle, &opts(Controller::Se3)).unwrap();
+    let rep = simulate_reference(bad, 3.0, &[], G, &r.vehicle, &opts(Controller::Se3)).unwrap();
     assert!(rep.final_position_error < 0.01, "{rep:?}");
 }
 
@@ -250,10 +276,17 @@ fn smooth_upright_feedforward_and_closed_loop() {
         duration: Some(1.0),
         ..opts(Controller::FeedForward)
     };
-    let rep = simulate_reference(|t| r.state(t), 4.0, G, &r.vehicle, &ff).unwrap();
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &ff).unwrap();
     assert!(rep.max_position_error < 0.01, "feed-forward: {rep:?}");
-    let rep =
-        simulate_reference(|t| r.state(t), 4.0, G, &r.vehicle, &opts(Controller::Se3)).unwrap();
+    let rep = simulate_reference(
+        |t| r.state(t),
+        4.0,
+        &[],
+        G,
+        &r.vehicle,
+        &opts(Controller::Se3),
+    )
+    .unwrap();
     assert!(rep.rms_position_error < 1e-3, "se3: {rep:?}");
     assert!(rep.max_attitude_error < 1e-3, "se3: {rep:?}");
 }
@@ -265,7 +298,7 @@ fn closed_loop_corrects_an_initial_offset() {
         initial_position_offset: [0.1, -0.05, 0.08],
         ..opts(Controller::Se3)
     };
-    let rep = simulate_reference(|t| r.state(t), 4.0, G, &r.vehicle, &o).unwrap();
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &o).unwrap();
     let e0 = (0.1f64 * 0.1 + 0.05 * 0.05 + 0.08 * 0.08).sqrt();
     assert!((rep.max_position_error - e0).abs() < 0.02, "{rep:?}");
     assert!(rep.final_position_error < 1e-3, "{rep:?}");
@@ -274,8 +307,60 @@ fn closed_loop_corrects_an_initial_offset() {
         initial_position_offset: [0.1, -0.05, 0.08],
         ..opts(Controller::FeedForward)
     };
-    let rep = simulate_reference(|t| r.state(t), 4.0, G, &r.vehicle, &o).unwrap();
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &o).unwrap();
     assert!(rep.final_position_error > 0.9 * e0, "{rep:?}");
+}
+
+#[test]
+fn inverted_flight_is_tracked_with_negative_thrust() {
+    // Posture -: b3 = -F/|F|, f < 0. The commanded thrust direction eta F_c/|F_c| keeps the
+    // vehicle inverted; a unidirectional controller (b3_c = F_c/|F_c|) would try to flip it.
+    let r = wiggle_in(Posture::Minus);
+    assert!(r.state(0.3).thrust < 0.0 && r.state(0.3).mode.chart == Chart::S);
+    let ff = SimOptions {
+        duration: Some(1.0),
+        ..opts(Controller::FeedForward)
+    };
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &ff).unwrap();
+    assert!(rep.max_position_error < 0.01, "feed-forward: {rep:?}");
+    let o = SimOptions {
+        initial_position_offset: [0.1, -0.05, 0.08],
+        ..opts(Controller::Se3)
+    };
+    let rep = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &o).unwrap();
+    assert!(rep.final_position_error < 1e-3, "{rep:?}");
+    assert!(rep.max_attitude_error < 0.5, "stays inverted: {rep:?}");
+    let rep = simulate_reference(
+        |t| r.state(t),
+        4.0,
+        &[],
+        G,
+        &r.vehicle,
+        &opts(Controller::Se3),
+    )
+    .unwrap();
+    assert!(rep.rms_position_error < 1e-3, "{rep:?}");
+}
+
+#[test]
+fn attitude_correction_is_what_corrects_lateral_errors() {
+    // Without the correction towards eta F_c/|F_c| the feedback acts only along b3: a lateral
+    // offset of a hover stays; with it (the default) it is removed. Both postures.
+    for (r, name) in [
+        (wiggle_in(Posture::Plus), "+"),
+        (wiggle_in(Posture::Minus), "-"),
+    ] {
+        let base = SimOptions {
+            initial_position_offset: [0.1, 0.0, 0.0],
+            ..opts(Controller::Se3)
+        };
+        let mut off = base.clone();
+        off.gains.max_correction = 0.0;
+        let with = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &base).unwrap();
+        let without = simulate_reference(|t| r.state(t), 4.0, &[], G, &r.vehicle, &off).unwrap();
+        assert!(with.final_position_error < 1e-3, "{name}: {with:?}");
+        assert!(without.final_position_error > 0.05, "{name}: {without:?}");
+    }
 }
 
 #[test]
@@ -286,14 +371,22 @@ fn free_fall_switch_is_tracked() {
     let ff = simulate_reference(
         |t| r.state(t),
         2.0,
+        &[],
         G,
         &r.vehicle,
         &opts(Controller::FeedForward),
     )
     .unwrap();
     assert!(ff.max_position_error < 0.01, "feed-forward: {ff:?}");
-    let rep =
-        simulate_reference(|t| r.state(t), 2.0, G, &r.vehicle, &opts(Controller::Se3)).unwrap();
+    let rep = simulate_reference(
+        |t| r.state(t),
+        2.0,
+        &[],
+        G,
+        &r.vehicle,
+        &opts(Controller::Se3),
+    )
+    .unwrap();
     assert!(rep.rms_position_error < 1e-3, "{rep:?}");
     assert!(rep.max_attitude_error < 1e-3, "{rep:?}");
     // With an offset the closed loop still converges through the switch and the posture flip.
@@ -301,7 +394,7 @@ fn free_fall_switch_is_tracked() {
         initial_position_offset: [0.03, 0.03, -0.03],
         ..opts(Controller::Se3)
     };
-    let rep = simulate_reference(|t| r.state(t), 2.0, G, &r.vehicle, &o).unwrap();
+    let rep = simulate_reference(|t| r.state(t), 2.0, &[], G, &r.vehicle, &o).unwrap();
     assert!(!rep.diverged);
     assert!(rep.final_position_error < 0.01, "{rep:?}");
 }
@@ -316,7 +409,7 @@ fn rk4_converges() {
             rate_hz: rate,
             ..opts(Controller::FeedForward)
         };
-        simulate_reference(|t| r.state(t), 2.0, G, &r.vehicle, &o)
+        simulate_reference(|t| r.state(t), 2.0, &[], G, &r.vehicle, &o)
             .unwrap()
             .max_position_error
     };
@@ -333,13 +426,13 @@ fn invalid_options_are_errors() {
             rate_hz: rate,
             ..SimOptions::default()
         };
-        assert!(simulate_reference(|t| r.state(t), 1.0, G, &r.vehicle, &o).is_err());
+        assert!(simulate_reference(|t| r.state(t), 1.0, &[], G, &r.vehicle, &o).is_err());
     }
     let o = SimOptions {
         duration: Some(-1.0),
         ..SimOptions::default()
     };
-    assert!(simulate_reference(|t| r.state(t), 1.0, G, &r.vehicle, &o).is_err());
+    assert!(simulate_reference(|t| r.state(t), 1.0, &[], G, &r.vehicle, &o).is_err());
 }
 
 // ---------------------------------------------------------------------------------------
@@ -430,8 +523,250 @@ mod pipeline {
             [0.0, 7.5, 4.0],
             [0.0, 10.0, 5.0],
         ];
-        let traj = planned("flip", &wps, &[Plus, Plus, Minus, Minus], 2.0);
+        let traj = planned("flip", &wps, &[Plus, Plus, Minus, Minus], 1.5);
         assert_eq!(traj.switch_waypoints, vec![2]);
         check(&traj, "flip");
+        // The angular acceleration (hence the moments and rotor speeds) jumps at the switch
+        // (the translation fixes the acceleration there, so the 5th derivative is free to
+        // jump); with the step grid aligned on the waypoints the open loop still reproduces
+        // the whole flight, and RK4 keeps its fourth order.
+        let ts = traj.knots[2];
+        let (before, after) = (traj.state(ts - 1e-9), traj.state(ts));
+        assert!(after.thrust <= 0.0 && before.thrust >= 0.0);
+        let run = |rate: f64| {
+            let ff = SimOptions {
+                controller: Controller::FeedForward,
+                rate_hz: rate,
+                ..SimOptions::default()
+            };
+            simulate(&traj, &ff).unwrap()
+        };
+        let (r500, r1000) = (run(500.0), run(1000.0));
+        assert!(
+            r500.max_position_error < 1e-3 && r500.max_attitude_error < 1e-3,
+            "{r500:?}"
+        );
+        assert!(
+            r1000.max_position_error < r500.max_position_error / 8.0,
+            "{r500:?} {r1000:?}"
+        );
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// The `flipsnap simulate` command.
+
+mod cli {
+    use std::path::Path;
+    use std::process::{Command, Output};
+
+    pub fn flipsnap(args: &[&str]) -> Output {
+        Command::new(env!("CARGO_BIN_EXE_flipsnap"))
+            .args(args)
+            .output()
+            .expect("run flipsnap")
+    }
+
+    /// Solves a small climbing problem (fixed postures) to `dir/climb.json`.
+    pub fn solved(dir: &Path) -> String {
+        let toml = "format = 1\nname = \"climb\"\n[timing]\nnominal_speed = 1.5\n\
+                    [[waypoints]]\nposition = [0.0, 0.0, 0.0]\n[[waypoints]]\nposition = [0.0, 2.0, 1.0]\n\
+                    [[waypoints]]\nposition = [1.0, 3.0, 1.5]\n[modes]\npostures = [\"+\", \"+\"]\n";
+        let p = dir.join("climb.toml");
+        std::fs::write(&p, toml).unwrap();
+        let out = dir.join("climb.json");
+        let o = flipsnap(&[
+            "solve",
+            p.to_str().unwrap(),
+            "--output",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        out.display().to_string()
+    }
+
+    #[test]
+    fn simulate_reports_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = solved(dir.path());
+        let o = flipsnap(&["simulate", &out]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains("position error") && text.contains("se3"),
+            "{text}"
+        );
+        for ctl in ["se3", "feedforward"] {
+            let o = flipsnap(&[
+                "simulate",
+                &out,
+                "--json",
+                "--controller",
+                ctl,
+                "--rate",
+                "400",
+            ]);
+            assert_eq!(o.status.code(), Some(0));
+            let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+            assert_eq!(v["controller"], ctl);
+            assert_eq!(v["rate_hz"], 400.0);
+            assert!(v["rms_position_error"].as_f64().unwrap() < 1e-3, "{v}");
+            assert_eq!(v["rotor_limit_exceeded"], false);
+        }
+        let o = flipsnap(&["simulate", &out, "--json", "--offset", "0.1,0,-0.1"]);
+        assert_eq!(o.status.code(), Some(0));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert!(
+            (v["max_position_error"].as_f64().unwrap() - 0.02f64.sqrt()).abs() < 0.02,
+            "{v}"
+        );
+    }
+
+    #[test]
+    fn bad_inputs_exit_2_naming_file_and_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: &str| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            p.display().to_string()
+        };
+        let missing = dir.path().join("nope.json").display().to_string();
+        let cases = [
+            (missing.clone(), "nope.json"),
+            (write("garbage.json", "{ not json"), "not valid JSON"),
+            (
+                write(
+                    "nosegs.json",
+                    r#"{"format": 1, "status": "optimal", "gravity": 9.81}"#,
+                ),
+                "vehicle",
+            ),
+            (
+                write(
+                    "infeasible.json",
+                    r#"{"format": 1, "status": "infeasible", "message": "no way"}"#,
+                ),
+                "status",
+            ),
+        ];
+        for (file, key) in &cases {
+            let o = flipsnap(&["simulate", file]);
+            assert_eq!(o.status.code(), Some(2), "{file}");
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(
+                err.contains(file.as_str()) && err.contains(key),
+                "{file}: {err}"
+            );
+        }
+        let o = flipsnap(&["simulate", &missing, "--rate", "0"]);
+        assert_eq!(o.status.code(), Some(2));
+        let o = flipsnap(&["simulate", &missing, "--controller", "pid"]);
+        assert_eq!(o.status.code(), Some(2));
+        let o = flipsnap(&["simulate", &missing, "--offset", "1,2"]);
+        assert_eq!(o.status.code(), Some(2));
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Every shipped fixed-posture problem (problems/*.toml), simulated.
+
+#[test]
+fn shipped_fixed_posture_problems_are_tracked() {
+    use flipsnap::plan::{PlanOptions, Status, plan_validated};
+    use flipsnap::problem::Modes;
+    use flipsnap::sim::simulate;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("problems/ exists")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    let mut simulated = Vec::new();
+    for path in &files {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).unwrap();
+        let problem = flipsnap::format::parse_problem(&text, &file).unwrap();
+        if !matches!(problem.modes, Modes::Fixed(_)) {
+            continue;
+        }
+        let plan = plan_validated(&problem, &PlanOptions::default()).unwrap();
+        assert_eq!(plan.status, Status::Optimal, "{file}: {}", plan.message);
+        let traj = plan.found.unwrap().trajectory;
+        let ff = SimOptions {
+            controller: Controller::FeedForward,
+            ..SimOptions::default()
+        };
+        let first = simulate(
+            &traj,
+            &SimOptions {
+                duration: Some(1.0),
+                ..ff.clone()
+            },
+        )
+        .unwrap();
+        assert!(
+            first.max_position_error < 0.01,
+            "{file} feed-forward, first second: {first:?}"
+        );
+        let se3 = simulate(&traj, &SimOptions::default()).unwrap();
+        assert!(se3.rms_position_error < 1e-3, "{file} se3: {se3:?}");
+        assert!(
+            !se3.rotor_limit_exceeded && !se3.diverged,
+            "{file} se3: {se3:?}"
+        );
+        let all = simulate(&traj, &ff).unwrap();
+        eprintln!(
+            "{}: feed-forward max {:.2e} m, se3 rms {:.2e} m, max attitude error {:.2e} rad, max |s| {:.0}",
+            problem.name,
+            all.max_position_error,
+            se3.rms_position_error,
+            se3.max_attitude_error,
+            se3.max_abs_rotor_speed
+        );
+        simulated.push(problem.name);
+    }
+    assert!(
+        !simulated.is_empty(),
+        "no fixed-posture problem in {}",
+        dir.display()
+    );
+}
+
+#[test]
+fn rotor_limit_is_reported_and_saturation_clips() {
+    let mut r = hover();
+    // Hover needs sqrt(m g / 4 kf) ~ 1786 rad/s; make the limit lower.
+    r.vehicle.max_rotor_speed = 1700.0;
+    let o = opts(Controller::Se3);
+    let rep = simulate_reference(|t| r.state(t), 1.0, &[], G, &r.vehicle, &o).unwrap();
+    assert!(
+        rep.rotor_limit_exceeded && rep.max_abs_rotor_speed > 1700.0,
+        "{rep:?}"
+    );
+    let sat = SimOptions {
+        saturate: true,
+        ..o
+    };
+    let rep = simulate_reference(|t| r.state(t), 1.0, &[], G, &r.vehicle, &sat).unwrap();
+    // The commands are reported (they exceed the limit) but the applied speeds are clipped:
+    // all four rotors at the limit cannot hold the hover, the vehicle sinks by
+    // (1 - (1700 / s_hover)^2) g t^2 / 2 in the first second.
+    assert!(rep.rotor_limit_exceeded, "{rep:?}");
+    let s_hover = (r.vehicle.mass * G / (4.0 * r.vehicle.k_f)).sqrt();
+    let sink = 0.5 * (1.0 - (1700.0 / s_hover).powi(2)) * G;
+    assert!(
+        (rep.final_position_error - sink).abs() < 0.01 * sink,
+        "{rep:?} vs {sink}"
+    );
 }
