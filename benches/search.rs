@@ -105,7 +105,7 @@ fn print_counts() {
                 .expect("exhaustive");
             let same = ex.status == bnb.status && sequence(&ex) == sequence(&bnb);
             (
-                ex.stats.qp_solves.to_string(),
+                format!("{} ({})", ex.stats.qp_solves, ex.stats.failed),
                 if same { "yes" } else { "NO" },
             )
         } else {
