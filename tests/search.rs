@@ -744,7 +744,7 @@ fn hash_assign(a: &[Option<Posture>], salt: u64) -> u64 {
 fn failures_are_thread_independent() {
     let model = big_model(12, 7);
     let space = SearchSpace::from_rules(12, &SequenceRules::default());
-    let fail = |a: &[Option<Posture>]| hash_assign(a, 3) % 4 == 0;
+    let fail = |a: &[Option<Posture>]| hash_assign(a, 3).is_multiple_of(4);
     let accept_fail = |s: &[Posture]| s[11] == M && s[10] == P;
     for exhaustive in [false, true] {
         let runs: Vec<_> = [1, 2, 0]
@@ -785,10 +785,10 @@ proptest! {
     ) {
         let n = model.n();
         let space = SearchSpace::from_rules(n, &rules);
-        let fail_relax = |a: &[Option<Posture>]| hash_assign(a, salt) % modulus == 0;
+        let fail_relax = |a: &[Option<Posture>]| hash_assign(a, salt).is_multiple_of(modulus);
         let fail_accept = |s: &[Posture]| {
             let a: Vec<Option<Posture>> = s.iter().copied().map(Some).collect();
-            accept_fails && hash_assign(&a, salt ^ 1) % 3 == 0
+            accept_fails && hash_assign(&a, salt ^ 1).is_multiple_of(3)
         };
         let (truth, best) = brute_force(&model, &rules);
         for exhaustive in [false, true] {
