@@ -724,6 +724,42 @@ fn failed_sequence_with_an_infeasible_relaxation_is_infeasible() {
     }
 }
 
+/// The status message names the failures and says the answer is not certified.
+#[test]
+fn uncertified_message_names_the_failure() {
+    use flipsnap::search::SearchResult;
+    let failure = bnb::LeafFailure {
+        sequence: seq("+-"),
+        bound: 3.0,
+        message: "almost solved".into(),
+    };
+    let r = SearchResult {
+        status: SearchStatus::LimitReached { gap: f64::INFINITY },
+        best: None,
+        stats: SearchStats {
+            failed: 2,
+            ..SearchStats::default()
+        },
+        failures: vec![failure],
+    };
+    assert_eq!(r.uncertified().len(), 1);
+    let m = r.message();
+    assert!(
+        m.starts_with("not certified: 2 solver failure(s) (first on +-: almost solved)"),
+        "{m}"
+    );
+    assert!(m.contains("no flyable sequence found"), "{m}");
+    let limit = SearchResult {
+        failures: vec![],
+        ..r
+    };
+    assert!(
+        limit.message().starts_with("search limit reached"),
+        "{}",
+        limit.message()
+    );
+}
+
 fn hash_assign(a: &[Option<Posture>], salt: u64) -> u64 {
     let mut h = salt.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xA5A5;
     for x in a {
