@@ -548,3 +548,16 @@ fn gallery_long_tour_beats_the_obvious_sequence() {
 fn gallery_long_tour_agrees_with_exhaustive() {
     search_both(&shipped("gallery-long-tour"));
 }
+
+/// A window cone is trivially met at an instant where the thrust vanishes; the planner must not
+/// accept a trajectory whose thrust crosses zero there, away from a posture switch (b3 flips
+/// by 180 degrees between two check-grid samples).
+#[test]
+#[ignore = "planner issue, reported: - - - - on gallery-window-either-side puts F = 0 at a cone instant, and the flyability check passes it (the SE(3) simulation shows a 180 deg attitude error)"]
+fn a_zero_thrust_crossing_off_a_switch_is_not_flyable() {
+    let p = shipped("gallery-window-either-side");
+    let plan = fixed(&p, &seq("----"));
+    if let Some(found) = &plan.found {
+        assert_smooth_attitude(&found.trajectory);
+    }
+}
