@@ -187,6 +187,25 @@ fn exp1b_is_near_upright_at_both_switches_and_inverted_between() {
         tr.b3(tr.knots[2])[2] < -0.9,
         "inverted between the switches"
     );
+    // where the turns through the horizontal are, relative to the switches
+    let times = linspace(0.0, tr.end_time(), 20_000);
+    let zeros = zero_crossings(&times, |t| tr.b3(t)[2]);
+    let sw = tr.switch_times();
+    println!(
+        "exp1b: b3.e3 = 0 at t = {zeros:.4?}: {:+.4} s from switch 0, {:+.4} s from switch 1; chart switches {:.4?}",
+        zeros[0] - sw[0],
+        zeros[zeros.len() - 1] - sw[1],
+        tr.chart_switch_times()
+    );
+    assert_eq!(zeros.len(), 2, "down once, up once");
+    assert!(
+        zeros[0] > sw[0] && zeros[0] < sw[0] + 0.5,
+        "turns over just after switch 0"
+    );
+    assert!(
+        zeros[1] < sw[1] && zeros[1] > sw[1] - 0.5,
+        "and back just before switch 1"
+    );
     assert_smooth_attitude(&tr);
 }
 
