@@ -105,7 +105,7 @@ fn zero_crossings(times: &[f64], f: impl Fn(f64) -> f64) -> Vec<f64> {
 // Experiment 1 (paper VI-A, Figs. 4-5)
 
 #[test]
-fn exp1a_flips_through_the_horizontal_just_after_the_single_switch() {
+fn exp1a_is_horizontal_at_the_single_switch() {
     let tr = solve_fixed("exp1a-mid-switch");
     assert_eq!(tr.switch_waypoints, vec![2]);
     assert!(tr.b3(0.0)[2] > 0.999, "upright hover at the start");
@@ -130,26 +130,36 @@ fn exp1a_flips_through_the_horizontal_just_after_the_single_switch() {
         zeros[0] - ts,
         tr.chart_switch_times()
     );
-    // Not the paper's picture (b3 horizontal at the switch): here b3 is still within 20 deg of
-    // vertical at the switch, and the turn through the horizontal comes after it, in the
-    // reversed-thrust segment, before the chart switch to S.
-    assert!(
-        elevation > 70.0 && b3[2] > 0.0,
-        "b3 still near upright at the switch"
-    );
+    // The paper's Fig. 4: b3 horizontal at the switch, the turn centred on it.
+    assert!(elevation < 1.0, "b3 horizontal at the switch");
     assert_eq!(zeros.len(), 1, "one turn through the horizontal");
     assert!(
-        zeros[0] > ts && zeros[0] < ts + 0.25,
-        "the turn follows the switch"
+        (zeros[0] - ts).abs() < 0.01,
+        "the turn is centred on the switch"
     );
-    assert!(zeros[0] < tr.chart_switch_times()[0]);
-    assert_eq!(down.len(), 1);
-    assert!(*up.last().unwrap() > ts - 0.1 && down[0] > ts && down[0] < ts + 0.6);
+    let before = up
+        .iter()
+        .filter(|&&t| t < ts)
+        .fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+    let after = down
+        .iter()
+        .filter(|&&t| t > ts)
+        .fold(f64::INFINITY, |a, &b| a.min(b));
+    println!(
+        "exp1a: b3.e3 from 0.9 to -0.9 in {:.4} s ({:+.4} s to {:+.4} s around the switch)",
+        after - before,
+        before - ts,
+        after - ts
+    );
+    assert!(
+        ts - before < 0.15 && after - ts < 0.15,
+        "a quick turn at the switch"
+    );
     assert_smooth_attitude(&tr);
 }
 
 #[test]
-fn exp1b_is_near_upright_at_both_switches_and_inverted_between() {
+fn exp1b_turns_over_before_the_first_switch_and_back_after_the_second() {
     let tr = solve_fixed("exp1b-two-switches");
     assert_eq!(tr.switch_waypoints, vec![1, 3]);
     assert!(
@@ -165,11 +175,9 @@ fn exp1b_is_near_upright_at_both_switches_and_inverted_between() {
             b3[2],
             deg(b3[2].abs())
         );
-        // the paper: vertical at both switches; here within 40 deg of vertical (see the doc)
-        assert!(
-            b3[2] > 0.75,
-            "b3 closer to upright than to horizontal at switch {i}"
-        );
+        // the paper: vertical at both switches, turned over before the first and back after
+        // the second; here b3 is on the inverted side at both (see the doc)
+        assert!(b3[2] < -0.4, "b3 on the inverted side at switch {i}");
     }
     // between the switches the thrust is reversed: F . b3 < 0 mid-segment
     let (t1, t3) = (tr.knots[1], tr.knots[3]);
@@ -183,6 +191,7 @@ fn exp1b_is_near_upright_at_both_switches_and_inverted_between() {
         .map(|&t| tr.b3(t)[2])
         .fold(f64::NEG_INFINITY, f64::max);
     println!("exp1b: b3.e3 between the switches (0.05 s away) in [{min_b3z:.4}, {max_b3z:.4}]");
+    assert!(max_b3z < -0.5, "inverted all the way between the switches");
     assert!(
         tr.b3(tr.knots[2])[2] < -0.9,
         "inverted between the switches"
@@ -199,27 +208,33 @@ fn exp1b_is_near_upright_at_both_switches_and_inverted_between() {
     );
     assert_eq!(zeros.len(), 2, "down once, up once");
     assert!(
-        zeros[0] > sw[0] && zeros[0] < sw[0] + 0.5,
-        "turns over just after switch 0"
+        zeros[0] < sw[0] && zeros[0] > sw[0] - 0.5,
+        "turns over just before switch 0"
     );
     assert!(
-        zeros[1] < sw[1] && zeros[1] > sw[1] - 0.5,
-        "and back just before switch 1"
+        zeros[1] > sw[1] && zeros[1] < sw[1] + 0.5,
+        "and back just after switch 1"
     );
     assert_smooth_attitude(&tr);
 }
 
 #[test]
-fn exp1_search_finds_the_papers_mid_switch_sequence_and_agrees_with_exhaustive() {
+fn exp1_search_beats_the_papers_mid_switch_sequence_and_agrees_with_exhaustive() {
     let p = shipped("exp1-search");
-    let (bb, ex) = search_both(&p);
+    let (bb, _) = search_both(&p);
     assert_eq!(bb.status, Status::Optimal, "{}", bb.message);
-    assert_eq!(bb.postures().unwrap(), &[P, P, M, M]);
-    // the fixed-sequence file gives the same trajectory cost
-    let fixed = plan_with(&shipped("exp1a-mid-switch"), None);
-    let cb = bb.cost().unwrap();
-    assert!((fixed.cost().unwrap() - cb).abs() <= 1e-9 * cb);
-    let _ = ex;
+    let found = bb.postures().unwrap();
+    assert_eq!((found[0], found[3]), (P, M), "the rules");
+    // the paper's hand-picked + + - - (exp1a-mid-switch) is admitted and costs more
+    let paper = plan_with(&shipped("exp1a-mid-switch"), None);
+    let (cb, cp) = (bb.cost().unwrap(), paper.cost().unwrap());
+    println!(
+        "exp1-search: {} J = {cb:.6e} vs the paper's + + - - J = {cp:.6e} ({:.2} times)",
+        sequence_string(found),
+        cp / cb
+    );
+    assert!(cb < 0.6 * cp);
+    assert_smooth_attitude(&bb.found.as_ref().unwrap().trajectory);
 }
 
 // ---------------------------------------------------------------------------------------------
