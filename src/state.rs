@@ -16,6 +16,8 @@
 //! `S13 = (f/kf + m3/km)/2`, `S24 = (f/kf - m3/km)/2`, `u1 = (S13 - m2/(kf L))/2`,
 //! `u3 = (S13 + m2/(kf L))/2`, `u2 = (S24 + m1/(kf L))/2`, `u4 = (S24 - m1/(kf L))/2`,
 //! `s_i = sgn(u_i) sqrt(|u_i|)`.
+// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::jet::{Jet, QuatJ, Vec3J, poly_jet};
 use crate::mode::{Chart, Mode};
@@ -146,16 +148,18 @@ pub fn moments(inertia: [f64; 3], w: [f64; 3], dw: [f64; 3]) -> [f64; 3] {
 /// Signed rotor speeds from the net thrust and moments (inverse of the spec's allocation).
 #[inline]
 pub fn rotor_speeds(vehicle: &Vehicle, f: f64, m: [f64; 3]) -> [f64; 4] {
-    let kf = vehicle.k_f;
-    let kfl = kf * vehicle.arm_length;
-    let km = vehicle.k_m;
-    let s13 = 0.5 * (f / kf + m[2] / km);
-    let s24 = 0.5 * (f / kf - m[2] / km);
+    let ikf = 1.0 / vehicle.k_f;
+    let ikfl = ikf / vehicle.arm_length;
+    let f_kf = f * ikf;
+    let m3_km = m[2] / vehicle.k_m;
+    let s13 = 0.5 * (f_kf + m3_km);
+    let s24 = 0.5 * (f_kf - m3_km);
+    let (m1, m2) = (m[0] * ikfl, m[1] * ikfl);
     let u = [
-        0.5 * (s13 - m[1] / kfl),
-        0.5 * (s24 + m[0] / kfl),
-        0.5 * (s13 + m[1] / kfl),
-        0.5 * (s24 - m[0] / kfl),
+        0.5 * (s13 - m2),
+        0.5 * (s24 + m1),
+        0.5 * (s13 + m2),
+        0.5 * (s24 - m1),
     ];
     u.map(|ui| ui.signum() * ui.abs().sqrt())
 }
@@ -203,11 +207,12 @@ pub fn rotational(
     chart: Chart,
     vehicle: &Vehicle,
 ) -> Rotational {
-    let b3 = axis.b3_jet::<3>(tau);
+    let (b3, g_norm) = axis.b3_jet_and_g_norm::<3>(tau);
     let q = attitude(&b3, psi, chart);
     let (w, dw) = body_rates(&q);
     let m = moments(vehicle.inertia, w, dw);
-    let f = axis.net_thrust(tau);
+    // f = F . b3 = eta |D| |G| (eq. 1 with b3 = eta sgn(D) G/|G|), exactly 0 at a switch.
+    let f = axis.eta * axis.divisor(tau).abs() * g_norm;
     Rotational {
         quaternion: [q[0].c[0], q[1].c[0], q[2].c[0], q[3].c[0]],
         angular_velocity: w,

@@ -11,6 +11,16 @@
 //! posture-independent constraint and those of fixed segments, and drops the free-fall
 //! constraint at a waypoint next to an unfixed segment and the attitude cones on unfixed
 //! segments.
+//!
+//! Constraints that the equalities make constant are evaluated directly, before any solve:
+//! corridor samples at the segment ends (waypoint positions), cones at instants whose
+//! acceleration is fixed (hover ends, file accelerations, free fall: `F = 0` meets every cone),
+//! window velocities at waypoints with a fixed velocity. A violated constant, or conflicting
+//! equalities (a file acceleration at a free-fall waypoint other than `-g e3`; snap continuity
+//! contradicting fully fixed segments), is [`Outcome::Infeasible`].
+//!
+//! Snap continuity: the fast path imposes it at every interior knot as soon as one interior
+//! jerk is fixed (see [`crate::minsnap::KnotSystem`]); otherwise it is the natural condition.
 
 use crate::conic::{self, BoxSample, ConeSample, ConicOutcome, ConicProgram};
 use crate::error::{InputError, PlanError};
@@ -58,6 +68,9 @@ struct ConeSpec {
     cos: f64,
 }
 
+/// SI monomial coefficients `[segment][axis]`.
+type Coeffs = Vec<[[f64; 8]; 3]>;
+
 /// Feasibility tolerance of the fast-path check and of constant constraints.
 const TOL: f64 = 1e-9;
 
@@ -87,9 +100,22 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-fn cone_cos(half_angle: f64) -> f64 {
+/// The unit vector along `v` (axes are normalised on reading; be safe for code-built ones).
+fn unit_axis(v: [f64; 3], key: &str) -> Result<[f64; 3], PlanError> {
+    let n = dot(v, v).sqrt();
+    if !(n > 0.0 && n.is_finite()) {
+        return Err(bad(key, "a non-zero finite axis"));
+    }
+    Ok([v[0] / n, v[1] / n, v[2] / n])
+}
+
+/// cos(half_angle), 0 at 90 degrees (a half-space); the format allows (0, pi/2].
+fn cone_cos(half_angle: f64, key: &str) -> Result<f64, PlanError> {
+    if !(half_angle > 0.0 && half_angle <= std::f64::consts::FRAC_PI_2 + 1e-12) {
+        return Err(bad(key, "a half angle in (0, 90] degrees"));
+    }
     let c = half_angle.cos();
-    if c < 1e-12 { 0.0 } else { c }
+    Ok(if c < 1e-12 { 0.0 } else { c })
 }
 
 impl TranslationProgram {
@@ -140,6 +166,7 @@ impl TranslationProgram {
         };
         let mut cones = Vec::new();
         for a in &problem.attitude {
+            let axis = unit_axis(a.axis, "attitude.axis")?;
             let times: Vec<f64> = match a.when {
                 AttitudeWhen::Waypoint(i) => {
                     if i > n {
@@ -162,8 +189,8 @@ impl TranslationProgram {
                 cones.push(ConeSpec {
                     segment,
                     tau,
-                    axis: a.axis,
-                    cos: cone_cos(a.half_angle),
+                    axis,
+                    cos: cone_cos(a.half_angle, "attitude.half_angle_deg")?,
                 });
             }
         }
@@ -172,7 +199,8 @@ impl TranslationProgram {
             if w.waypoint > n {
                 return Err(bad("window.waypoint", "an existing waypoint"));
             }
-            planes.push((w.waypoint, w.narrow_axis));
+            let axis = unit_axis(w.narrow_axis, "window.narrow_axis")?;
+            planes.push((w.waypoint, axis));
             let tw = knots[w.waypoint];
             let s = w.samples.max(1);
             let sf = s as f64;
@@ -185,8 +213,8 @@ impl TranslationProgram {
                 cones.push(ConeSpec {
                     segment,
                     tau,
-                    axis: w.narrow_axis,
-                    cos: cone_cos(w.half_angle),
+                    axis,
+                    cos: cone_cos(w.half_angle, "window.half_angle_deg")?,
                 });
             }
         }
@@ -345,32 +373,39 @@ impl TranslationProgram {
                 None => cones.push(sample),
             }
         }
-        let program = ConicProgram {
+        let mut program = ConicProgram {
             durations: self.durations.clone(),
             gravity: self.gravity,
             knots: eqs,
             velocity_planes: planes,
             boxes: self.boxes.clone(),
             cones,
+            cost_hint: 0.0,
         };
+        // The fast path always runs: it answers equality-only programs, detects conflicting
+        // equalities and gives Clarabel the scale of the cost.
+        let fast = self.fast_path(&program)?;
         if force != Some(Solver::Clarabel) {
-            let Some(coeffs) = self.fast_path(&program)? else {
+            let Some(coeffs) = &fast else {
                 return Ok(Outcome::Infeasible);
             };
             let ok = force == Some(Solver::FastPath)
-                || (program.boxes.iter().all(|b| box_holds(b, &coeffs))
+                || (program.boxes.iter().all(|b| box_holds(b, coeffs))
                     && program
                         .cones
                         .iter()
-                        .all(|c| conic::cone_holds(c, &coeffs, self.gravity, TOL)));
+                        .all(|c| conic::cone_holds(c, coeffs, self.gravity, TOL)));
             if ok {
                 return Ok(Outcome::Solved(self.translation(
-                    &coeffs,
+                    coeffs,
                     postures,
                     Solver::FastPath,
                 )));
             }
         }
+        program.cost_hint = fast.map_or(0.0, |c| {
+            self.translation(&c, postures, Solver::FastPath).cost
+        });
         match conic::solve(&program)? {
             ConicOutcome::Solved(coeffs) => Ok(Outcome::Solved(self.translation(
                 &coeffs,
@@ -382,7 +417,7 @@ impl TranslationProgram {
     }
 
     /// Equality-only optimum by the banded knot system; `None` when the equalities conflict.
-    fn fast_path(&self, p: &ConicProgram) -> Result<Option<Vec<[[f64; 8]; 3]>>, PlanError> {
+    fn fast_path(&self, p: &ConicProgram) -> Result<Option<Coeffs>, PlanError> {
         let n = self.durations.len();
         let mask: Vec<[bool; 4]> = p
             .knots
@@ -396,8 +431,34 @@ impl TranslationProgram {
                 ]
             })
             .collect();
-        let sys = KnotSystem::new(&self.durations, &mask)
-            .ok_or_else(|| PlanError::Solver("singular knot system".into()))?;
+        // Snap continuity is the natural condition at a knot whose jerk is free, but only as
+        // long as no snap equality touches that jerk: a snap row at knot k involves the knot
+        // values of k-1 and k+1. So once some interior jerk is fixed, impose snap continuity
+        // at every interior knot: inside a banded KKT system, or (when that is singular,
+        // e.g. dependent rows) as Schur-complement rows of the plain system.
+        let zeros = vec![[0.0; 4]; n + 1];
+        let mut rows = Vec::new();
+        let need_snap = (1..n).any(|k| mask[k][3]);
+        let kkt = if need_snap {
+            KnotSystem::with_snap_continuity(&self.durations, &mask)
+        } else {
+            None
+        };
+        let sys = match kkt {
+            Some(sys) => sys,
+            None => {
+                let sys = KnotSystem::new(&self.durations, &mask)
+                    .ok_or_else(|| PlanError::Solver("singular knot system".into()))?;
+                if need_snap {
+                    for k in 1..n {
+                        for a in 0..3 {
+                            rows.push(sys.snap_continuity(a, k, &zeros));
+                        }
+                    }
+                }
+                sys
+            }
+        };
         let mut values = [
             vec![[0.0; 4]; n + 1],
             vec![[0.0; 4]; n + 1],
@@ -412,19 +473,6 @@ impl TranslationProgram {
                 }
             }
         }
-        let zeros = vec![[0.0; 4]; n + 1];
-        let mut rows = Vec::new();
-        // Snap continuity is the natural condition at a knot whose jerk is free, but only as
-        // long as no explicit snap row touches that jerk: a row at knot k involves the knot
-        // values of k-1 and k+1. So once some interior jerk is fixed, impose snap continuity
-        // at every interior knot.
-        if (1..n).any(|k| mask[k][3]) {
-            for k in 1..n {
-                for a in 0..3 {
-                    rows.push(sys.snap_continuity(a, k, &zeros));
-                }
-            }
-        }
         for &(k, u) in &p.velocity_planes {
             let terms = (0..3)
                 .filter(|&a| u[a] != 0.0)
@@ -434,7 +482,7 @@ impl TranslationProgram {
         }
         let vals: [&[[f64; 4]]; 3] = [&values[0], &values[1], &values[2]];
         let offs: [&[[f64; 4]]; 3] = [&zeros, &zeros, &zeros];
-        let Ok((kv, _)) = sys.solve_constrained(&vals, &offs, &rows) else {
+        let Ok(kv) = sys.solve_constrained_knots(&vals, &offs, &rows) else {
             return Ok(None);
         };
         let coeffs = (0..n)

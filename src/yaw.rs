@@ -16,6 +16,8 @@
 //!   Then `q_N(b3) (x) q_psi(psi_N) = +-q_S(b3) (x) q_psi(psi_S)` holds as functions of time
 //!   to third order at the switch, so the attitude, body rates and angular accelerations are
 //!   continuous there (checked numerically in the tests).
+// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::charts::{ChartInterval, chart_at};
 use crate::error::PlanError;
@@ -46,7 +48,13 @@ const KNOT_MERGE: f64 = 1e-9;
 /// jump `psi_S - psi_N` of the reset (16).
 pub fn reset_jump(axes: &[ThrustAxis], knots: &[f64], t: f64) -> [f64; 4] {
     let (j, tau) = locate(knots, t);
-    let b3 = axes[j].b3_jet::<4>(tau);
+    let mut b3 = axes[j].b3_jet::<4>(tau);
+    // Branch: atan2 jumps by 2 pi where a = 0 and b < 0 (e.g. every planar flip in the y-z
+    // plane). A rounding-level |a| is treated as +0 so that the branch (and with it the
+    // yaw after the switch) does not depend on the sign of rounding noise.
+    if b3[0].c[0].abs() <= 1e-12 * b3[1].c[0].abs() {
+        b3[0].c[0] = 0.0;
+    }
     let d: Jet<4> = b3[0].atan2(b3[1]).scale(2.0);
     d.derivatives()
 }
@@ -72,47 +80,85 @@ pub fn reset_offsets(
 /// knot-derivative system degrades like (piece / segment)^-7). See [`yaw_pass`].
 pub const NEAR_KNOT_FRACTION: f64 = 0.05;
 
-/// Largest |c| at a waypoint for a chart switch to be moved onto it (both charts are regular
-/// well inside |c| < 1).
+/// A yaw knot: time, waypoint index if any, chart switch `(from, to)` if any.
+type YawKnot = (f64, Option<usize>, Option<(Chart, Chart)>);
+
+/// Yaw pieces shorter than this are not solved, s.
+pub const MIN_PIECE: f64 = 1e-6;
+
+/// Largest |c| at a waypoint for a chart switch to be moved onto it, and for the old chart
+/// to be kept to the end (both charts are regular well inside |c| < 1); raised to
+/// `(1 + alpha)/2` for a hysteresis alpha above 0.9.
 const SNAP_MAX_ABS_C: f64 = 0.95;
 
 /// Runs the yaw pass. `knots` are the waypoint instants, `charts` the chart intervals and
 /// `axes` the segments' thrust axes.
 ///
-/// Near-knot rule: when a chart switch lies within [`NEAR_KNOT_FRACTION`] of the adjacent
-/// segment durations from an interior waypoint knot (and not on it),
-/// - a waypoint without a yaw value is not made a yaw knot (the yaw is one polynomial across
-///   it; the chart switch stays exactly on the guard);
-/// - a waypoint with a yaw value keeps its knot and the chart switch is moved onto it
-///   (`charts` is updated; the guard value is then missed by about `|c'|` times the shift),
-///   provided `|c| <= 0.95` there; otherwise the short piece is kept.
+/// Near-knot rules (a chart switch close to a waypoint knot would make a short yaw piece: the
+/// knot-derivative system degrades like `(piece / neighbour)^-7`). "Close" to an interior
+/// waypoint means within `min(0.05 max(T_l, T_r), 0.5 min(T_l, T_r))` of it (`T_l`, `T_r` the
+/// adjacent segment durations, 0.05 = [`NEAR_KNOT_FRACTION`]); close to the end, within 5 % of
+/// the last segment.
+/// - Close to the end time: the last chart switch is dropped (the old chart kept to the end)
+///   when the old chart stays regular there (`c > -0.95` for N, `c < 0.95` for S on 33
+///   instants of the remainder).
+/// - Close to an interior waypoint without a yaw value: the waypoint is not made a yaw knot
+///   (the yaw is one polynomial across it; the chart switch stays exactly on the guard).
+/// - Close to an interior waypoint with a yaw value that is not a posture switch: the chart
+///   switch is moved onto the waypoint (`charts` is updated; the guard value is then missed by
+///   about `|c'|` times the shift), provided `|c| <= 0.95` there.
+/// - Otherwise the short piece is kept; pieces shorter than [`MIN_PIECE`] are a
+///   [`PlanError::Flatness`].
 ///
 /// The knot-derivative solve is [`KnotSystem`]; when it reports a singular system (its pivot
 /// test rejects strongly disparate piece durations) a dense, Jacobi-scaled, fully pivoted
-/// solve of the same program is used instead.
+/// solve of the same program is used instead ([`dense_knot_solve`]).
 pub fn yaw_pass(
     problem: &Problem,
     knots: &[f64],
-    charts: &mut [ChartInterval],
+    charts: &mut Vec<ChartInterval>,
     axes: &[ThrustAxis],
 ) -> Result<Vec<YawPiece>, PlanError> {
     let nk = knots.len();
+    let end = knots[nk - 1];
+    let c_at = |t: f64| crate::charts::vertical_component(axes, knots, t);
+    // Both charts are regular well inside |c| < 1.
+    let c_max = SNAP_MAX_ABS_C.max(0.5 * (1.0 + problem.chart_hysteresis));
+    // End rule.
+    if charts.len() >= 2 {
+        let last = charts.len() - 1;
+        let t = charts[last].start;
+        if end - t < NEAR_KNOT_FRACTION * (end - knots[nk - 2]) {
+            let old = charts[last - 1].chart;
+            let regular = (0..=32).all(|i| {
+                let c = c_at(t + (end - t) * i as f64 / 32.0);
+                match old {
+                    Chart::N => c > -c_max,
+                    Chart::S => c < c_max,
+                }
+            });
+            if regular {
+                charts.pop();
+                charts[last - 1].end = end;
+            }
+        }
+    }
+    // Interior waypoint rules.
     let mut keep_wp = vec![true; nk];
     for s in 1..charts.len() {
         let t = charts[s].start;
         for i in 1..nk.saturating_sub(1) {
             let tw = knots[i];
-            let reach = NEAR_KNOT_FRACTION * (tw - knots[i - 1]).min(knots[i + 1] - tw);
-            let d = (t - tw).abs();
-            if d <= KNOT_MERGE || d >= reach {
+            let (tl, tr) = (tw - knots[i - 1], knots[i + 1] - tw);
+            let reach = (NEAR_KNOT_FRACTION * tl.max(tr)).min(0.5 * tl.min(tr));
+            if (t - tw).abs() >= reach {
                 continue;
             }
             if problem.waypoints[i].yaw.is_none() {
                 keep_wp[i] = false;
-            } else {
-                let c = crate::charts::vertical_component(axes, knots, tw);
+            } else if !axes[i].start_switch {
                 let inside = charts[s - 1].start < tw && tw < charts[s].end;
-                if c.abs() <= SNAP_MAX_ABS_C && inside {
+                if c_at(tw).abs() <= c_max && inside {
                     charts[s - 1].end = tw;
                     charts[s].start = tw;
                 }
@@ -120,7 +166,7 @@ pub fn yaw_pass(
         }
     }
     // Yaw knots: (time, waypoint index if any, chart switch (from, to) if any).
-    let mut yk: Vec<(f64, Option<usize>, Option<(Chart, Chart)>)> = knots
+    let mut yk: Vec<YawKnot> = knots
         .iter()
         .enumerate()
         .filter(|(i, _)| keep_wp[*i])
@@ -137,9 +183,10 @@ pub fn yaw_pass(
     yk.sort_by(|a, b| a.0.total_cmp(&b.0));
     let n = yk.len();
     let durations: Vec<f64> = yk.windows(2).map(|w| w[1].0 - w[0].0).collect();
-    if let Some(d) = durations.iter().find(|&&d| !(d > 0.0)) {
+    if let Some(k) = durations.iter().position(|&d| !(d >= MIN_PIECE)) {
         return Err(PlanError::Flatness(format!(
-            "yaw pass: a yaw piece of duration {d:e} s"
+            "yaw pass: a yaw piece of {:.3e} s at t = {:.6} s (a chart switch too close to a waypoint with a yaw value)",
+            durations[k], yk[k].0
         )));
     }
     let mut fixed = vec![[false; 4]; n];
@@ -149,13 +196,11 @@ pub fn yaw_pass(
         if let Some((from, to)) = sw {
             offsets[k] = reset_offsets(axes, knots, t, from, to);
         }
-        if let Some(i) = wp {
-            if let Some(psi) = problem.waypoints[i].yaw {
-                // Given in the chart active at the waypoint (the new chart at a switch);
-                // KnotSystem values are left-side values: left = right - offset.
-                fixed[k][0] = true;
-                values[k][0] = psi - offsets[k][0];
-            }
+        if let Some(psi) = wp.and_then(|i| problem.waypoints[i].yaw) {
+            // Given in the chart active at the waypoint (the new chart at a switch);
+            // KnotSystem values are left-side values: left = right - offset.
+            fixed[k][0] = true;
+            values[k][0] = psi - offsets[k][0];
         }
     }
     // First knot: psi(0) (waypoint yaw or 0), derivatives 1..3 zero; no jump at t = 0.
@@ -330,7 +375,9 @@ pub fn yaw_jet<const N: usize>(pieces: &[YawPiece], t: f64) -> (Jet<N>, Chart) {
 mod tests {
     use super::*;
 
-    fn case(durations: &[f64]) -> (Vec<[bool; 4]>, Vec<[f64; 4]>, Vec<[f64; 4]>) {
+    type Case = (Vec<[bool; 4]>, Vec<[f64; 4]>, Vec<[f64; 4]>);
+
+    fn case(durations: &[f64]) -> Case {
         let n = durations.len() + 1;
         let mut fixed = vec![[false; 4]; n];
         fixed[0] = [true; 4];
@@ -342,6 +389,63 @@ mod tests {
         let mut offsets = vec![[0.0; 4]; n];
         offsets[2] = [0.5, -0.3, 0.2, 0.1];
         (fixed, values, offsets)
+    }
+
+    /// The reset on derivatives 0..3 makes the attitude jets of both charts agree to third
+    /// order (up to the quaternion sign) for random smooth b3(t) and psi_N(t).
+    #[test]
+    fn reset_on_jets_makes_the_attitude_agree_to_third_order() {
+        use crate::jet::{Jet, Vec3J};
+        use crate::state::attitude;
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let mut ran = 0;
+        for _ in 0..100 {
+            let v: Vec3J<4> = std::array::from_fn(|_| Jet {
+                c: [rnd(), rnd(), rnd(), rnd()],
+            });
+            let n = crate::jet::norm(&v);
+            if n.c[0] < 0.2 || (v[2].c[0] / n.c[0]).abs() > 0.9 {
+                continue;
+            }
+            ran += 1;
+            let b3: Vec3J<4> = [v[0] / n, v[1] / n, v[2] / n];
+            let psi_n = Jet {
+                c: [3.0 * rnd(), rnd(), rnd(), rnd()],
+            };
+            let d = b3[0].atan2(b3[1]).scale(2.0);
+            let qn = attitude(&b3, psi_n, Chart::N);
+            let qs = attitude(&b3, psi_n + d, Chart::S);
+            let sign = if (0..4).map(|i| qn[i].c[0] * qs[i].c[0]).sum::<f64>() < 0.0 {
+                -1.0
+            } else {
+                1.0
+            };
+            for i in 0..4 {
+                for k in 0..4 {
+                    assert!(
+                        (qn[i].c[k] - sign * qs[i].c[k]).abs() < 1e-10,
+                        "component {i} order {k}"
+                    );
+                }
+            }
+            // without the derivative offsets (value only) the first derivative differs
+            let mut d0 = Jet::<4>::constant(d.c[0]);
+            d0.c[1] = 0.0;
+            let qs0 = attitude(&b3, psi_n + d0, Chart::S);
+            let diff: f64 = (0..4)
+                .map(|i| (qn[i].c[1] - sign * qs0[i].c[1]).abs())
+                .sum();
+            if d.c[1].abs() > 1e-3 {
+                assert!(diff > 1e-6);
+            }
+        }
+        assert!(ran > 40, "{ran}");
     }
 
     #[test]
