@@ -364,12 +364,14 @@ fn exp3_passes_the_window_knife_edge_and_arrives_inverted() {
 }
 
 #[test]
-#[ignore = "planner issue, reported: the conic solver ends 'almost solved' on +-+- and --+-, which aborts the whole search"]
-fn exp3_window_search_solves() {
+fn exp3_window_search_finds_the_papers_sequence() {
     let p = shipped("exp3-window-search");
-    let plan = plan_with(&p, None);
+    let (plan, _) = search_both(&p);
     assert_eq!(plan.status, Status::Optimal, "{}", plan.message);
-    assert_eq!(plan.postures().unwrap().last(), Some(&M));
+    assert_eq!(plan.postures().unwrap(), &[P, P, M, M]);
+    let fixed = plan_with(&shipped("exp3-window"), None);
+    let (c, cf) = (plan.cost().unwrap(), fixed.cost().unwrap());
+    assert!((c - cf).abs() <= 1e-9 * cf, "{c} vs {cf}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -578,7 +580,7 @@ fn gallery_long_tour_beats_the_obvious_sequence() {
 }
 
 #[test]
-#[ignore = "exhaustive enumeration of 1471 sequences: about 15 s in a debug build"]
+#[ignore = "exhaustive enumeration of 1471 sequences: about 7 s in a debug build"]
 fn gallery_long_tour_agrees_with_exhaustive() {
     search_both(&shipped("gallery-long-tour"));
 }
@@ -587,7 +589,7 @@ fn gallery_long_tour_agrees_with_exhaustive() {
 /// accept a trajectory whose thrust crosses zero there, away from a posture switch (b3 flips
 /// by 180 degrees between two check-grid samples).
 #[test]
-#[ignore = "planner issue, reported: - - - - on gallery-window-either-side puts F = 0 at a cone instant, and the flyability check passes it (the SE(3) simulation shows a 180 deg attitude error)"]
+#[ignore = "planner issue, reported: - - - - on gallery-window-either-side puts F = 0 at a cone instant, and the flyability check passes it (the SE(3) simulation shows a 180 deg attitude error); gallery-window-other-side with start = + returns its mirror image"]
 fn a_zero_thrust_crossing_off_a_switch_is_not_flyable() {
     let p = shipped("gallery-window-either-side");
     let plan = fixed(&p, &seq("----"));
