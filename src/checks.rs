@@ -1,8 +1,9 @@
 //! Flyability and sanity checks of a hybrid trajectory.
 //!
 //! Definitions (output format `checks`):
-//! - the grid is `i / 1000 s` for `i = 0..floor(end * 1000)`, plus the end time and every
-//!   waypoint knot (so the free-fall switch instants are always included);
+//! - the grid is `i / 1000 s` for `i = 0..floor(end * 1000)`, plus the end time, every
+//!   waypoint knot (so the free-fall switch instants are always included), and the instants
+//!   where `|F|` has a local minimum inside a segment ([`thrust_minima`]);
 //! - `max_abs_rotor_speed` = max over the grid and the four rotors of `|s_i|`;
 //! - `flyable` = `max_abs_rotor_speed <= vehicle.max_rotor_speed`;
 //! - `max_body_rate` = max over the grid of `|w|` (body frame);
@@ -40,13 +41,77 @@ pub const CHECK_RATE_HZ: f64 = 1000.0;
 /// `min_thrust_norm_off_switch`, s.
 pub const SWITCH_EXCLUSION: f64 = 0.05;
 
-/// The check grid: 1 kHz samples, the end time and the waypoint knots, sorted.
+/// The check grid: 1 kHz samples, the end time, the waypoint knots, and the instants where
+/// the thrust vector comes closest to zero inside a segment ([`thrust_minima`]), sorted.
 pub fn check_grid(traj: &HybridTrajectory) -> Vec<f64> {
     let mut t = sample_times(traj.end_time(), CHECK_RATE_HZ);
     t.extend(traj.knots.iter().copied());
+    for j in 0..traj.segments.len() {
+        let start = traj.knots[j];
+        t.extend(
+            thrust_minima(&traj.thrust_axis(j))
+                .into_iter()
+                .map(|tau| start + tau),
+        );
+    }
     t.sort_by(|a, b| a.total_cmp(b));
     t.dedup();
     t
+}
+
+/// Local times, inside the segment, of the local minima of `|G|` (`F = D G`, eq. 5 with the
+/// free-fall roots factored out) and a few instants around each.
+///
+/// Where `F` passes near zero away from a posture switch, `b3 = eta F/|F|` turns fast: the
+/// body rate is about `|G'|/|G|` there and peaks in a window of width about `|G|/|G'|`,
+/// which a fixed grid can miss entirely (at an exact zero `b3` even flips by 180 degrees).
+/// Adding these instants makes the rotor-speed check see the peak; at an exact zero the
+/// state is not finite and the trajectory is not flyable.
+pub fn thrust_minima(axis: &ThrustAxis) -> Vec<f64> {
+    let n = axis.len;
+    // |G|^2 as a polynomial, then its critical points.
+    let mut g2 = vec![0.0; 2 * n - 1];
+    for g in &axis.g {
+        for a in 0..n {
+            for b in 0..n {
+                g2[a + b] += g[a] * g[b];
+            }
+        }
+    }
+    let dg2: Vec<f64> = (1..g2.len()).map(|i| g2[i] * i as f64).collect();
+    let norm = |tau: f64| {
+        let g = axis.g_at(tau);
+        (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()
+    };
+    let mut out = Vec::new();
+    for tc in crate::charts::real_roots(&dg2, 0.0, axis.duration) {
+        if tc <= 0.0 || tc >= axis.duration {
+            continue;
+        }
+        let (here, h0) = (norm(tc), 1e-6 * axis.duration);
+        if !(here < norm((tc - h0).max(0.0)) || here < norm((tc + h0).min(axis.duration))) {
+            continue; // a maximum or a plateau
+        }
+        // |G'| at the minimum, by the polynomial derivative.
+        let dg: [f64; 3] = std::array::from_fn(|i| {
+            (1..n)
+                .rev()
+                .fold(0.0, |acc, k| acc * tc + axis.g[i][k] * k as f64)
+        });
+        let slope = (dg[0] * dg[0] + dg[1] * dg[1] + dg[2] * dg[2]).sqrt();
+        let h = if slope > 0.0 {
+            (here / slope).clamp(1e-7, 1e-3)
+        } else {
+            1e-3
+        };
+        for k in [-2.0, -1.0, 0.0, 1.0, 2.0] {
+            let tau = tc + k * h;
+            if tau > 0.0 && tau < axis.duration {
+                out.push(tau);
+            }
+        }
+    }
+    out
 }
 
 /// Evaluates the checks of `traj` on [`check_grid`].

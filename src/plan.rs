@@ -162,24 +162,18 @@ pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, 
                 .and_then(|program| search::search(problem, &program, rules, &sopts));
             match result {
                 Ok(r) => {
+                    let message = r.message();
+                    let status = match r.status {
+                        SearchStatus::Optimal => Status::Optimal,
+                        SearchStatus::Infeasible => Status::Infeasible,
+                        SearchStatus::NotFlyable => Status::NotFlyable,
+                        SearchStatus::LimitReached { .. } if r.best.is_some() => {
+                            Status::LimitReached
+                        }
+                        SearchStatus::LimitReached { .. } => Status::Error,
+                    };
                     plan.stats = r.stats;
                     plan.found = r.best;
-                    let (status, message) = match r.status {
-                        SearchStatus::Optimal => (Status::Optimal, String::new()),
-                        SearchStatus::Infeasible => (
-                            Status::Infeasible,
-                            "no allowed posture sequence admits a trajectory meeting the constraints".into(),
-                        ),
-                        SearchStatus::NotFlyable => (
-                            Status::NotFlyable,
-                            "feasible posture sequences exist but none keeps the rotor speeds within max_rotor_speed"
-                                .into(),
-                        ),
-                        SearchStatus::LimitReached { gap } => (
-                            if plan.found.is_some() { Status::LimitReached } else { Status::Error },
-                            format!("search limit reached: best flyable sequence found is within {gap:.6e} of the proven lower bound (optimality not proven)"),
-                        ),
-                    };
                     plan.status = status;
                     plan.message = message;
                 }

@@ -580,7 +580,6 @@ fn gallery_long_tour_beats_the_obvious_sequence() {
 }
 
 #[test]
-#[ignore = "exhaustive enumeration of 1471 sequences: about 7 s in a debug build"]
 fn gallery_long_tour_agrees_with_exhaustive() {
     search_both(&shipped("gallery-long-tour"));
 }
@@ -589,7 +588,6 @@ fn gallery_long_tour_agrees_with_exhaustive() {
 /// accept a trajectory whose thrust crosses zero there, away from a posture switch (b3 flips
 /// by 180 degrees between two check-grid samples).
 #[test]
-#[ignore = "planner issue, reported: - - - - on gallery-window-either-side puts F = 0 at a cone instant, and the flyability check passes it (the SE(3) simulation shows a 180 deg attitude error); gallery-window-other-side with start = + returns its mirror image"]
 fn a_zero_thrust_crossing_off_a_switch_is_not_flyable() {
     let p = shipped("gallery-window-either-side");
     let plan = fixed(&p, &seq("----"));

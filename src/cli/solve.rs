@@ -78,7 +78,7 @@ pub fn summary_line(plan: &Plan) -> String {
         .unwrap_or_else(|| "-".into());
     let s = &plan.stats;
     let mut line = format!(
-        "{}: {} postures {} cost {} ({} {} sequences, {} nodes, {} qp solves, {} pruned, {} infeasible, {} rejected) {:.3} s",
+        "{}: {} postures {} cost {} ({} {} sequences, {} nodes, {} qp solves, {} pruned, {} infeasible, {} rejected, {} failed) {:.3} s",
         plan.problem,
         plan.status.name(),
         postures,
@@ -90,6 +90,7 @@ pub fn summary_line(plan: &Plan) -> String {
         s.pruned,
         s.infeasible,
         s.rejected,
+        s.failed,
         s.seconds
     );
     if !plan.message.is_empty() {
