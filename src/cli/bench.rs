@@ -4,7 +4,7 @@
 use super::batch::collect;
 use super::{Failure, io};
 use flipsnap::mode::{Posture, sequence_string};
-use flipsnap::plan::{self, Plan, PlanOptions, Status};
+use flipsnap::plan::{self, Plan, PlanOptions};
 use flipsnap::problem::{Modes, Problem, SearchMethod, SequenceRules};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -62,8 +62,10 @@ pub fn compare(problem: &Problem, repeats: u32, threads: usize) -> Result<Vec<Ru
     let mut fixed: Vec<Vec<Posture>> = Vec::new();
     let rules = match &problem.modes {
         Modes::Fixed(p) => {
+            // The search keeps the fixed sequence's boundary postures (e.g. an inverted
+            // arrival), so that it answers the same question the hand-picked sequence does.
             fixed.push(p.clone());
-            SequenceRules::default()
+            SequenceRules { start: p.first().copied(), end: p.last().copied(), max_switches: None }
         }
         Modes::Search { rules, .. } => rules.clone(),
     };
@@ -135,12 +137,11 @@ pub fn markdown(name: &str, runs: &[Run]) -> String {
             .unwrap_or_else(|| "-".into());
         let same = match reference {
             Some(e) if r.label != "exhaustive" => {
-                if same_optimum(p, e) {
-                    "yes"
-                } else if p.status == Status::Optimal && e.status == Status::Optimal {
-                    "no (costlier)"
-                } else {
-                    "no"
+                match (p.cost(), e.cost()) {
+                    _ if same_optimum(p, e) => "yes",
+                    (Some(c), Some(best)) if c > best => "no (costlier)",
+                    (Some(_), Some(_)) => "no (cheaper, but outside the search rules)",
+                    _ => "no",
                 }
             }
             _ => "(reference)",
