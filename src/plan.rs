@@ -97,6 +97,34 @@ impl Plan {
 ///
 /// Invalid problems (and a search override on fixed postures) are `Err`; infeasible,
 /// not-flyable and numerically failed problems are a [`Plan`] with that [`Status`].
+///
+/// # Example: automatic mode assignment for a problem built in code
+///
+/// ```
+/// use flipsnap::plan::{plan, PlanOptions, Status};
+/// use flipsnap::problem::{Modes, Problem, SearchMethod, SequenceRules, Timing, Waypoint};
+/// use flipsnap::Posture;
+///
+/// // Climb and arrive in an inverted hover: the planner picks where to flip.
+/// let waypoints = vec![
+///     Waypoint::at([0.0, 0.0, 0.0]),
+///     Waypoint::at([0.0, 1.5, 1.0]),
+///     Waypoint::at([0.0, 3.0, 1.5]),
+///     Waypoint::at([0.0, 4.5, 1.0]),
+/// ];
+/// let mut problem = Problem::new("inverted-arrival", waypoints, Timing::NominalSpeed(1.5));
+/// let rules = SequenceRules { start: Some(Posture::Plus), end: Some(Posture::Minus), max_switches: None };
+/// problem.modes = Modes::Search { method: SearchMethod::BranchAndBound, rules };
+///
+/// let result = plan(&problem, &PlanOptions::default()).expect("a valid problem");
+/// assert_eq!(result.status, Status::Optimal);
+/// let postures = result.postures().unwrap();
+/// assert_eq!((postures[0], postures[2]), (Posture::Plus, Posture::Minus));
+/// assert!(result.found.as_ref().unwrap().checks.flyable);
+/// // The search record: the rules allow two sequences, `++-` and `+--`.
+/// assert_eq!(result.stats.sequences, 2);
+/// assert_eq!(result.stats.lower_bound, result.cost());
+/// ```
 pub fn plan(problem: &Problem, options: &PlanOptions) -> Result<Plan, InputError> {
     problem.validate("<memory>")?;
     plan_validated(problem, options)

@@ -65,7 +65,11 @@ pub fn compare(problem: &Problem, repeats: u32, threads: usize) -> Result<Vec<Ru
             // The search keeps the fixed sequence's boundary postures (e.g. an inverted
             // arrival), so that it answers the same question the hand-picked sequence does.
             fixed.push(p.clone());
-            SequenceRules { start: p.first().copied(), end: p.last().copied(), max_switches: None }
+            SequenceRules {
+                start: p.first().copied(),
+                end: p.last().copied(),
+                max_switches: None,
+            }
         }
         Modes::Search { rules, .. } => rules.clone(),
     };
@@ -136,14 +140,12 @@ pub fn markdown(name: &str, runs: &[Run]) -> String {
             .map(sequence_string)
             .unwrap_or_else(|| "-".into());
         let same = match reference {
-            Some(e) if r.label != "exhaustive" => {
-                match (p.cost(), e.cost()) {
-                    _ if same_optimum(p, e) => "yes",
-                    (Some(c), Some(best)) if c > best => "no (costlier)",
-                    (Some(_), Some(_)) => "no (cheaper, but outside the search rules)",
-                    _ => "no",
-                }
-            }
+            Some(e) if r.label != "exhaustive" => match (p.cost(), e.cost()) {
+                _ if same_optimum(p, e) => "yes",
+                (Some(c), Some(best)) if c > best => "no (costlier)",
+                (Some(_), Some(_)) => "no (cheaper, but outside the search rules)",
+                _ => "no",
+            },
             _ => "(reference)",
         };
         s.push_str(&format!(
