@@ -20,6 +20,10 @@ use std::sync::OnceLock;
 type M4 = [[f64; 4]; 4];
 type M8 = [[f64; 8]; 8];
 
+/// Relative pivot tolerance of the block Cholesky factorisation (pivot over the unknown's
+/// own diagonal entry).
+const PIVOT_TOL: f64 = 1e-15;
+
 struct Basis {
     /// Monomial coefficients on [0,1] from [a0..a3, b0..b3].
     minv: M8,
@@ -284,14 +288,18 @@ fn segment_hessians(tau: &[f64]) -> Vec<M8> {
         .collect()
 }
 
-fn chol4(a: &M4, scale: f64) -> Option<M4> {
+/// Cholesky factor of `a` (the Schur-updated diagonal block). The pivot test is relative to
+/// `diag`, the diagonal of the unreduced block: the pivot of unknown `j` over its own
+/// diagonal entry does not change when the unknowns are rescaled, so durations of very
+/// different lengths (short segments next to long ones) do not trip it.
+fn chol4(a: &M4, diag: [f64; 4]) -> Option<M4> {
     let mut l = [[0.0; 4]; 4];
     for j in 0..4 {
         let mut s = a[j][j];
         for k in 0..j {
             s -= l[j][k] * l[j][k];
         }
-        if !(s > 1e-12 * scale) {
+        if !(s > PIVOT_TOL * diag[j]) {
             return None;
         }
         let d = s.sqrt();
@@ -590,6 +598,7 @@ impl KnotSystem {
                     };
                 }
             }
+            let diag = [m[0][0], m[1][1], m[2][2], m[3][3]];
             if let Some(wp) = prev_w {
                 for i in 0..4 {
                     for j in 0..4 {
@@ -597,7 +606,7 @@ impl KnotSystem {
                     }
                 }
             }
-            let lk = chol4(&m, scale)?;
+            let lk = chol4(&m, diag)?;
             if k < n {
                 // masked B_k = H_k[start, end] with fixed rows (knot k) / cols (knot k+1) zeroed.
                 let fn1 = self.fixed[k + 1];

@@ -978,3 +978,191 @@ fn bad_programs_are_errors_not_panics() {
             .is_err()
     );
 }
+
+/// Dense reference for an equality-only problem (test-side, independent of the knot
+/// system): per axis, the variables are the monomial coefficients of `p_j(s) = x(T_j s)` on
+/// `s in [0, 1]` scaled by `T_j^-3.5` (`r_j`), so that the snap cost of every segment is the
+/// same form `r_j^T Q r_j`; the rows (waypoints, fixed derivatives, free fall at a posture
+/// change, continuity of orders 1..4) are scaled to unit maximum. One KKT system per axis,
+/// full-pivoting LU. Returns the cost J.
+fn dense_reference_cost(p: &Problem, post: &[Posture]) -> f64 {
+    let n = p.segment_count();
+    let dur = p.durations();
+    let fall = |i: usize, d: usize| -> f64 { ((i - d + 1)..=i).map(|x| x as f64).product() };
+    let nv = 8 * n;
+    let mut total = 0.0;
+    for axis in 0..3 {
+        // x^(d) at s on segment j: T_j^(3.5 - d) sum_i r_i fall(i, d) s^(i - d)
+        let drow = |j: usize, d: usize, s: f64| -> Vec<(usize, f64)> {
+            let f = dur[j].powf(3.5 - d as f64);
+            (d..8)
+                .map(|i| (8 * j + i, f * fall(i, d) * s.powi((i - d) as i32)))
+                .collect()
+        };
+        let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+        for k in 0..=n {
+            let w = &p.waypoints[k];
+            let hover = k == 0 || k == n;
+            let mut fixed: [Option<f64>; 4] = [
+                Some(w.position[axis]),
+                w.velocity.map(|v| v[axis]),
+                w.acceleration.map(|v| v[axis]),
+                w.jerk.map(|v| v[axis]),
+            ];
+            if hover {
+                for f in fixed.iter_mut().skip(1) {
+                    f.get_or_insert(0.0);
+                }
+            } else if post[k - 1] != post[k] {
+                fixed[2] = Some(if axis == 2 { -p.gravity } else { 0.0 });
+            }
+            let (j, s) = if k < n { (k, 0.0) } else { (n - 1, 1.0) };
+            for (d, f) in fixed.iter().enumerate() {
+                if let Some(v) = f {
+                    rows.push((drow(j, d, s), *v));
+                }
+            }
+            if k > 0 && k < n {
+                rows.push((drow(k - 1, 0, 1.0), w.position[axis]));
+                for d in 1..=4 {
+                    let mut r = drow(k - 1, d, 1.0);
+                    r.extend(drow(k, d, 0.0).into_iter().map(|(v, c)| (v, -c)));
+                    rows.push((r, 0.0));
+                }
+            }
+        }
+        let m = rows.len();
+        let mut kkt = DMatrix::<f64>::zeros(nv + m, nv + m);
+        let mut b = DVector::<f64>::zeros(nv + m);
+        for j in 0..n {
+            for i in 4..8 {
+                for k in 4..8 {
+                    kkt[(8 * j + i, 8 * j + k)] =
+                        2.0 * fall(i, 4) * fall(k, 4) / (i + k - 7) as f64;
+                }
+            }
+        }
+        for (r, (row, rhs)) in rows.iter().enumerate() {
+            let sc = row.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
+            for &(v, c) in row {
+                kkt[(nv + r, v)] += c / sc;
+                kkt[(v, nv + r)] += c / sc;
+            }
+            b[nv + r] = rhs / sc;
+        }
+        let x = kkt.full_piv_lu().solve(&b).expect("reference KKT solvable");
+        for j in 0..n {
+            for i in 4..8 {
+                for k in 4..8 {
+                    total += x[8 * j + i] * x[8 * j + k] * fall(i, 4) * fall(k, 4)
+                        / (i + k - 7) as f64;
+                }
+            }
+        }
+    }
+    total
+}
+
+/// Durations differing by up to 1e3 (each 10^U(-3, 0) s, waypoints a velocity of a few m/s
+/// times the duration apart): the fast path agrees with the dense reference and with
+/// Clarabel (where Clarabel solves).
+#[test]
+fn uneven_durations_match_dense_reference_and_clarabel() {
+    let mut rng = Rng(0x5eed_0f_d07a);
+    let mut clarabel_compared = 0;
+    let mut max_ratio = 1.0f64;
+    for case in 0..60 {
+        let n = 2 + case % 5;
+        let mut d: Vec<f64> = (0..n).map(|_| 10f64.powf(rng.range(-3.0, 0.0))).collect();
+        // make sure the extreme ratios occur
+        if case % 3 == 0 {
+            d[case % n] = 1e-3;
+            d[(case + 1) % n] = 1.0;
+        }
+        max_ratio = max_ratio.max(
+            d.iter().cloned().fold(0.0, f64::max) / d.iter().cloned().fold(f64::MAX, f64::min),
+        );
+        let mut pos = [0.0; 3];
+        let mut wps = vec![Waypoint::at(pos)];
+        for &t in &d {
+            let v = rng.vec3(3.0);
+            for a in 0..3 {
+                pos[a] += v[a] * t;
+            }
+            wps.push(Waypoint::at(pos));
+        }
+        for w in wps.iter_mut().take(n).skip(1) {
+            if rng.next() < 0.3 {
+                w.velocity = Some(rng.vec3(2.0));
+            }
+            if rng.next() < 0.2 {
+                w.jerk = Some(rng.vec3(5.0));
+            }
+        }
+        let p = Problem::new("uneven", wps, Timing::Durations(d.clone()));
+        let prog = TranslationProgram::new(&p).unwrap();
+        let post = random_postures(&mut rng, &p);
+        let a = solved(prog.solve_fixed(&post).unwrap());
+        assert_eq!(a.solver, Solver::FastPath, "case {case}");
+        let reference = dense_reference_cost(&p, &post);
+        assert!(
+            rel(a.cost, reference) < 1e-8,
+            "case {case} {d:?}: fast {} vs dense {reference}",
+            a.cost
+        );
+        // Clarabel where it solves (it is the independent formulation of the program).
+        if let Ok(Outcome::Solved(b)) = prog.solve_with(&some(&post), Solver::Clarabel) {
+            clarabel_compared += 1;
+            assert!(
+                rel(a.cost, b.cost) < 1e-6,
+                "case {case} {d:?}: fast {} vs Clarabel {}",
+                a.cost,
+                b.cost
+            );
+        }
+        // The segments join: positions at the waypoints, C^3 at the knots.
+        for (j, s) in a.segments.iter().enumerate() {
+            for ax in 0..3 {
+                let x0 = eval_derivative(&s.coeffs[ax], 0, 0.0);
+                let x1 = eval_derivative(&s.coeffs[ax], 0, s.duration);
+                // rounding of the monomial sum at tau = T
+                let mag: f64 = (0..8)
+                    .map(|i| (s.coeffs[ax][i] * s.duration.powi(i as i32)).abs())
+                    .sum();
+                assert!((x0 - p.waypoints[j].position[ax]).abs() < 1e-9);
+                assert!(
+                    (x1 - p.waypoints[j + 1].position[ax]).abs() < 1e-12 * mag + 1e-9,
+                    "case {case} segment {j}: {x1} vs {} ({mag})",
+                    p.waypoints[j + 1].position[ax]
+                );
+            }
+        }
+    }
+    assert!(max_ratio > 999.0);
+    assert!(clarabel_compared >= 30, "Clarabel solved {clarabel_compared}");
+}
+
+/// The reported case: durations [1, 0.03, 1] (and 0.003, 0.001) gave "singular knot system".
+#[test]
+fn short_segment_between_long_ones_solves() {
+    for short in [0.03, 0.003, 0.001] {
+        let wps = vec![
+            Waypoint::at([0.0, 0.0, 0.0]),
+            Waypoint::at([1.0, 0.0, 0.5]),
+            Waypoint::at([1.0 + short, 0.0, 0.5 + 0.02 * short / 0.03]),
+            Waypoint::at([2.0, 0.0, 0.0]),
+        ];
+        let p = Problem::new("short", wps, Timing::Durations(vec![1.0, short, 1.0]));
+        let prog = TranslationProgram::new(&p).unwrap();
+        let a = solved(prog.solve_fixed(&[Plus; 3]).unwrap());
+        assert_eq!(a.solver, Solver::FastPath);
+        let reference = dense_reference_cost(&p, &[Plus; 3]);
+        assert!(
+            rel(a.cost, reference) < 1e-8,
+            "{short}: {} vs {reference}",
+            a.cost
+        );
+        let b = solved(prog.solve_with(&some(&[Plus; 3]), Solver::Clarabel).unwrap());
+        assert!(rel(a.cost, b.cost) < 1e-6, "{short}: {} vs {}", a.cost, b.cost);
+    }
+}
