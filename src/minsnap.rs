@@ -85,18 +85,24 @@ fn basis() -> &'static Basis {
 /// Monomial coefficients (SI, local time) of the degree-7 polynomial on `[0, duration]` with
 /// derivatives `d0` (orders 0..3) at tau = 0 and `d1` at tau = duration.
 pub fn hermite_segment(d0: [f64; 4], d1: [f64; 4], duration: f64) -> [f64; 8] {
+    // In normalised time, [a; b] = [a; Phi a] + [0; e] (e the cubic-Taylor defect): the
+    // first part is the cubic with Taylor coefficients a_d / d!, the second has monomial
+    // coefficients M^-1 [0; e]. On a short segment the coefficients of orders 4..7 are small
+    // differences of the end values; through `e` they keep their relative accuracy.
+    const INV_FACT: [f64; 4] = [1.0, 1.0, 0.5, 1.0 / 6.0];
     let b = basis();
     let t = duration;
     let tp = [1.0, t, t * t, t * t * t];
-    let mut rhs = [0.0; 8];
-    for d in 0..4 {
-        rhs[d] = d0[d] * tp[d];
-        rhs[4 + d] = d1[d] * tp[d];
-    }
+    let a: [f64; 4] = std::array::from_fn(|d| d0[d] * tp[d]);
+    let bb: [f64; 4] = std::array::from_fn(|d| d1[d] * tp[d]);
+    let e = taylor_defect(&a, &bb);
     let mut c = [0.0; 8];
     let mut ti = 1.0;
     for i in 0..8 {
-        let s: f64 = (0..8).map(|j| b.minv[i][j] * rhs[j]).sum();
+        let mut s: f64 = (0..4).map(|d| b.minv[i][4 + d] * e[d]).sum();
+        if i < 4 {
+            s += a[i] * INV_FACT[i];
+        }
         c[i] = s / ti;
         ti *= t;
     }
@@ -148,6 +154,41 @@ pub struct KnotSystem {
     w: Vec<M4>,
     /// Snap continuity at every interior knot, inside a banded KKT system.
     snap: Option<SnapKkt>,
+    /// Durations differ by more than [`REFINE_RATIO`]: refine every solve (see
+    /// [`KnotSystem::refine`]).
+    refine: bool,
+}
+
+/// Ratio of the longest to the shortest duration above which solves are refined.
+const REFINE_RATIO: f64 = 4.0;
+
+/// At most this many refinement steps per solve.
+const REFINE_STEPS: usize = 6;
+
+/// Whether solves on these scaled durations are refined.
+fn needs_refinement(tau: &[f64]) -> bool {
+    let max = tau.iter().cloned().fold(0.0, f64::max);
+    let min = tau.iter().cloned().fold(f64::INFINITY, f64::min);
+    max > REFINE_RATIO * min
+}
+
+/// Cubic-Taylor defect of one segment in normalised derivatives: `e_d = b_d - sum_{m >= d}
+/// a_m / (m - d)!` (`a_d = T^d x^(d)(0)`, `b_d = T^d x^(d)(T)`). Cubics have zero snap, so
+/// the Hermite form depends on `[a; b]` only through `e`: the cost is `e^T H01_bb e`, the
+/// snap is `snap_b . e`. Computed this way (rather than as `H01 [a; b]`, whose terms cancel
+/// when the segment is short), the rounding errors are those of perturbing the knot values
+/// by one ulp.
+fn taylor_defect(a: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+    const INV_FACT: [f64; 4] = [1.0, 1.0, 0.5, 1.0 / 6.0];
+    let mut e = [0.0; 4];
+    for d in 0..4 {
+        let mut t = b[d];
+        for m in d..4 {
+            t -= a[m] * INV_FACT[m - d];
+        }
+        e[d] = t;
+    }
+    e
 }
 
 /// Scaled snap-continuity row at interior knot k: `sum cv[i] . v_{k-1+i} + sum co[i] .
@@ -360,7 +401,9 @@ impl KnotSystem {
             l: Vec::new(),
             w: Vec::new(),
             snap: None,
+            refine: false,
         };
+        sys.refine = needs_refinement(&sys.tau);
         sys.factor()?;
         Some(sys)
     }
@@ -388,7 +431,9 @@ impl KnotSystem {
             l: Vec::new(),
             w: Vec::new(),
             snap: None,
+            refine: false,
         };
+        sys.refine = needs_refinement(&sys.tau);
         sys.hess = segment_hessians(&sys.tau);
         let b = basis();
         let mut rows = Vec::with_capacity(n.saturating_sub(1));
@@ -493,6 +538,9 @@ impl KnotSystem {
         let mut z = self.rhs(v, o);
         let Some(kkt) = &self.snap else {
             self.banded_solve(&mut z);
+            if self.refine {
+                self.refine(v, o, None, &mut z);
+            }
             return Ok(z);
         };
         let n = self.tau.len();
@@ -544,7 +592,14 @@ impl KnotSystem {
     /// right-hand side for the rows), for the Schur complement of extra rows.
     fn inverse_apply(&self, y: &mut [[f64; 4]]) {
         let Some(kkt) = &self.snap else {
-            self.banded_solve(y);
+            if self.refine {
+                let rhs = y.to_vec();
+                self.banded_solve(y);
+                let zero = vec![[0.0; 4]; y.len()];
+                self.refine(&zero, &zero, Some(&rhs), y);
+            } else {
+                self.banded_solve(y);
+            }
             return;
         };
         let n = self.tau.len();
@@ -729,18 +784,95 @@ impl KnotSystem {
         g
     }
 
-    /// Scaled snap cost of scaled left-side values `v`.
+    /// Normalised start and end derivatives of segment `j` (`T^d x^(d)`, scaled time) from
+    /// scaled left-side values `x` and offsets `o`.
+    fn segment_ends(&self, j: usize, x: &[[f64; 4]], o: &[[f64; 4]]) -> ([f64; 4], [f64; 4]) {
+        let t = self.tau[j];
+        let tp = [1.0, t, t * t, t * t * t];
+        (
+            std::array::from_fn(|d| (x[j][d] + o[j][d]) * tp[d]),
+            std::array::from_fn(|d| x[j + 1][d] * tp[d]),
+        )
+    }
+
+    /// `H01_bb e` and the segment's weight `T^-7` (scaled).
+    fn defect_gradient(&self, j: usize, x: &[[f64; 4]], o: &[[f64; 4]]) -> ([f64; 4], [f64; 4]) {
+        let hb = &basis().h01;
+        let (a, b) = self.segment_ends(j, x, o);
+        let e = taylor_defect(&a, &b);
+        let ge = std::array::from_fn(|i| (0..4).map(|q| hb[4 + i][4 + q] * e[q]).sum::<f64>());
+        (e, ge)
+    }
+
+    /// Half the gradient of the scaled cost (`A x + c` of the optimality system) at scaled
+    /// left-side values `x` and offsets `o`, by the Taylor defects ([`taylor_defect`]).
+    fn half_gradient(&self, x: &[[f64; 4]], o: &[[f64; 4]], g: &mut [[f64; 4]]) {
+        const INV_FACT: [f64; 4] = [1.0, 1.0, 0.5, 1.0 / 6.0];
+        for gk in g.iter_mut() {
+            *gk = [0.0; 4];
+        }
+        for j in 0..self.tau.len() {
+            let t = self.tau[j];
+            let tp = [1.0, t, t * t, t * t * t];
+            let w = t.powi(-7);
+            let (_, ge) = self.defect_gradient(j, x, o);
+            // d cost / d b_d = 2 w ge_d ; d cost / d a_m = -2 w sum_{d <= m} ge_d / (m - d)!
+            for d in 0..4 {
+                g[j + 1][d] += w * ge[d] * tp[d];
+                let mut s = 0.0;
+                for dd in 0..=d {
+                    s += ge[dd] * INV_FACT[d - dd];
+                }
+                g[j][d] -= w * s * tp[d];
+            }
+        }
+    }
+
+    /// Iterative refinement of the free unknowns `z` of `A z = y - c(v, o)` (`y` zero when
+    /// `None`): the residual is evaluated segment by segment through the Taylor defects, so
+    /// it is accurate even where a short segment next to long ones makes the banded factor
+    /// lose the long segments' contribution (their Hessian entries are rounded away against
+    /// the short segment's, which are larger by the duration ratio to the 7th power). The
+    /// factor then only serves as a preconditioner.
+    fn refine(&self, v: &[[f64; 4]], o: &[[f64; 4]], y: Option<&[[f64; 4]]>, z: &mut [[f64; 4]]) {
+        let n = self.tau.len();
+        let mut x = vec![[0.0; 4]; n + 1];
+        let mut r = vec![[0.0; 4]; n + 1];
+        let norm = |z: &[[f64; 4]]| z.iter().flatten().fold(0.0f64, |m, q| m.max(q.abs()));
+        for _ in 0..REFINE_STEPS {
+            for k in 0..=n {
+                for d in 0..4 {
+                    x[k][d] = v[k][d] + z[k][d];
+                }
+            }
+            self.half_gradient(&x, o, &mut r);
+            for k in 0..=n {
+                for d in 0..4 {
+                    r[k][d] = if self.fixed[k][d] {
+                        0.0
+                    } else {
+                        y.map_or(0.0, |y| y[k][d]) - r[k][d]
+                    };
+                }
+            }
+            self.banded_solve(&mut r);
+            for k in 0..=n {
+                for d in 0..4 {
+                    z[k][d] += r[k][d];
+                }
+            }
+            if norm(&r) <= 1e-15 * norm(z).max(norm(v)) {
+                break;
+            }
+        }
+    }
+
+    /// Scaled snap cost of scaled left-side values `v` (by the Taylor defects).
     fn scaled_cost(&self, v: &[[f64; 4]], o: &[[f64; 4]]) -> f64 {
         let mut c = 0.0;
-        for (j, h) in self.hess.iter().enumerate() {
-            let mut wv = [0.0; 8];
-            for d in 0..4 {
-                wv[d] = v[j][d] + o[j][d];
-                wv[4 + d] = v[j + 1][d];
-            }
-            for i in 0..8 {
-                c += wv[i] * (0..8).map(|q| h[i][q] * wv[q]).sum::<f64>();
-            }
+        for j in 0..self.tau.len() {
+            let (e, ge) = self.defect_gradient(j, v, o);
+            c += self.tau[j].powi(-7) * (0..4).map(|i| e[i] * ge[i]).sum::<f64>();
         }
         c
     }

@@ -979,18 +979,99 @@ fn bad_programs_are_errors_not_panics() {
     );
 }
 
+/// Double-double number (`hi + lo`, about 32 significant digits) for the test-side reference
+/// solve: error-free sums and products (Knuth two-sum, fused multiply-add).
+#[derive(Clone, Copy, Debug)]
+struct Dd(f64, f64);
+impl Dd {
+    fn from(x: f64) -> Dd {
+        Dd(x, 0.0)
+    }
+    fn two_sum(a: f64, b: f64) -> Dd {
+        let s = a + b;
+        let bb = s - a;
+        Dd(s, (a - (s - bb)) + (b - bb))
+    }
+    fn add(self, o: Dd) -> Dd {
+        let s = Dd::two_sum(self.0, o.0);
+        let t = Dd::two_sum(self.1, o.1);
+        let r = Dd::two_sum(s.0, s.1 + t.0);
+        Dd::two_sum(r.0, r.1 + t.1)
+    }
+    fn neg(self) -> Dd {
+        Dd(-self.0, -self.1)
+    }
+    fn sub(self, o: Dd) -> Dd {
+        self.add(o.neg())
+    }
+    fn mul(self, o: Dd) -> Dd {
+        let p = self.0 * o.0;
+        let e = self.0.mul_add(o.0, -p);
+        Dd::two_sum(p, e + (self.0 * o.1 + self.1 * o.0))
+    }
+    fn div(self, o: Dd) -> Dd {
+        let q1 = self.0 / o.0;
+        let r = self.sub(o.mul(Dd::from(q1)));
+        let q2 = r.0 / o.0;
+        let r = r.sub(o.mul(Dd::from(q2)));
+        let q3 = r.0 / o.0;
+        Dd::two_sum(q1, q2).add(Dd::from(q3))
+    }
+    fn abs(self) -> f64 {
+        self.0.abs()
+    }
+}
+
+/// Solves the square system `a x = b` in double-double by Gaussian elimination with
+/// partial pivoting.
+fn dd_solve(mut a: Vec<Vec<Dd>>, mut b: Vec<Dd>) -> Vec<Dd> {
+    let n = b.len();
+    for c in 0..n {
+        let p = (c..n)
+            .max_by(|&i, &j| a[i][c].abs().partial_cmp(&a[j][c].abs()).unwrap())
+            .unwrap();
+        assert!(a[p][c].abs() > 0.0, "reference KKT singular");
+        a.swap(c, p);
+        b.swap(c, p);
+        for r in (c + 1)..n {
+            if a[r][c].0 == 0.0 {
+                continue;
+            }
+            let m = a[r][c].div(a[c][c]);
+            for k in c..n {
+                let t = m.mul(a[c][k]);
+                a[r][k] = a[r][k].sub(t);
+            }
+            let t = m.mul(b[c]);
+            b[r] = b[r].sub(t);
+        }
+    }
+    let mut x = vec![Dd::from(0.0); n];
+    for r in (0..n).rev() {
+        let mut s = b[r];
+        for k in (r + 1)..n {
+            s = s.sub(a[r][k].mul(x[k]));
+        }
+        x[r] = s.div(a[r][r]);
+    }
+    x
+}
+
 /// Dense reference for an equality-only problem (test-side, independent of the knot
 /// system): per axis, the variables are the monomial coefficients of `p_j(s) = x(T_j s)` on
 /// `s in [0, 1]` scaled by `T_j^-3.5` (`r_j`), so that the snap cost of every segment is the
 /// same form `r_j^T Q r_j`; the rows (waypoints, fixed derivatives, free fall at a posture
 /// change, continuity of orders 1..4) are scaled to unit maximum. One KKT system per axis,
-/// full-pivoting LU. Returns the cost J.
-fn dense_reference_cost(p: &Problem, post: &[Posture]) -> f64 {
+/// solved in double-double arithmetic (the system is badly conditioned when durations differ
+/// by orders of magnitude). Returns the cost J and the knot derivatives
+/// `[axis][knot][order]`.
+fn dense_reference(p: &Problem, post: &[Posture]) -> (f64, Vec<Vec<[f64; 4]>>) {
     let n = p.segment_count();
     let dur = p.durations();
     let fall = |i: usize, d: usize| -> f64 { ((i - d + 1)..=i).map(|x| x as f64).product() };
     let nv = 8 * n;
-    let mut total = 0.0;
+    let mut total = Dd::from(0.0);
+    let mut knots = vec![vec![[0.0; 4]; n + 1]; 3];
     for axis in 0..3 {
         // x^(d) at s on segment j: T_j^(3.5 - d) sum_i r_i fall(i, d) s^(i - d)
         let drow = |j: usize, d: usize, s: f64| -> Vec<(usize, f64)> {
@@ -1032,35 +1113,92 @@ fn dense_reference_cost(p: &Problem, post: &[Posture]) -> f64 {
             }
         }
         let m = rows.len();
-        let mut kkt = DMatrix::<f64>::zeros(nv + m, nv + m);
-        let mut b = DVector::<f64>::zeros(nv + m);
+        let zero = Dd::from(0.0);
+        let mut kkt = vec![vec![zero; nv + m]; nv + m];
+        let mut b = vec![zero; nv + m];
+        let q = |i: usize, k: usize| 2.0 * fall(i, 4) * fall(k, 4) / (i + k - 7) as f64;
         for j in 0..n {
             for i in 4..8 {
                 for k in 4..8 {
-                    kkt[(8 * j + i, 8 * j + k)] =
-                        2.0 * fall(i, 4) * fall(k, 4) / (i + k - 7) as f64;
+                    kkt[8 * j + i][8 * j + k] = Dd::from(q(i, k));
                 }
             }
         }
         for (r, (row, rhs)) in rows.iter().enumerate() {
             let sc = row.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
             for &(v, c) in row {
-                kkt[(nv + r, v)] += c / sc;
-                kkt[(v, nv + r)] += c / sc;
+                let e = Dd::from(c).div(Dd::from(sc));
+                kkt[nv + r][v] = kkt[nv + r][v].add(e);
+                kkt[v][nv + r] = kkt[v][nv + r].add(e);
             }
-            b[nv + r] = rhs / sc;
+            b[nv + r] = Dd::from(*rhs).div(Dd::from(sc));
         }
-        let x = kkt.full_piv_lu().solve(&b).expect("reference KKT solvable");
+        let x = dd_solve(kkt, b);
+        // Knot derivatives from the solution (left side; the start of segment 0 at knot 0),
+        // then each segment's cost from its own Hermite interpolation of them: the monomial
+        // coefficients of a short segment are large and nearly cancel in its snap, so the
+        // cost is not taken from them directly.
+        let mut kd = vec![[zero; 4]; n + 1];
+        for (k, kv) in kd.iter_mut().enumerate() {
+            let (j, s) = if k == 0 { (0, 0.0) } else { (k - 1, 1.0) };
+            for (d, v) in kv.iter_mut().enumerate() {
+                *v = drow(j, d, s)
+                    .iter()
+                    .fold(zero, |acc, &(i, c)| acc.add(Dd::from(c).mul(x[i])));
+                knots[axis][k][d] = v.0;
+            }
+        }
         for j in 0..n {
+            // p(s) = x(T s): p^(d)(0) = T^d x^(d)(t_j), p^(d)(1) = T^d x^(d)(t_j+1)
+            let mut m = vec![vec![zero; 8]; 8];
+            let mut rhs = vec![zero; 8];
+            for d in 0..4 {
+                m[d][d] = Dd::from(fall(d, d));
+                for i in d..8 {
+                    m[4 + d][i] = Dd::from(fall(i, d));
+                }
+                let td = Dd::from(dur[j].powi(d as i32));
+                rhs[d] = kd[j][d].mul(td);
+                rhs[4 + d] = kd[j + 1][d].mul(td);
+            }
+            let c = dd_solve(m, rhs);
+            let w = Dd::from(dur[j].powi(-7));
             for i in 4..8 {
                 for k in 4..8 {
-                    total += x[8 * j + i] * x[8 * j + k] * fall(i, 4) * fall(k, 4)
-                        / (i + k - 7) as f64;
+                    let t = c[i].mul(c[k]).mul(Dd::from(0.5 * q(i, k)));
+                    total = total.add(t.mul(w));
                 }
             }
         }
     }
-    total
+    (total.0, knots)
+}
+
+fn dense_reference_cost(p: &Problem, post: &[Posture]) -> f64 {
+    dense_reference(p, post).0
+}
+
+/// Largest violation of the waypoint positions and of C^4 continuity at the knots, each
+/// relative to the size of the derivative (1 + |value|).
+fn joint_error(p: &Problem, t: &Translation) -> f64 {
+    let mut worst = 0.0f64;
+    let segs = &t.segments;
+    for (j, s) in segs.iter().enumerate() {
+        for ax in 0..3 {
+            let x0 = eval_derivative(&s.coeffs[ax], 0, 0.0);
+            let x1 = eval_derivative(&s.coeffs[ax], 0, s.duration);
+            worst = worst.max((x0 - p.waypoints[j].position[ax]).abs());
+            worst = worst.max((x1 - p.waypoints[j + 1].position[ax]).abs());
+            if j + 1 < segs.len() {
+                for d in 1..=4 {
+                    let l = eval_derivative(&s.coeffs[ax], d, s.duration);
+                    let r = eval_derivative(&segs[j + 1].coeffs[ax], d, 0.0);
+                    worst = worst.max((l - r).abs() / (1.0 + l.abs().max(r.abs())));
+                }
+            }
+        }
+    }
+    worst
 }
 
 /// Durations differing by up to 1e3 (each 10^U(-3, 0) s, waypoints a velocity of a few m/s
@@ -1112,9 +1250,15 @@ fn uneven_durations_match_dense_reference_and_clarabel() {
         );
         // Clarabel where it solves (it is the independent formulation of the program).
         if let Ok(Outcome::Solved(b)) = prog.solve_with(&some(&post), Solver::Clarabel) {
+            // "Cleanly": Clarabel's trajectory meets the waypoints and is C^4 to 1e-10
+            // (relative to the size of each derivative); an interior-point answer that is
+            // off by more than that can be cheaper than the exact optimum.
+            if joint_error(&p, &b) > 1e-10 {
+                continue;
+            }
             clarabel_compared += 1;
             assert!(
-                rel(a.cost, b.cost) < 1e-6,
+                rel(a.cost, b.cost) < 1e-8,
                 "case {case} {d:?}: fast {} vs Clarabel {}",
                 a.cost,
                 b.cost
@@ -1139,7 +1283,10 @@ fn uneven_durations_match_dense_reference_and_clarabel() {
         }
     }
     assert!(max_ratio > 999.0);
-    assert!(clarabel_compared >= 30, "Clarabel solved {clarabel_compared}");
+    assert!(
+        clarabel_compared >= 5,
+        "Clarabel solved {clarabel_compared}"
+    );
 }
 
 /// The reported case: durations [1, 0.03, 1] (and 0.003, 0.001) gave "singular knot system".
@@ -1162,7 +1309,15 @@ fn short_segment_between_long_ones_solves() {
             "{short}: {} vs {reference}",
             a.cost
         );
-        let b = solved(prog.solve_with(&some(&[Plus; 3]), Solver::Clarabel).unwrap());
-        assert!(rel(a.cost, b.cost) < 1e-6, "{short}: {} vs {}", a.cost, b.cost);
+        let b = solved(
+            prog.solve_with(&some(&[Plus; 3]), Solver::Clarabel)
+                .unwrap(),
+        );
+        assert!(
+            rel(a.cost, b.cost) < 1e-6,
+            "{short}: {} vs {}",
+            a.cost,
+            b.cost
+        );
     }
 }
