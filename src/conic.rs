@@ -104,18 +104,29 @@ impl Builder {
             b: Vec::new(),
         }
     }
-    /// Adds a row `sum a_i x_i + s = b`.
-    fn row(&mut self, entries: &[(usize, f64)], b: f64) {
+    /// Adds a row `sum a_i x_i + s = b`, divided by `f` (> 0).
+    fn row_scaled(&mut self, entries: &[(usize, f64)], b: f64, f: f64) {
         for &(c, a) in entries {
             if a != 0.0 {
                 self.ri.push(self.rows);
                 self.ci.push(c);
-                self.v.push(a);
+                self.v.push(a / f);
             }
         }
-        self.b.push(b);
+        self.b.push(b / f);
         self.rows += 1;
     }
+    /// Adds a row `sum a_i x_i + s = b` scaled to unit largest coefficient (zero and
+    /// nonnegative cones are invariant under a positive row scaling).
+    fn row(&mut self, entries: &[(usize, f64)], b: f64) {
+        self.row_scaled(entries, b, row_max(entries));
+    }
+}
+
+/// Largest coefficient of a row (1 for an empty row).
+fn row_max(entries: &[(usize, f64)]) -> f64 {
+    let m = entries.iter().fold(0.0f64, |m, e| m.max(e.1.abs()));
+    if m > 0.0 && m.is_finite() { m } else { 1.0 }
 }
 
 fn var(j: usize, axis: usize, i: usize) -> usize {
@@ -125,6 +136,39 @@ fn var(j: usize, axis: usize, i: usize) -> usize {
 /// Solves the program with Clarabel. Infeasibility is an outcome; anything else that stops
 /// the solver without a verified answer is [`PlanError::Solver`].
 pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
+    match solve_report(p)? {
+        ConicReport::Verified(o) => Ok(o),
+        ConicReport::Unverified { message, .. } => Err(PlanError::Solver(message)),
+    }
+}
+
+/// Clarabel's closest approach when no attempt verified: a point meeting the equalities (to
+/// rounding, after [`polish`]) and Clarabel's dual objective, an approximate lower bound
+/// on the optimal cost (SI).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Unverified {
+    /// SI monomial coefficients `coeffs[segment][axis]`.
+    pub coeffs: Vec<[[f64; 8]; 3]>,
+    /// Dual objective, SI cost units.
+    pub dual_cost: f64,
+}
+
+/// Result of [`solve_report`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum ConicReport {
+    /// A verified optimum or a certificate of infeasibility.
+    Verified(ConicOutcome),
+    /// Neither: why, and the best unverified point (for a polish by the caller).
+    Unverified {
+        /// The statuses of the attempts.
+        message: String,
+        /// The attempt with the smallest primal-dual gap, if any gave finite values.
+        best: Option<Unverified>,
+    },
+}
+
+/// Like [`solve`], returning Clarabel's best point when nothing verified.
+pub fn solve_report(p: &ConicProgram) -> Result<ConicReport, PlanError> {
     let n = p.durations.len();
     if n == 0 || p.knots.len() != n + 1 || p.durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
     {
@@ -139,6 +183,20 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     let up = [1.0, unit, unit * unit, unit * unit * unit];
     let g = p.gravity * unit * unit;
     let nv = 24 * n;
+    // Variable scaling: segment j's variables are sigma_j^-1 p_j with sigma_j = T'_j^3.5,
+    // so that every segment's snap cost is the same form (T'^-7 sigma^2 = 1): without it a
+    // short segment's cost is larger than a long one's by the duration ratio to the 7th.
+    let sigma: Vec<f64> = tau
+        .iter()
+        .map(|&t| {
+            t.powf(
+                std::env::var("SIGP")
+                    .ok()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(3.5),
+            )
+        })
+        .collect();
 
     // P = 2 H / sqrt(J0), upper triangle, with H_j = T'_j^-7 Q01 and J0 the expected optimum
     // (time unit u): the primal cost and the equality multipliers then have comparable
@@ -146,8 +204,8 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     // 1e7) or fully scaled (cost 1) objectives both stall Clarabel on some test programs.
     let obj_scale = 1.0 / (p.cost_hint * unit.powi(7)).max(1.0).sqrt();
     let (mut pr, mut pc, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-    for (j, &t) in tau.iter().enumerate() {
-        let w = t.powi(-7);
+    for j in 0..n {
+        let w = tau[j].powi(-7) * sigma[j] * sigma[j];
         for axis in 0..3 {
             for i in 4..8 {
                 for k in i..8 {
@@ -165,7 +223,9 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     // Row of T'_j^d x_u^(d) = p^(d)(s) for axis `axis`, scaled by `f`.
     let row = |j: usize, axis: usize, d: usize, s: f64, f: f64| -> Vec<(usize, f64)> {
         let r = deriv_row(d, s);
-        (0..8).map(|i| (var(j, axis, i), f * r[i])).collect()
+        (0..8)
+            .map(|i| (var(j, axis, i), f * sigma[j] * r[i]))
+            .collect()
     };
 
     let mut eq = Builder::new();
@@ -238,7 +298,8 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
         all.row(&e, c.eta * c.axis[2] * gz);
     }
     let n_nonneg = all.rows - n_eq;
-    // SOC: s0 = eta u . w, s_{1..3} = cos w, s = b - A x.
+    // SOC: s0 = eta u . w, s_{1..3} = cos w, s = b - A x; the four rows share one scale
+    // (the cone is invariant under a positive scaling, not under scaling single rows).
     for c in &socs {
         let s = c.tau / p.durations[c.segment];
         let gz = g * tau[c.segment] * tau[c.segment];
@@ -246,18 +307,27 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
         for axis in 0..3 {
             e.extend(row(c.segment, axis, 2, s, -c.eta * c.axis[axis]));
         }
-        all.row(&e, c.eta * c.axis[2] * gz);
-        for axis in 0..3 {
-            all.row(
-                &row(c.segment, axis, 2, s, -c.cos_half_angle),
-                if axis == 2 {
-                    c.cos_half_angle * gz
-                } else {
-                    0.0
-                },
-            );
+        let rest: Vec<Vec<(usize, f64)>> = (0..3)
+            .map(|axis| row(c.segment, axis, 2, s, -c.cos_half_angle))
+            .collect();
+        let f = rest.iter().map(|r| row_max(r)).fold(row_max(&e), f64::max);
+        all.row_scaled(&e, c.eta * c.axis[2] * gz, f);
+        for (axis, r) in rest.iter().enumerate() {
+            let b = if axis == 2 {
+                c.cos_half_angle * gz
+            } else {
+                0.0
+            };
+            all.row_scaled(r, b, f);
         }
     }
+    // The equality rows, kept for the polish.
+    let eq_rows: Vec<(usize, usize, f64)> = (0..all.ri.len())
+        .filter(|&e| all.ri[e] < n_eq)
+        .map(|e| (all.ri[e], all.ci[e], all.v[e]))
+        .collect();
+    let eq_b = all.b[..n_eq].to_vec();
+    let b_all = all.b.clone();
     let am = CscMatrix::new_from_triplets(all.rows, nv, all.ri, all.ci, all.v);
     let mut cones = vec![SupportedConeT::ZeroConeT(n_eq)];
     if n_nonneg > 0 {
@@ -267,19 +337,6 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
         cones.push(SupportedConeT::SecondOrderConeT(4));
     }
     let q = vec![0.0; nv];
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .tol_gap_abs(1e-9)
-        .tol_gap_rel(1e-9)
-        .tol_feas(1e-9)
-        .max_iter(200)
-        .build()
-        .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
-    let mut solver = DefaultSolver::new(&pm, &q, &am, &all.b, &cones, settings)
-        .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
-    solver.solve();
-    let status = solver.solution.status;
-    let x = solver.solution.x.clone();
     let to_si = |x: &[f64]| -> Vec<[[f64; 8]; 3]> {
         (0..n)
             .map(|j| {
@@ -287,7 +344,7 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
                 for (axis, ca) in c.iter_mut().enumerate() {
                     let mut ti = 1.0;
                     for (i, ci) in ca.iter_mut().enumerate() {
-                        *ci = x[var(j, axis, i)] / ti;
+                        *ci = sigma[j] * x[var(j, axis, i)] / ti;
                         ti *= p.durations[j];
                     }
                 }
@@ -295,23 +352,185 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
             })
             .collect()
     };
-    match status {
-        SolverStatus::Solved => Ok(ConicOutcome::Solved(to_si(&x))),
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            Ok(ConicOutcome::Infeasible)
-        }
-        SolverStatus::AlmostSolved => {
-            let c = to_si(&x);
-            if satisfies(p, &c, 1e-6) {
-                Ok(ConicOutcome::Solved(c))
-            } else {
-                Err(PlanError::Solver(
-                    "almost solved, constraints not met".into(),
-                ))
+    // Objective of the scaled problem = obj_scale * u^7 * J (J the SI snap cost).
+    let to_cost = obj_scale * unit.powi(7);
+    // Attempts: the default settings, then settings that got past the stalls seen on
+    // knife-edge windows (cones near their apex at a free-fall instant): no equilibration,
+    // more iterations; then a larger static regularisation.
+    let mut statuses = Vec::new();
+    let mut infeasible = false;
+    let mut best: Option<(f64, Unverified)> = None;
+    for attempt in 0..ATTEMPTS {
+        let mut b = DefaultSettingsBuilder::default();
+        b.verbose(false)
+            .tol_gap_abs(1e-9)
+            .tol_gap_rel(1e-9)
+            .tol_feas(1e-9)
+            .max_iter(200);
+        match attempt {
+            0 => {}
+            1 => {
+                b.equilibrate_enable(false).max_iter(400);
+            }
+            _ => {
+                b.max_iter(400)
+                    .static_regularization_constant(1e-7)
+                    .tol_feas(1e-8)
+                    .tol_gap_rel(1e-8);
             }
         }
-        other => Err(PlanError::Solver(format!("status {other:?}"))),
+        let settings = b
+            .build()
+            .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
+        let mut solver = DefaultSolver::new(&pm, &q, &am, &b_all, &cones, settings)
+            .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
+        solver.solve();
+        let sol = &solver.solution;
+        statuses.push(format!("{:?}", sol.status));
+        match sol.status {
+            SolverStatus::PrimalInfeasible => {
+                return Ok(ConicReport::Verified(ConicOutcome::Infeasible));
+            }
+            SolverStatus::AlmostPrimalInfeasible => {
+                infeasible = true;
+                continue;
+            }
+            _ => {}
+        }
+        if !sol.x.iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        // The polished point (equalities exact) when it verifies, else Clarabel's own.
+        let raw = to_si(&sol.x);
+        let (primal, dual) = (sol.obj_val / to_cost, sol.obj_val_dual / to_cost);
+        if let Some(xp) = polish(&sol.x, &eq_rows, &eq_b, n_eq) {
+            let c = to_si(&xp);
+            if verified(p, &c, primal, dual) {
+                return Ok(ConicReport::Verified(ConicOutcome::Solved(c)));
+            }
+            let gap = (primal - dual).abs() / primal.abs().max(1e-300);
+            if dual.is_finite() && best.as_ref().is_none_or(|b: &(f64, Unverified)| gap < b.0) {
+                best = Some((
+                    gap,
+                    Unverified {
+                        coeffs: c,
+                        dual_cost: dual,
+                    },
+                ));
+            }
+        }
+        if verified(p, &raw, primal, dual) {
+            return Ok(ConicReport::Verified(ConicOutcome::Solved(raw)));
+        }
     }
+    if infeasible {
+        // No verified optimum, and a certificate of infeasibility to reduced accuracy.
+        return Ok(ConicReport::Verified(ConicOutcome::Infeasible));
+    }
+    // The feasibility problem (zero objective): interior-point methods certify
+    // infeasibility more readily without the (badly scaled) objective.
+    let zero = CscMatrix::new_from_triplets(nv, nv, Vec::new(), Vec::new(), Vec::new());
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(400)
+        .build()
+        .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
+    let mut solver = DefaultSolver::new(&zero, &q, &am, &b_all, &cones, settings)
+        .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
+    solver.solve();
+    statuses.push(format!("feasibility {:?}", solver.solution.status));
+    if matches!(
+        solver.solution.status,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+    ) {
+        return Ok(ConicReport::Verified(ConicOutcome::Infeasible));
+    }
+    Ok(ConicReport::Unverified {
+        message: format!(
+            "Clarabel found no verified optimum (statuses {})",
+            statuses.join(", ")
+        ),
+        best: best.map(|b| b.1),
+    })
+}
+
+/// Clarabel attempts with different settings before giving up.
+const ATTEMPTS: usize = 3;
+
+/// Feasibility tolerance of a verified answer (relative, see [`satisfies`]).
+const VERIFY_TOL: f64 = 1e-6;
+
+/// Projects an approximate solution `x` (Clarabel's variables) onto the equalities
+/// `A x = b` (the zero-cone rows, unit-scaled): the least-squares correction
+/// `x + A^T (A A^T)^-1 (b - A x)`, the smallest change that meets them to rounding. The
+/// variables are scaled so that every segment's cost has the same form, so a small change
+/// is a small change of cost; the inequalities are left to the verification. `None` when
+/// `A A^T` cannot be factorised (dependent rows).
+fn polish(x: &[f64], rows: &[(usize, usize, f64)], b: &[f64], m: usize) -> Option<Vec<f64>> {
+    use nalgebra::{DMatrix, DVector};
+    let mut r = DVector::from_column_slice(b);
+    let mut by_row: Vec<Vec<(usize, f64)>> = vec![Vec::new(); m];
+    for &(i, j, v) in rows {
+        r[i] -= v * x[j];
+        by_row[i].push((j, v));
+    }
+    let mut aat = DMatrix::<f64>::zeros(m, m);
+    // A A^T through the columns: rows sharing a variable.
+    let mut by_col: std::collections::HashMap<usize, Vec<(usize, f64)>> = Default::default();
+    for &(i, j, v) in rows {
+        by_col.entry(j).or_default().push((i, v));
+    }
+    for col in by_col.values() {
+        for &(i, a) in col {
+            for &(k, c) in col {
+                aat[(i, k)] += a * c;
+            }
+        }
+    }
+    let lam = aat.cholesky()?.solve(&r);
+    let mut out = x.to_vec();
+    for (i, row) in by_row.iter().enumerate() {
+        for &(j, v) in row {
+            out[j] += v * lam[i];
+        }
+    }
+    out.iter().all(|v| v.is_finite()).then_some(out)
+}
+
+/// Whether a polished point is an answer: every constraint holds to [`VERIFY_TOL`] and its
+/// cost agrees with Clarabel's primal and dual objectives (SI) and is not below the cost
+/// hint when that is the optimum of a relaxation (the equalities alone).
+fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64) -> bool {
+    if !satisfies(p, c, VERIFY_TOL) {
+        if std::env::var("DBG").is_ok() {
+            eprintln!("unsatisfied");
+        }
+        return false;
+    }
+    let cost: f64 = c
+        .iter()
+        .zip(&p.durations)
+        .map(|(cj, &t)| {
+            crate::poly::Segment {
+                start: 0.0,
+                duration: t,
+                posture: crate::Posture::Plus,
+                coeffs: *cj,
+            }
+            .snap_cost()
+        })
+        .sum();
+    let tol = VERIFY_TOL * cost.abs().max(p.cost_hint) + 1e-12;
+    if std::env::var("DBG").is_ok() {
+        eprintln!(
+            "cost {cost} primal {primal} dual {dual} hint {}",
+            p.cost_hint
+        );
+    }
+    cost.is_finite()
+        && (cost - primal).abs() <= tol
+        && (cost - dual).abs() <= tol
+        && cost >= p.cost_hint - tol
 }
 
 /// Whether SI coefficients meet every constraint of `p` within `tol` (relative to the scale
@@ -330,12 +549,22 @@ pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
         }
     };
     let close = |a: f64, b: f64| (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()));
+    // Equalities also to the rounding of the monomial evaluation (`ROUNDING` times the sum
+    // of the terms' sizes): a trajectory with large coefficients cannot meet a zero end
+    // derivative better than that.
+    let close_at = |c: &[f64; 8], d: usize, s: f64, b: f64| {
+        let a = ev(c, d, s);
+        close(a, b) || (a - b).abs() <= ROUNDING * rounding_scale(c, d, s)
+    };
     for (k, kn) in p.knots.iter().enumerate() {
         let (j, s) = at(k);
         for (d, val) in kn.iter().enumerate() {
             if let Some(val) = val {
                 for axis in 0..3 {
-                    if !close(ev(&coeffs[j][axis], d, s), val[axis]) {
+                    if !close_at(&coeffs[j][axis], d, s, val[axis]) {
+                        if std::env::var("DBG").is_ok() {
+                            eprintln!("fixed {d} at {k}");
+                        }
                         return false;
                     }
                 }
@@ -344,10 +573,22 @@ pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
         if k > 0 && k < n {
             for d in 0..=4 {
                 for axis in 0..3 {
-                    if !close(
+                    let (l, r) = (
                         ev(&coeffs[k - 1][axis], d, p.durations[k - 1]),
                         ev(&coeffs[k][axis], d, 0.0),
-                    ) {
+                    );
+                    let sc = rounding_scale(&coeffs[k - 1][axis], d, p.durations[k - 1])
+                        + rounding_scale(&coeffs[k][axis], d, 0.0);
+                    if !close(l, r) && (l - r).abs() > ROUNDING * sc {
+                        if std::env::var("DBG").is_ok() {
+                            eprintln!(
+                                "C{d} at {k}: {} vs {} T {} {}",
+                                ev(&coeffs[k - 1][axis], d, p.durations[k - 1]),
+                                ev(&coeffs[k][axis], d, 0.0),
+                                p.durations[k - 1],
+                                p.durations[k]
+                            );
+                        }
                         return false;
                     }
                 }
@@ -360,6 +601,9 @@ pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
         let dot = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
         let mag = v.iter().map(|x| x.abs()).sum::<f64>();
         if dot.abs() > tol * (1.0 + mag) {
+            if std::env::var("DBG").is_ok() {
+                eprintln!("plane {dot} {mag}");
+            }
             return false;
         }
     }
@@ -368,16 +612,42 @@ pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
             let x = ev(&coeffs[bx.segment][axis], 0, bx.tau);
             let sc = 1.0 + bx.min[axis].abs().max(bx.max[axis].abs());
             if x > bx.max[axis] + tol * sc || x < bx.min[axis] - tol * sc {
+                if std::env::var("DBG").is_ok() {
+                    eprintln!("box {x} {:?} {:?}", bx.min, bx.max);
+                }
                 return false;
             }
         }
     }
     for c in &p.cones {
         if !cone_holds(c, coeffs, p.gravity, tol) {
+            if std::env::var("DBG").is_ok() {
+                let w: Vec<f64> = (0..3)
+                    .map(|a| {
+                        crate::poly::eval_derivative(&coeffs[c.segment][a], 2, c.tau)
+                            + if a == 2 { p.gravity } else { 0.0 }
+                    })
+                    .collect();
+                eprintln!(
+                    "cone margin {} |w| {}",
+                    cone_value(c, [w[0], w[1], w[2]]) / (p.gravity + norm(&w)),
+                    norm(&w)
+                );
+            }
             return false;
         }
     }
     true
+}
+
+/// Relative rounding allowance of [`satisfies`] on top of its tolerance.
+const ROUNDING: f64 = 1e-11;
+
+/// Sum of the sizes of the terms of the `d`-th derivative of `sum c_i t^i` at `t`.
+fn rounding_scale(c: &[f64; 8], d: usize, t: f64) -> f64 {
+    (d..8)
+        .map(|i| (c[i] * falling(i, d) * t.powi((i - d) as i32)).abs())
+        .sum()
 }
 
 /// Whether one attitude cone holds within `tol * (g + |w|)`.

@@ -248,16 +248,38 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
             segs[n - 1].derivative(d, segs[n - 1].duration)
         }
     };
-    let close = |a: [f64; 3], b: [f64; 3], tol: f64, what: &str| {
+    // Rounding scale of a derivative evaluated from monomials: sum of the terms' sizes.
+    let mag = |k: usize, d: usize| -> [f64; 3] {
+        let (j, tau) = if k < n {
+            (k, 0.0)
+        } else {
+            (n - 1, segs[n - 1].duration)
+        };
+        std::array::from_fn(|a| {
+            (d..8)
+                .map(|i| {
+                    let f: f64 = ((i - d + 1)..=i).map(|x| x as f64).product();
+                    (segs[j].coeffs[a][i] * f * tau.powi((i - d) as i32)).abs()
+                })
+                .sum::<f64>()
+        })
+    };
+    let close = |a: [f64; 3], b: [f64; 3], m: [f64; 3], tol: f64, what: &str| {
         for i in 0..3 {
             assert!(
-                (a[i] - b[i]).abs() <= tol * (1.0 + b[i].abs()),
+                (a[i] - b[i]).abs() <= tol * (1.0 + b[i].abs()) + 1e-12 * m[i],
                 "{what}: {a:?} vs {b:?}"
             );
         }
     };
     for (k, w) in p.waypoints.iter().enumerate() {
-        close(at(k, 0), w.position, 1e-9, &format!("position {k}"));
+        close(
+            at(k, 0),
+            w.position,
+            mag(k, 0),
+            1e-9,
+            &format!("position {k}"),
+        );
         let hover = if k == 0 || k == n {
             Some([0.0; 3])
         } else {
@@ -265,7 +287,7 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
         };
         for (d, v) in [(1, w.velocity), (2, w.acceleration), (3, w.jerk)] {
             if let Some(v) = v.or(hover) {
-                close(at(k, d), v, 1e-8, &format!("order {d} at {k}"));
+                close(at(k, d), v, mag(k, d), 1e-8, &format!("order {d} at {k}"));
             }
         }
         if k > 0 && k < n {
@@ -285,6 +307,7 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
                     close(
                         at(k, 2),
                         [0.0, 0.0, -p.gravity],
+                        mag(k, 2),
                         1e-9,
                         &format!("free fall at {k}"),
                     );
@@ -1319,5 +1342,154 @@ fn short_segment_between_long_ones_solves() {
             a.cost,
             b.cost
         );
+    }
+}
+
+/// A random program of the kind the search solves: a path at a few m/s with random
+/// durations (sometimes uneven), knife-edge windows (velocity plane and narrow cones, the
+/// postures switching at the window half of the time), attitude intervals, corridors, and a
+/// random posture sequence (some segments unfixed).
+fn stress_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
+    let n = 2 + (rng.next() * 5.0) as usize;
+    let uneven = rng.next() < 0.2;
+    let d: Vec<f64> = (0..n)
+        .map(|_| {
+            if uneven && rng.next() < 0.4 {
+                rng.range(0.02, 0.1)
+            } else {
+                rng.range(0.4, 2.0)
+            }
+        })
+        .collect();
+    let mut pos = [0.0; 3];
+    let mut wps = vec![Waypoint::at(pos)];
+    for &t in &d {
+        let v = rng.vec3(4.0);
+        for a in 0..3 {
+            pos[a] += v[a] * t;
+        }
+        wps.push(Waypoint::at(pos));
+    }
+    let mut post: Vec<Posture> = vec![Plus; n];
+    for j in 1..n {
+        post[j] = if rng.next() < 0.35 {
+            post[j - 1].flipped()
+        } else {
+            post[j - 1]
+        };
+    }
+    let mut p = Problem::new("stress", wps, Timing::Durations(d.clone()));
+    let knots = p.knot_times();
+    for k in 1..n {
+        if rng.next() < 0.35 {
+            // A knife-edge window: horizontal narrow axis, a narrow cone either side.
+            let ang = rng.range(0.0, std::f64::consts::TAU);
+            let room = d[k - 1].min(d[k]);
+            p.windows.push(Window {
+                waypoint: k,
+                narrow_axis: [ang.cos(), ang.sin(), rng.range(-0.2, 0.2)],
+                half_angle: rng.range(5.0, 30.0).to_radians(),
+                before: room * rng.range(0.05, 0.4),
+                after: room * rng.range(0.05, 0.4),
+                samples: 1 + (rng.next() * 4.0) as usize,
+            });
+            if rng.next() < 0.5 {
+                // flip at the window (free fall at the passage)
+                post[k] = post[k - 1].flipped();
+                let pk = post[k];
+                for q in post.iter_mut().skip(k + 1) {
+                    *q = if rng.next() < 0.7 { pk } else { pk.flipped() };
+                }
+            }
+            let norm = (p.windows.last().unwrap().narrow_axis.iter())
+                .map(|x| x * x)
+                .sum::<f64>()
+                .sqrt();
+            for x in p.windows.last_mut().unwrap().narrow_axis.iter_mut() {
+                *x /= norm;
+            }
+        }
+    }
+    if rng.next() < 0.3 {
+        let (t0, t1) = (rng.range(0.0, knots[n]), rng.range(0.0, knots[n]));
+        let up = if post[locate(&knots, t0).0] == Plus {
+            1.0
+        } else {
+            -1.0
+        };
+        p.attitude.push(AttitudeConstraint {
+            axis: unit([rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), up]),
+            half_angle: rng.range(20.0, 90.0).to_radians(),
+            when: AttitudeWhen::Interval {
+                t0: t0.min(t1),
+                t1: t0.max(t1),
+                samples: 2 + (rng.next() * 4.0) as usize,
+            },
+        });
+    }
+    if rng.next() < 0.3 {
+        let j = (rng.next() * n as f64) as usize;
+        let (a, b) = (p.waypoints[j].position, p.waypoints[j + 1].position);
+        let m = rng.range(0.05, 0.5);
+        p.corridors.push(Corridor {
+            segments: vec![j],
+            min: std::array::from_fn(|i| a[i].min(b[i]) - m),
+            max: std::array::from_fn(|i| a[i].max(b[i]) + m),
+            samples: 3 + (rng.next() * 5.0) as usize,
+        });
+    }
+    let mut post: Vec<Option<Posture>> = post.into_iter().map(Some).collect();
+    if rng.next() < 0.15 {
+        let j = (rng.next() * n as f64) as usize;
+        post[j] = None;
+    }
+    (p, post)
+}
+
+/// Outcome counts of `TranslationProgram::solve` on the stress programs of `seed`; every
+/// solved answer is checked against every constraint.
+fn stress_counts(seed: u64, count: usize) -> (usize, usize, Vec<String>) {
+    let mut rng = Rng(seed);
+    let (mut solved_n, mut infeasible) = (0, 0);
+    let mut errors = Vec::new();
+    for case in 0..count {
+        let (p, post) = stress_program(&mut rng);
+        let prog = TranslationProgram::new(&p).unwrap();
+        if std::env::var("DBG").is_ok() {
+            eprintln!("=== case {case} {:?} {post:?}", p.durations());
+        }
+        match prog.solve(&post) {
+            Ok(Outcome::Solved(t)) => {
+                check_all(&p, &post, &t);
+                solved_n += 1;
+            }
+            Ok(Outcome::Infeasible) => infeasible += 1,
+            Err(e) => errors.push(format!("case {case}: {e}")),
+        }
+    }
+    (solved_n, infeasible, errors)
+}
+
+/// Random programs with cones, windows, corridors and posture switches: no numerical
+/// failure on a fixed-seed set.
+#[test]
+fn stress_random_programs_have_no_solver_failures() {
+    let (solved_n, infeasible, errors) = stress_counts(0xfeed_beef_1234, 100);
+    assert!(errors.is_empty(), "{} failures: {errors:#?}", errors.len());
+    assert!(solved_n >= 50, "{solved_n} solved, {infeasible} infeasible");
+}
+
+/// Larger stress run (not part of the default suite): `cargo test --test translation --
+/// --ignored stress_counts_500 --nocapture` prints the counts.
+#[test]
+#[ignore]
+fn stress_counts_500() {
+    let (solved_n, infeasible, errors) = stress_counts(0xabad_1dea, 500);
+    println!(
+        "solved {solved_n}, infeasible {infeasible}, errors {}",
+        errors.len()
+    );
+    for e in &errors {
+        println!("{e}");
     }
 }
