@@ -136,39 +136,6 @@ fn var(j: usize, axis: usize, i: usize) -> usize {
 /// Solves the program with Clarabel. Infeasibility is an outcome; anything else that stops
 /// the solver without a verified answer is [`PlanError::Solver`].
 pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
-    match solve_report(p)? {
-        ConicReport::Verified(o) => Ok(o),
-        ConicReport::Unverified { message, .. } => Err(PlanError::Solver(message)),
-    }
-}
-
-/// Clarabel's closest approach when no attempt verified: a point meeting the equalities (to
-/// rounding, after [`polish`]) and Clarabel's dual objective, an approximate lower bound
-/// on the optimal cost (SI).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Unverified {
-    /// SI monomial coefficients `coeffs[segment][axis]`.
-    pub coeffs: Vec<[[f64; 8]; 3]>,
-    /// Dual objective, SI cost units.
-    pub dual_cost: f64,
-}
-
-/// Result of [`solve_report`].
-#[derive(Clone, Debug, PartialEq)]
-pub enum ConicReport {
-    /// A verified optimum or a certificate of infeasibility.
-    Verified(ConicOutcome),
-    /// Neither: why, and the best unverified point (for a polish by the caller).
-    Unverified {
-        /// The statuses of the attempts.
-        message: String,
-        /// The attempt with the smallest primal-dual gap, if any gave finite values.
-        best: Option<Unverified>,
-    },
-}
-
-/// Like [`solve`], returning Clarabel's best point when nothing verified.
-pub fn solve_report(p: &ConicProgram) -> Result<ConicReport, PlanError> {
     let n = p.durations.len();
     if n == 0 || p.knots.len() != n + 1 || p.durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
     {
@@ -186,17 +153,7 @@ pub fn solve_report(p: &ConicProgram) -> Result<ConicReport, PlanError> {
     // Variable scaling: segment j's variables are sigma_j^-1 p_j with sigma_j = T'_j^3.5,
     // so that every segment's snap cost is the same form (T'^-7 sigma^2 = 1): without it a
     // short segment's cost is larger than a long one's by the duration ratio to the 7th.
-    let sigma: Vec<f64> = tau
-        .iter()
-        .map(|&t| {
-            t.powf(
-                std::env::var("SIGP")
-                    .ok()
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or(3.5),
-            )
-        })
-        .collect();
+    let sigma: Vec<f64> = tau.iter().map(|&t| t.powf(3.5)).collect();
 
     // P = 2 H / sqrt(J0), upper triangle, with H_j = T'_j^-7 Q01 and J0 the expected optimum
     // (time unit u): the primal cost and the equality multipliers then have comparable
@@ -359,7 +316,6 @@ pub fn solve_report(p: &ConicProgram) -> Result<ConicReport, PlanError> {
     // more iterations; then a larger static regularisation.
     let mut statuses = Vec::new();
     let mut infeasible = false;
-    let mut best: Option<(f64, Unverified)> = None;
     for attempt in 0..ATTEMPTS {
         let mut b = DefaultSettingsBuilder::default();
         b.verbose(false)
@@ -389,7 +345,7 @@ pub fn solve_report(p: &ConicProgram) -> Result<ConicReport, PlanError> {
         statuses.push(format!("{:?}", sol.status));
         match sol.status {
             SolverStatus::PrimalInfeasible => {
-                return Ok(ConicReport::Verified(ConicOutcome::Infeasible));
+                return Ok(ConicOutcome::Infeasible);
             }
             SolverStatus::AlmostPrimalInfeasible => {
                 infeasible = true;
@@ -406,26 +362,16 @@ pub fn solve_report(p: &ConicProgram) -> Result<ConicReport, PlanError> {
         if let Some(xp) = polish(&sol.x, &eq_rows, &eq_b, n_eq) {
             let c = to_si(&xp);
             if verified(p, &c, primal, dual) {
-                return Ok(ConicReport::Verified(ConicOutcome::Solved(c)));
-            }
-            let gap = (primal - dual).abs() / primal.abs().max(1e-300);
-            if dual.is_finite() && best.as_ref().is_none_or(|b: &(f64, Unverified)| gap < b.0) {
-                best = Some((
-                    gap,
-                    Unverified {
-                        coeffs: c,
-                        dual_cost: dual,
-                    },
-                ));
+                return Ok(ConicOutcome::Solved(c));
             }
         }
         if verified(p, &raw, primal, dual) {
-            return Ok(ConicReport::Verified(ConicOutcome::Solved(raw)));
+            return Ok(ConicOutcome::Solved(raw));
         }
     }
     if infeasible {
         // No verified optimum, and a certificate of infeasibility to reduced accuracy.
-        return Ok(ConicReport::Verified(ConicOutcome::Infeasible));
+        return Ok(ConicOutcome::Infeasible);
     }
     // The feasibility problem (zero objective): interior-point methods certify
     // infeasibility more readily without the (badly scaled) objective.
@@ -443,15 +389,12 @@ pub fn solve_report(p: &ConicProgram) -> Result<ConicReport, PlanError> {
         solver.solution.status,
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
     ) {
-        return Ok(ConicReport::Verified(ConicOutcome::Infeasible));
+        return Ok(ConicOutcome::Infeasible);
     }
-    Ok(ConicReport::Unverified {
-        message: format!(
-            "Clarabel found no verified optimum (statuses {})",
-            statuses.join(", ")
-        ),
-        best: best.map(|b| b.1),
-    })
+    Err(PlanError::Solver(format!(
+        "Clarabel found no verified optimum (statuses {})",
+        statuses.join(", ")
+    )))
 }
 
 /// Clarabel attempts with different settings before giving up.
@@ -476,11 +419,13 @@ fn polish(x: &[f64], rows: &[(usize, usize, f64)], b: &[f64], m: usize) -> Optio
     }
     let mut aat = DMatrix::<f64>::zeros(m, m);
     // A A^T through the columns: rows sharing a variable.
-    let mut by_col: std::collections::HashMap<usize, Vec<(usize, f64)>> = Default::default();
+    // (a Vec, not a hash map: the summation order, hence the result, is deterministic)
+    let nv = x.len();
+    let mut by_col: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nv];
     for &(i, j, v) in rows {
-        by_col.entry(j).or_default().push((i, v));
+        by_col[j].push((i, v));
     }
-    for col in by_col.values() {
+    for col in &by_col {
         for &(i, a) in col {
             for &(k, c) in col {
                 aat[(i, k)] += a * c;
@@ -502,9 +447,6 @@ fn polish(x: &[f64], rows: &[(usize, usize, f64)], b: &[f64], m: usize) -> Optio
 /// hint when that is the optimum of a relaxation (the equalities alone).
 fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64) -> bool {
     if !satisfies(p, c, VERIFY_TOL) {
-        if std::env::var("DBG").is_ok() {
-            eprintln!("unsatisfied");
-        }
         return false;
     }
     let cost: f64 = c
@@ -521,12 +463,6 @@ fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64) -> bo
         })
         .sum();
     let tol = VERIFY_TOL * cost.abs().max(p.cost_hint) + 1e-12;
-    if std::env::var("DBG").is_ok() {
-        eprintln!(
-            "cost {cost} primal {primal} dual {dual} hint {}",
-            p.cost_hint
-        );
-    }
     cost.is_finite()
         && (cost - primal).abs() <= tol
         && (cost - dual).abs() <= tol
@@ -562,9 +498,6 @@ pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
             if let Some(val) = val {
                 for axis in 0..3 {
                     if !close_at(&coeffs[j][axis], d, s, val[axis]) {
-                        if std::env::var("DBG").is_ok() {
-                            eprintln!("fixed {d} at {k}");
-                        }
                         return false;
                     }
                 }
@@ -580,15 +513,6 @@ pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
                     let sc = rounding_scale(&coeffs[k - 1][axis], d, p.durations[k - 1])
                         + rounding_scale(&coeffs[k][axis], d, 0.0);
                     if !close(l, r) && (l - r).abs() > ROUNDING * sc {
-                        if std::env::var("DBG").is_ok() {
-                            eprintln!(
-                                "C{d} at {k}: {} vs {} T {} {}",
-                                ev(&coeffs[k - 1][axis], d, p.durations[k - 1]),
-                                ev(&coeffs[k][axis], d, 0.0),
-                                p.durations[k - 1],
-                                p.durations[k]
-                            );
-                        }
                         return false;
                     }
                 }
@@ -601,9 +525,6 @@ pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
         let dot = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
         let mag = v.iter().map(|x| x.abs()).sum::<f64>();
         if dot.abs() > tol * (1.0 + mag) {
-            if std::env::var("DBG").is_ok() {
-                eprintln!("plane {dot} {mag}");
-            }
             return false;
         }
     }
@@ -612,28 +533,12 @@ pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
             let x = ev(&coeffs[bx.segment][axis], 0, bx.tau);
             let sc = 1.0 + bx.min[axis].abs().max(bx.max[axis].abs());
             if x > bx.max[axis] + tol * sc || x < bx.min[axis] - tol * sc {
-                if std::env::var("DBG").is_ok() {
-                    eprintln!("box {x} {:?} {:?}", bx.min, bx.max);
-                }
                 return false;
             }
         }
     }
     for c in &p.cones {
         if !cone_holds(c, coeffs, p.gravity, tol) {
-            if std::env::var("DBG").is_ok() {
-                let w: Vec<f64> = (0..3)
-                    .map(|a| {
-                        crate::poly::eval_derivative(&coeffs[c.segment][a], 2, c.tau)
-                            + if a == 2 { p.gravity } else { 0.0 }
-                    })
-                    .collect();
-                eprintln!(
-                    "cone margin {} |w| {}",
-                    cone_value(c, [w[0], w[1], w[2]]) / (p.gravity + norm(&w)),
-                    norm(&w)
-                );
-            }
             return false;
         }
     }

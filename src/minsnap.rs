@@ -952,39 +952,12 @@ impl KnotSystem {
         self.constrained(values, offsets, rows, false).map(|r| r.0)
     }
 
-    /// [`KnotSystem::solve_constrained_knots`] with the multiplier of each row: at the
-    /// solution, the gradient of the snap cost (scaled time, see [`KnotSystem::time_unit`])
-    /// is `-2 sum_r lambda_r grad(row_r)` in scaled knot values, so a row standing for an
-    /// active inequality `row >= rhs` is a Karush-Kuhn-Tucker point of it when its
-    /// multiplier is `<= 0`. Rows whose terms are all fixed get multiplier 0.
-    pub fn solve_constrained_multipliers(
-        &self,
-        values: &[&[[f64; 4]]],
-        offsets: &[&[[f64; 4]]],
-        rows: &[KnotEquality],
-    ) -> Result<(Vec<Vec<[f64; 4]>>, Vec<f64>), Inconsistent> {
-        let mut lam = vec![0.0; rows.len()];
-        let (kv, _) = self.constrained_inner(values, offsets, rows, false, Some(&mut lam))?;
-        Ok((kv, lam))
-    }
-
     fn constrained(
         &self,
         values: &[&[[f64; 4]]],
         offsets: &[&[[f64; 4]]],
         rows: &[KnotEquality],
         want_cost: bool,
-    ) -> Result<(Vec<Vec<[f64; 4]>>, f64), Inconsistent> {
-        self.constrained_inner(values, offsets, rows, want_cost, None)
-    }
-
-    fn constrained_inner(
-        &self,
-        values: &[&[[f64; 4]]],
-        offsets: &[&[[f64; 4]]],
-        rows: &[KnotEquality],
-        want_cost: bool,
-        mut multipliers: Option<&mut [f64]>,
     ) -> Result<(Vec<Vec<[f64; 4]>>, f64), Inconsistent> {
         let na = values.len();
         let n = self.tau.len();
@@ -1004,10 +977,9 @@ impl KnotSystem {
             terms: Vec<(usize, usize, usize, f64)>,
             rhs: f64,
             scale: f64,
-            index: usize,
         }
         let mut active: Vec<Row> = Vec::new();
-        for (index, r) in rows.iter().enumerate() {
+        for r in rows {
             let mut terms = Vec::new();
             let mut rhs = r.rhs;
             let mut scale = r.rhs.abs();
@@ -1029,12 +1001,7 @@ impl KnotSystem {
                 }
                 continue;
             }
-            active.push(Row {
-                terms,
-                rhs,
-                scale,
-                index,
-            });
+            active.push(Row { terms, rhs, scale });
         }
         if !active.is_empty() {
             // Y_r = A^-1 C_r^T, kept only on the axes the row touches (A is the same
@@ -1101,11 +1068,6 @@ impl KnotSystem {
                     res[i] = apply(&active[ri], &zs) - active[ri].rhs;
                 }
                 let lam = psd_solve(&mut sm, &res);
-                if let Some(m) = multipliers.as_deref_mut() {
-                    for (j, &rj) in members.iter().enumerate() {
-                        m[active[rj].index] = lam[j];
-                    }
-                }
                 for (j, &rj) in members.iter().enumerate() {
                     for (a, ya) in &ys[rj] {
                         for k in 0..=n {

@@ -22,9 +22,7 @@
 //! Snap continuity: the fast path imposes it at every interior knot as soon as one interior
 //! jerk is fixed (see [`crate::minsnap::KnotSystem`]); otherwise it is the natural condition.
 
-use crate::conic::{
-    self, BoxSample, ConeSample, ConicOutcome, ConicProgram, ConicReport, Unverified,
-};
+use crate::conic::{self, BoxSample, ConeSample, ConicOutcome, ConicProgram};
 use crate::error::{InputError, PlanError};
 use crate::minsnap::{KnotEquality, KnotSystem, hermite_segment};
 use crate::mode::Posture;
@@ -412,6 +410,7 @@ impl TranslationProgram {
                     Solver::FastPath,
                 )));
             }
+            // The optimum of the equalities alone: a lower bound for the program.
             program.cost_hint = self.translation(coeffs, postures, Solver::FastPath).cost;
         }
         if force == Some(Solver::FastPath) {
@@ -421,49 +420,21 @@ impl TranslationProgram {
         }
         // A strictly convex program: a singular knot system is a numerical failure of the
         // fast path, and an inconsistency found by it is confirmed (or refuted) by Clarabel.
-        let (message, best) = match conic::solve_report(&program)? {
-            ConicReport::Verified(ConicOutcome::Solved(coeffs)) => {
-                return Ok(Outcome::Solved(self.translation(
-                    &coeffs,
-                    postures,
-                    Solver::Clarabel,
-                )));
-            }
-            ConicReport::Verified(ConicOutcome::Infeasible) => return Ok(Outcome::Infeasible),
-            ConicReport::Unverified { message, best } => (message, best),
-        };
-        if let Some(best) = best {
-            if let Some(coeffs) = self.polish(&program, &best) {
-                return Ok(Outcome::Solved(self.translation(
-                    &coeffs,
-                    postures,
-                    Solver::Clarabel,
-                )));
-            }
-        }
-        if matches!(fast, Fast::Inconsistent) {
+        match conic::solve(&program) {
+            Ok(ConicOutcome::Solved(coeffs)) => Ok(Outcome::Solved(self.translation(
+                &coeffs,
+                postures,
+                Solver::Clarabel,
+            ))),
+            Ok(ConicOutcome::Infeasible) => Ok(Outcome::Infeasible),
             // The equalities contradict each other by the fast path's own residual check.
-            return Ok(Outcome::Infeasible);
+            Err(_) if matches!(fast, Fast::Inconsistent) => Ok(Outcome::Infeasible),
+            Err(e) => Err(e),
         }
-        Err(PlanError::Solver(message))
     }
 
     /// Equality-only optimum by the banded knot system.
     fn fast_path(&self, p: &ConicProgram) -> Fast {
-        self.fast_path_rows(p, Vec::new(), None)
-    }
-
-    /// The optimum of the equalities of `p` and the extra `rows` (on left-side knot values;
-    /// snap continuity is then imposed at every interior knot, as the rows touch the jerks),
-    /// with the multipliers of the extra rows in `lam` (see
-    /// [`KnotSystem::solve_constrained_multipliers`]).
-    fn fast_path_rows(
-        &self,
-        p: &ConicProgram,
-        extra: Vec<KnotEquality>,
-        lam: Option<&mut Vec<f64>>,
-    ) -> Fast {
-        let n_extra = extra.len();
         let n = self.durations.len();
         let mask: Vec<[bool; 4]> = p
             .knots
@@ -483,8 +454,8 @@ impl TranslationProgram {
         // at every interior knot: inside a banded KKT system, or (when that is singular,
         // e.g. dependent rows) as Schur-complement rows of the plain system.
         let zeros = vec![[0.0; 4]; n + 1];
-        let mut rows = extra;
-        let need_snap = (1..n).any(|k| mask[k][3]) || n_extra > 0;
+        let mut rows = Vec::new();
+        let need_snap = (1..n).any(|k| mask[k][3]);
         let kkt = if need_snap {
             KnotSystem::with_snap_continuity(&self.durations, &mask)
         } else {
@@ -529,16 +500,7 @@ impl TranslationProgram {
         }
         let vals: [&[[f64; 4]]; 3] = [&values[0], &values[1], &values[2]];
         let offs: [&[[f64; 4]]; 3] = [&zeros, &zeros, &zeros];
-        let kv = match lam {
-            None => sys.solve_constrained_knots(&vals, &offs, &rows),
-            Some(lam) => sys
-                .solve_constrained_multipliers(&vals, &offs, &rows)
-                .map(|(kv, l)| {
-                    *lam = l[..n_extra].to_vec();
-                    kv
-                }),
-        };
-        let Ok(kv) = kv else {
+        let Ok(kv) = sys.solve_constrained_knots(&vals, &offs, &rows) else {
             return Fast::Inconsistent;
         };
         let coeffs: Coeffs = (0..n)
@@ -550,141 +512,10 @@ impl TranslationProgram {
                 c
             })
             .collect();
-        if coeffs
-            .iter()
-            .flatten()
-            .flatten()
-            .any(|c: &f64| !c.is_finite())
-        {
+        if coeffs.iter().flatten().flatten().any(|c| !c.is_finite()) {
             return Fast::Singular;
         }
         Fast::Solved(coeffs)
-    }
-
-    /// Active-set polish of Clarabel's best unverified point. The cones and corridor samples
-    /// that are (nearly) active there become equalities — a cone by its tangent plane at the
-    /// current thrust direction (`grad f . w = 0`; `f` is homogeneous, so the plane touches
-    /// the cone along the ray through `w`), a corridor sample at its bound — and the fast
-    /// path solves the equality program with the multipliers of these rows. Violated
-    /// constraints join the active set, a row whose multiplier has the wrong sign leaves it,
-    /// and the tangent planes move to the new point (sequential steps, second order near the
-    /// solution). The answer is a Karush-Kuhn-Tucker point of the convex program, hence its
-    /// optimum: every constraint holds (to 1e-6, [`conic::satisfies`]) and every active row
-    /// has a multiplier of the right sign. `None` otherwise (no answer is accepted unverified).
-    fn polish(&self, p: &ConicProgram, best: &Unverified) -> Option<Coeffs> {
-        const STEPS: usize = 30;
-        let g = self.gravity;
-        let mut x = best.coeffs.clone();
-        // Active constraints as (kind, index, axis/sign): cones (0, i, 0), box bounds (1, i,
-        // axis * 2 + upper).
-        let mut active: Vec<(u8, usize, usize)> = Vec::new();
-        let near = |x: &Coeffs, tol: f64| -> Vec<(u8, usize, usize)> {
-            let mut out = Vec::new();
-            for (i, c) in p.cones.iter().enumerate() {
-                let w = accel(x, c.segment, c.tau, g);
-                if conic::cone_value(c, w) <= tol * (g + norm3(w)) {
-                    out.push((0, i, 0));
-                }
-            }
-            for (i, b) in p.boxes.iter().enumerate() {
-                for a in 0..3 {
-                    let v = crate::poly::eval_derivative(&x[b.segment][a], 0, b.tau);
-                    let sc = tol * (1.0 + b.min[a].abs().max(b.max[a].abs()));
-                    if v >= b.max[a] - sc {
-                        out.push((1, i, 2 * a + 1));
-                    } else if v <= b.min[a] + sc {
-                        out.push((1, i, 2 * a));
-                    }
-                }
-            }
-            out
-        };
-        for c in near(&x, 1e-4) {
-            if !active.contains(&c) {
-                active.push(c);
-            }
-        }
-        for _ in 0..STEPS {
-            let mut rows = Vec::with_capacity(active.len());
-            let mut used = Vec::with_capacity(active.len());
-            for &(kind, i, s) in &active {
-                // Each row reads `terms . knots >= rhs` for the inequality it stands for.
-                if kind == 0 {
-                    let c = &p.cones[i];
-                    let w = accel(&x, c.segment, c.tau, g);
-                    let wn = norm3(w);
-                    if !(wn > 1e-9 * g) {
-                        continue; // the apex: no tangent plane, left to the check
-                    }
-                    let gr: [f64; 3] =
-                        std::array::from_fn(|k| c.eta * c.axis[k] - c.cos_half_angle * w[k] / wn);
-                    rows.push(self.value_row(c.segment, c.tau, 2, gr, -gr[2] * g));
-                } else {
-                    let b = &p.boxes[i];
-                    let (a, upper) = (s / 2, s % 2 == 1);
-                    let mut u = [0.0; 3];
-                    u[a] = if upper { -1.0 } else { 1.0 };
-                    let rhs = if upper { -b.max[a] } else { b.min[a] };
-                    rows.push(self.value_row(b.segment, b.tau, 0, u, rhs));
-                }
-                used.push((kind, i, s));
-            }
-            let mut lam = Vec::new();
-            let Fast::Solved(next) = self.fast_path_rows(p, rows, Some(&mut lam)) else {
-                return None;
-            };
-            x = next;
-            // Wrong-sign multipliers (KKT: lambda <= 0 for `row >= rhs`): drop the worst.
-            let lmax = lam.iter().fold(0.0f64, |m, l| m.max(l.abs()));
-            let worst = (0..lam.len())
-                .filter(|&r| lam[r] > 1e-9 * lmax)
-                .max_by(|&a, &b| lam[a].total_cmp(&lam[b]));
-            let violated: Vec<_> = near(&x, -1e-9)
-                .into_iter()
-                .filter(|c| !active.contains(c))
-                .collect();
-            if std::env::var("DBG").is_ok() {
-                eprintln!(
-                    "polish step: active {} worst {:?} violated {} sat6 {} sat9 {} cost {}",
-                    used.len(),
-                    worst.map(|r| (lam[r], lmax)),
-                    violated.len(),
-                    conic::satisfies(p, &x, 1e-6),
-                    conic::satisfies(p, &x, 1e-9),
-                    self.translation(&x, &vec![None; x.len()], Solver::Clarabel)
-                        .cost
-                );
-            }
-            if let Some(r) = worst {
-                active.retain(|c| *c != used[r]);
-            } else if violated.is_empty() && conic::satisfies(p, &x, 1e-9) {
-                return Some(x);
-            }
-            active.extend(violated);
-        }
-        // Out of steps: accept only a point that is feasible with right-sign multipliers,
-        // which the loop returns; otherwise nothing.
-        None
-    }
-
-    /// The row `sum_a u[a] x_a^(order)(tau on segment j) = rhs` on the left-side knot values
-    /// of knots j and j + 1 (Hermite basis of the segment).
-    fn value_row(&self, j: usize, tau: f64, order: usize, u: [f64; 3], rhs: f64) -> KnotEquality {
-        let t = self.durations[j];
-        let mut terms = Vec::with_capacity(24);
-        for d in 0..4 {
-            let mut e = [0.0; 4];
-            e[d] = 1.0;
-            let ca = crate::poly::eval_derivative(&hermite_segment(e, [0.0; 4], t), order, tau);
-            let cb = crate::poly::eval_derivative(&hermite_segment([0.0; 4], e, t), order, tau);
-            for a in 0..3 {
-                if u[a] != 0.0 {
-                    terms.push((a, j, d, u[a] * ca));
-                    terms.push((a, j + 1, d, u[a] * cb));
-                }
-            }
-        }
-        KnotEquality { terms, rhs }
     }
 
     fn translation(
@@ -710,17 +541,6 @@ impl TranslationProgram {
             solver,
         }
     }
-}
-
-/// `w = a + g e3` at `tau` on segment `j`.
-fn accel(x: &[[[f64; 8]; 3]], j: usize, tau: f64, g: f64) -> [f64; 3] {
-    let mut w: [f64; 3] = std::array::from_fn(|a| crate::poly::eval_derivative(&x[j][a], 2, tau));
-    w[2] += g;
-    w
-}
-
-fn norm3(w: [f64; 3]) -> f64 {
-    dot(w, w).sqrt()
 }
 
 fn box_holds(b: &BoxSample, coeffs: &[[[f64; 8]; 3]]) -> bool {
