@@ -311,9 +311,9 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     };
     // Objective of the scaled problem = obj_scale * u^7 * J (J the SI snap cost).
     let to_cost = obj_scale * unit.powi(7);
-    // Attempts: the default settings, then settings that got past the stalls seen on
-    // knife-edge windows (cones near their apex at a free-fall instant): no equilibration,
-    // more iterations; then a larger static regularisation.
+    // Attempts: the default settings, then tighter tolerances, then settings that got past
+    // the stalls seen on knife-edge windows (cones near their apex at a free-fall instant):
+    // no equilibration, more iterations; then a larger static regularisation.
     let mut statuses = Vec::new();
     let mut infeasible = false;
     for attempt in 0..ATTEMPTS {
@@ -326,6 +326,14 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
         match attempt {
             0 => {}
             1 => {
+                // Clarabel's tolerances are relative to the norms of the scaled problem;
+                // tighter ones bring its point closer in every constraint.
+                b.tol_feas(1e-13)
+                    .tol_gap_abs(1e-13)
+                    .tol_gap_rel(1e-13)
+                    .max_iter(400);
+            }
+            2 => {
                 b.equilibrate_enable(false).max_iter(400);
             }
             _ => {
@@ -398,7 +406,7 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
 }
 
 /// Clarabel attempts with different settings before giving up.
-const ATTEMPTS: usize = 3;
+const ATTEMPTS: usize = 4;
 
 /// Feasibility tolerance of a verified answer (relative, see [`satisfies`]).
 const VERIFY_TOL: f64 = 1e-6;
