@@ -160,7 +160,7 @@ pub struct KnotSystem {
 }
 
 /// Ratio of the longest to the shortest duration above which solves are refined.
-const REFINE_RATIO: f64 = 4.0;
+const REFINE_RATIO: f64 = 10.0;
 
 /// At most this many refinement steps per solve.
 const REFINE_STEPS: usize = 6;
@@ -839,6 +839,7 @@ impl KnotSystem {
         let mut x = vec![[0.0; 4]; n + 1];
         let mut r = vec![[0.0; 4]; n + 1];
         let norm = |z: &[[f64; 4]]| z.iter().flatten().fold(0.0f64, |m, q| m.max(q.abs()));
+        let mut last = f64::INFINITY;
         for _ in 0..REFINE_STEPS {
             for k in 0..=n {
                 for d in 0..4 {
@@ -861,9 +862,12 @@ impl KnotSystem {
                     z[k][d] += r[k][d];
                 }
             }
-            if norm(&r) <= 1e-15 * norm(z).max(norm(v)) {
+            // Converged, or no longer improving (the residual is at its rounding level).
+            let step = norm(&r);
+            if step <= 1e-14 * norm(z).max(norm(v)) || step > 0.5 * last {
                 break;
             }
+            last = step;
         }
     }
 

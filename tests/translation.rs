@@ -1454,11 +1454,6 @@ fn stress_counts(seed: u64, count: usize) -> (usize, usize, Vec<String>) {
     let mut errors = Vec::new();
     for case in 0..count {
         let (p, post) = stress_program(&mut rng);
-        if let Ok(only) = std::env::var("STRESS_ONLY") {
-            if !only.split(',').any(|c| c == case.to_string()) {
-                continue;
-            }
-        }
         let prog = TranslationProgram::new(&p).unwrap();
         match prog.solve(&post) {
             Ok(Outcome::Solved(t)) => {
