@@ -1510,3 +1510,64 @@ fn stress_counts_500() {
         println!("{e}");
     }
 }
+
+/// Two knife-edge windows (exp3-window's, plus a second at waypoint 4) with the postures
+/// switching at both: free fall at each passage, the cones on either side near their apex.
+/// It must solve, meet every constraint, and cost at least as much as each relaxation
+/// (either window alone, the equalities alone) — and no more than needed: within the
+/// verification tolerance of Clarabel's answer on the same program.
+#[test]
+fn two_knife_edge_windows_solve() {
+    let wps = vec![
+        Waypoint::at([0.0, 0.0, 0.0]),
+        Waypoint::at([1.0, 5.5, -0.5]),
+        Waypoint::at([0.0, 8.0, 0.0]),
+        Waypoint::at([-4.0, 10.5, -2.0]),
+        Waypoint::at([-4.0, 13.0, -2.0]),
+        Waypoint::at([-3.0, 16.0, -1.0]),
+    ];
+    let window = |k: usize| Window {
+        waypoint: k,
+        narrow_axis: [1.0, 0.0, 0.0],
+        half_angle: 10f64.to_radians(),
+        before: 0.05,
+        after: 0.05,
+        samples: 5,
+    };
+    let base = Problem::new(
+        "two-windows",
+        wps,
+        Timing::Durations(vec![1.43, 0.66, 1.19, 0.63, 0.79]),
+    );
+    let post = [Plus, Plus, Minus, Minus, Plus];
+    let mut both = base.clone();
+    both.windows = vec![window(2), window(4)];
+    let prog = TranslationProgram::new(&both).unwrap();
+    let t = solved(prog.solve_fixed(&post).unwrap());
+    check_all(&both, &some(&post), &t);
+    let forced = solved(prog.solve_with(&some(&post), Solver::Clarabel).unwrap());
+    assert!(
+        rel(t.cost, forced.cost) < 1e-6,
+        "{} vs {}",
+        t.cost,
+        forced.cost
+    );
+    for k in [2, 4] {
+        let mut one = base.clone();
+        one.windows = vec![window(k)];
+        let c = solved(
+            TranslationProgram::new(&one)
+                .unwrap()
+                .solve_fixed(&post)
+                .unwrap(),
+        )
+        .cost;
+        assert!(
+            c <= t.cost * (1.0 + 1e-6),
+            "window {k} alone: {c} > {}",
+            t.cost
+        );
+    }
+    let eq = solved(prog.solve_with(&some(&post), Solver::FastPath).unwrap());
+    assert!(eq.cost < t.cost);
+}
