@@ -71,6 +71,16 @@ struct ConeSpec {
 /// SI monomial coefficients `[segment][axis]`.
 type Coeffs = Vec<[[f64; 8]; 3]>;
 
+/// What the fast path found.
+enum Fast {
+    /// The equality-only optimum.
+    Solved(Coeffs),
+    /// The equalities contradict each other (residual of the least-squares multipliers).
+    Inconsistent,
+    /// The knot system could not be factorised (a numerical failure).
+    Singular,
+}
+
 /// Feasibility tolerance of the fast-path check and of constant constraints.
 const TOL: f64 = 1e-9;
 
@@ -384,13 +394,11 @@ impl TranslationProgram {
         };
         // The fast path always runs: it answers equality-only programs, detects conflicting
         // equalities and gives Clarabel the scale of the cost.
-        let fast = self.fast_path(&program)?;
-        if force != Some(Solver::Clarabel) {
-            let Some(coeffs) = &fast else {
-                return Ok(Outcome::Infeasible);
-            };
+        let fast = self.fast_path(&program);
+        if let Fast::Solved(coeffs) = &fast {
             let ok = force == Some(Solver::FastPath)
-                || (program.boxes.iter().all(|b| box_holds(b, coeffs))
+                || (force.is_none()
+                    && program.boxes.iter().all(|b| box_holds(b, coeffs))
                     && program
                         .cones
                         .iter()
@@ -402,22 +410,31 @@ impl TranslationProgram {
                     Solver::FastPath,
                 )));
             }
+            // The optimum of the equalities alone: a lower bound for the program.
+            program.cost_hint = self.translation(coeffs, postures, Solver::FastPath).cost;
         }
-        program.cost_hint = fast.map_or(0.0, |c| {
-            self.translation(&c, postures, Solver::FastPath).cost
-        });
-        match conic::solve(&program)? {
-            ConicOutcome::Solved(coeffs) => Ok(Outcome::Solved(self.translation(
+        if force == Some(Solver::FastPath) {
+            // The fast path could not answer: the same equality-only program by Clarabel.
+            program.boxes.clear();
+            program.cones.clear();
+        }
+        // A strictly convex program: a singular knot system is a numerical failure of the
+        // fast path, and an inconsistency found by it is confirmed (or refuted) by Clarabel.
+        match conic::solve(&program) {
+            Ok(ConicOutcome::Solved(coeffs)) => Ok(Outcome::Solved(self.translation(
                 &coeffs,
                 postures,
                 Solver::Clarabel,
             ))),
-            ConicOutcome::Infeasible => Ok(Outcome::Infeasible),
+            Ok(ConicOutcome::Infeasible) => Ok(Outcome::Infeasible),
+            // The equalities contradict each other by the fast path's own residual check.
+            Err(_) if matches!(fast, Fast::Inconsistent) => Ok(Outcome::Infeasible),
+            Err(e) => Err(e),
         }
     }
 
-    /// Equality-only optimum by the banded knot system; `None` when the equalities conflict.
-    fn fast_path(&self, p: &ConicProgram) -> Result<Option<Coeffs>, PlanError> {
+    /// Equality-only optimum by the banded knot system.
+    fn fast_path(&self, p: &ConicProgram) -> Fast {
         let n = self.durations.len();
         let mask: Vec<[bool; 4]> = p
             .knots
@@ -447,8 +464,9 @@ impl TranslationProgram {
         let sys = match kkt {
             Some(sys) => sys,
             None => {
-                let sys = KnotSystem::new(&self.durations, &mask)
-                    .ok_or_else(|| PlanError::Solver("singular knot system".into()))?;
+                let Some(sys) = KnotSystem::new(&self.durations, &mask) else {
+                    return Fast::Singular;
+                };
                 if need_snap {
                     for k in 1..n {
                         for a in 0..3 {
@@ -483,9 +501,9 @@ impl TranslationProgram {
         let vals: [&[[f64; 4]]; 3] = [&values[0], &values[1], &values[2]];
         let offs: [&[[f64; 4]]; 3] = [&zeros, &zeros, &zeros];
         let Ok(kv) = sys.solve_constrained_knots(&vals, &offs, &rows) else {
-            return Ok(None);
+            return Fast::Inconsistent;
         };
-        let coeffs = (0..n)
+        let coeffs: Coeffs = (0..n)
             .map(|j| {
                 let mut c = [[0.0; 8]; 3];
                 for a in 0..3 {
@@ -494,7 +512,10 @@ impl TranslationProgram {
                 c
             })
             .collect();
-        Ok(Some(coeffs))
+        if coeffs.iter().flatten().flatten().any(|c| !c.is_finite()) {
+            return Fast::Singular;
+        }
+        Fast::Solved(coeffs)
     }
 
     fn translation(

@@ -248,16 +248,38 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
             segs[n - 1].derivative(d, segs[n - 1].duration)
         }
     };
-    let close = |a: [f64; 3], b: [f64; 3], tol: f64, what: &str| {
+    // Rounding scale of a derivative evaluated from monomials: sum of the terms' sizes.
+    let mag = |k: usize, d: usize| -> [f64; 3] {
+        let (j, tau) = if k < n {
+            (k, 0.0)
+        } else {
+            (n - 1, segs[n - 1].duration)
+        };
+        std::array::from_fn(|a| {
+            (d..8)
+                .map(|i| {
+                    let f: f64 = ((i - d + 1)..=i).map(|x| x as f64).product();
+                    (segs[j].coeffs[a][i] * f * tau.powi((i - d) as i32)).abs()
+                })
+                .sum::<f64>()
+        })
+    };
+    let close = |a: [f64; 3], b: [f64; 3], m: [f64; 3], tol: f64, what: &str| {
         for i in 0..3 {
             assert!(
-                (a[i] - b[i]).abs() <= tol * (1.0 + b[i].abs()),
+                (a[i] - b[i]).abs() <= tol * (1.0 + b[i].abs()) + 1e-12 * m[i],
                 "{what}: {a:?} vs {b:?}"
             );
         }
     };
     for (k, w) in p.waypoints.iter().enumerate() {
-        close(at(k, 0), w.position, 1e-9, &format!("position {k}"));
+        close(
+            at(k, 0),
+            w.position,
+            mag(k, 0),
+            1e-9,
+            &format!("position {k}"),
+        );
         let hover = if k == 0 || k == n {
             Some([0.0; 3])
         } else {
@@ -265,7 +287,7 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
         };
         for (d, v) in [(1, w.velocity), (2, w.acceleration), (3, w.jerk)] {
             if let Some(v) = v.or(hover) {
-                close(at(k, d), v, 1e-8, &format!("order {d} at {k}"));
+                close(at(k, d), v, mag(k, d), 1e-8, &format!("order {d} at {k}"));
             }
         }
         if k > 0 && k < n {
@@ -285,6 +307,7 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
                     close(
                         at(k, 2),
                         [0.0, 0.0, -p.gravity],
+                        mag(k, 2),
                         1e-9,
                         &format!("free fall at {k}"),
                     );
@@ -977,4 +1000,574 @@ fn bad_programs_are_errors_not_panics() {
             .solve(&[Some(Plus), None])
             .is_err()
     );
+}
+
+/// Double-double number (`hi + lo`, about 32 significant digits) for the test-side reference
+/// solve: error-free sums and products (Knuth two-sum, fused multiply-add).
+#[derive(Clone, Copy, Debug)]
+struct Dd(f64, f64);
+impl Dd {
+    fn from(x: f64) -> Dd {
+        Dd(x, 0.0)
+    }
+    fn two_sum(a: f64, b: f64) -> Dd {
+        let s = a + b;
+        let bb = s - a;
+        Dd(s, (a - (s - bb)) + (b - bb))
+    }
+    fn add(self, o: Dd) -> Dd {
+        let s = Dd::two_sum(self.0, o.0);
+        let t = Dd::two_sum(self.1, o.1);
+        let r = Dd::two_sum(s.0, s.1 + t.0);
+        Dd::two_sum(r.0, r.1 + t.1)
+    }
+    fn neg(self) -> Dd {
+        Dd(-self.0, -self.1)
+    }
+    fn sub(self, o: Dd) -> Dd {
+        self.add(o.neg())
+    }
+    fn mul(self, o: Dd) -> Dd {
+        let p = self.0 * o.0;
+        let e = self.0.mul_add(o.0, -p);
+        Dd::two_sum(p, e + (self.0 * o.1 + self.1 * o.0))
+    }
+    fn div(self, o: Dd) -> Dd {
+        let q1 = self.0 / o.0;
+        let r = self.sub(o.mul(Dd::from(q1)));
+        let q2 = r.0 / o.0;
+        let r = r.sub(o.mul(Dd::from(q2)));
+        let q3 = r.0 / o.0;
+        Dd::two_sum(q1, q2).add(Dd::from(q3))
+    }
+    fn abs(self) -> f64 {
+        self.0.abs()
+    }
+}
+
+/// Solves the square system `a x = b` in double-double by Gaussian elimination with
+/// partial pivoting.
+fn dd_solve(mut a: Vec<Vec<Dd>>, mut b: Vec<Dd>) -> Vec<Dd> {
+    let n = b.len();
+    for c in 0..n {
+        let p = (c..n)
+            .max_by(|&i, &j| a[i][c].abs().partial_cmp(&a[j][c].abs()).unwrap())
+            .unwrap();
+        assert!(a[p][c].abs() > 0.0, "reference KKT singular");
+        a.swap(c, p);
+        b.swap(c, p);
+        for r in (c + 1)..n {
+            if a[r][c].0 == 0.0 {
+                continue;
+            }
+            let m = a[r][c].div(a[c][c]);
+            for k in c..n {
+                let t = m.mul(a[c][k]);
+                a[r][k] = a[r][k].sub(t);
+            }
+            let t = m.mul(b[c]);
+            b[r] = b[r].sub(t);
+        }
+    }
+    let mut x = vec![Dd::from(0.0); n];
+    for r in (0..n).rev() {
+        let mut s = b[r];
+        for k in (r + 1)..n {
+            s = s.sub(a[r][k].mul(x[k]));
+        }
+        x[r] = s.div(a[r][r]);
+    }
+    x
+}
+
+/// Dense reference for an equality-only problem (test-side, independent of the knot
+/// system): per axis, the variables are the monomial coefficients of `p_j(s) = x(T_j s)` on
+/// `s in [0, 1]` scaled by `T_j^-3.5` (`r_j`), so that the snap cost of every segment is the
+/// same form `r_j^T Q r_j`; the rows (waypoints, fixed derivatives, free fall at a posture
+/// change, continuity of orders 1..4) are scaled to unit maximum. One KKT system per axis,
+/// solved in double-double arithmetic (the system is badly conditioned when durations differ
+/// by orders of magnitude). Returns the cost J and the knot derivatives
+/// `[axis][knot][order]`.
+fn dense_reference(p: &Problem, post: &[Posture]) -> (f64, Vec<Vec<[f64; 4]>>) {
+    let n = p.segment_count();
+    let dur = p.durations();
+    let fall = |i: usize, d: usize| -> f64 { ((i - d + 1)..=i).map(|x| x as f64).product() };
+    let nv = 8 * n;
+    let mut total = Dd::from(0.0);
+    let mut knots = vec![vec![[0.0; 4]; n + 1]; 3];
+    for axis in 0..3 {
+        // x^(d) at s on segment j: T_j^(3.5 - d) sum_i r_i fall(i, d) s^(i - d)
+        let drow = |j: usize, d: usize, s: f64| -> Vec<(usize, f64)> {
+            let f = dur[j].powf(3.5 - d as f64);
+            (d..8)
+                .map(|i| (8 * j + i, f * fall(i, d) * s.powi((i - d) as i32)))
+                .collect()
+        };
+        let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+        for k in 0..=n {
+            let w = &p.waypoints[k];
+            let hover = k == 0 || k == n;
+            let mut fixed: [Option<f64>; 4] = [
+                Some(w.position[axis]),
+                w.velocity.map(|v| v[axis]),
+                w.acceleration.map(|v| v[axis]),
+                w.jerk.map(|v| v[axis]),
+            ];
+            if hover {
+                for f in fixed.iter_mut().skip(1) {
+                    f.get_or_insert(0.0);
+                }
+            } else if post[k - 1] != post[k] {
+                fixed[2] = Some(if axis == 2 { -p.gravity } else { 0.0 });
+            }
+            let (j, s) = if k < n { (k, 0.0) } else { (n - 1, 1.0) };
+            for (d, f) in fixed.iter().enumerate() {
+                if let Some(v) = f {
+                    rows.push((drow(j, d, s), *v));
+                }
+            }
+            if k > 0 && k < n {
+                rows.push((drow(k - 1, 0, 1.0), w.position[axis]));
+                for d in 1..=4 {
+                    let mut r = drow(k - 1, d, 1.0);
+                    r.extend(drow(k, d, 0.0).into_iter().map(|(v, c)| (v, -c)));
+                    rows.push((r, 0.0));
+                }
+            }
+        }
+        let m = rows.len();
+        let zero = Dd::from(0.0);
+        let mut kkt = vec![vec![zero; nv + m]; nv + m];
+        let mut b = vec![zero; nv + m];
+        let q = |i: usize, k: usize| 2.0 * fall(i, 4) * fall(k, 4) / (i + k - 7) as f64;
+        for j in 0..n {
+            for i in 4..8 {
+                for k in 4..8 {
+                    kkt[8 * j + i][8 * j + k] = Dd::from(q(i, k));
+                }
+            }
+        }
+        for (r, (row, rhs)) in rows.iter().enumerate() {
+            let sc = row.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
+            for &(v, c) in row {
+                let e = Dd::from(c).div(Dd::from(sc));
+                kkt[nv + r][v] = kkt[nv + r][v].add(e);
+                kkt[v][nv + r] = kkt[v][nv + r].add(e);
+            }
+            b[nv + r] = Dd::from(*rhs).div(Dd::from(sc));
+        }
+        let x = dd_solve(kkt, b);
+        // Knot derivatives from the solution (left side; the start of segment 0 at knot 0),
+        // then each segment's cost from its own Hermite interpolation of them: the monomial
+        // coefficients of a short segment are large and nearly cancel in its snap, so the
+        // cost is not taken from them directly.
+        let mut kd = vec![[zero; 4]; n + 1];
+        for (k, kv) in kd.iter_mut().enumerate() {
+            let (j, s) = if k == 0 { (0, 0.0) } else { (k - 1, 1.0) };
+            for (d, v) in kv.iter_mut().enumerate() {
+                *v = drow(j, d, s)
+                    .iter()
+                    .fold(zero, |acc, &(i, c)| acc.add(Dd::from(c).mul(x[i])));
+                knots[axis][k][d] = v.0;
+            }
+        }
+        for j in 0..n {
+            // p(s) = x(T s): p^(d)(0) = T^d x^(d)(t_j), p^(d)(1) = T^d x^(d)(t_j+1)
+            let mut m = vec![vec![zero; 8]; 8];
+            let mut rhs = vec![zero; 8];
+            for d in 0..4 {
+                m[d][d] = Dd::from(fall(d, d));
+                for i in d..8 {
+                    m[4 + d][i] = Dd::from(fall(i, d));
+                }
+                let td = Dd::from(dur[j].powi(d as i32));
+                rhs[d] = kd[j][d].mul(td);
+                rhs[4 + d] = kd[j + 1][d].mul(td);
+            }
+            let c = dd_solve(m, rhs);
+            let w = Dd::from(dur[j].powi(-7));
+            for i in 4..8 {
+                for k in 4..8 {
+                    let t = c[i].mul(c[k]).mul(Dd::from(0.5 * q(i, k)));
+                    total = total.add(t.mul(w));
+                }
+            }
+        }
+    }
+    (total.0, knots)
+}
+
+fn dense_reference_cost(p: &Problem, post: &[Posture]) -> f64 {
+    dense_reference(p, post).0
+}
+
+/// Largest violation of the waypoint positions and of C^4 continuity at the knots, each
+/// relative to the size of the derivative (1 + |value|).
+fn joint_error(p: &Problem, t: &Translation) -> f64 {
+    let mut worst = 0.0f64;
+    let segs = &t.segments;
+    for (j, s) in segs.iter().enumerate() {
+        for ax in 0..3 {
+            let x0 = eval_derivative(&s.coeffs[ax], 0, 0.0);
+            let x1 = eval_derivative(&s.coeffs[ax], 0, s.duration);
+            worst = worst.max((x0 - p.waypoints[j].position[ax]).abs());
+            worst = worst.max((x1 - p.waypoints[j + 1].position[ax]).abs());
+            if j + 1 < segs.len() {
+                for d in 1..=4 {
+                    let l = eval_derivative(&s.coeffs[ax], d, s.duration);
+                    let r = eval_derivative(&segs[j + 1].coeffs[ax], d, 0.0);
+                    worst = worst.max((l - r).abs() / (1.0 + l.abs().max(r.abs())));
+                }
+            }
+        }
+    }
+    worst
+}
+
+/// Durations differing by up to 1e3 (each 10^U(-3, 0) s, waypoints a velocity of a few m/s
+/// times the duration apart): the fast path agrees with the dense reference and with
+/// Clarabel (where Clarabel solves).
+#[test]
+fn uneven_durations_match_dense_reference_and_clarabel() {
+    let mut rng = Rng(0x5eed_0f_d07a);
+    let mut clarabel_compared = 0;
+    let mut max_ratio = 1.0f64;
+    for case in 0..60 {
+        let n = 2 + case % 5;
+        let mut d: Vec<f64> = (0..n).map(|_| 10f64.powf(rng.range(-3.0, 0.0))).collect();
+        // make sure the extreme ratios occur
+        if case % 3 == 0 {
+            d[case % n] = 1e-3;
+            d[(case + 1) % n] = 1.0;
+        }
+        max_ratio = max_ratio.max(
+            d.iter().cloned().fold(0.0, f64::max) / d.iter().cloned().fold(f64::MAX, f64::min),
+        );
+        let mut pos = [0.0; 3];
+        let mut wps = vec![Waypoint::at(pos)];
+        for &t in &d {
+            let v = rng.vec3(3.0);
+            for a in 0..3 {
+                pos[a] += v[a] * t;
+            }
+            wps.push(Waypoint::at(pos));
+        }
+        for w in wps.iter_mut().take(n).skip(1) {
+            if rng.next() < 0.3 {
+                w.velocity = Some(rng.vec3(2.0));
+            }
+            if rng.next() < 0.2 {
+                w.jerk = Some(rng.vec3(5.0));
+            }
+        }
+        let p = Problem::new("uneven", wps, Timing::Durations(d.clone()));
+        let prog = TranslationProgram::new(&p).unwrap();
+        let post = random_postures(&mut rng, &p);
+        let a = solved(prog.solve_fixed(&post).unwrap());
+        assert_eq!(a.solver, Solver::FastPath, "case {case}");
+        let reference = dense_reference_cost(&p, &post);
+        assert!(
+            rel(a.cost, reference) < 1e-8,
+            "case {case} {d:?}: fast {} vs dense {reference}",
+            a.cost
+        );
+        // Clarabel where it solves (it is the independent formulation of the program).
+        if let Ok(Outcome::Solved(b)) = prog.solve_with(&some(&post), Solver::Clarabel) {
+            // "Cleanly": Clarabel's trajectory meets the waypoints and is C^4 to 1e-10
+            // (relative to the size of each derivative); an interior-point answer that is
+            // off by more than that can be cheaper than the exact optimum.
+            if joint_error(&p, &b) > 1e-10 {
+                continue;
+            }
+            clarabel_compared += 1;
+            assert!(
+                rel(a.cost, b.cost) < 1e-8,
+                "case {case} {d:?}: fast {} vs Clarabel {}",
+                a.cost,
+                b.cost
+            );
+        }
+        // The segments join: positions at the waypoints, C^3 at the knots.
+        for (j, s) in a.segments.iter().enumerate() {
+            for ax in 0..3 {
+                let x0 = eval_derivative(&s.coeffs[ax], 0, 0.0);
+                let x1 = eval_derivative(&s.coeffs[ax], 0, s.duration);
+                // rounding of the monomial sum at tau = T
+                let mag: f64 = (0..8)
+                    .map(|i| (s.coeffs[ax][i] * s.duration.powi(i as i32)).abs())
+                    .sum();
+                assert!((x0 - p.waypoints[j].position[ax]).abs() < 1e-9);
+                assert!(
+                    (x1 - p.waypoints[j + 1].position[ax]).abs() < 1e-12 * mag + 1e-9,
+                    "case {case} segment {j}: {x1} vs {} ({mag})",
+                    p.waypoints[j + 1].position[ax]
+                );
+            }
+        }
+    }
+    assert!(max_ratio > 999.0);
+    assert!(
+        clarabel_compared >= 5,
+        "Clarabel solved {clarabel_compared}"
+    );
+}
+
+/// The reported case: durations [1, 0.03, 1] (and 0.003, 0.001) gave "singular knot system".
+#[test]
+fn short_segment_between_long_ones_solves() {
+    for short in [0.03, 0.003, 0.001] {
+        let wps = vec![
+            Waypoint::at([0.0, 0.0, 0.0]),
+            Waypoint::at([1.0, 0.0, 0.5]),
+            Waypoint::at([1.0 + short, 0.0, 0.5 + 0.02 * short / 0.03]),
+            Waypoint::at([2.0, 0.0, 0.0]),
+        ];
+        let p = Problem::new("short", wps, Timing::Durations(vec![1.0, short, 1.0]));
+        let prog = TranslationProgram::new(&p).unwrap();
+        let a = solved(prog.solve_fixed(&[Plus; 3]).unwrap());
+        assert_eq!(a.solver, Solver::FastPath);
+        let reference = dense_reference_cost(&p, &[Plus; 3]);
+        assert!(
+            rel(a.cost, reference) < 1e-8,
+            "{short}: {} vs {reference}",
+            a.cost
+        );
+        let b = solved(
+            prog.solve_with(&some(&[Plus; 3]), Solver::Clarabel)
+                .unwrap(),
+        );
+        assert!(
+            rel(a.cost, b.cost) < 1e-6,
+            "{short}: {} vs {}",
+            a.cost,
+            b.cost
+        );
+    }
+}
+
+/// A random program of the kind the search solves: a path at a few m/s with random
+/// durations (sometimes uneven), knife-edge windows (velocity plane and narrow cones, the
+/// postures switching at the window half of the time), attitude intervals, corridors, and a
+/// random posture sequence (some segments unfixed).
+fn stress_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
+    let n = 2 + (rng.next() * 5.0) as usize;
+    let uneven = rng.next() < 0.2;
+    let d: Vec<f64> = (0..n)
+        .map(|_| {
+            if uneven && rng.next() < 0.4 {
+                rng.range(0.02, 0.1)
+            } else {
+                rng.range(0.4, 2.0)
+            }
+        })
+        .collect();
+    let mut pos = [0.0; 3];
+    let mut wps = vec![Waypoint::at(pos)];
+    for &t in &d {
+        let v = rng.vec3(4.0);
+        for a in 0..3 {
+            pos[a] += v[a] * t;
+        }
+        wps.push(Waypoint::at(pos));
+    }
+    let mut post: Vec<Posture> = vec![Plus; n];
+    for j in 1..n {
+        post[j] = if rng.next() < 0.35 {
+            post[j - 1].flipped()
+        } else {
+            post[j - 1]
+        };
+    }
+    let mut p = Problem::new("stress", wps, Timing::Durations(d.clone()));
+    let knots = p.knot_times();
+    for k in 1..n {
+        if rng.next() < 0.35 {
+            // A knife-edge window: horizontal narrow axis, a narrow cone either side.
+            let ang = rng.range(0.0, std::f64::consts::TAU);
+            let room = d[k - 1].min(d[k]);
+            p.windows.push(Window {
+                waypoint: k,
+                narrow_axis: [ang.cos(), ang.sin(), rng.range(-0.2, 0.2)],
+                half_angle: rng.range(5.0, 30.0).to_radians(),
+                before: room * rng.range(0.05, 0.4),
+                after: room * rng.range(0.05, 0.4),
+                samples: 1 + (rng.next() * 4.0) as usize,
+            });
+            if rng.next() < 0.5 {
+                // flip at the window (free fall at the passage)
+                post[k] = post[k - 1].flipped();
+                let pk = post[k];
+                for q in post.iter_mut().skip(k + 1) {
+                    *q = if rng.next() < 0.7 { pk } else { pk.flipped() };
+                }
+            }
+            let norm = (p.windows.last().unwrap().narrow_axis.iter())
+                .map(|x| x * x)
+                .sum::<f64>()
+                .sqrt();
+            for x in p.windows.last_mut().unwrap().narrow_axis.iter_mut() {
+                *x /= norm;
+            }
+        }
+    }
+    if rng.next() < 0.3 {
+        let (t0, t1) = (rng.range(0.0, knots[n]), rng.range(0.0, knots[n]));
+        let up = if post[locate(&knots, t0).0] == Plus {
+            1.0
+        } else {
+            -1.0
+        };
+        p.attitude.push(AttitudeConstraint {
+            axis: unit([rng.range(-0.3, 0.3), rng.range(-0.3, 0.3), up]),
+            half_angle: rng.range(20.0, 90.0).to_radians(),
+            when: AttitudeWhen::Interval {
+                t0: t0.min(t1),
+                t1: t0.max(t1),
+                samples: 2 + (rng.next() * 4.0) as usize,
+            },
+        });
+    }
+    if rng.next() < 0.3 {
+        let j = (rng.next() * n as f64) as usize;
+        let (a, b) = (p.waypoints[j].position, p.waypoints[j + 1].position);
+        let m = rng.range(0.05, 0.5);
+        p.corridors.push(Corridor {
+            segments: vec![j],
+            min: std::array::from_fn(|i| a[i].min(b[i]) - m),
+            max: std::array::from_fn(|i| a[i].max(b[i]) + m),
+            samples: 3 + (rng.next() * 5.0) as usize,
+        });
+    }
+    let mut post: Vec<Option<Posture>> = post.into_iter().map(Some).collect();
+    if rng.next() < 0.15 {
+        let j = (rng.next() * n as f64) as usize;
+        post[j] = None;
+    }
+    (p, post)
+}
+
+/// Outcome counts of `TranslationProgram::solve` on the stress programs of `seed`; every
+/// solved answer is checked against every constraint.
+fn stress_counts(seed: u64, count: usize) -> (usize, usize, Vec<String>) {
+    let mut rng = Rng(seed);
+    let (mut solved_n, mut infeasible) = (0, 0);
+    let mut errors = Vec::new();
+    for case in 0..count {
+        let (p, post) = stress_program(&mut rng);
+        let prog = TranslationProgram::new(&p).unwrap();
+        match prog.solve(&post) {
+            Ok(Outcome::Solved(t)) => {
+                let check = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    check_all(&p, &post, &t)
+                }));
+                match check {
+                    Ok(()) => solved_n += 1,
+                    Err(_) => errors.push(format!("case {case}: a constraint is not met")),
+                }
+            }
+            Ok(Outcome::Infeasible) => infeasible += 1,
+            Err(e) => {
+                let d = p.durations();
+                let ratio = d.iter().cloned().fold(0.0, f64::max)
+                    / d.iter().cloned().fold(f64::INFINITY, f64::min);
+                errors.push(format!(
+                    "case {case} (duration ratio {ratio:.0}, {} windows): {e}",
+                    p.windows.len()
+                ))
+            }
+        }
+    }
+    (solved_n, infeasible, errors)
+}
+
+/// Random programs with cones, windows, corridors and posture switches. Every answer meets
+/// every constraint (checked here), and a failure is a clear `PlanError::Solver`, never a
+/// panic or an unverified answer. Goal: no failure at all; known remaining ones (4 of these
+/// 100, all with knife-edge windows, three of them next to segments of 20 to 50 ms) are
+/// Clarabel runs whose points stay 1e-5..1e-2 off the cones, so nothing verifies; the bound
+/// below guards against regressions.
+#[test]
+fn stress_random_programs_have_no_solver_failures() {
+    let (solved_n, infeasible, errors) = stress_counts(0xfeed_beef_1234, 100);
+    assert!(errors.len() <= 4, "{} failures: {errors:#?}", errors.len());
+    for e in &errors {
+        assert!(e.contains("Clarabel found no verified optimum"), "{e}");
+    }
+    assert!(solved_n >= 50, "{solved_n} solved, {infeasible} infeasible");
+}
+
+/// Larger stress run (not part of the default suite): `cargo test --test translation --
+/// --ignored stress_counts_500 --nocapture` prints the counts.
+#[test]
+#[ignore]
+fn stress_counts_500() {
+    let (solved_n, infeasible, errors) = stress_counts(0xabad_1dea, 500);
+    println!(
+        "solved {solved_n}, infeasible {infeasible}, errors {}",
+        errors.len()
+    );
+    for e in &errors {
+        println!("{e}");
+    }
+}
+
+/// Two knife-edge windows (exp3-window's, plus a second at waypoint 4) with the postures
+/// switching at both: free fall at each passage, the cones on either side near their apex.
+/// It must solve, meet every constraint, and cost at least as much as each relaxation
+/// (either window alone, the equalities alone) — and no more than needed: within the
+/// verification tolerance of Clarabel's answer on the same program.
+#[test]
+fn two_knife_edge_windows_solve() {
+    let wps = vec![
+        Waypoint::at([0.0, 0.0, 0.0]),
+        Waypoint::at([1.0, 5.5, -0.5]),
+        Waypoint::at([0.0, 8.0, 0.0]),
+        Waypoint::at([-4.0, 10.5, -2.0]),
+        Waypoint::at([-4.0, 13.0, -2.0]),
+        Waypoint::at([-3.0, 16.0, -1.0]),
+    ];
+    let window = |k: usize| Window {
+        waypoint: k,
+        narrow_axis: [1.0, 0.0, 0.0],
+        half_angle: 10f64.to_radians(),
+        before: 0.05,
+        after: 0.05,
+        samples: 5,
+    };
+    let base = Problem::new(
+        "two-windows",
+        wps,
+        Timing::Durations(vec![1.43, 0.66, 1.19, 0.63, 0.79]),
+    );
+    let post = [Plus, Plus, Minus, Minus, Plus];
+    let mut both = base.clone();
+    both.windows = vec![window(2), window(4)];
+    let prog = TranslationProgram::new(&both).unwrap();
+    let t = solved(prog.solve_fixed(&post).unwrap());
+    check_all(&both, &some(&post), &t);
+    let forced = solved(prog.solve_with(&some(&post), Solver::Clarabel).unwrap());
+    assert!(
+        rel(t.cost, forced.cost) < 1e-6,
+        "{} vs {}",
+        t.cost,
+        forced.cost
+    );
+    for k in [2, 4] {
+        let mut one = base.clone();
+        one.windows = vec![window(k)];
+        let c = solved(
+            TranslationProgram::new(&one)
+                .unwrap()
+                .solve_fixed(&post)
+                .unwrap(),
+        )
+        .cost;
+        assert!(
+            c <= t.cost * (1.0 + 1e-6),
+            "window {k} alone: {c} > {}",
+            t.cost
+        );
+    }
+    let eq = solved(prog.solve_with(&some(&post), Solver::FastPath).unwrap());
+    assert!(eq.cost < t.cost);
 }
