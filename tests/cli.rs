@@ -242,3 +242,33 @@ fn bench_reports_search_equal_to_exhaustive() {
     assert!(md.lines().any(|l| l.starts_with("| fixed ++")), "{md}");
     assert!(md.lines().any(|l| l.starts_with("| exhaustive")), "{md}");
 }
+
+#[test]
+fn batch_exit_status_without_invalid_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in");
+    std::fs::create_dir_all(&input).unwrap();
+    write(
+        &input,
+        "ok.toml",
+        &problem("[modes]\npostures = [\"+\", \"+\"]"),
+    );
+    // No allowed sequence: an `infeasible` answer, not a failure of the batch.
+    write(
+        &input,
+        "none.toml",
+        &problem("[modes]\nstart = \"+\"\nend = \"-\"\nmax_switches = 0"),
+    );
+    let out = dir.path().join("out");
+    let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
+    let plain = flipsnap(&["batch", i, "--output-dir", o]);
+    assert_eq!(plain.status.code(), Some(0), "{}", stderr(&plain));
+    let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert!(
+        csv.lines().any(|l| l.starts_with("climb,infeasible,")),
+        "{csv}"
+    );
+    assert!(out.join("none.json").exists());
+    let strict = flipsnap(&["batch", i, "--output-dir", o, "--strict"]);
+    assert_eq!(strict.status.code(), Some(1), "{}", stderr(&strict));
+}

@@ -34,6 +34,10 @@ pub struct BatchArgs {
     /// Print the summary table to stdout.
     #[arg(long)]
     pub table: bool,
+    /// Exit with status 1 when any problem has no trajectory (infeasible or not flyable), as
+    /// `solve` does; without it such rows are answers and only planner errors give 1.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// One row of `summary.csv`.
@@ -266,8 +270,8 @@ pub fn table(rows: &[Row]) -> String {
     s
 }
 
-/// Runs the subcommand. Exit status: 2 when any file is invalid, else 1 when any problem has
-/// no trajectory (or failed), else 0.
+/// Runs the subcommand. Exit status: 2 when any file is invalid, else 1 when any problem
+/// failed with status `error` (with `--strict`: when any problem has no trajectory), else 0.
 pub fn run(args: BatchArgs) -> Result<i32, Failure> {
     let files = collect(&args.paths)?;
     if files.is_empty() {
@@ -308,7 +312,16 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
     for r in rows.iter().filter(|r| r.code == 2) {
         eprintln!("flipsnap: {}", r.message);
     }
-    let code = rows.iter().map(|r| r.code).max().unwrap_or(0);
+    // 2: an invalid file; 1: a planner error (or, with --strict, any problem without a
+    // trajectory); 0: every file was read and planned, whatever its status.
+    let code = rows
+        .iter()
+        .map(|r| match r.code {
+            1 if !args.strict && r.status != "error" => 0,
+            c => c,
+        })
+        .max()
+        .unwrap_or(0);
     let optimal = rows.iter().filter(|r| r.status == "optimal").count();
     let dir = args.output_dir.display();
     eprintln!(
