@@ -311,9 +311,12 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     };
     // Objective of the scaled problem = obj_scale * u^7 * J (J the SI snap cost).
     let to_cost = obj_scale * unit.powi(7);
-    // Attempts: the default settings, then tighter tolerances, then settings that got past
+    // Attempts: a quick one (no iterative refinement of the KKT solves, no equilibration,
+    // the same tolerances: it usually verifies, and costs about half of the next
+    // one), the default settings, then tighter tolerances, then settings that got past
     // the stalls seen on knife-edge windows (cones near their apex at a free-fall instant):
-    // no equilibration, more iterations; then a larger static regularisation.
+    // no equilibration, more iterations; then a larger static regularisation. Every answer
+    // is verified, whatever the attempt.
     let mut statuses = Vec::new();
     let mut infeasible = false;
     for attempt in 0..ATTEMPTS {
@@ -324,8 +327,12 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
             .tol_feas(1e-9)
             .max_iter(200);
         match attempt {
-            0 => {}
-            1 => {
+            0 => {
+                b.iterative_refinement_enable(false)
+                    .equilibrate_enable(false);
+            }
+            1 => {}
+            2 => {
                 // Clarabel's tolerances are relative to the norms of the scaled problem;
                 // tighter ones bring its point closer in every constraint.
                 b.tol_feas(1e-13)
@@ -333,7 +340,7 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
                     .tol_gap_rel(1e-13)
                     .max_iter(400);
             }
-            2 => {
+            3 => {
                 b.equilibrate_enable(false).max_iter(400);
             }
             _ => {
@@ -367,13 +374,16 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
         // The polished point (equalities exact) when it verifies, else Clarabel's own.
         let raw = to_si(&sol.x);
         let (primal, dual) = (sol.obj_val / to_cost, sol.obj_val_dual / to_cost);
+        // The quick attempt's point must meet the constraints a hundred times more
+        // closely than the others' (its KKT solves are unrefined): else the next attempt.
+        let feas = if attempt == 0 { QUICK_TOL } else { VERIFY_TOL };
         if let Some(xp) = polish(&sol.x, &eq_rows, &eq_b, n_eq) {
             let c = to_si(&xp);
-            if verified(p, &c, primal, dual) {
+            if verified(p, &c, primal, dual, feas) {
                 return Ok(ConicOutcome::Solved(c));
             }
         }
-        if verified(p, &raw, primal, dual) {
+        if attempt > 0 && verified(p, &raw, primal, dual, feas) {
             return Ok(ConicOutcome::Solved(raw));
         }
     }
@@ -406,10 +416,13 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
 }
 
 /// Clarabel attempts with different settings before giving up.
-const ATTEMPTS: usize = 4;
+const ATTEMPTS: usize = 5;
 
 /// Feasibility tolerance of a verified answer (relative, see [`satisfies`]).
 const VERIFY_TOL: f64 = 1e-6;
+
+/// Feasibility tolerance of an answer of the quick first attempt.
+const QUICK_TOL: f64 = 1e-8;
 
 /// Projects an approximate solution `x` (Clarabel's variables) onto the equalities
 /// `A x = b` (the zero-cone rows, unit-scaled): the least-squares correction
@@ -419,28 +432,70 @@ const VERIFY_TOL: f64 = 1e-6;
 /// `A A^T` cannot be factorised (dependent rows).
 fn polish(x: &[f64], rows: &[(usize, usize, f64)], b: &[f64], m: usize) -> Option<Vec<f64>> {
     use nalgebra::{DMatrix, DVector};
-    let mut r = DVector::from_column_slice(b);
+    let mut r = b.to_vec();
     let mut by_row: Vec<Vec<(usize, f64)>> = vec![Vec::new(); m];
     for &(i, j, v) in rows {
         r[i] -= v * x[j];
         by_row[i].push((j, v));
     }
-    let mut aat = DMatrix::<f64>::zeros(m, m);
-    // A A^T through the columns: rows sharing a variable.
-    // (a Vec, not a hash map: the summation order, hence the result, is deterministic)
+    // (Vecs, not hash maps: the summation order, hence the result, is deterministic)
     let nv = x.len();
     let mut by_col: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nv];
     for &(i, j, v) in rows {
         by_col[j].push((i, v));
     }
+    // A A^T is block diagonal over the groups of rows linked by shared variables (one
+    // group per axis unless a window plane couples them): each block is factorised on
+    // its own, the same solve at a fraction of the cost of the whole matrix.
+    let mut group: Vec<usize> = (0..m).collect();
+    fn find(g: &mut [usize], mut i: usize) -> usize {
+        while g[i] != i {
+            g[i] = g[g[i]];
+            i = g[i];
+        }
+        i
+    }
     for col in &by_col {
-        for &(i, a) in col {
-            for &(k, c) in col {
-                aat[(i, k)] += a * c;
+        if let Some(&(first, _)) = col.first() {
+            for &(i, _) in &col[1..] {
+                let (a, c) = (find(&mut group, first), find(&mut group, i));
+                if a != c {
+                    group[a.max(c)] = a.min(c);
+                }
             }
         }
     }
-    let lam = aat.cholesky()?.solve(&r);
+    let roots: Vec<usize> = (0..m).map(|i| find(&mut group, i)).collect();
+    // Position of each row inside its block.
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); m];
+    let mut local = vec![0; m];
+    for i in 0..m {
+        local[i] = members[roots[i]].len();
+        members[roots[i]].push(i);
+    }
+    let mut lam = vec![0.0; m];
+    for (root, rows_k) in members.iter().enumerate() {
+        if rows_k.is_empty() {
+            continue;
+        }
+        let mk = rows_k.len();
+        let mut aat = DMatrix::<f64>::zeros(mk, mk);
+        for col in &by_col {
+            if col.first().is_none_or(|&(i, _)| roots[i] != root) {
+                continue;
+            }
+            for &(i, a) in col {
+                for &(k, c) in col {
+                    aat[(local[i], local[k])] += a * c;
+                }
+            }
+        }
+        let rk = DVector::from_iterator(mk, rows_k.iter().map(|&i| r[i]));
+        let lk = aat.cholesky()?.solve(&rk);
+        for (l, &i) in rows_k.iter().enumerate() {
+            lam[i] = lk[l];
+        }
+    }
     let mut out = x.to_vec();
     for (i, row) in by_row.iter().enumerate() {
         for &(j, v) in row {
@@ -450,11 +505,12 @@ fn polish(x: &[f64], rows: &[(usize, usize, f64)], b: &[f64], m: usize) -> Optio
     out.iter().all(|v| v.is_finite()).then_some(out)
 }
 
-/// Whether a polished point is an answer: every constraint holds to [`VERIFY_TOL`] and its
+/// Whether a polished point is an answer: every constraint holds to `feas` (at most
+/// [`VERIFY_TOL`]) and its
 /// cost agrees with Clarabel's primal and dual objectives (SI) and is not below the cost
 /// hint when that is the optimum of a relaxation (the equalities alone).
-fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64) -> bool {
-    if !satisfies(p, c, VERIFY_TOL) {
+fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64, feas: f64) -> bool {
+    if !satisfies(p, c, feas) {
         return false;
     }
     let cost: f64 = c
