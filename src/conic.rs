@@ -136,6 +136,39 @@ fn var(j: usize, axis: usize, i: usize) -> usize {
 /// Solves the program with Clarabel. Infeasibility is an outcome; anything else that stops
 /// the solver without a verified answer is [`PlanError::Solver`].
 pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
+    solve_as(p, Formulation::Monomial)
+}
+
+/// Solves the program by its reduced formulation ([`Formulation::Reduced`]: the null space
+/// of the single-axis equalities) and, when that does not verify, by [`solve`]: the same
+/// answers (every one verified), usually faster.
+pub fn solve_auto(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
+    solve_as(p, Formulation::Auto)
+}
+
+/// The reduced formulation alone: a verified optimum, or [`PlanError::Solver`] (also when
+/// the program is infeasible or too large for it). For cross-checks against [`solve`].
+pub fn solve_reduced(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
+    solve_as(p, Formulation::Reduced)
+}
+
+/// Which formulation(s) [`solve_as`] tries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Formulation {
+    /// Monomial coefficients of every segment, all equalities as rows ([`solve`]).
+    Monomial,
+    /// Only the null space of the single-axis equalities ([`solve_reduced`]).
+    Reduced,
+    /// The reduced formulation, then the monomial one when it does not verify.
+    Auto,
+}
+
+/// Largest number of monomial variables (24 per segment) for the reduced formulation: its
+/// dense null-space bases cost the cube of the per-axis variable count.
+const REDUCED_MAX_VARS: usize = 24 * 8;
+
+/// Solves the program in the given formulation(s); see [`solve`].
+pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutcome, PlanError> {
     let n = p.durations.len();
     if n == 0 || p.knots.len() != n + 1 || p.durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
     {
@@ -174,6 +207,7 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
             }
         }
     }
+    let p_trip: Vec<(usize, usize, f64)> = (0..pr.len()).map(|e| (pr[e], pc[e], pv[e])).collect();
     let pm = CscMatrix::new_from_triplets(nv, nv, pr, pc, pv);
     // (segment, s) of waypoint k: the start of segment k, the end of the last.
     let at = |k: usize| if k < n { (k, 0.0) } else { (n - 1, 1.0) };
@@ -285,6 +319,9 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
         .collect();
     let eq_b = all.b[..n_eq].to_vec();
     let b_all = all.b.clone();
+    let a_trip: Vec<(usize, usize, f64)> = (0..all.ri.len())
+        .map(|e| (all.ri[e], all.ci[e], all.v[e]))
+        .collect();
     let am = CscMatrix::new_from_triplets(all.rows, nv, all.ri, all.ci, all.v);
     let mut cones = vec![SupportedConeT::ZeroConeT(n_eq)];
     if n_nonneg > 0 {
@@ -319,6 +356,28 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     // is verified, whatever the attempt.
     let mut statuses = Vec::new();
     let mut infeasible = false;
+    if formulation != Formulation::Monomial {
+        let red = if nv <= REDUCED_MAX_VARS {
+            reduced(nv, &p_trip, &a_trip, &b_all, n_eq, n_nonneg, socs.len())
+        } else {
+            None
+        };
+        if let Some((x, pobj, dobj)) = red {
+            let (primal, dual) = (pobj / to_cost, dobj / to_cost);
+            if let Some(xp) = polish(&x, &eq_rows, &eq_b, n_eq) {
+                let c = to_si(&xp);
+                if verified(p, &c, primal, dual, QUICK_TOL) {
+                    return Ok(ConicOutcome::Solved(c));
+                }
+            }
+        }
+        if formulation == Formulation::Reduced {
+            return Err(PlanError::Solver(
+                "reduced formulation found no verified optimum".into(),
+            ));
+        }
+        statuses.push("reduced unverified".to_string());
+    }
     for attempt in 0..ATTEMPTS {
         let mut b = DefaultSettingsBuilder::default();
         b.verbose(false)
@@ -413,6 +472,186 @@ pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
         "Clarabel found no verified optimum (statuses {})",
         statuses.join(", ")
     )))
+}
+
+/// Reduced formulation: the equality rows that involve one axis only (positions, fixed
+/// derivatives, continuity) are eliminated exactly, `x_a = x0_a + N_a z_a` with `N_a` an
+/// orthonormal basis of their null space and `x0_a` their minimum-norm solution (both from
+/// a Householder QR of the axis' rows, transposed); the coupled rows (window planes),
+/// boxes and cones stay rows in `z`. A much smaller program for Clarabel (at 4 segments 18
+/// variables instead of 96). Returns the monomial point `x`, and the primal and dual
+/// objectives of the scaled program (with the constant term), or `None` when the rows are
+/// rank-deficient or Clarabel does not report `Solved`.
+fn reduced(
+    nv: usize,
+    p_trip: &[(usize, usize, f64)],
+    a_trip: &[(usize, usize, f64)],
+    b: &[f64],
+    n_eq: usize,
+    n_nonneg: usize,
+    n_soc: usize,
+) -> Option<(Vec<f64>, f64, f64)> {
+    use nalgebra::{DMatrix, DVector};
+    let m_all = b.len();
+    let nl = nv / 3; // per-axis variables
+    let axis_of = |v: usize| (v / 8) % 3;
+    let local = |v: usize| (v / 24) * 8 + v % 8;
+    // Axis of each row (None: several axes).
+    let mut row_axis: Vec<Option<Option<usize>>> = vec![None; m_all];
+    for &(i, j, _) in a_trip {
+        let a = axis_of(j);
+        row_axis[i] = match row_axis[i] {
+            None => Some(Some(a)),
+            Some(Some(c)) if c == a => Some(Some(a)),
+            _ => Some(None),
+        };
+    }
+    let eliminated = |i: usize| i < n_eq && matches!(row_axis[i], Some(Some(_)));
+    let mut x0 = vec![0.0; nv];
+    let mut basis: Vec<DMatrix<f64>> = Vec::with_capacity(3);
+    for axis in 0..3 {
+        let rows: Vec<usize> = (0..n_eq)
+            .filter(|&i| row_axis[i] == Some(Some(axis)))
+            .collect();
+        let m = rows.len();
+        if m >= nl {
+            return None;
+        }
+        let mut pos = vec![usize::MAX; m_all];
+        for (k, &i) in rows.iter().enumerate() {
+            pos[i] = k;
+        }
+        // E^T padded to a square matrix: its QR has the full orthogonal factor.
+        let mut et = DMatrix::<f64>::zeros(nl, nl);
+        for &(i, j, v) in a_trip {
+            if pos[i] != usize::MAX && axis_of(j) == axis {
+                et[(local(j), pos[i])] += v;
+            }
+        }
+        let qr = et.qr();
+        let r = qr.r();
+        let rmax = (0..m).fold(0.0f64, |a, k| a.max(r[(k, k)].abs()));
+        if m > 0 && (0..m).any(|k| !(r[(k, k)].abs() > 1e-10 * rmax)) {
+            return None;
+        }
+        let q = qr.q();
+        // E = R1^T Q1^T: x0 = Q1 y with R1^T y = b.
+        let mut y = vec![0.0; m];
+        for k in 0..m {
+            let mut s = b[rows[k]];
+            for l in 0..k {
+                s -= r[(l, k)] * y[l];
+            }
+            y[k] = s / r[(k, k)];
+        }
+        for jl in 0..nl {
+            let v = (0..m).map(|k| q[(jl, k)] * y[k]).sum::<f64>();
+            let (seg, i) = (jl / 8, jl % 8);
+            x0[var(seg, axis, i)] = v;
+        }
+        basis.push(q.columns(m, nl - m).into_owned());
+    }
+    let dims: Vec<usize> = basis.iter().map(|nb| nb.ncols()).collect();
+    let off = [0, dims[0], dims[0] + dims[1]];
+    let nz = dims.iter().sum::<usize>();
+    // Per-axis cost blocks (P is block diagonal over the axes), symmetric.
+    let mut pa = vec![DMatrix::<f64>::zeros(nl, nl); 3];
+    for &(i, j, v) in p_trip {
+        let a = axis_of(i);
+        if axis_of(j) != a {
+            return None;
+        }
+        pa[a][(local(i), local(j))] += v;
+        if i != j {
+            pa[a][(local(j), local(i))] += v;
+        }
+    }
+    let mut pz = DMatrix::<f64>::zeros(nz, nz);
+    let mut qz = vec![0.0; nz];
+    let mut c0 = 0.0;
+    for a in 0..3 {
+        let x0a = DVector::from_iterator(nl, (0..nl).map(|jl| x0[var(jl / 8, a, jl % 8)]));
+        let px0 = &pa[a] * &x0a;
+        c0 += 0.5 * x0a.dot(&px0);
+        let red = basis[a].transpose() * &pa[a] * &basis[a];
+        let lin = basis[a].transpose() * px0;
+        for r in 0..dims[a] {
+            qz[off[a] + r] = lin[r];
+            for c in r..dims[a] {
+                pz[(off[a] + r, off[a] + c)] = 0.5 * (red[(r, c)] + red[(c, r)]);
+            }
+        }
+    }
+    // Kept rows: A x = A x0 + (A N) z.
+    let kept: Vec<usize> = (0..m_all).filter(|&i| !eliminated(i)).collect();
+    let n_zero = kept.iter().filter(|&&i| i < n_eq).count();
+    let mut newpos = vec![usize::MAX; m_all];
+    for (k, &i) in kept.iter().enumerate() {
+        newpos[i] = k;
+    }
+    let mut az = DMatrix::<f64>::zeros(kept.len(), nz);
+    let mut bz: Vec<f64> = kept.iter().map(|&i| b[i]).collect();
+    for &(i, j, v) in a_trip {
+        let k = newpos[i];
+        if k == usize::MAX {
+            continue;
+        }
+        let a = axis_of(j);
+        bz[k] -= v * x0[j];
+        let nb = &basis[a];
+        for c in 0..dims[a] {
+            az[(k, off[a] + c)] += v * nb[(local(j), c)];
+        }
+    }
+    let dense = |m: &DMatrix<f64>, upper: bool| {
+        let (mut r, mut c, mut v) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..m.nrows() {
+            for j in if upper { i } else { 0 }..m.ncols() {
+                if m[(i, j)] != 0.0 {
+                    r.push(i);
+                    c.push(j);
+                    v.push(m[(i, j)]);
+                }
+            }
+        }
+        CscMatrix::new_from_triplets(m.nrows(), m.ncols(), r, c, v)
+    };
+    let pm = dense(&pz, true);
+    let am = dense(&az, false);
+    let mut cones = Vec::new();
+    if n_zero > 0 {
+        cones.push(SupportedConeT::ZeroConeT(n_zero));
+    }
+    if n_nonneg > 0 {
+        cones.push(SupportedConeT::NonnegativeConeT(n_nonneg));
+    }
+    for _ in 0..n_soc {
+        cones.push(SupportedConeT::SecondOrderConeT(4));
+    }
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-9)
+        .tol_gap_rel(1e-9)
+        .tol_feas(1e-9)
+        .max_iter(200)
+        .build()
+        .ok()?;
+    let mut solver = DefaultSolver::new(&pm, &qz, &am, &bz, &cones, settings).ok()?;
+    solver.solve();
+    let sol = &solver.solution;
+    if sol.status != SolverStatus::Solved || !sol.x.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let mut x = x0;
+    for a in 0..3 {
+        for jl in 0..nl {
+            let v = (0..dims[a])
+                .map(|c| basis[a][(jl, c)] * sol.x[off[a] + c])
+                .sum::<f64>();
+            x[var(jl / 8, a, jl % 8)] += v;
+        }
+    }
+    Some((x, sol.obj_val + c0, sol.obj_val_dual + c0))
 }
 
 /// Clarabel attempts with different settings before giving up.

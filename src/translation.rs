@@ -278,7 +278,7 @@ impl TranslationProgram {
     /// Solves the program for the (partial) posture sequence; one convex solve from the
     /// caller's point of view (count it as one `qp_solve`).
     pub fn solve(&self, postures: &[Option<Posture>]) -> Result<Outcome, PlanError> {
-        self.solve_inner(postures, None)
+        self.solve_inner(postures, None, conic::Formulation::Auto)
     }
 
     /// Like [`TranslationProgram::solve`] with the solver forced: `Solver::Clarabel` solves
@@ -289,7 +289,17 @@ impl TranslationProgram {
         postures: &[Option<Posture>],
         solver: Solver,
     ) -> Result<Outcome, PlanError> {
-        self.solve_inner(postures, Some(solver))
+        self.solve_inner(postures, Some(solver), conic::Formulation::Auto)
+    }
+
+    /// The whole program by Clarabel (as `solve_with(postures, Solver::Clarabel)`) in the
+    /// given formulation: for cross-checks of the two formulations.
+    pub fn solve_clarabel_as(
+        &self,
+        postures: &[Option<Posture>],
+        formulation: conic::Formulation,
+    ) -> Result<Outcome, PlanError> {
+        self.solve_inner(postures, Some(Solver::Clarabel), formulation)
     }
 
     /// Shorthand for a complete posture sequence.
@@ -324,6 +334,7 @@ impl TranslationProgram {
         &self,
         postures: &[Option<Posture>],
         force: Option<Solver>,
+        formulation: conic::Formulation,
     ) -> Result<Outcome, PlanError> {
         let n = self.durations.len();
         if postures.len() != n {
@@ -420,7 +431,7 @@ impl TranslationProgram {
         }
         // A strictly convex program: a singular knot system is a numerical failure of the
         // fast path, and an inconsistency found by it is confirmed (or refuted) by Clarabel.
-        match conic::solve(&program) {
+        match conic::solve_as(&program, formulation) {
             Ok(ConicOutcome::Solved(coeffs)) => Ok(Outcome::Solved(self.translation(
                 &coeffs,
                 postures,

@@ -2,6 +2,7 @@
 //! relaxation monotonicity and infeasibility.
 
 use flipsnap::Posture::{Minus, Plus};
+use flipsnap::conic::Formulation;
 use flipsnap::minsnap::{KnotEquality, KnotSystem, hermite_segment};
 use flipsnap::poly::{Segment, eval_derivative, locate};
 use flipsnap::problem::{AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window};
@@ -1570,4 +1571,48 @@ fn two_knife_edge_windows_solve() {
     }
     let eq = solved(prog.solve_with(&some(&post), Solver::FastPath).unwrap());
     assert!(eq.cost < t.cost);
+}
+
+/// The reduced formulation (null space of the single-axis equalities) and the monomial one
+/// are two independent Clarabel programs: on random programs with cones, corridors and
+/// windows, where both verify, their optima agree; every reduced answer meets every
+/// constraint; and the reduced one answers most of the programs the monomial one solves.
+#[test]
+fn reduced_formulation_matches_monomial() {
+    let mut rng = Rng(0x5eed_0f_c0de);
+    let (mut both, mut mono_only, mut compared_cones) = (0, 0, 0);
+    for case in 0..150 {
+        let (p, post) = stress_program(&mut rng);
+        let prog = TranslationProgram::new(&p).unwrap();
+        let mono = prog.solve_clarabel_as(&post, Formulation::Monomial);
+        let red = prog.solve_clarabel_as(&post, Formulation::Reduced);
+        if let Ok(Outcome::Solved(r)) = &red {
+            assert_eq!(r.solver, Solver::Clarabel);
+            check_all(&p, &post, r);
+        }
+        match (mono, red) {
+            (Ok(Outcome::Solved(m)), Ok(Outcome::Solved(r))) => {
+                assert!(
+                    rel(m.cost, r.cost) < 1e-7,
+                    "case {case}: monomial {} vs reduced {}",
+                    m.cost,
+                    r.cost
+                );
+                both += 1;
+                if !p.attitude.is_empty() {
+                    compared_cones += 1;
+                }
+            }
+            (Ok(Outcome::Solved(_)), _) => mono_only += 1,
+            _ => {}
+        }
+    }
+    assert!(
+        both >= 50 && compared_cones >= 10,
+        "{both} compared, {compared_cones} with cones"
+    );
+    assert!(
+        mono_only * 10 <= both,
+        "{mono_only} solved by the monomial formulation only"
+    );
 }
