@@ -146,8 +146,9 @@ pub fn solve_auto(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     solve_as(p, Formulation::Auto)
 }
 
-/// The reduced formulation alone: a verified optimum, or [`PlanError::Solver`] (also when
-/// the program is infeasible or too large for it). For cross-checks against [`solve`].
+/// The reduced formulation alone, at any size: a verified optimum, or
+/// [`PlanError::Solver`] (also when the program is infeasible). For cross-checks against
+/// [`solve`]; [`solve_auto`] uses it only up to 4 segments.
 pub fn solve_reduced(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     solve_as(p, Formulation::Reduced)
 }
@@ -164,8 +165,10 @@ pub enum Formulation {
 }
 
 /// Largest number of monomial variables (24 per segment) for the reduced formulation: its
-/// dense null-space bases cost the cube of the per-axis variable count.
-const REDUCED_MAX_VARS: usize = 24 * 8;
+/// dense null-space bases cost the cube of the per-axis variable count, and at 8 segments
+/// the bench programs were faster in the monomial formulation (measured, see
+/// `benches/translation.rs`).
+const REDUCED_MAX_VARS: usize = 24 * 4;
 
 /// Solves the program in the given formulation(s); see [`solve`].
 pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutcome, PlanError> {
@@ -357,7 +360,7 @@ pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutco
     let mut statuses = Vec::new();
     let mut infeasible = false;
     if formulation != Formulation::Monomial {
-        let red = if nv <= REDUCED_MAX_VARS {
+        let red = if formulation == Formulation::Reduced || nv <= REDUCED_MAX_VARS {
             reduced(nv, &p_trip, &a_trip, &b_all, n_eq, n_nonneg, socs.len())
         } else {
             None
@@ -509,6 +512,7 @@ fn reduced(
     let eliminated = |i: usize| i < n_eq && matches!(row_axis[i], Some(Some(_)));
     let mut x0 = vec![0.0; nv];
     let mut basis: Vec<DMatrix<f64>> = Vec::with_capacity(3);
+    let mut factors: Vec<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> = Vec::new();
     for axis in 0..3 {
         let rows: Vec<usize> = (0..n_eq)
             .filter(|&i| row_axis[i] == Some(Some(axis)))
@@ -528,13 +532,21 @@ fn reduced(
                 et[(local(j), pos[i])] += v;
             }
         }
-        let qr = et.qr();
-        let r = qr.r();
+        // The axes usually share their rows (fixed derivatives are fixed on all three):
+        // one factorisation then serves them all.
+        let (r, q) = match factors.iter().find(|f| f.0 == et) {
+            Some(f) => (f.1.clone(), f.2.clone()),
+            None => {
+                let qr = et.clone().qr();
+                let (r, q) = (qr.r(), qr.q());
+                factors.push((et, r.clone(), q.clone()));
+                (r, q)
+            }
+        };
         let rmax = (0..m).fold(0.0f64, |a, k| a.max(r[(k, k)].abs()));
         if m > 0 && (0..m).any(|k| !(r[(k, k)].abs() > 1e-10 * rmax)) {
             return None;
         }
-        let q = qr.q();
         // E = R1^T Q1^T: x0 = Q1 y with R1^T y = b.
         let mut y = vec![0.0; m];
         for k in 0..m {
@@ -569,12 +581,18 @@ fn reduced(
     let mut pz = DMatrix::<f64>::zeros(nz, nz);
     let mut qz = vec![0.0; nz];
     let mut c0 = 0.0;
+    let mut reds: Vec<DMatrix<f64>> = Vec::with_capacity(3);
     for a in 0..3 {
         let x0a = DVector::from_iterator(nl, (0..nl).map(|jl| x0[var(jl / 8, a, jl % 8)]));
         let px0 = &pa[a] * &x0a;
         c0 += 0.5 * x0a.dot(&px0);
-        let red = basis[a].transpose() * &pa[a] * &basis[a];
+        let same = (0..a).find(|&c| pa[c] == pa[a] && basis[c] == basis[a]);
+        let red = match same {
+            Some(c) => reds[c].clone(),
+            None => basis[a].transpose() * &pa[a] * &basis[a],
+        };
         let lin = basis[a].transpose() * px0;
+        reds.push(red.clone());
         for r in 0..dims[a] {
             qz[off[a] + r] = lin[r];
             for c in r..dims[a] {
