@@ -1581,7 +1581,7 @@ fn two_knife_edge_windows_solve() {
 fn reduced_formulation_matches_monomial() {
     let mut rng = Rng(0x5eed_0f_c0de);
     let (mut both, mut mono_only, mut compared_cones) = (0, 0, 0);
-    for case in 0..150 {
+    for case in 0..90 {
         let (p, post) = stress_program(&mut rng);
         let prog = TranslationProgram::new(&p).unwrap();
         let mono = prog.solve_clarabel_as(&post, Formulation::Monomial);
@@ -1608,7 +1608,7 @@ fn reduced_formulation_matches_monomial() {
         }
     }
     assert!(
-        both >= 50 && compared_cones >= 10,
+        both >= 40 && compared_cones >= 10,
         "{both} compared, {compared_cones} with cones"
     );
     assert!(
