@@ -44,15 +44,19 @@ pub const SWITCH_EXCLUSION: f64 = 0.05;
 /// The check grid: 1 kHz samples, the end time, the waypoint knots, and the instants where
 /// the thrust vector comes closest to zero inside a segment ([`thrust_minima`]), sorted.
 pub fn check_grid(traj: &HybridTrajectory) -> Vec<f64> {
+    let axes: Vec<ThrustAxis> = (0..traj.segments.len())
+        .map(|j| traj.thrust_axis(j))
+        .collect();
+    grid_with(traj, &axes)
+}
+
+/// [`check_grid`] with the segments' thrust axes already built.
+fn grid_with(traj: &HybridTrajectory, axes: &[ThrustAxis]) -> Vec<f64> {
     let mut t = sample_times(traj.end_time(), CHECK_RATE_HZ);
     t.extend(traj.knots.iter().copied());
-    for j in 0..traj.segments.len() {
+    for (j, axis) in axes.iter().enumerate() {
         let start = traj.knots[j];
-        t.extend(
-            thrust_minima(&traj.thrust_axis(j))
-                .into_iter()
-                .map(|tau| start + tau),
-        );
+        t.extend(thrust_minima(axis).into_iter().map(|tau| start + tau));
     }
     t.sort_by(|a, b| a.total_cmp(b));
     t.dedup();
@@ -129,7 +133,7 @@ pub fn evaluate(traj: &HybridTrajectory) -> Checks {
     let mut min_f = f64::INFINITY;
     let mut min_all = f64::INFINITY;
     let mut all_finite = true;
-    for t in check_grid(traj) {
+    for t in grid_with(traj, &axes) {
         let (j, tau) = traj.locate(t);
         let (psi, chart) = yaw_jet::<3>(&traj.yaw, t);
         let r = rotational(&axes[j], tau, psi, chart, &traj.vehicle);
