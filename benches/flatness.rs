@@ -5,10 +5,10 @@
 //! Run: `cargo bench --bench flatness`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use flipsnap::hybrid::HybridTrajectory;
-use flipsnap::mode::Posture::{Minus as M, Plus as P};
-use flipsnap::poly::sample_times;
-use flipsnap::problem::{Modes, Problem, Timing, Waypoint};
+use flipsnap::flatness::HybridTrajectory;
+use flipsnap::model::mode::Posture::{Minus as M, Plus as P};
+use flipsnap::numerics::poly::sample_times;
+use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint};
 use flipsnap::translation::{Outcome, Translation, TranslationProgram};
 use std::hint::black_box;
 

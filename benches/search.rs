@@ -5,7 +5,7 @@
 //! `cargo bench --bench search`
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use flipsnap::problem::{
+use flipsnap::model::problem::{
     AttitudeConstraint, AttitudeWhen, Problem, SearchMethod, SequenceRules, Timing, Waypoint,
 };
 use flipsnap::search::{SearchOptions, SearchResult, SearchTuning, search, search_tuned};

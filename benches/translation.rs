@@ -3,7 +3,7 @@
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use flipsnap::Posture::{Minus, Plus};
-use flipsnap::problem::{AttitudeConstraint, AttitudeWhen, Timing, Waypoint};
+use flipsnap::model::problem::{AttitudeConstraint, AttitudeWhen, Timing, Waypoint};
 use flipsnap::translation::{Outcome, Solver, TranslationProgram};
 use flipsnap::{Posture, Problem};
 use std::hint::black_box;

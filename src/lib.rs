@@ -3,31 +3,37 @@
 //! Trajectory planning for the bidirectional quadrotor as a differentially flat hybrid
 //! system, with automatic, certified choice of the thrust-posture sequence.
 //!
-//! Pipeline: [`problem`] -> [`search`] -> [`translation`] -> [`charts`] -> [`yaw`] ->
-//! [`state`] (attitude, rates, rotor speeds) -> [`checks`] -> [`output`].
+//! ## Data flow
+//!
+//! ```text
+//! problem TOML --files::problem_toml--> model::Problem (validated)
+//!        |
+//!      plan ----------------------------------------------+
+//!        | fixed postures        | search (exhaustive, branch-and-bound)
+//!        |                       |   every node: translation (relaxed min-snap) -> lower bound
+//!        |                       |   every leaf: flatness chain -> flyable?
+//!        v                       v
+//!   translation (min-snap, fast path or conic)
+//!        v
+//!   flatness (thrust -> charts -> yaw -> state -> checks)
+//!        v
+//!   Plan --files::trajectory_json--> JSON;  tools::{sim, plot}
+//! ```
+//!
+//! The search *drives* the translation (relaxations give bounds) and the flatness chain
+//! (flyability accepts leaves). See `docs/architecture.md`.
 #![warn(missing_docs)]
 
-pub mod charts;
-pub mod checks;
-pub mod conic;
-pub mod error;
-pub mod format;
-pub mod hybrid;
-pub mod jet;
-pub mod minsnap;
-pub mod mode;
-pub mod output;
+pub mod files;
+pub mod flatness;
+pub mod model;
+pub mod numerics;
 pub mod plan;
-pub mod plot;
-pub mod poly;
-pub mod problem;
 pub mod search;
-pub mod sim;
-pub mod state;
-pub mod thrust;
+pub mod tools;
 pub mod translation;
-pub mod yaw;
 
-pub use error::{InputError, PlanError};
-pub use mode::{Chart, Mode, Posture};
-pub use problem::Problem;
+pub use model::error::{InputError, PlanError};
+pub use model::mode::{Chart, Mode, Posture};
+pub use model::problem::Problem;
+pub use plan::{Plan, PlanOptions, Status, plan};

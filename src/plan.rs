@@ -1,11 +1,11 @@
 //! The whole pipeline for one problem: search (or fixed postures) -> translation -> hybrid
 //! trajectory -> checks. This is the library's main entry point: [`plan`].
 
-use crate::error::{InputError, PlanError};
-use crate::hybrid::HybridTrajectory;
-use crate::mode::Posture;
-use crate::problem::{Modes, Problem, SearchMethod, Vehicle};
-use crate::search::graph::{ModeGraph, validate_trajectory};
+use crate::model::error::{InputError, PlanError};
+use crate::flatness::HybridTrajectory;
+use crate::model::mode::Posture;
+use crate::model::problem::{Modes, Problem, SearchMethod, Vehicle};
+use crate::model::graph::{ModeGraph, validate_trajectory};
 use crate::search::{self, Found, SearchOptions, SearchStats, SearchStatus};
 use crate::translation::{Outcome, TranslationProgram};
 use std::time::Instant;
@@ -102,7 +102,7 @@ impl Plan {
 ///
 /// ```
 /// use flipsnap::plan::{plan, PlanOptions, Status};
-/// use flipsnap::problem::{Modes, Problem, SearchMethod, SequenceRules, Timing, Waypoint};
+/// use flipsnap::model::problem::{Modes, Problem, SearchMethod, SequenceRules, Timing, Waypoint};
 /// use flipsnap::Posture;
 ///
 /// // Climb and arrive in an inverted hover: the planner picks where to flip.
@@ -130,7 +130,7 @@ pub fn plan(problem: &Problem, options: &PlanOptions) -> Result<Plan, InputError
     plan_validated(problem, options)
 }
 
-/// [`plan`] for a problem already validated (e.g. by [`crate::format::parse_problem`], whose
+/// [`plan`] for a problem already validated (e.g. by [`crate::files::problem_toml::parse_problem`], whose
 /// errors name the real file).
 pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, InputError> {
     let start = Instant::now();

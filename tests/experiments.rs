@@ -4,12 +4,12 @@
 //! Every test prints the numbers the document quotes; run
 //! `cargo test --test experiments -- --nocapture --test-threads 1` to see them.
 
-use flipsnap::format::parse_problem;
-use flipsnap::hybrid::HybridTrajectory;
-use flipsnap::mode::Posture::{self, Minus as M, Plus as P};
-use flipsnap::mode::sequence_string;
+use flipsnap::files::problem_toml::parse_problem;
+use flipsnap::flatness::HybridTrajectory;
+use flipsnap::model::mode::Posture::{self, Minus as M, Plus as P};
+use flipsnap::model::mode::sequence_string;
 use flipsnap::plan::{Plan, PlanOptions, Status, plan_validated};
-use flipsnap::problem::{Modes, Problem, SearchMethod};
+use flipsnap::model::problem::{Modes, Problem, SearchMethod};
 
 fn problems_dir() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems")

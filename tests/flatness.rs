@@ -2,14 +2,14 @@
 //! built by hand from chosen polynomials, and on real problems solved by the translation pass.
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
-use flipsnap::charts::{ChartInterval, chart_intervals};
-use flipsnap::hybrid::HybridTrajectory;
-use flipsnap::jet::{Jet, poly_jet};
-use flipsnap::mode::{Chart, Posture};
-use flipsnap::poly::{NCOEF, Segment};
-use flipsnap::problem::{Modes, Problem, Timing, Waypoint};
-use flipsnap::state::{allocate, rotate};
-use flipsnap::thrust::ThrustAxis;
+use flipsnap::flatness::charts::{ChartInterval, chart_intervals};
+use flipsnap::flatness::HybridTrajectory;
+use flipsnap::numerics::jet::{Jet, poly_jet};
+use flipsnap::model::mode::{Chart, Posture};
+use flipsnap::numerics::poly::{NCOEF, Segment};
+use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint};
+use flipsnap::flatness::state::{allocate, rotate};
+use flipsnap::flatness::thrust::ThrustAxis;
 use flipsnap::translation::{Outcome, Solver, Translation, TranslationProgram};
 
 const G: f64 = 9.81;
@@ -87,7 +87,7 @@ impl Hand {
         let tr = self.translation(&vec![Posture::Plus; self.knots.len() - 1]);
         let mut wps: Vec<Waypoint> = Vec::new();
         for (i, &t) in self.knots.iter().enumerate() {
-            let (j, tau) = flipsnap::poly::locate(&self.knots, t);
+            let (j, tau) = flipsnap::numerics::poly::locate(&self.knots, t);
             let mut w = Waypoint::at(tr.segments[j].derivative(0, tau));
             w.yaw = yaws.get(i).copied().flatten();
             wps.push(w);
@@ -282,7 +282,7 @@ fn chart_switches_follow_the_hysteresis_exactly() {
     a1.g[1][0] = 0.6;
     let axes = vec![a0, a1];
     let knots = vec![0.0, 2.0, 5.0];
-    let c = |t: f64| flipsnap::charts::vertical_component(&axes, &knots, t);
+    let c = |t: f64| flipsnap::flatness::charts::vertical_component(&axes, &knots, t);
     let charts = chart_intervals(&axes, &knots, alpha).unwrap();
     let reference = reference_switches(&c, 5.0, alpha);
     assert!(
@@ -327,7 +327,7 @@ fn chart_hysteresis_ignores_returns_into_the_band() {
     };
     let axes = vec![axis];
     let knots = vec![0.0, 4.0];
-    let c = |t: f64| flipsnap::charts::vertical_component(&axes, &knots, t);
+    let c = |t: f64| flipsnap::flatness::charts::vertical_component(&axes, &knots, t);
     let charts = chart_intervals(&axes, &knots, alpha).unwrap();
     let reference = reference_switches(&c, 4.0, alpha);
     assert_eq!(reference.len(), 1);
@@ -399,7 +399,7 @@ fn first_chart_and_inverted_hover() {
 // ---------------------------------------------------------------------------------------
 // States: continuity, exact rates, dynamics
 
-fn all_finite(s: &flipsnap::state::State) -> bool {
+fn all_finite(s: &flipsnap::flatness::state::State) -> bool {
     s.quaternion
         .iter()
         .chain(&s.angular_velocity)
@@ -733,7 +733,7 @@ fn reference_yaw(
     let n = durations.len();
     let nv = 8 * n;
     let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
-    let fall = |i: usize, k: usize| flipsnap::poly::falling(i, k);
+    let fall = |i: usize, k: usize| flipsnap::numerics::poly::falling(i, k);
     let deriv_row = |piece: usize, k: usize, tau: f64| -> Vec<(usize, f64)> {
         (k..8)
             .map(|i| (8 * piece + i, fall(i, k) * tau.powi((i - k) as i32)))
@@ -871,8 +871,8 @@ fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
         for (k, (piece, r)) in pieces.iter().zip(&reference).enumerate() {
             for tau in [0.0, 0.3 * piece.duration, piece.duration] {
                 for q in 0..5 {
-                    let a = flipsnap::poly::eval_derivative(&piece.coeffs, q, tau);
-                    let b = flipsnap::poly::eval_derivative(r, q, tau);
+                    let a = flipsnap::numerics::poly::eval_derivative(&piece.coeffs, q, tau);
+                    let b = flipsnap::numerics::poly::eval_derivative(r, q, tau);
                     assert!(
                         (a - b).abs() < 1e-6 * b.abs().max(1.0),
                         "{name}: piece {k} order {q}: {a} vs {b}"
@@ -902,19 +902,19 @@ fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
         }
         let last_piece = pieces.last().unwrap();
         assert!(
-            flipsnap::poly::eval_derivative(&last_piece.coeffs, 3, last_piece.duration).abs()
+            flipsnap::numerics::poly::eval_derivative(&last_piece.coeffs, 3, last_piece.duration).abs()
                 < 1e-9
         );
         // inside one chart, derivatives 0..4 continuous at yaw knots
         for k in 1..n {
             if pieces[k - 1].chart == pieces[k].chart {
                 for q in 0..5 {
-                    let l = flipsnap::poly::eval_derivative(
+                    let l = flipsnap::numerics::poly::eval_derivative(
                         &pieces[k - 1].coeffs,
                         q,
                         pieces[k - 1].duration,
                     );
-                    let r = flipsnap::poly::eval_derivative(&pieces[k].coeffs, q, 0.0);
+                    let r = flipsnap::numerics::poly::eval_derivative(&pieces[k].coeffs, q, 0.0);
                     assert!(
                         (l - r).abs() < 1e-7 * l.abs().max(1.0),
                         "{name}: yaw order {q} jumps at knot {k}"
@@ -932,7 +932,7 @@ fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
 fn checks_are_consistent_with_dense_states() {
     for (name, p, traj) in all_cases() {
         let c = traj.checks();
-        let times = flipsnap::poly::sample_times(traj.end_time(), 1000.0);
+        let times = flipsnap::numerics::poly::sample_times(traj.end_time(), 1000.0);
         let states = traj.states(&times);
         let max_s = states
             .iter()
@@ -1152,7 +1152,7 @@ fn every_posture_sequence_of_a_real_problem() {
             }
         };
         built += 1;
-        let times = flipsnap::poly::sample_times(traj.end_time(), 100.0);
+        let times = flipsnap::numerics::poly::sample_times(traj.end_time(), 100.0);
         for s in traj.states(&times) {
             assert!(all_finite(&s), "{seq:?} at {}", s.t);
         }
@@ -1243,7 +1243,7 @@ fn random_flips_are_robust() {
                 "case {case} w at {t}"
             );
         }
-        let times = flipsnap::poly::sample_times(5.0, 50.0);
+        let times = flipsnap::numerics::poly::sample_times(5.0, 50.0);
         assert!(traj.states(&times).iter().all(all_finite), "case {case}");
     }
 }
@@ -1269,7 +1269,7 @@ fn chart_switch_at_a_free_fall_instant() {
     assert_eq!(sw.len(), 1);
     let d = (sw[0] - 2.5).abs();
     assert!((1e-8 * (1.0 - 1e-6)..1e-7).contains(&d), "{d:e}");
-    flipsnap::search::graph::mode_changes(&traj).expect("a walk of the mode graph");
+    flipsnap::model::graph::mode_changes(&traj).expect("a walk of the mode graph");
     assert!(traj.yaw.iter().all(|y| (y.start - 2.5).abs() > 1e-9));
     for t in [sw[0], 2.5] {
         let l = traj.state(t - 1e-7);
@@ -1326,12 +1326,12 @@ fn example_problems_with_fixed_postures() {
             continue;
         };
         seen += 1;
-        let p = flipsnap::format::parse_problem(&text, name).unwrap();
+        let p = flipsnap::files::problem_toml::parse_problem(&text, name).unwrap();
         let Modes::Fixed(postures) = p.modes.clone() else {
             panic!("{name}: fixed postures expected");
         };
         let traj = solve(&p, &postures);
-        let times = flipsnap::poly::sample_times(traj.end_time(), 200.0);
+        let times = flipsnap::numerics::poly::sample_times(traj.end_time(), 200.0);
         for s in traj.states(&times) {
             assert!(all_finite(&s), "{name} at {}", s.t);
             let b3 = rotate(s.quaternion, [0.0, 0.0, 1.0]);
@@ -1377,7 +1377,7 @@ fn example_problems_with_fixed_postures() {
                 iv.start
             );
         }
-        flipsnap::search::graph::mode_changes(&traj).expect("mode-graph walk");
+        flipsnap::model::graph::mode_changes(&traj).expect("mode-graph walk");
         let c = traj.checks();
         assert!(c.max_abs_rotor_speed.is_finite(), "{name}");
         if name == "exp1a-mid-switch" {

@@ -2,11 +2,11 @@
 //! read-back errors naming keys, and the write -> read round trip on trajectories of the real
 //! pipeline (translation -> hybrid trajectory).
 
-use flipsnap::mode::Posture;
-use flipsnap::output::{cost_of, read_trajectory, trajectory_json};
+use flipsnap::model::mode::Posture;
+use flipsnap::files::trajectory_json::{cost_of, read_trajectory, trajectory_json};
 use flipsnap::plan::{Plan, Status};
-use flipsnap::poly::sample_times;
-use flipsnap::problem::{Modes, Problem, Timing, Vehicle, Waypoint};
+use flipsnap::numerics::poly::sample_times;
+use flipsnap::model::problem::{Modes, Problem, Timing, Vehicle, Waypoint};
 use flipsnap::search::{Found, SearchStats};
 use flipsnap::translation::{Outcome, TranslationProgram};
 use serde_json::{Value, json};
@@ -301,7 +301,7 @@ fn planned(problem: &Problem) -> Plan {
         Outcome::Solved(t) => t,
         Outcome::Infeasible => panic!("infeasible"),
     };
-    let trajectory = flipsnap::hybrid::HybridTrajectory::build(problem, &translation).unwrap();
+    let trajectory = flipsnap::flatness::HybridTrajectory::build(problem, &translation).unwrap();
     let checks = trajectory.checks();
     Plan {
         problem: problem.name.clone(),
@@ -609,13 +609,13 @@ fn accepted_files_never_panic_downstream() {
             for k in 0..=20 {
                 let _ = traj.state(end * k as f64 / 20.0);
             }
-            let opts = flipsnap::sim::SimOptions {
+            let opts = flipsnap::tools::sim::SimOptions {
                 duration: Some(0.05),
                 ..Default::default()
             };
-            let _ = flipsnap::sim::simulate(&traj, &opts);
+            let _ = flipsnap::tools::sim::simulate(&traj, &opts);
             if plot {
-                let _ = flipsnap::plot::figure_svg(&traj, "fuzz");
+                let _ = flipsnap::tools::plot::figure_svg(&traj, "fuzz");
             }
             true
         });

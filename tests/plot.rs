@@ -1,8 +1,8 @@
 //! Plot tests: the SVG is well-formed XML with the expected series and labels.
 
-use flipsnap::charts::ChartInterval;
-use flipsnap::mode::{Chart, Posture};
-use flipsnap::plot::{FigureData, render};
+use flipsnap::flatness::charts::ChartInterval;
+use flipsnap::model::mode::{Chart, Posture};
+use flipsnap::tools::plot::{FigureData, render};
 
 /// A minimal XML well-formedness checker: tags nest and close, attributes are quoted,
 /// entities are known, one root element. Returns the element names in document order.
@@ -373,10 +373,10 @@ mod cli {
 
 #[test]
 fn figure_of_a_planned_flip() {
-    use flipsnap::mode::Posture::{Minus, Plus};
+    use flipsnap::model::mode::Posture::{Minus, Plus};
     use flipsnap::plan::{PlanOptions, Status, plan};
-    use flipsnap::plot::figure_svg;
-    use flipsnap::problem::{Modes, Problem, Timing, Waypoint};
+    use flipsnap::tools::plot::figure_svg;
+    use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint};
     let wps = [
         [0.0, 0.0, 0.0],
         [0.0, 2.5, 1.0],

@@ -1,8 +1,8 @@
 //! Tests of the posture-sequence search: the core on synthetic oracles (against a brute-force
 //! reference written here), and the real pipeline (TranslationProgram + flatness chain).
 
-use flipsnap::mode::Posture;
-use flipsnap::problem::SequenceRules;
+use flipsnap::model::mode::Posture;
+use flipsnap::model::problem::SequenceRules;
 use flipsnap::search::bnb::{self, CoreOptions, CoreResult};
 use flipsnap::search::sequences::{SearchSpace, count_sequences, enumerate_sequences, rules_allow};
 use flipsnap::search::{SearchStats, SearchStatus};
@@ -871,10 +871,10 @@ proptest! {
 mod real {
     use super::*;
     use flipsnap::PlanError;
-    use flipsnap::problem::{
+    use flipsnap::model::problem::{
         AttitudeConstraint, AttitudeWhen, Problem, SearchMethod, Timing, Waypoint,
     };
-    use flipsnap::search::graph::{ModeGraph, validate_trajectory, validate_walk};
+    use flipsnap::model::graph::{ModeGraph, validate_trajectory, validate_walk};
     use flipsnap::search::{SearchOptions, search};
     use flipsnap::translation::{Outcome, TranslationProgram};
     use std::collections::HashMap;
@@ -1297,9 +1297,9 @@ mod real {
 
 mod shipped {
     use super::*;
-    use flipsnap::hybrid::HybridTrajectory;
-    use flipsnap::problem::{Modes, Problem, SearchMethod};
-    use flipsnap::search::graph::{ModeGraph, mode_changes, validate_trajectory};
+    use flipsnap::flatness::HybridTrajectory;
+    use flipsnap::model::problem::{Modes, Problem, SearchMethod};
+    use flipsnap::model::graph::{ModeGraph, mode_changes, validate_trajectory};
     use flipsnap::search::{SearchOptions, search};
     use flipsnap::translation::{Outcome, TranslationProgram};
 
@@ -1316,7 +1316,7 @@ mod shipped {
             .map(|f| {
                 let name = f.display().to_string();
                 let text = std::fs::read_to_string(&f).unwrap();
-                let p = flipsnap::format::parse_problem(&text, &name)
+                let p = flipsnap::files::problem_toml::parse_problem(&text, &name)
                     .unwrap_or_else(|e| panic!("{name}: {e}"));
                 (name, p)
             })

@@ -3,10 +3,10 @@
 //! so these tests check the simulator, the allocation and the controller on their own; the
 //! tests at the end run the real pipeline's trajectories.
 
-use flipsnap::mode::{Chart, Mode, Posture};
-use flipsnap::problem::Vehicle;
-use flipsnap::sim::{Controller, SimOptions, allocate, simulate_reference};
-use flipsnap::state::State;
+use flipsnap::model::mode::{Chart, Mode, Posture};
+use flipsnap::model::problem::Vehicle;
+use flipsnap::tools::sim::{Controller, SimOptions, allocate, simulate_reference};
+use flipsnap::flatness::state::State;
 
 type V3 = [f64; 3];
 
@@ -440,11 +440,11 @@ fn invalid_options_are_errors() {
 // reproduce the planned trajectory (an independent check of states, rates and rotor speeds).
 
 mod pipeline {
-    use flipsnap::hybrid::HybridTrajectory;
-    use flipsnap::mode::Posture::{self, Minus, Plus};
+    use flipsnap::flatness::HybridTrajectory;
+    use flipsnap::model::mode::Posture::{self, Minus, Plus};
     use flipsnap::plan::{PlanOptions, Status, plan};
-    use flipsnap::problem::{Modes, Problem, Timing, Waypoint};
-    use flipsnap::sim::{Controller, SimOptions, simulate};
+    use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint};
+    use flipsnap::tools::sim::{Controller, SimOptions, simulate};
 
     pub fn planned(
         name: &str,
@@ -683,8 +683,8 @@ mod cli {
 #[test]
 fn shipped_fixed_posture_problems_are_tracked() {
     use flipsnap::plan::{PlanOptions, Status, plan_validated};
-    use flipsnap::problem::Modes;
-    use flipsnap::sim::simulate;
+    use flipsnap::model::problem::Modes;
+    use flipsnap::tools::sim::simulate;
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems");
     let mut files: Vec<_> = std::fs::read_dir(&dir)
         .expect("problems/ exists")
@@ -696,7 +696,7 @@ fn shipped_fixed_posture_problems_are_tracked() {
     for path in &files {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).unwrap();
-        let problem = flipsnap::format::parse_problem(&text, &file).unwrap();
+        let problem = flipsnap::files::problem_toml::parse_problem(&text, &file).unwrap();
         if !matches!(problem.modes, Modes::Fixed(_)) {
             continue;
         }

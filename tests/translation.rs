@@ -2,10 +2,10 @@
 //! relaxation monotonicity and infeasibility.
 
 use flipsnap::Posture::{Minus, Plus};
-use flipsnap::conic::Formulation;
-use flipsnap::minsnap::{KnotEquality, KnotSystem, hermite_segment};
-use flipsnap::poly::{Segment, eval_derivative, locate};
-use flipsnap::problem::{AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window};
+use flipsnap::translation::conic::Formulation;
+use flipsnap::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
+use flipsnap::numerics::poly::{Segment, eval_derivative, locate};
+use flipsnap::model::problem::{AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window};
 use flipsnap::translation::{Outcome, Solver, Translation, TranslationProgram};
 use flipsnap::{Posture, Problem};
 use nalgebra::{DMatrix, DVector};

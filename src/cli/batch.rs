@@ -3,7 +3,7 @@
 use super::solve::{parse_search, render_json, solve_file};
 use super::{Failure, io};
 use flipsnap::plan::{PlanOptions, Status};
-use flipsnap::problem::SearchMethod;
+use flipsnap::model::problem::SearchMethod;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::io::IsTerminal;
@@ -173,7 +173,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
     row.status = plan.status.name().into();
     row.postures = plan
         .postures()
-        .map(flipsnap::mode::sequence_string)
+        .map(flipsnap::model::mode::sequence_string)
         .unwrap_or_default();
     row.cost = plan.cost().map(|c| format!("{c:.9e}")).unwrap_or_default();
     row.sequences = plan.stats.sequences.to_string();
@@ -185,7 +185,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
             .and_then(|json| io::write_atomic(&args.output_dir.join(format!("{stem}.json")), &json))
             .and_then(|_| match (&plan.found, args.plots) {
                 (Some(found), true) => {
-                    let svg = flipsnap::plot::figure_svg(&found.trajectory, &plan.problem)
+                    let svg = flipsnap::tools::plot::figure_svg(&found.trajectory, &plan.problem)
                         .map_err(|e| Failure {
                             code: 1,
                             message: format!("plot: {e}"),

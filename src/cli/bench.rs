@@ -3,9 +3,9 @@
 
 use super::batch::collect;
 use super::{Failure, io};
-use flipsnap::mode::{Posture, sequence_string};
+use flipsnap::model::mode::{Posture, sequence_string};
 use flipsnap::plan::{self, Plan, PlanOptions};
-use flipsnap::problem::{Modes, Problem, SearchMethod, SequenceRules};
+use flipsnap::model::problem::{Modes, Problem, SearchMethod, SequenceRules};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -181,7 +181,7 @@ pub fn run(args: BenchArgs) -> Result<i32, Failure> {
     let mut disagree = false;
     for file in &files {
         let text = io::read_text(file)?;
-        let problem = flipsnap::format::parse_problem(&text, &file.display().to_string())?;
+        let problem = flipsnap::files::problem_toml::parse_problem(&text, &file.display().to_string())?;
         let runs = compare(&problem, args.repeats, args.threads)?;
         if !same_optimum(&runs[0].plan, &runs[1].plan) {
             disagree = true;

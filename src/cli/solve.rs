@@ -2,7 +2,7 @@
 
 use super::{Failure, io};
 use flipsnap::plan::{self, Plan, PlanOptions};
-use flipsnap::problem::SearchMethod;
+use flipsnap::model::problem::SearchMethod;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `flipsnap solve`.
@@ -61,7 +61,7 @@ pub fn parse_rate(s: &str) -> Result<f64, String> {
 /// Reads, validates and plans one problem file. Input errors are exit status 2.
 pub fn solve_file(path: &Path, options: &PlanOptions) -> Result<Plan, Failure> {
     let text = io::read_text(path)?;
-    let problem = flipsnap::format::parse_problem(&text, &path.display().to_string())?;
+    let problem = flipsnap::files::problem_toml::parse_problem(&text, &path.display().to_string())?;
     let plan = plan::plan_validated(&problem, options)?;
     Ok(plan)
 }
@@ -70,7 +70,7 @@ pub fn solve_file(path: &Path, options: &PlanOptions) -> Result<Plan, Failure> {
 pub fn summary_line(plan: &Plan) -> String {
     let postures = plan
         .postures()
-        .map(flipsnap::mode::sequence_string)
+        .map(flipsnap::model::mode::sequence_string)
         .unwrap_or_else(|| "-".into());
     let cost = plan
         .cost()
@@ -102,7 +102,7 @@ pub fn summary_line(plan: &Plan) -> String {
 
 /// Renders the trajectory JSON of a plan; a non-finite value is an internal error.
 pub fn render_json(plan: &Plan, rate: f64) -> Result<Vec<u8>, Failure> {
-    let value = flipsnap::output::trajectory_json(plan, rate);
+    let value = flipsnap::files::trajectory_json::trajectory_json(plan, rate);
     serde_json::to_vec_pretty(&value)
         .map(|mut v| {
             v.push(b'\n');
@@ -126,7 +126,7 @@ pub fn run(args: SolveArgs) -> Result<i32, Failure> {
     // Render the figure before writing anything, so a failure leaves no partial output.
     let figure = match (&args.plot, &plan.found) {
         (Some(_), Some(found)) => Some(
-            flipsnap::plot::figure_svg(&found.trajectory, &plan.problem).map_err(|e| Failure {
+            flipsnap::tools::plot::figure_svg(&found.trajectory, &plan.problem).map_err(|e| Failure {
                 code: 1,
                 message: format!("plot: {e}"),
             })?,

@@ -7,8 +7,8 @@
 use super::incumbent::{self, MilpModel};
 use super::sequences::SearchSpace;
 use super::{SearchStats, SearchStatus};
-use crate::error::PlanError;
-use crate::mode::Posture;
+use crate::model::error::PlanError;
+use crate::model::mode::Posture;
 use rayon::prelude::*;
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap};
@@ -717,7 +717,7 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
             let l = node.branch_position().unwrap();
             let succ = match l {
                 0 => vec![Posture::Plus, Posture::Minus],
-                _ => super::graph::ModeGraph::new().posture_successors(node.assign[l - 1].unwrap()),
+                _ => crate::model::graph::ModeGraph::new().posture_successors(node.assign[l - 1].unwrap()),
             };
             for p in succ {
                 let mut a = node.assign.clone();

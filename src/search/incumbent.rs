@@ -10,7 +10,7 @@
 //! Constraints: the sequence rules, presolved postures and switches, and the estimates found
 //! infeasible (forbidden). The optimum is only a guess; branch-and-bound certifies.
 
-use crate::mode::Posture;
+use crate::model::mode::Posture;
 use good_lp::{Expression, ProblemVariables, Solution, SolverModel, constraint, microlp, variable};
 
 /// The estimates of the incumbent program.

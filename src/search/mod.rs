@@ -13,15 +13,14 @@
 //! `checks().flyable`). Method notes: `docs/search.md`.
 
 pub mod bnb;
-pub mod graph;
 pub mod incumbent;
 pub mod sequences;
 
-use crate::checks::Checks;
-use crate::error::PlanError;
-use crate::hybrid::HybridTrajectory;
-use crate::mode::Posture;
-use crate::problem::{Problem, SearchMethod, SequenceRules};
+use crate::flatness::checks::Checks;
+use crate::model::error::PlanError;
+use crate::flatness::HybridTrajectory;
+use crate::model::mode::Posture;
+use crate::model::problem::{Problem, SearchMethod, SequenceRules};
 use crate::translation::{Outcome, Translation, TranslationProgram};
 use bnb::{CoreOptions, CoreResult};
 use sequences::SearchSpace;
@@ -209,9 +208,9 @@ pub struct SearchTuning {
 /// # Example
 ///
 /// ```
-/// use flipsnap::problem::{AttitudeConstraint, AttitudeWhen, Problem, SequenceRules, Timing, Waypoint};
+/// use flipsnap::model::problem::{AttitudeConstraint, AttitudeWhen, Problem, SequenceRules, Timing, Waypoint};
 /// use flipsnap::search::{search, SearchOptions, SearchStatus};
-/// use flipsnap::problem::SearchMethod;
+/// use flipsnap::model::problem::SearchMethod;
 /// use flipsnap::translation::TranslationProgram;
 ///
 /// // Up, over and down, with b3 pointing down (inverted) at the top waypoint.

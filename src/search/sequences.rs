@@ -5,8 +5,8 @@
 //! Enumeration order: lexicographic in the sequence string with `'+' < '-'`
 //! ([`Posture::Plus`] < [`Posture::Minus`]), i.e. `"+++"`, `"++-"`, `"+-+"`, ...
 
-use crate::mode::Posture;
-use crate::problem::{AttitudeWhen, Problem, SequenceRules};
+use crate::model::mode::Posture;
+use crate::model::problem::{AttitudeWhen, Problem, SequenceRules};
 
 const POSTURES: [Posture; 2] = [Posture::Plus, Posture::Minus];
 const INF: usize = usize::MAX / 4;
@@ -206,7 +206,7 @@ impl SearchSpace {
         let l = prefix.len();
         let cands: Vec<Posture> = match prefix.last() {
             None => POSTURES.to_vec(),
-            Some(&last) => super::graph::ModeGraph::new().posture_successors(last),
+            Some(&last) => crate::model::graph::ModeGraph::new().posture_successors(last),
         };
         cands
             .into_iter()

@@ -1,11 +1,11 @@
 //! The planning problem: waypoints, timing, vehicle, hybrid-mode choice and constraints.
 //!
 //! A [`Problem`] is plain data in SI units (angles in radians, axes normalised). It is built
-//! either in code or by [`crate::format`] from a version-1 TOML problem file; in both cases
+//! either in code or by [`crate::files::problem_toml`] from a version-1 TOML problem file; in both cases
 //! [`Problem::validate`] checks the semantic rules of the problem format before planning.
 
-use crate::error::InputError;
-use crate::mode::Posture;
+use crate::model::error::InputError;
+use crate::model::mode::Posture;
 
 /// Vehicle parameters (the problem format's `[vehicle]`).
 #[derive(Clone, Debug, PartialEq)]
@@ -285,6 +285,6 @@ impl Problem {
     /// Checks every semantic rule of the problem format. `file` names the source in errors
     /// (use e.g. `"<memory>"` for problems built in code).
     pub fn validate(&self, file: &str) -> Result<(), InputError> {
-        crate::format::validate(self, file)
+        crate::files::problem_toml::validate(self, file)
     }
 }

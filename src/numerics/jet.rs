@@ -488,7 +488,7 @@ mod tests {
         let tau = 0.8;
         let j: Jet<6> = poly_jet(&c, tau);
         for k in 0..6 {
-            let e = crate::poly::eval_derivative(&c, k, tau);
+            let e = crate::numerics::poly::eval_derivative(&c, k, tau);
             assert!(
                 close(j.derivative(k), e, 1e-13),
                 "{k}: {} {e}",

@@ -19,9 +19,9 @@
 //!   desired attitude is the planned quaternion, rotated towards `eta F_c / |F_c|` only when
 //!   the commanded force `F_c` is well away from zero; the net thrust `f = F_c . b3` is signed.
 
-use crate::hybrid::HybridTrajectory;
-use crate::problem::Vehicle;
-use crate::state::State;
+use crate::flatness::HybridTrajectory;
+use crate::model::problem::Vehicle;
+use crate::flatness::state::State;
 
 /// Which inputs drive the simulated vehicle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -223,11 +223,11 @@ pub fn attitude_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
 
 /// Body moments and net thrust of signed rotor speeds (the planner's allocation, eq. 3 with
 /// errata 2): `A [sgn(s) s^2]`.
-pub use crate::state::allocate as wrench;
+pub use crate::flatness::state::allocate as wrench;
 
 /// Signed rotor speeds producing `moments` and `thrust` (the planner's inverse allocation).
 pub fn allocate(vehicle: &Vehicle, moments: [f64; 3], thrust: f64) -> [f64; 4] {
-    crate::state::rotor_speeds(vehicle, thrust, moments)
+    crate::flatness::state::rotor_speeds(vehicle, thrust, moments)
 }
 
 // ---------------------------------------------------------------------------------------

@@ -1,20 +1,26 @@
 //! The hybrid trajectory: translation + chart intervals + yaw pieces, and the full state of
 //! any instant (paper sections III-IV with the errata). This is the flatness chain's entry
-//! point; its parts live in [`crate::thrust`], [`crate::charts`], [`crate::yaw`],
-//! [`crate::state`] and [`crate::checks`]. Method notes: `docs/flatness.md`.
+//! point; its parts live in [`crate::flatness::thrust`], [`crate::flatness::charts`], [`crate::flatness::yaw`],
+//! [`crate::flatness::state`] and [`crate::flatness::checks`]. Method notes: `docs/flatness.md`.
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::charts::{ChartInterval, chart_intervals};
-use crate::checks::Checks;
-use crate::error::{InputError, PlanError};
-use crate::mode::{Chart, Mode, Posture};
-use crate::poly::Segment;
-use crate::problem::{Problem, Vehicle};
-use crate::state::{Rotational, State, full_state, rotational};
-use crate::thrust::ThrustAxis;
+pub mod charts;
+pub mod checks;
+pub mod state;
+pub mod thrust;
+pub mod yaw;
+
+use crate::flatness::charts::{ChartInterval, chart_intervals};
+use crate::flatness::checks::Checks;
+use crate::model::error::{InputError, PlanError};
+use crate::model::mode::{Chart, Mode, Posture};
+use crate::numerics::poly::Segment;
+use crate::model::problem::{Problem, Vehicle};
+use crate::flatness::state::{Rotational, State, full_state, rotational};
+use crate::flatness::thrust::ThrustAxis;
 use crate::translation::Translation;
-use crate::yaw::{YawPiece, yaw_jet, yaw_pass};
+use crate::flatness::yaw::{YawPiece, yaw_jet, yaw_pass};
 
 /// A planned trajectory with every mode fixed: what the output format describes.
 ///
@@ -117,9 +123,9 @@ impl HybridTrajectory {
         *self.knots.last().unwrap()
     }
 
-    /// Segment owning `t` and the local time in it ([`crate::poly::locate`]).
+    /// Segment owning `t` and the local time in it ([`crate::numerics::poly::locate`]).
     pub fn locate(&self, t: f64) -> (usize, f64) {
-        crate::poly::locate(&self.knots, t)
+        crate::numerics::poly::locate(&self.knots, t)
     }
 
     /// The thrust axis (`F = D G`, b3 map) of segment `j`, with the root factored out at its
@@ -170,7 +176,7 @@ impl HybridTrajectory {
 
     /// Chart of the chart interval owning `t` (the new chart at a switch instant).
     pub fn chart_at(&self, t: f64) -> Chart {
-        crate::charts::chart_at(&self.charts, t)
+        crate::flatness::charts::chart_at(&self.charts, t)
     }
 
     /// Hybrid mode at `t`.
@@ -234,8 +240,8 @@ impl HybridTrajectory {
             .collect()
     }
 
-    /// Flyability and other checks on a grid of at least 1 kHz ([`crate::checks`]).
+    /// Flyability and other checks on a grid of at least 1 kHz ([`crate::flatness::checks`]).
     pub fn checks(&self) -> Checks {
-        crate::checks::evaluate(self)
+        crate::flatness::checks::evaluate(self)
     }
 }

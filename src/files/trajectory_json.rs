@@ -17,15 +17,15 @@
 //! that would need a non-finite number is written with status `error` and a message naming
 //! the key instead.
 
-use crate::charts::ChartInterval;
-use crate::checks::Checks;
-use crate::hybrid::HybridTrajectory;
-use crate::mode::{Chart, Posture};
+use crate::flatness::charts::ChartInterval;
+use crate::flatness::checks::Checks;
+use crate::flatness::HybridTrajectory;
+use crate::model::mode::{Chart, Posture};
 use crate::plan::{Plan, Status};
-use crate::poly::{NCOEF, Segment, sample_times};
-use crate::problem::Vehicle;
+use crate::numerics::poly::{NCOEF, Segment, sample_times};
+use crate::model::problem::Vehicle;
 use crate::search::SearchStats;
-use crate::yaw::YawPiece;
+use crate::flatness::yaw::YawPiece;
 use serde_json::{Map, Value};
 
 /// Version of the output format written by [`trajectory_json`].

@@ -1,7 +1,7 @@
 //! N/S chart intervals from the translational trajectory (guards 13-14 with hysteresis).
 //!
 //! With `c(t) = b3 . e3` (continuous over the whole trajectory, free-fall switches included,
-//! see [`crate::thrust`]), the first chart is N if `c(0) >= 0`, else S. In N the guard (13)
+//! see [`crate::flatness::thrust`]), the first chart is N if `c(0) >= 0`, else S. In N the guard (13)
 //! fires when `c` falls to `-alpha`; in S the guard (14) fires when `c` rises to `+alpha`
 //! (written with `b3` instead of `eta F/|F|`; `alpha` = `chart_hysteresis`).
 //!
@@ -26,14 +26,14 @@
 //! [`POSTURE_SEPARATION`] (1e-8 s) of a posture-switch instant is moved to that distance (same
 //! side), so that a flip and a chart switch never share an instant. Crossings near other
 //! waypoint knots are left exact here; the yaw pass decides how to avoid short yaw pieces
-//! ([`crate::yaw::yaw_pass`]).
+//! ([`crate::flatness::yaw::yaw_pass`]).
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::error::PlanError;
-use crate::mode::Chart;
-use crate::poly::locate;
-use crate::thrust::ThrustAxis;
+use crate::model::error::PlanError;
+use crate::model::mode::Chart;
+use crate::numerics::poly::locate;
+use crate::flatness::thrust::ThrustAxis;
 
 /// One chart interval `[start, end]`.
 #[derive(Clone, Copy, Debug, PartialEq)]

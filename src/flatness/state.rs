@@ -19,11 +19,11 @@
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::jet::{Jet, QuatJ, Vec3J, poly_jet};
-use crate::mode::{Chart, Mode};
-use crate::poly::Segment;
-use crate::problem::Vehicle;
-use crate::thrust::ThrustAxis;
+use crate::numerics::jet::{Jet, QuatJ, Vec3J, poly_jet};
+use crate::model::mode::{Chart, Mode};
+use crate::numerics::poly::Segment;
+use crate::model::problem::Vehicle;
+use crate::flatness::thrust::ThrustAxis;
 
 /// Everything the output format samples at one instant.
 #[derive(Clone, Debug, PartialEq)]
@@ -311,9 +311,9 @@ mod tests {
             let b3 = unit(&mut seed);
             let psi = 6.0 * lcg(&mut seed) - 3.0;
             let jet = consts(b3);
-            let qn = crate::jet::values(&attitude(&jet, Jet::constant(psi), Chart::N));
+            let qn = crate::numerics::jet::values(&attitude(&jet, Jet::constant(psi), Chart::N));
             let reset = 2.0 * b3[0].atan2(b3[1]);
-            let qs = crate::jet::values(&attitude(&jet, Jet::constant(psi + reset), Chart::S));
+            let qs = crate::numerics::jet::values(&attitude(&jet, Jet::constant(psi + reset), Chart::S));
             for q in [qn, qs] {
                 let r = rotate(q, [0.0, 0.0, 1.0]);
                 for i in 0..3 {
@@ -326,7 +326,7 @@ mod tests {
             assert!(same || opp, "reset (16) fails: {qn:?} {qs:?} b3 {b3:?}");
             // the other sign of the reset does not work (unless the reset is ~0 mod 2 pi)
             let qs_wrong =
-                crate::jet::values(&attitude(&jet, Jet::constant(psi - reset), Chart::S));
+                crate::numerics::jet::values(&attitude(&jet, Jet::constant(psi - reset), Chart::S));
             let sw = (0..4).all(|i| (qn[i] - qs_wrong[i]).abs() < 1e-6);
             let ow = (0..4).all(|i| (qn[i] + qs_wrong[i]).abs() < 1e-6);
             if (reset.sin()).abs() > 1e-3 {
@@ -392,7 +392,7 @@ mod tests {
                 let q = attitude(&b3_at(t), psi_at(t), chart);
                 let (w, dw) = body_rates(&q);
                 let h = 1e-4;
-                let qv = |t: f64| crate::jet::values(&attitude(&b3_at(t), psi_at(t), chart));
+                let qv = |t: f64| crate::numerics::jet::values(&attitude(&b3_at(t), psi_at(t), chart));
                 let (qm, q0, qp) = (qv(t - h), qv(t), qv(t + h));
                 let dq: Vec<f64> = (0..4).map(|i| (qp[i] - qm[i]) / (2.0 * h)).collect();
                 let wfd = qvec_conj_mul(q0, [dq[0], dq[1], dq[2], dq[3]]).map(|x| 2.0 * x);

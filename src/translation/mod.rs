@@ -4,8 +4,8 @@
 //! [`TranslationProgram::new`] precomputes everything that does not depend on the postures;
 //! [`TranslationProgram::solve`] then solves one program:
 //! - equality-only programs (and programs whose equality-only optimum already meets every
-//!   inequality) with the fast path of [`crate::minsnap`];
-//! - programs with active cones or inequalities with Clarabel ([`crate::conic`]).
+//!   inequality) with the fast path of [`crate::translation::minsnap`];
+//! - programs with active cones or inequalities with Clarabel ([`crate::translation::conic`]).
 //!
 //! `postures[j] == None` leaves segment `j` unfixed: the *relaxation* of the search keeps every
 //! posture-independent constraint and those of fixed segments, and drops the free-fall
@@ -20,14 +20,17 @@
 //! contradicting fully fixed segments), is [`Outcome::Infeasible`].
 //!
 //! Snap continuity: the fast path imposes it at every interior knot as soon as one interior
-//! jerk is fixed (see [`crate::minsnap::KnotSystem`]); otherwise it is the natural condition.
+//! jerk is fixed (see [`crate::translation::minsnap::KnotSystem`]); otherwise it is the natural condition.
 
-use crate::conic::{self, BoxSample, ConeSample, ConicOutcome, ConicProgram};
-use crate::error::{InputError, PlanError};
-use crate::minsnap::{KnotEquality, KnotSystem, hermite_segment};
-use crate::mode::Posture;
-use crate::poly::Segment;
-use crate::problem::{AttitudeWhen, Problem};
+pub mod conic;
+pub mod minsnap;
+
+use crate::translation::conic::{BoxSample, ConeSample, ConicOutcome, ConicProgram};
+use crate::model::error::{InputError, PlanError};
+use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
+use crate::model::mode::Posture;
+use crate::numerics::poly::Segment;
+use crate::model::problem::{AttitudeWhen, Problem};
 
 /// Which solver produced a translation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -171,7 +174,7 @@ impl TranslationProgram {
             if !(t.is_finite() && t >= -1e-9 * end.max(1.0) && t <= end * (1.0 + 1e-12) + 1e-12) {
                 return Err(bad("attitude", "instants inside [0, end]"));
             }
-            let (j, tau) = crate::poly::locate(&knots, t);
+            let (j, tau) = crate::numerics::poly::locate(&knots, t);
             Ok((j, tau.clamp(0.0, durations[j])))
         };
         let mut cones = Vec::new();
@@ -556,7 +559,7 @@ impl TranslationProgram {
 
 fn box_holds(b: &BoxSample, coeffs: &[[[f64; 8]; 3]]) -> bool {
     (0..3).all(|a| {
-        let x = crate::poly::eval_derivative(&coeffs[b.segment][a], 0, b.tau);
+        let x = crate::numerics::poly::eval_derivative(&coeffs[b.segment][a], 0, b.tau);
         let sc = TOL * (1.0 + b.min[a].abs().max(b.max[a].abs()));
         x <= b.max[a] + sc && x >= b.min[a] - sc
     })

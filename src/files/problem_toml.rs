@@ -14,9 +14,9 @@
 //! found by looking that path up in the spanned document ([`line_of_key`]), so every error of
 //! a file names the file, the key, the line and what was expected.
 
-use crate::error::InputError;
-use crate::mode::Posture;
-use crate::problem::{
+use crate::model::error::InputError;
+use crate::model::mode::Posture;
+use crate::model::problem::{
     AttitudeConstraint, AttitudeWhen, BenchSpec, Corridor, Modes, Problem, SearchMethod,
     SequenceRules, Timing, Vehicle, Waypoint, Window,
 };

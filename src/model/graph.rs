@@ -10,8 +10,8 @@
 //! of the graph and [`mode_changes`] extracts the ordered mode changes of a
 //! [`HybridTrajectory`].
 
-use crate::hybrid::HybridTrajectory;
-use crate::mode::{Chart, Mode, Posture};
+use crate::flatness::HybridTrajectory;
+use crate::model::mode::{Chart, Mode, Posture};
 use petgraph::Direction;
 use petgraph::graphmap::DiGraphMap;
 use std::fmt;

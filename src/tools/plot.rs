@@ -12,10 +12,10 @@
 //! [`FigureData::from_trajectory`] samples the trajectory; [`render`] draws the data (plotters'
 //! SVG backend into a string: text is written as `<text>` elements, no font files needed).
 
-use crate::charts::ChartInterval;
-use crate::hybrid::HybridTrajectory;
-use crate::mode::{Chart, Posture};
-use crate::poly::locate;
+use crate::flatness::charts::ChartInterval;
+use crate::flatness::HybridTrajectory;
+use crate::model::mode::{Chart, Posture};
+use crate::numerics::poly::locate;
 use plotters::prelude::*;
 
 /// Number of samples of the curves.

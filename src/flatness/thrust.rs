@@ -18,9 +18,9 @@
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::error::PlanError;
-use crate::jet::{Jet, Vec3J, norm, poly_jet};
-use crate::poly::{NCOEF, Segment};
+use crate::model::error::PlanError;
+use crate::numerics::jet::{Jet, Vec3J, norm, poly_jet};
+use crate::numerics::poly::{NCOEF, Segment};
 
 /// Number of coefficients of F (degree 5).
 const FCOEF: usize = NCOEF - 2;
@@ -265,7 +265,7 @@ fn horner(c: &[f64], x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mode::Posture;
+    use crate::model::mode::Posture;
 
     /// Segment whose acceleration is `a(tau) = (tau - r) * (j + tau k)` plus a Taylor shift,
     /// so that F has a root at `tau = r` (free fall) when gravity is compensated.
@@ -410,7 +410,7 @@ mod tests {
             assert!((j[i].derivative(2) - fd2).abs() < 1e-4);
         }
         // unit norm to all orders
-        let n = crate::jet::dot(&j, &j);
+        let n = crate::numerics::jet::dot(&j, &j);
         assert!((n.c[0] - 1.0).abs() < 1e-15);
         for k in 1..4 {
             assert!(n.c[k].abs() < 1e-12);

@@ -15,11 +15,11 @@
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::hybrid::HybridTrajectory;
-use crate::poly::sample_times;
-use crate::state::rotational;
-use crate::thrust::ThrustAxis;
-use crate::yaw::yaw_jet;
+use crate::flatness::HybridTrajectory;
+use crate::numerics::poly::sample_times;
+use crate::flatness::state::rotational;
+use crate::flatness::thrust::ThrustAxis;
+use crate::flatness::yaw::yaw_jet;
 
 /// The output format's `checks` block.
 #[derive(Clone, Debug, PartialEq)]
@@ -88,7 +88,7 @@ pub fn thrust_minima(axis: &ThrustAxis) -> Vec<f64> {
         (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()
     };
     let mut out = Vec::new();
-    for tc in crate::charts::real_roots(&dg2, 0.0, axis.duration) {
+    for tc in crate::flatness::charts::real_roots(&dg2, 0.0, axis.duration) {
         if tc <= 0.0 || tc >= axis.duration {
             continue;
         }

@@ -3,7 +3,7 @@
 //!
 //! The yaw is one piecewise degree-7 polynomial axis solved with [`KnotSystem`]:
 //! - knots: the waypoint instants and the chart-switch instants (merged when a switch was
-//!   snapped onto a waypoint, see [`crate::charts`]);
+//!   snapped onto a waypoint, see [`crate::flatness::charts`]);
 //! - first knot: `psi(0)` = the first waypoint's yaw or 0, derivatives 1..3 zero (hover);
 //!   last knot: derivatives 1..3 zero, the value fixed only when the last waypoint has a yaw;
 //! - waypoint yaw values where given, in the chart active at the waypoint instant (the new
@@ -19,14 +19,14 @@
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::charts::{ChartInterval, chart_at};
-use crate::error::PlanError;
-use crate::jet::{Jet, poly_jet};
-use crate::minsnap::{KnotSystem, hermite_segment};
-use crate::mode::Chart;
-use crate::poly::locate;
-use crate::problem::Problem;
-use crate::thrust::ThrustAxis;
+use crate::flatness::charts::{ChartInterval, chart_at};
+use crate::model::error::PlanError;
+use crate::numerics::jet::{Jet, poly_jet};
+use crate::translation::minsnap::{KnotSystem, hermite_segment};
+use crate::model::mode::Chart;
+use crate::numerics::poly::locate;
+use crate::model::problem::Problem;
+use crate::flatness::thrust::ThrustAxis;
 
 /// One yaw piece, chart-local value, monomial coefficients in local time.
 #[derive(Clone, Debug, PartialEq)]
@@ -121,7 +121,7 @@ pub fn yaw_pass(
 ) -> Result<Vec<YawPiece>, PlanError> {
     let nk = knots.len();
     let end = knots[nk - 1];
-    let c_at = |t: f64| crate::charts::vertical_component(axes, knots, t);
+    let c_at = |t: f64| crate::flatness::charts::vertical_component(axes, knots, t);
     // Both charts are regular well inside |c| < 1.
     let c_max = SNAP_MAX_ABS_C.max(0.5 * (1.0 + problem.chart_hysteresis));
     // End rule.
@@ -277,7 +277,7 @@ pub fn dense_knot_solve(
             for k in 4..8 {
                 let p = (i + k - 7) as i32;
                 q[i][k] =
-                    crate::poly::falling(i, 4) * crate::poly::falling(k, 4) * t.powi(p) / p as f64;
+                    crate::numerics::poly::falling(i, 4) * crate::numerics::poly::falling(k, 4) * t.powi(p) / p as f64;
             }
         }
         let mut h = [[0.0; 8]; 8];
@@ -395,8 +395,8 @@ mod tests {
     /// order (up to the quaternion sign) for random smooth b3(t) and psi_N(t).
     #[test]
     fn reset_on_jets_makes_the_attitude_agree_to_third_order() {
-        use crate::jet::{Jet, Vec3J};
-        use crate::state::attitude;
+        use crate::numerics::jet::{Jet, Vec3J};
+        use crate::flatness::state::attitude;
         let mut seed = 99u64;
         let mut rnd = || {
             seed = seed
@@ -409,7 +409,7 @@ mod tests {
             let v: Vec3J<4> = std::array::from_fn(|_| Jet {
                 c: [rnd(), rnd(), rnd(), rnd()],
             });
-            let n = crate::jet::norm(&v);
+            let n = crate::numerics::jet::norm(&v);
             if n.c[0] < 0.2 || (v[2].c[0] / n.c[0]).abs() > 0.9 {
                 continue;
             }
@@ -483,8 +483,8 @@ mod tests {
         assert!((x[1][0] - 1.0).abs() < 1e-12 && x[0] == values[0]);
         // natural conditions: snap continuous at knots 1 and 2 (jerk free there)
         for k in 1..3 {
-            let l = crate::poly::eval_derivative(&piece(k - 1), 4, d[k - 1]);
-            let r = crate::poly::eval_derivative(&piece(k), 4, 0.0);
+            let l = crate::numerics::poly::eval_derivative(&piece(k - 1), 4, d[k - 1]);
+            let r = crate::numerics::poly::eval_derivative(&piece(k), 4, 0.0);
             assert!(
                 (l - r).abs() < 1e-5 * l.abs().max(1.0),
                 "snap at {k}: {l} {r}"
@@ -494,7 +494,7 @@ mod tests {
         // the 7th derivative vanishes at the end.
         let c = piece(2);
         assert!(
-            crate::poly::eval_derivative(&c, 7, d[2]).abs() < 1e-5 * c[7].abs().max(1.0) + 1e-6
+            crate::numerics::poly::eval_derivative(&c, 7, d[2]).abs() < 1e-5 * c[7].abs().max(1.0) + 1e-6
         );
     }
 }

@@ -12,8 +12,8 @@
 //! nonnegative cone and each attitude cone a second-order cone of dimension 4 (a half-space
 //! at 90 degrees).
 
-use crate::error::PlanError;
-use crate::poly::falling;
+use crate::model::error::PlanError;
+use crate::numerics::poly::falling;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -774,7 +774,7 @@ fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64, feas:
         .iter()
         .zip(&p.durations)
         .map(|(cj, &t)| {
-            crate::poly::Segment {
+            crate::numerics::poly::Segment {
                 start: 0.0,
                 duration: t,
                 posture: crate::Posture::Plus,
@@ -793,7 +793,7 @@ fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64, feas:
 /// Whether SI coefficients meet every constraint of `p` within `tol` (relative to the scale
 /// of the quantity: positions to 1 m plus the box, accelerations to g).
 pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
-    use crate::poly::eval_derivative as ev;
+    use crate::numerics::poly::eval_derivative as ev;
     let n = p.durations.len();
     if coeffs.len() != n {
         return false;
@@ -880,7 +880,7 @@ fn rounding_scale(c: &[f64; 8], d: usize, t: f64) -> f64 {
 pub fn cone_holds(c: &ConeSample, coeffs: &[[[f64; 8]; 3]], gravity: f64, tol: f64) -> bool {
     let w: Vec<f64> = (0..3)
         .map(|a| {
-            crate::poly::eval_derivative(&coeffs[c.segment][a], 2, c.tau)
+            crate::numerics::poly::eval_derivative(&coeffs[c.segment][a], 2, c.tau)
                 + if a == 2 { gravity } else { 0.0 }
         })
         .collect();

@@ -13,7 +13,7 @@
 //! `p(s) = x(T s)`, `p^(d) = T^d x^(d)` and `int_0^T x''''^2 = T^-7 int_0^1 p''''^2`, so the
 //! segment Hessian in physical derivatives is `H01_mn T^(d_m + d_n - 7)`.
 
-use crate::poly::falling;
+use crate::numerics::poly::falling;
 use nalgebra::SMatrix;
 use std::sync::OnceLock;
 
@@ -1197,7 +1197,7 @@ fn psd_solve(s: &mut [Vec<f64>], r: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::poly::eval_derivative;
+    use crate::numerics::poly::eval_derivative;
 
     #[test]
     fn hermite_segment_meets_boundary_values() {
@@ -1220,7 +1220,7 @@ mod tests {
         let sys = KnotSystem::new(&[t], &[[true; 4], [true; 4]]).unwrap();
         let (_, cost) = sys.solve(&[d0, d1], &[[0.0; 4]; 2]);
         let c = hermite_segment(d0, d1, t);
-        let seg = crate::poly::Segment {
+        let seg = crate::numerics::poly::Segment {
             start: 0.0,
             duration: t,
             posture: crate::Posture::Plus,

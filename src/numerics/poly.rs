@@ -2,7 +2,7 @@
 //!
 //! Coefficients are SI and in local time `tau = t - start`, ascending powers.
 
-use crate::mode::Posture;
+use crate::model::mode::Posture;
 
 /// Number of coefficients of a degree-7 polynomial.
 pub const NCOEF: usize = 8;

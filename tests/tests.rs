@@ -1,0 +1,11 @@
+//! The integration tests: one binary (faster to link), one module per area.
+
+mod cli;
+mod experiments;
+mod flatness;
+mod format;
+mod output;
+mod plot;
+mod search;
+mod sim;
+mod translation;
