@@ -8,7 +8,7 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use flipsnap::model::problem::{
     AttitudeConstraint, AttitudeWhen, Problem, SearchMethod, SequenceRules, Timing, Waypoint,
 };
-use flipsnap::search::{SearchOptions, SearchResult, SearchTuning, search, search_tuned};
+use flipsnap::search::{PlanOptions, SearchResult, search};
 use flipsnap::translation::TranslationProgram;
 use std::hint::black_box;
 
@@ -47,11 +47,11 @@ fn problem(n: usize) -> Problem {
     p
 }
 
-fn options(method: SearchMethod, threads: usize) -> SearchOptions {
-    SearchOptions {
-        method,
+fn options(method: SearchMethod, threads: usize) -> PlanOptions {
+    PlanOptions {
+        search: Some(method),
         threads,
-        ..SearchOptions::default()
+        ..PlanOptions::default()
     }
 }
 
@@ -90,13 +90,13 @@ fn print_counts() {
             bnb.stats.qp_solves, two.stats.qp_solves,
             "thread-independent counts"
         );
-        let milp = search_tuned(
+        let milp = search(
             &p,
             &program,
             &rules,
-            &options(SearchMethod::BranchAndBound, 1),
-            &SearchTuning {
+            &PlanOptions {
                 milp_incumbent: Some(true),
+                ..options(SearchMethod::BranchAndBound, 1)
             },
         )
         .expect("branch-and-bound with the MILP incumbent");

@@ -1,65 +1,16 @@
 //! The whole pipeline for one problem: search (or fixed postures) -> translation -> hybrid
 //! trajectory -> checks. This is the library's main entry point: [`plan`].
 
-use crate::model::error::{InputError, PlanError};
 use crate::flatness::HybridTrajectory;
-use crate::model::mode::Posture;
-use crate::model::problem::{Modes, Problem, SearchMethod, Vehicle};
+use crate::model::error::{InputError, PlanError};
 use crate::model::graph::{ModeGraph, validate_trajectory};
-use crate::search::{self, Found, SearchOptions, SearchStats, SearchStatus};
+use crate::model::mode::Posture;
+use crate::model::problem::{Modes, Problem, SequenceRules, Vehicle};
+use crate::search::{self, Found, Method, SearchStats};
 use crate::translation::{Outcome, TranslationProgram};
 use std::time::Instant;
 
-/// Options of [`plan`].
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct PlanOptions {
-    /// Overrides the problem's search method (an error with fixed postures).
-    pub search: Option<SearchMethod>,
-    /// Worker threads for the search (0: default).
-    pub threads: usize,
-    /// Node limit of branch-and-bound.
-    pub node_limit: Option<usize>,
-    /// Time limit of the search, s.
-    pub time_limit: Option<f64>,
-}
-
-/// Status of a plan (the output format's `status`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Status {
-    /// A flyable optimum was found (proven).
-    Optimal,
-    /// No posture sequence admits a trajectory meeting the constraints.
-    Infeasible,
-    /// Feasible sequences exist but none is flyable.
-    NotFlyable,
-    /// A search limit stopped the search; the best flyable sequence found is returned with
-    /// its gap in the message.
-    LimitReached,
-    /// A numerical failure (see the message).
-    Error,
-}
-
-impl Status {
-    /// The output format's spelling.
-    pub fn name(self) -> &'static str {
-        match self {
-            Status::Optimal => "optimal",
-            Status::Infeasible => "infeasible",
-            Status::NotFlyable => "not_flyable",
-            Status::LimitReached => "limit_reached",
-            Status::Error => "error",
-        }
-    }
-
-    /// Exit status of the CLI for this status: 0 when a trajectory is returned, 1 otherwise
-    /// (2 is reserved for invalid input).
-    pub fn exit_code(self) -> i32 {
-        match self {
-            Status::Optimal | Status::LimitReached => 0,
-            Status::Infeasible | Status::NotFlyable | Status::Error => 1,
-        }
-    }
-}
+pub use crate::search::{PlanOptions, Status};
 
 /// A solved (or unsolvable) problem.
 #[derive(Clone, Debug)]
@@ -130,8 +81,8 @@ pub fn plan(problem: &Problem, options: &PlanOptions) -> Result<Plan, InputError
     plan_validated(problem, options)
 }
 
-/// [`plan`] for a problem already validated (e.g. by [`crate::files::problem_toml::parse_problem`], whose
-/// errors name the real file).
+/// [`plan`] for a problem already validated (e.g. by
+/// [`crate::files::problem_toml::parse_problem`], whose errors name the real file).
 pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, InputError> {
     let start = Instant::now();
     let mut plan = Plan {
@@ -155,61 +106,14 @@ pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, 
                     ),
                 ));
             }
-            plan.stats.method = "fixed".into();
-            plan.stats.sequences = 1;
-            plan.stats.nodes = 1;
-            match plan_fixed(problem, postures) {
-                Ok((status, found, qp, message)) => {
-                    plan.stats.qp_solves = qp;
-                    plan.stats.lower_bound = found.as_ref().map(|f| f.translation.cost);
-                    if status == Status::Infeasible {
-                        plan.stats.infeasible = 1;
-                    }
-                    if status == Status::NotFlyable {
-                        plan.stats.rejected = 1;
-                    }
-                    plan.status = status;
-                    plan.message = message;
-                    plan.found = found;
-                }
-                Err(e) => {
-                    plan.status = Status::Error;
-                    plan.message = e.to_string();
-                }
-            }
+            record_fixed(&mut plan, problem, postures);
         }
         Modes::Search { method, rules } => {
-            let method = options.search.unwrap_or(*method);
-            let sopts = SearchOptions {
-                method,
-                threads: options.threads,
-                node_limit: options.node_limit,
-                time_limit: options.time_limit,
+            let options = PlanOptions {
+                search: Some(options.search.unwrap_or(*method)),
+                ..options.clone()
             };
-            let result = TranslationProgram::new(problem)
-                .and_then(|program| search::search(problem, &program, rules, &sopts));
-            match result {
-                Ok(r) => {
-                    let message = r.message();
-                    let status = match r.status {
-                        SearchStatus::Optimal => Status::Optimal,
-                        SearchStatus::Infeasible => Status::Infeasible,
-                        SearchStatus::NotFlyable => Status::NotFlyable,
-                        SearchStatus::LimitReached { .. } if r.best.is_some() => {
-                            Status::LimitReached
-                        }
-                        SearchStatus::LimitReached { .. } => Status::Error,
-                    };
-                    plan.stats = r.stats;
-                    plan.found = r.best;
-                    plan.status = status;
-                    plan.message = message;
-                }
-                Err(e) => {
-                    plan.status = Status::Error;
-                    plan.message = e.to_string();
-                }
-            }
+            record_search(&mut plan, problem, rules, &options);
         }
     }
     // Every planned trajectory's mode sequence must be a walk of the mode graph.
@@ -222,31 +126,86 @@ pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, 
     if plan.status != Status::Optimal && plan.status != Status::LimitReached {
         plan.found = None;
     }
-    plan.stats.method = if plan.stats.method.is_empty() {
-        options
-            .search
-            .map(|m| m.name().to_string())
-            .unwrap_or_default()
-    } else {
-        plan.stats.method
-    };
     if plan.stats.seconds == 0.0 {
         plan.stats.seconds = start.elapsed().as_secs_f64();
     }
     Ok(plan)
 }
 
+/// Fixed postures: one sequence, one node, the statistics of [`plan_fixed`].
+fn record_fixed(plan: &mut Plan, problem: &Problem, postures: &[Posture]) {
+    plan.stats.method = Method::Fixed;
+    plan.stats.sequences = 1;
+    plan.stats.nodes = 1;
+    match plan_fixed(problem, postures) {
+        Ok(fixed) => {
+            plan.stats.qp_solves = fixed.qp_solves;
+            plan.stats.lower_bound = fixed.found.as_ref().map(|f| f.translation.cost);
+            if fixed.status == Status::Infeasible {
+                plan.stats.infeasible = 1;
+            }
+            if fixed.status == Status::NotFlyable {
+                plan.stats.rejected = 1;
+            }
+            plan.status = fixed.status;
+            plan.message = fixed.message;
+            plan.found = fixed.found;
+        }
+        Err(e) => {
+            plan.status = Status::Error;
+            plan.message = e.to_string();
+        }
+    }
+}
+
+/// A search (`options.search` already resolved against the problem file's method): its
+/// status, best sequence and statistics. A limit without any flyable sequence is an error.
+fn record_search(plan: &mut Plan, problem: &Problem, rules: &SequenceRules, options: &PlanOptions) {
+    plan.stats.method = options.search.map(Method::from).unwrap_or_default();
+    let result = TranslationProgram::new(problem)
+        .and_then(|program| search::search(problem, &program, rules, options));
+    match result {
+        Ok(r) => {
+            plan.message = r.message();
+            plan.status = match r.status {
+                Status::LimitReached if r.best.is_none() => Status::Error,
+                s => s,
+            };
+            plan.stats = r.stats;
+            plan.found = r.best;
+        }
+        Err(e) => {
+            plan.status = Status::Error;
+            plan.message = e.to_string();
+        }
+    }
+}
+
+/// The outcome of one fixed posture sequence.
+struct FixedOutcome {
+    /// Optimal, infeasible or not flyable.
+    status: Status,
+    /// The sequence with its trajectory (optimal only).
+    found: Option<Found>,
+    /// Convex solves spent.
+    qp_solves: u64,
+    /// Why there is no trajectory ("" when optimal).
+    message: String,
+}
+
 /// Fixed postures: one translational solve, then the flatness chain and checks.
-fn plan_fixed(
-    problem: &Problem,
-    postures: &[Posture],
-) -> Result<(Status, Option<Found>, u64, String), PlanError> {
+fn plan_fixed(problem: &Problem, postures: &[Posture]) -> Result<FixedOutcome, PlanError> {
     let program = TranslationProgram::new(problem)?;
+    let outcome = |status, found, message: String| FixedOutcome {
+        status,
+        found,
+        qp_solves: 1,
+        message,
+    };
     match program.solve_fixed(postures)? {
-        Outcome::Infeasible => Ok((
+        Outcome::Infeasible => Ok(outcome(
             Status::Infeasible,
             None,
-            1,
             "the fixed posture sequence admits no trajectory meeting the constraints".into(),
         )),
         Outcome::Solved(translation) => {
@@ -259,13 +218,13 @@ fn plan_fixed(
                     trajectory,
                     checks,
                 };
-                Ok((Status::Optimal, Some(found), 1, String::new()))
+                Ok(outcome(Status::Optimal, Some(found), String::new()))
             } else {
                 let msg = format!(
                     "the fixed posture sequence needs |rotor speed| up to {:.1} rad/s > max_rotor_speed {:.1} rad/s",
                     checks.max_abs_rotor_speed, problem.vehicle.max_rotor_speed
                 );
-                Ok((Status::NotFlyable, None, 1, msg))
+                Ok(outcome(Status::NotFlyable, None, msg))
             }
         }
     }

@@ -8,8 +8,8 @@ use flipsnap::files::problem_toml::parse_problem;
 use flipsnap::flatness::HybridTrajectory;
 use flipsnap::model::mode::Posture::{self, Minus as M, Plus as P};
 use flipsnap::model::mode::sequence_string;
-use flipsnap::plan::{Plan, PlanOptions, Status, plan_validated};
 use flipsnap::model::problem::{Modes, Problem, SearchMethod};
+use flipsnap::plan::{Plan, PlanOptions, Status, plan_validated};
 
 fn problems_dir() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems")
@@ -530,7 +530,6 @@ fn gallery_not_flyable_reports_not_flyable() {
     let (bb, ex) = search_both(&p);
     assert_eq!(bb.status, Status::NotFlyable);
     assert!(bb.found.is_none());
-    assert_eq!(bb.status.exit_code(), 1);
     assert_eq!(
         ex.stats.rejected, ex.stats.sequences,
         "every sequence feasible, none flyable"
@@ -543,7 +542,6 @@ fn gallery_infeasible_reports_infeasible() {
     let p = shipped("gallery-infeasible");
     let (bb, ex) = search_both(&p);
     assert_eq!(bb.status, Status::Infeasible);
-    assert_eq!(bb.status.exit_code(), 1);
     assert_eq!(ex.stats.infeasible, ex.stats.sequences);
     assert_eq!(ex.stats.sequences, 8);
 }

@@ -63,6 +63,10 @@ fn golden_json_of_every_shipped_problem() {
             util::stderr(&o)
         );
         let got = String::from_utf8(o.stdout).expect("UTF-8 JSON");
+        // Exit status 0 exactly when a trajectory is returned (docs/cli.md).
+        let status: serde_json::Value = serde_json::from_str(&got).expect("JSON");
+        let returns = matches!(status["status"].as_str(), Some("optimal" | "limit_reached"));
+        assert_eq!(o.status.code(), Some(if returns { 0 } else { 1 }), "{stem}");
         let path = golden_path(&stem);
         let want = std::fs::read_to_string(&path);
         let same = want

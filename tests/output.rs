@@ -2,11 +2,11 @@
 //! read-back errors naming keys, and the write -> read round trip on trajectories of the real
 //! pipeline (translation -> hybrid trajectory).
 
-use flipsnap::model::mode::Posture;
 use flipsnap::files::trajectory_json::{cost_of, read_trajectory, trajectory_json};
-use flipsnap::plan::{Plan, Status};
-use flipsnap::numerics::poly::sample_times;
+use flipsnap::model::mode::Posture;
 use flipsnap::model::problem::{Modes, Problem, Timing, Vehicle, Waypoint};
+use flipsnap::numerics::poly::sample_times;
+use flipsnap::plan::{Plan, Status};
 use flipsnap::search::{Found, SearchStats};
 use flipsnap::translation::{Outcome, TranslationProgram};
 use serde_json::{Value, json};
@@ -84,7 +84,7 @@ fn set(k: &[&str]) -> BTreeSet<String> {
 
 fn stats() -> SearchStats {
     SearchStats {
-        method: "fixed".into(),
+        method: flipsnap::search::Method::Fixed,
         sequences: 1,
         nodes: 1,
         qp_solves: 1,

@@ -3,12 +3,22 @@
 
 use flipsnap::model::mode::Posture;
 use flipsnap::model::problem::SequenceRules;
-use flipsnap::search::bnb::{self, CoreOptions, CoreResult};
+use flipsnap::search::PlanOptions;
+use flipsnap::search::bnb::{self, CoreResult};
 use flipsnap::search::sequences::{SearchSpace, count_sequences, enumerate_sequences, rules_allow};
-use flipsnap::search::{SearchStats, SearchStatus};
+use flipsnap::search::{SearchStats, Status};
 use proptest::prelude::*;
 
 use Posture::{Minus as M, Plus as P};
+
+/// The core's options of these tests: the incumbent program on (the search's default turns it
+/// on only with a limit).
+fn core() -> PlanOptions {
+    PlanOptions {
+        milp_incumbent: Some(true),
+        ..PlanOptions::default()
+    }
+}
 
 fn pi(p: Posture) -> usize {
     if p == P { 0 } else { 1 }
@@ -73,7 +83,7 @@ fn run(
     model: &Model,
     space: &SearchSpace,
     exhaustive: bool,
-    opts: &CoreOptions,
+    opts: &PlanOptions,
 ) -> CoreResult<f64, ()> {
     let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, flipsnap::PlanError> {
         Ok(model.relax(a).map(|c| (c, c)))
@@ -90,10 +100,7 @@ fn run(
 
 /// Independent reference: every sequence of 2^n, filtered by the rules, the lead's tie rule
 /// written out directly.
-fn brute_force(
-    model: &Model,
-    rules: &SequenceRules,
-) -> (SearchStatus, Option<(Vec<Posture>, f64)>) {
+fn brute_force(model: &Model, rules: &SequenceRules) -> (Status, Option<(Vec<Posture>, f64)>) {
     let n = model.n();
     let mut feasible = false;
     let mut flyable: Vec<(Vec<Posture>, f64)> = Vec::new();
@@ -115,9 +122,9 @@ fn brute_force(
     let Some(cstar) = flyable.iter().map(|f| f.1).min_by(|a, b| a.total_cmp(b)) else {
         return (
             if feasible {
-                SearchStatus::NotFlyable
+                Status::NotFlyable
             } else {
-                SearchStatus::Infeasible
+                Status::Infeasible
             },
             None,
         );
@@ -127,7 +134,7 @@ fn brute_force(
         .filter(|f| (f.1 - cstar).abs() <= 1e-9 * f.1.abs().max(cstar.abs()))
         .min_by(|a, b| a.0.cmp(&b.0))
         .unwrap();
-    (SearchStatus::Optimal, Some(best))
+    (Status::Optimal, Some(best))
 }
 
 fn model_strategy(max_n: usize) -> impl Strategy<Value = (Model, SequenceRules)> {
@@ -182,10 +189,10 @@ proptest! {
     fn synthetic_bnb_matches_exhaustive((model, rules) in model_strategy(9)) {
         let n = model.n();
         let space = SearchSpace::from_rules(n, &rules);
-        let opts = CoreOptions::default();
+        let opts = core();
         let ex = run(&model, &space, true, &opts);
         let bb = run(&model, &space, false, &opts);
-        let bb_plain = run(&model, &space, false, &CoreOptions { milp_incumbent: false, ..opts.clone() });
+        let bb_plain = run(&model, &space, false, &PlanOptions { milp_incumbent: Some(false), ..opts.clone() });
         let (status, best) = brute_force(&model, &rules);
         prop_assert_eq!(&ex.status, &status);
         prop_assert_eq!(ex.best.as_ref().map(|b| (b.postures.clone(), b.cost)), best);
@@ -248,27 +255,27 @@ fn threads_do_not_change_answer_or_statistics() {
             &model,
             &space,
             exhaustive,
-            &CoreOptions {
+            &PlanOptions {
                 threads: 1,
-                ..CoreOptions::default()
+                ..core()
             },
         );
         let two = run(
             &model,
             &space,
             exhaustive,
-            &CoreOptions {
+            &PlanOptions {
                 threads: 2,
-                ..CoreOptions::default()
+                ..core()
             },
         );
         let dflt = run(
             &model,
             &space,
             exhaustive,
-            &CoreOptions {
+            &PlanOptions {
                 threads: 0,
-                ..CoreOptions::default()
+                ..core()
             },
         );
         assert!(same_answer(&one, &two) && same_answer(&one, &dflt));
@@ -289,8 +296,8 @@ fn synthetic_bnb_solves_far_fewer_relaxations() {
     for (n, seed) in [(12, 1), (14, 2), (16, 3)] {
         let model = big_model(n, seed);
         let space = SearchSpace::from_rules(n, &SequenceRules::default());
-        let ex = run(&model, &space, true, &CoreOptions::default());
-        let bb = run(&model, &space, false, &CoreOptions::default());
+        let ex = run(&model, &space, true, &core());
+        let bb = run(&model, &space, false, &core());
         assert!(same_answer(&ex, &bb));
         assert_eq!(ex.stats.qp_solves, 1 << n);
         assert!(
@@ -306,20 +313,21 @@ fn synthetic_bnb_solves_far_fewer_relaxations() {
 fn node_limit_reports_a_proven_gap() {
     let model = big_model(14, 5);
     let space = SearchSpace::from_rules(14, &SequenceRules::default());
-    let full = run(&model, &space, false, &CoreOptions::default());
+    let full = run(&model, &space, false, &core());
     let opt = full.best.as_ref().unwrap().cost;
     for limit in [1, 5, 20, 60] {
         let r = run(
             &model,
             &space,
             false,
-            &CoreOptions {
+            &PlanOptions {
                 node_limit: Some(limit),
-                ..CoreOptions::default()
+                ..core()
             },
         );
         match r.status {
-            SearchStatus::LimitReached { gap } => {
+            Status::LimitReached => {
+                let gap = r.stats.gap.unwrap();
                 let lb = r.stats.lower_bound.unwrap();
                 assert!(
                     lb <= opt * (1.0 + 1e-12),
@@ -333,7 +341,7 @@ fn node_limit_reports_a_proven_gap() {
                 }
                 assert!(r.stats.nodes as usize <= limit + 2 * bnb::BATCH);
             }
-            SearchStatus::Optimal => assert!(same_answer(&r, &full)),
+            Status::Optimal => assert!(same_answer(&r, &full)),
             ref s => panic!("unexpected {s:?}"),
         }
     }
@@ -350,8 +358,8 @@ fn rules_admitting_nothing_are_infeasible_without_solves() {
     assert_eq!(count_sequences(5, &rules), 0);
     let space = SearchSpace::from_rules(5, &rules);
     for exhaustive in [false, true] {
-        let r = run(&model, &space, exhaustive, &CoreOptions::default());
-        assert_eq!(r.status, SearchStatus::Infeasible);
+        let r = run(&model, &space, exhaustive, &core());
+        assert_eq!(r.status, Status::Infeasible);
         assert_eq!(r.stats.qp_solves, 0);
         assert!(r.best.is_none());
     }
@@ -363,8 +371,8 @@ fn not_flyable_when_every_feasible_sequence_is_rejected() {
     model.unflyable_mod = 1; // every sequence rejected
     let space = SearchSpace::from_rules(4, &SequenceRules::default());
     for exhaustive in [false, true] {
-        let r = run(&model, &space, exhaustive, &CoreOptions::default());
-        assert_eq!(r.status, SearchStatus::NotFlyable);
+        let r = run(&model, &space, exhaustive, &core());
+        assert_eq!(r.status, Status::NotFlyable);
         assert_eq!(r.stats.rejected, 16);
         assert_eq!(r.stats.lower_bound, None);
     }
@@ -432,14 +440,14 @@ fn milp_incumbent_changes_work_not_answer() {
                 max_switches: Some(4),
             },
         );
-        let with = run(&model, &space, false, &CoreOptions::default());
+        let with = run(&model, &space, false, &core());
         let without = run(
             &model,
             &space,
             false,
-            &CoreOptions {
-                milp_incumbent: false,
-                ..CoreOptions::default()
+            &PlanOptions {
+                milp_incumbent: Some(false),
+                ..core()
             },
         );
         assert!(same_answer(&with, &without));
@@ -467,7 +475,7 @@ fn run_failing(
     model: &Model,
     space: &SearchSpace,
     exhaustive: bool,
-    opts: &CoreOptions,
+    opts: &PlanOptions,
     fail_relax: FailRelax<'_>,
     fail_accept: FailAccept<'_>,
 ) -> CoreResult<f64, ()> {
@@ -532,12 +540,12 @@ fn failure_on_a_costly_sequence_keeps_the_answer_certified() {
     for exhaustive in [false, true] {
         // Without the incumbent program the search creates the failing leaf (its parent's
         // bound is the optimum) before any incumbent exists.
-        let opts = CoreOptions {
-            milp_incumbent: false,
-            ..CoreOptions::default()
+        let opts = PlanOptions {
+            milp_incumbent: Some(false),
+            ..core()
         };
         let r = run_failing(&model, &space, exhaustive, &opts, &fail, &never);
-        assert_eq!(r.status, SearchStatus::Optimal, "exhaustive {exhaustive}");
+        assert_eq!(r.status, Status::Optimal, "exhaustive {exhaustive}");
         let best = r.best.as_ref().unwrap();
         assert_eq!(best.postures, seq("+++++"));
         assert_eq!(best.cost, 10.0);
@@ -555,15 +563,8 @@ fn failure_on_a_costly_sequence_keeps_the_answer_certified() {
             f.bound
         );
         // With the incumbent program: same answer.
-        let r = run_failing(
-            &model,
-            &space,
-            exhaustive,
-            &CoreOptions::default(),
-            &fail,
-            &never,
-        );
-        assert_eq!(r.status, SearchStatus::Optimal);
+        let r = run_failing(&model, &space, exhaustive, &core(), &fail, &never);
+        assert_eq!(r.status, Status::Optimal);
         assert_eq!(r.best.unwrap().postures, seq("+++++"));
     }
 }
@@ -579,12 +580,12 @@ fn failure_on_the_optimum_is_reported_uncertified() {
     let fail = |a: &[Option<Posture>]| is_full(a, &target);
     for exhaustive in [false, true] {
         for milp in [false, true] {
-            let opts = CoreOptions {
-                milp_incumbent: milp,
-                ..CoreOptions::default()
+            let opts = PlanOptions {
+                milp_incumbent: Some(milp),
+                ..core()
             };
             let r = run_failing(&model, &space, exhaustive, &opts, &fail, &never);
-            let SearchStatus::LimitReached { gap } = r.status else {
+            let (Status::LimitReached, Some(gap)) = (r.status, r.stats.gap) else {
                 panic!("exhaustive {exhaustive}: {:?}", r.status)
             };
             let best = r.best.as_ref().unwrap();
@@ -612,15 +613,8 @@ fn acceptance_failure_on_the_optimum_is_bounded_by_its_cost() {
     let no = |_: &[Option<Posture>]| false;
     let fail = |s: &[Posture]| s == target.as_slice();
     for exhaustive in [false, true] {
-        let r = run_failing(
-            &model,
-            &space,
-            exhaustive,
-            &CoreOptions::default(),
-            &no,
-            &fail,
-        );
-        assert_eq!(r.status, SearchStatus::LimitReached { gap: 1.5 });
+        let r = run_failing(&model, &space, exhaustive, &core(), &no, &fail);
+        assert_eq!((r.status, r.stats.gap), (Status::LimitReached, Some(1.5)));
         assert_eq!(r.best.as_ref().unwrap().postures, seq("-++++"));
         assert_eq!(r.stats.lower_bound, Some(10.0));
         assert_eq!(r.stats.failed, 1);
@@ -634,15 +628,15 @@ fn acceptance_failure_on_the_optimum_is_bounded_by_its_cost() {
 fn failed_interior_nodes_and_root_are_searched_below() {
     let model = big_model(10, 11);
     let space = SearchSpace::from_rules(10, &SequenceRules::default());
-    let reference = run(&model, &space, true, &CoreOptions::default());
+    let reference = run(&model, &space, true, &core());
     let partial = |a: &[Option<Posture>]| a.iter().any(|x| x.is_none());
     let root = |a: &[Option<Posture>]| a.iter().all(|x| x.is_none());
     let depth3 = |a: &[Option<Posture>]| a.iter().filter(|x| x.is_some()).count() == 3;
     for fail in [&partial as FailRelax<'_>, &root, &depth3] {
         for milp in [false, true] {
-            let opts = CoreOptions {
-                milp_incumbent: milp,
-                ..CoreOptions::default()
+            let opts = PlanOptions {
+                milp_incumbent: Some(milp),
+                ..core()
             };
             let r = run_failing(&model, &space, false, &opts, fail, &never);
             assert!(r.stats.failed > 0);
@@ -668,28 +662,20 @@ fn no_bound_at_all_is_reported_honestly() {
     let fixed = |a: &[Option<Posture>]| a.iter().any(|x| x.is_some());
     let all = |_: &[Option<Posture>]| true;
     for exhaustive in [false, true] {
-        let r = run_failing(
-            &model,
-            &space,
-            exhaustive,
-            &CoreOptions::default(),
-            &fixed,
-            &never,
+        let r = run_failing(&model, &space, exhaustive, &core(), &fixed, &never);
+        assert_eq!(
+            (r.status, r.stats.gap),
+            (Status::LimitReached, Some(f64::INFINITY))
         );
-        assert_eq!(r.status, SearchStatus::LimitReached { gap: f64::INFINITY });
         assert!(r.best.is_none());
         assert_eq!(r.stats.lower_bound, Some(10.0));
         assert_eq!(r.failures.len(), 32);
         assert!(r.failures.iter().all(|f| f.bound == 10.0));
-        let r = run_failing(
-            &model,
-            &space,
-            exhaustive,
-            &CoreOptions::default(),
-            &all,
-            &never,
+        let r = run_failing(&model, &space, exhaustive, &core(), &all, &never);
+        assert_eq!(
+            (r.status, r.stats.gap),
+            (Status::LimitReached, Some(f64::INFINITY))
         );
-        assert_eq!(r.status, SearchStatus::LimitReached { gap: f64::INFINITY });
         assert_eq!(r.stats.lower_bound, None);
         assert!(r.failures.iter().all(|f| f.bound == f64::NEG_INFINITY));
     }
@@ -706,15 +692,8 @@ fn failed_sequence_with_an_infeasible_relaxation_is_infeasible() {
     let space = SearchSpace::from_rules(5, &SequenceRules::default());
     let fail = |a: &[Option<Posture>]| a.iter().all(|x| x.is_some()) && a[3] == Some(M);
     for exhaustive in [false, true] {
-        let r = run_failing(
-            &model,
-            &space,
-            exhaustive,
-            &CoreOptions::default(),
-            &fail,
-            &never,
-        );
-        assert_eq!(r.status, SearchStatus::Optimal);
+        let r = run_failing(&model, &space, exhaustive, &core(), &fail, &never);
+        assert_eq!(r.status, Status::Optimal);
         assert_eq!(r.best.unwrap().postures, seq("+++++"));
         assert!(r.failures.is_empty(), "{:?}", r.failures);
         if exhaustive {
@@ -734,9 +713,10 @@ fn uncertified_message_names_the_failure() {
         message: "almost solved".into(),
     };
     let r = SearchResult {
-        status: SearchStatus::LimitReached { gap: f64::INFINITY },
+        status: Status::LimitReached,
         best: None,
         stats: SearchStats {
+            gap: Some(f64::INFINITY),
             failed: 2,
             ..SearchStats::default()
         },
@@ -786,10 +766,7 @@ fn failures_are_thread_independent() {
         let runs: Vec<_> = [1, 2, 0]
             .into_iter()
             .map(|threads| {
-                let opts = CoreOptions {
-                    threads,
-                    ..CoreOptions::default()
-                };
+                let opts = PlanOptions { threads, ..core() };
                 run_failing(&model, &space, exhaustive, &opts, &fail, &accept_fail)
             })
             .collect();
@@ -829,7 +806,7 @@ proptest! {
         let (truth, best) = brute_force(&model, &rules);
         for exhaustive in [false, true] {
             for milp in [false, true] {
-                let opts = CoreOptions { milp_incumbent: milp, ..CoreOptions::default() };
+                let opts = PlanOptions { milp_incumbent: Some(milp), ..core() };
                 let r = run_failing(&model, &space, exhaustive, &opts, &fail_relax, &fail_accept);
                 for f in &r.failures {
                     prop_assert!(rules_allow(&f.sequence, &rules));
@@ -840,7 +817,8 @@ proptest! {
                 }
                 prop_assert!(r.stats.failed as usize >= r.failures.len());
                 match r.status {
-                    SearchStatus::LimitReached { gap } => {
+                    Status::LimitReached => {
+                        let gap = r.stats.gap.unwrap();
                         prop_assert!(r.stats.failed > 0);
                         prop_assert!(!r.failures.is_empty());
                         if let Some(b) = &r.best {
@@ -871,11 +849,11 @@ proptest! {
 mod real {
     use super::*;
     use flipsnap::PlanError;
+    use flipsnap::model::graph::{ModeGraph, validate_trajectory, validate_walk};
     use flipsnap::model::problem::{
         AttitudeConstraint, AttitudeWhen, Problem, SearchMethod, Timing, Waypoint,
     };
-    use flipsnap::model::graph::{ModeGraph, validate_trajectory, validate_walk};
-    use flipsnap::search::{SearchOptions, search};
+    use flipsnap::search::{PlanOptions, search};
     use flipsnap::translation::{Outcome, TranslationProgram};
     use std::collections::HashMap;
     use std::sync::Mutex;
@@ -968,8 +946,7 @@ mod real {
         bb: &CoreResult<f64, R>,
         rules: &SequenceRules,
     ) -> Result<(), TestCaseError> {
-        let certified =
-            |r: &CoreResult<f64, R>| !matches!(r.status, SearchStatus::LimitReached { .. });
+        let certified = |r: &CoreResult<f64, R>| !matches!(r.status, Status::LimitReached);
         for r in [ex, bb] {
             if let Some(b) = &r.best {
                 prop_assert!(rules_allow(&b.postures, rules));
@@ -1036,7 +1013,7 @@ mod real {
             let table: Table = Mutex::new(HashMap::new());
             let relax = memo_relax(&program, &table);
             let accept = |_: &[Posture], _: &f64| -> Result<Option<()>, PlanError> { Ok(Some(())) };
-            let opts = CoreOptions::default();
+            let opts = core();
             let allowed = SearchSpace::from_rules(n, &rules);
             let ex = bnb::exhaustive(&allowed, &relax, &accept, &opts).unwrap();
             let space = flipsnap::search::sequences::presolve(&problem, &rules);
@@ -1090,10 +1067,10 @@ mod real {
             problem,
             &program,
             rules,
-            &SearchOptions {
-                method,
+            &PlanOptions {
+                search: Some(method),
                 threads,
-                ..SearchOptions::default()
+                ..PlanOptions::default()
             },
         )
         .unwrap()
@@ -1114,17 +1091,16 @@ mod real {
                 &problem,
                 &program,
                 &rules,
-                &SearchOptions {
-                    method: SearchMethod::Exhaustive,
-                    ..SearchOptions::default()
+                &PlanOptions {
+                    search: Some(SearchMethod::Exhaustive),
+                    ..PlanOptions::default()
                 },
             )
             .unwrap();
-            let bb = search(&problem, &program, &rules, &SearchOptions::default()).unwrap();
+            let bb = search(&problem, &program, &rules, &PlanOptions::default()).unwrap();
             // Uncertified (a solver failure might hide a better sequence): nothing to compare.
-            let uncertified = |r: &flipsnap::search::SearchResult| {
-                matches!(r.status, SearchStatus::LimitReached { .. })
-            };
+            let uncertified =
+                |r: &flipsnap::search::SearchResult| matches!(r.status, Status::LimitReached);
             if uncertified(&ex) || uncertified(&bb) {
                 assert!(ex.stats.failed + bb.stats.failed > 0);
                 continue;
@@ -1237,7 +1213,7 @@ mod real {
         let relax = memo_relax(&program, &table);
         let accept = |_: &[Posture], _: &f64| -> Result<Option<()>, PlanError> { Ok(Some(())) };
         let space = flipsnap::search::sequences::presolve(&problem, &rules);
-        let bb = bnb::branch_and_bound(&space, &relax, &accept, &CoreOptions::default()).unwrap();
+        let bb = bnb::branch_and_bound(&space, &relax, &accept, &core()).unwrap();
         let exhaustive_solves = count_sequences(n, &rules);
         eprintln!(
             "12 segments: exhaustive {} QP solves, branch-and-bound {} ({} nodes, {} pruned, {} infeasible, heuristic {})",
@@ -1248,15 +1224,15 @@ mod real {
             bb.stats.infeasible,
             bb.stats.heuristic_solves
         );
-        assert_eq!(bb.status, SearchStatus::Optimal);
+        assert_eq!(bb.status, Status::Optimal);
         let best = bb.best.unwrap();
         let plain = bnb::branch_and_bound(
             &space,
             &relax,
             &accept,
-            &CoreOptions {
-                milp_incumbent: false,
-                ..CoreOptions::default()
+            &PlanOptions {
+                milp_incumbent: Some(false),
+                ..core()
             },
         )
         .unwrap();
@@ -1298,9 +1274,9 @@ mod real {
 mod shipped {
     use super::*;
     use flipsnap::flatness::HybridTrajectory;
-    use flipsnap::model::problem::{Modes, Problem, SearchMethod};
     use flipsnap::model::graph::{ModeGraph, mode_changes, validate_trajectory};
-    use flipsnap::search::{SearchOptions, search};
+    use flipsnap::model::problem::{Modes, Problem, SearchMethod};
+    use flipsnap::search::{PlanOptions, search};
     use flipsnap::translation::{Outcome, TranslationProgram};
 
     fn problems() -> Vec<(String, Problem)> {
@@ -1359,9 +1335,9 @@ mod shipped {
             searched += 1;
             let program = TranslationProgram::new(&problem).unwrap();
             let run = |method| {
-                let options = SearchOptions {
-                    method,
-                    ..SearchOptions::default()
+                let options = PlanOptions {
+                    search: Some(method),
+                    ..PlanOptions::default()
                 };
                 search(&problem, &program, rules, &options).unwrap()
             };
@@ -1387,12 +1363,9 @@ mod shipped {
                 ex.message()
             );
             assert_eq!(bb.stats.sequences, ex.stats.sequences);
-            if bb.status != SearchStatus::Optimal {
+            if bb.status != Status::Optimal {
                 assert!(
-                    matches!(
-                        bb.status,
-                        SearchStatus::Infeasible | SearchStatus::NotFlyable
-                    ),
+                    matches!(bb.status, Status::Infeasible | Status::NotFlyable),
                     "{name}: {}",
                     bb.message()
                 );

@@ -1,9 +1,9 @@
 //! `flipsnap batch`: every `*.toml` under the given paths, solved in parallel.
 
-use super::solve::{parse_search, render_json, solve_file};
+use super::solve::{Limits, parse_search, render_json, solve_file};
 use super::{Failure, io};
-use flipsnap::plan::{PlanOptions, Status};
 use flipsnap::model::problem::SearchMethod;
+use flipsnap::plan::{PlanOptions, Status};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::io::IsTerminal;
@@ -38,6 +38,9 @@ pub struct BatchArgs {
     /// `solve` does; without it such rows are answers and only planner errors give 1.
     #[arg(long)]
     pub strict: bool,
+    /// Search limits of every problem.
+    #[command(flatten)]
+    pub limits: Limits,
 }
 
 /// One row of `summary.csv`.
@@ -179,21 +182,20 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
     row.sequences = plan.stats.sequences.to_string();
     row.qp_solves = plan.stats.qp_solves.to_string();
     row.message = plan.message.clone();
-    row.code = plan.status.exit_code();
-    let written =
-        render_json(&plan, args.rate)
-            .and_then(|json| io::write_atomic(&args.output_dir.join(format!("{stem}.json")), &json))
-            .and_then(|_| match (&plan.found, args.plots) {
-                (Some(found), true) => {
-                    let svg = flipsnap::tools::plot::figure_svg(&found.trajectory, &plan.problem)
-                        .map_err(|e| Failure {
-                            code: 1,
-                            message: format!("plot: {e}"),
-                        })?;
-                    io::write_atomic(&args.output_dir.join(format!("{stem}.svg")), svg.as_bytes())
-                }
-                _ => Ok(()),
-            });
+    row.code = super::exit_code(plan.status);
+    let written = render_json(&plan, args.rate)
+        .and_then(|json| io::write_atomic(&args.output_dir.join(format!("{stem}.json")), &json))
+        .and_then(|_| match (&plan.found, args.plots) {
+            (Some(found), true) => {
+                let svg = flipsnap::tools::plot::figure_svg(&found.trajectory, &plan.problem)
+                    .map_err(|e| Failure {
+                        code: 1,
+                        message: format!("plot: {e}"),
+                    })?;
+                io::write_atomic(&args.output_dir.join(format!("{stem}.svg")), svg.as_bytes())
+            }
+            _ => Ok(()),
+        });
     if let Err(f) = written {
         row.status = "error".into();
         row.message = f.message;
@@ -208,11 +210,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
 
 /// Solves the files in parallel; a panic inside a worker becomes an error row.
 pub fn solve_all(files: &[PathBuf], args: &BatchArgs, progress: Option<&ProgressBar>) -> Vec<Row> {
-    let options = PlanOptions {
-        search: args.search,
-        threads: 1,
-        ..PlanOptions::default()
-    };
+    let options = args.limits.options(args.search, 1);
     let names = stems(files);
     files
         .par_iter()

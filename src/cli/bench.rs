@@ -4,8 +4,8 @@
 use super::batch::collect;
 use super::{Failure, io};
 use flipsnap::model::mode::{Posture, sequence_string};
-use flipsnap::plan::{self, Plan, PlanOptions};
 use flipsnap::model::problem::{Modes, Problem, SearchMethod, SequenceRules};
+use flipsnap::plan::{self, Plan, PlanOptions};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -181,7 +181,8 @@ pub fn run(args: BenchArgs) -> Result<i32, Failure> {
     let mut disagree = false;
     for file in &files {
         let text = io::read_text(file)?;
-        let problem = flipsnap::files::problem_toml::parse_problem(&text, &file.display().to_string())?;
+        let problem =
+            flipsnap::files::problem_toml::parse_problem(&text, &file.display().to_string())?;
         let runs = compare(&problem, args.repeats, args.threads)?;
         if !same_optimum(&runs[0].plan, &runs[1].plan) {
             disagree = true;

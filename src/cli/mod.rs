@@ -2,7 +2,6 @@
 //! feasible/flyable trajectory, 2 invalid input or usage.
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 
 pub mod batch;
 pub mod bench;
@@ -57,6 +56,16 @@ impl From<flipsnap::InputError> for Failure {
     }
 }
 
+/// Exit status for a plan's status: 0 when a trajectory is returned, 1 otherwise (2 is
+/// reserved for invalid input and usage).
+pub fn exit_code(status: flipsnap::Status) -> i32 {
+    use flipsnap::Status;
+    match status {
+        Status::Optimal | Status::LimitReached => 0,
+        Status::Infeasible | Status::NotFlyable | Status::Error => 1,
+    }
+}
+
 /// Parses the arguments, runs the subcommand, returns the exit status.
 pub fn run() -> i32 {
     let cli = match Cli::try_parse() {
@@ -82,6 +91,3 @@ pub fn run() -> i32 {
         }
     }
 }
-
-#[allow(dead_code)]
-fn _unused(_: PathBuf) {}

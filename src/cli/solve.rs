@@ -1,8 +1,8 @@
 //! `flipsnap solve`: one problem file to one trajectory JSON.
 
 use super::{Failure, io};
-use flipsnap::plan::{self, Plan, PlanOptions};
 use flipsnap::model::problem::SearchMethod;
+use flipsnap::plan::{self, Plan, PlanOptions};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `flipsnap solve`.
@@ -25,13 +25,34 @@ pub struct SolveArgs {
     /// Also draw the paper's figures for the trajectory into this SVG file.
     #[arg(long)]
     pub plot: Option<PathBuf>,
-    /// Stop branch-and-bound after this many nodes and return the best flyable sequence found
+    /// Search limits.
+    #[command(flatten)]
+    pub limits: Limits,
+}
+
+/// `--node-limit` and `--time-limit` (of `solve` and `batch`).
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct Limits {
+    /// Stop the search after this many nodes and return the best flyable sequence found
     /// with its proven gap (status `limit_reached`).
     #[arg(long)]
     pub node_limit: Option<usize>,
     /// Stop the search after this many seconds (status `limit_reached` with the proven gap).
     #[arg(long, value_parser = parse_seconds)]
     pub time_limit: Option<f64>,
+}
+
+impl Limits {
+    /// The plan options of a search override, a thread count and these limits.
+    pub fn options(self, search: Option<SearchMethod>, threads: usize) -> PlanOptions {
+        PlanOptions {
+            search,
+            threads,
+            node_limit: self.node_limit,
+            time_limit: self.time_limit,
+            ..PlanOptions::default()
+        }
+    }
 }
 
 /// clap value parser for `--time-limit`.
@@ -83,7 +104,7 @@ pub fn summary_line(plan: &Plan) -> String {
         plan.status.name(),
         postures,
         cost,
-        s.method,
+        s.method.name(),
         s.sequences,
         s.nodes,
         s.qp_solves,
@@ -116,19 +137,17 @@ pub fn render_json(plan: &Plan, rate: f64) -> Result<Vec<u8>, Failure> {
 
 /// Runs the subcommand.
 pub fn run(args: SolveArgs) -> Result<i32, Failure> {
-    let options = PlanOptions {
-        search: args.search,
-        threads: args.threads,
-        ..PlanOptions::default()
-    };
+    let options = args.limits.options(args.search, args.threads);
     let plan = solve_file(&args.problem, &options)?;
     let json = render_json(&plan, args.rate)?;
     // Render the figure before writing anything, so a failure leaves no partial output.
     let figure = match (&args.plot, &plan.found) {
         (Some(_), Some(found)) => Some(
-            flipsnap::tools::plot::figure_svg(&found.trajectory, &plan.problem).map_err(|e| Failure {
-                code: 1,
-                message: format!("plot: {e}"),
+            flipsnap::tools::plot::figure_svg(&found.trajectory, &plan.problem).map_err(|e| {
+                Failure {
+                    code: 1,
+                    message: format!("plot: {e}"),
+                }
             })?,
         ),
         _ => None,
@@ -150,5 +169,5 @@ pub fn run(args: SolveArgs) -> Result<i32, Failure> {
         eprintln!("flipsnap: no figure drawn: status {}", plan.status.name());
     }
     eprintln!("{}", summary_line(&plan));
-    Ok(plan.status.exit_code())
+    Ok(super::exit_code(plan.status))
 }

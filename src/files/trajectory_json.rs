@@ -17,15 +17,15 @@
 //! that would need a non-finite number is written with status `error` and a message naming
 //! the key instead.
 
+use crate::flatness::HybridTrajectory;
 use crate::flatness::charts::ChartInterval;
 use crate::flatness::checks::Checks;
-use crate::flatness::HybridTrajectory;
-use crate::model::mode::{Chart, Posture};
-use crate::plan::{Plan, Status};
-use crate::numerics::poly::{NCOEF, Segment, sample_times};
-use crate::model::problem::Vehicle;
-use crate::search::SearchStats;
 use crate::flatness::yaw::YawPiece;
+use crate::model::mode::{Chart, Posture};
+use crate::model::problem::Vehicle;
+use crate::numerics::poly::{NCOEF, Segment, sample_times};
+use crate::plan::{Plan, Status};
+use crate::search::SearchStats;
 use serde_json::{Map, Value};
 
 /// Version of the output format written by [`trajectory_json`].
@@ -74,7 +74,7 @@ fn vehicle_json(n: &mut Nums, v: &Vehicle) -> Value {
 
 fn search_json(n: &mut Nums, s: &SearchStats) -> Value {
     let mut m = Map::new();
-    m.insert("method".into(), Value::from(s.method.clone()));
+    m.insert("method".into(), Value::from(s.method.name()));
     m.insert("sequences".into(), Value::from(s.sequences));
     m.insert("nodes".into(), Value::from(s.nodes));
     m.insert("qp_solves".into(), Value::from(s.qp_solves));

@@ -6,7 +6,7 @@
 
 use super::incumbent::{self, MilpModel};
 use super::sequences::SearchSpace;
-use super::{SearchStats, SearchStatus};
+use super::{Method, PlanOptions, SearchStats, Status};
 use crate::model::error::PlanError;
 use crate::model::mode::Posture;
 use rayon::prelude::*;
@@ -66,30 +66,6 @@ pub fn prunable(bound: f64, incumbent: f64) -> bool {
     bound > (incumbent + BOUND_ABS) * (1.0 + BOUND_REL)
 }
 
-/// Options of the core.
-#[derive(Clone, Debug, PartialEq)]
-pub struct CoreOptions {
-    /// Worker threads (0: rayon's current pool).
-    pub threads: usize,
-    /// Node limit (branch-and-bound).
-    pub node_limit: Option<usize>,
-    /// Time limit, s.
-    pub time_limit: Option<f64>,
-    /// Seed branch-and-bound with the incumbent program of [`incumbent`].
-    pub milp_incumbent: bool,
-}
-
-impl Default for CoreOptions {
-    fn default() -> Self {
-        CoreOptions {
-            threads: 0,
-            node_limit: None,
-            time_limit: None,
-            milp_incumbent: true,
-        }
-    }
-}
-
 /// The winner of a core search.
 #[derive(Clone, Debug)]
 pub struct CoreBest<P, R> {
@@ -107,7 +83,7 @@ pub struct CoreBest<P, R> {
 #[derive(Clone, Debug)]
 pub struct CoreResult<P, R> {
     /// Status.
-    pub status: SearchStatus,
+    pub status: Status,
     /// Best accepted sequence.
     pub best: Option<CoreBest<P, R>>,
     /// Statistics (`sequences` is the size of the searched space).
@@ -183,7 +159,7 @@ struct Engine<'a, P, R> {
 }
 
 impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
-    fn new(relax: &'a Relax<'a, P>, accept: &'a Accept<'a, P, R>, method: &str) -> Self {
+    fn new(relax: &'a Relax<'a, P>, accept: &'a Accept<'a, P, R>, method: Method) -> Self {
         Engine {
             relax,
             accept,
@@ -192,7 +168,7 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
             candidates: Vec::new(),
             failures: Vec::new(),
             stats: SearchStats {
-                method: method.to_string(),
+                method,
                 ..SearchStats::default()
             },
         }
@@ -381,7 +357,7 @@ pub fn exhaustive<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
     accept: &Accept<'_, P, R>,
-    options: &CoreOptions,
+    options: &PlanOptions,
 ) -> Result<CoreResult<P, R>, PlanError> {
     let start = Instant::now();
     in_pool(options.threads, || {
@@ -395,10 +371,10 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
     accept: &Accept<'_, P, R>,
-    options: &CoreOptions,
+    options: &PlanOptions,
     start: Instant,
 ) -> Result<CoreResult<P, R>, PlanError> {
-    let mut eng = Engine::new(relax, accept, "exhaustive");
+    let mut eng = Engine::new(relax, accept, Method::Exhaustive);
     let seqs = space.enumerate();
     eng.stats.sequences = seqs.len() as u64;
     let mut costs: Vec<Option<f64>> = Vec::with_capacity(seqs.len());
@@ -517,27 +493,25 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
     let best = eng.winner();
     let status = if limited {
         eng.stats.lower_bound = None;
-        SearchStatus::LimitReached { gap: f64::INFINITY }
+        eng.stats.gap = Some(f64::INFINITY);
+        Status::LimitReached
     } else if let Some(fb) = unresolved {
         // A failed sequence might beat or tie the incumbent: not certified.
         let lb = inc.map_or(fb, |c| c.min(fb));
         eng.stats.lower_bound = Some(lb).filter(|l| l.is_finite());
-        SearchStatus::LimitReached {
-            gap: inc.map_or(f64::INFINITY, |c| (c - lb).max(0.0)),
-        }
+        eng.stats.gap = Some(inc.map_or(f64::INFINITY, |c| (c - lb).max(0.0)));
+        Status::LimitReached
     } else if best.is_some() {
         eng.stats.lower_bound = inc;
-        SearchStatus::Optimal
+        Status::Optimal
     } else if feasible || eng.stats.rejected > 0 {
-        SearchStatus::NotFlyable
+        Status::NotFlyable
     } else {
-        SearchStatus::Infeasible
+        Status::Infeasible
     };
-    eng.stats.gap = match status {
-        SearchStatus::LimitReached { gap } => Some(gap),
-        SearchStatus::Optimal => Some(0.0),
-        _ => None,
-    };
+    if status == Status::Optimal {
+        eng.stats.gap = Some(0.0);
+    }
     Ok(CoreResult {
         status,
         best,
@@ -596,7 +570,7 @@ pub fn branch_and_bound<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
     accept: &Accept<'_, P, R>,
-    options: &CoreOptions,
+    options: &PlanOptions,
 ) -> Result<CoreResult<P, R>, PlanError> {
     let start = Instant::now();
     in_pool(options.threads, || {
@@ -610,15 +584,15 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
     accept: &Accept<'_, P, R>,
-    options: &CoreOptions,
+    options: &PlanOptions,
     start: Instant,
 ) -> Result<CoreResult<P, R>, PlanError> {
-    let mut eng = Engine::new(relax, accept, "branch-and-bound");
+    let mut eng = Engine::new(relax, accept, Method::BranchAndBound);
     eng.stats.sequences = space.count();
     let n = space.n;
     let Some(root_assign) = space.propagate(&vec![None; n]) else {
         return Ok(CoreResult {
-            status: SearchStatus::Infeasible,
+            status: Status::Infeasible,
             best: None,
             stats: eng.stats,
             failures: Vec::new(),
@@ -634,7 +608,7 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
         Relaxed::Infeasible => {
             eng.stats.infeasible += 1;
             return Ok(CoreResult {
-                status: SearchStatus::Infeasible,
+                status: Status::Infeasible,
                 best: None,
                 stats: eng.stats,
                 failures: Vec::new(),
@@ -645,7 +619,7 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
                 bound: c0,
                 assign: root_assign.clone(),
             });
-            if options.milp_incumbent && root_assign.iter().any(|a| a.is_none()) {
+            if options.milp_incumbent_on() && root_assign.iter().any(|a| a.is_none()) {
                 milp_seed(&mut eng, space, &root_assign, c0)?;
             }
         }
@@ -717,7 +691,8 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
             let l = node.branch_position().unwrap();
             let succ = match l {
                 0 => vec![Posture::Plus, Posture::Minus],
-                _ => crate::model::graph::ModeGraph::new().posture_successors(node.assign[l - 1].unwrap()),
+                _ => crate::model::graph::ModeGraph::new()
+                    .posture_successors(node.assign[l - 1].unwrap()),
             };
             for p in succ {
                 let mut a = node.assign.clone();
@@ -767,22 +742,19 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
             .min_by(|a, b| a.total_cmp(b))
             .unwrap_or(f64::INFINITY);
         eng.stats.lower_bound = Some(lb).filter(|l| l.is_finite());
-        SearchStatus::LimitReached {
-            gap: inc.map(|c| (c - lb).max(0.0)).unwrap_or(f64::INFINITY),
-        }
+        eng.stats.gap = Some(inc.map(|c| (c - lb).max(0.0)).unwrap_or(f64::INFINITY));
+        Status::LimitReached
     } else if best.is_some() {
         eng.stats.lower_bound = inc;
-        SearchStatus::Optimal
+        Status::Optimal
     } else if feasible_seen {
-        SearchStatus::NotFlyable
+        Status::NotFlyable
     } else {
-        SearchStatus::Infeasible
+        Status::Infeasible
     };
-    eng.stats.gap = match status {
-        SearchStatus::LimitReached { gap } => Some(gap),
-        SearchStatus::Optimal => Some(0.0),
-        _ => None,
-    };
+    if status == Status::Optimal {
+        eng.stats.gap = Some(0.0);
+    }
     Ok(CoreResult {
         status,
         best,

@@ -16,35 +16,75 @@ pub mod bnb;
 pub mod incumbent;
 pub mod sequences;
 
+use crate::flatness::HybridTrajectory;
 use crate::flatness::checks::Checks;
 use crate::model::error::PlanError;
-use crate::flatness::HybridTrajectory;
 use crate::model::mode::Posture;
 use crate::model::problem::{Problem, SearchMethod, SequenceRules};
 use crate::translation::{Outcome, Translation, TranslationProgram};
-use bnb::{CoreOptions, CoreResult};
+use bnb::CoreResult;
 use sequences::SearchSpace;
 
-/// Options of a search.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SearchOptions {
-    /// Method.
-    pub method: SearchMethod,
-    /// Worker threads (0: rayon's default). The answer does not depend on it.
+/// Settings of a plan, from the command line down to the search core (one struct with
+/// documented defaults, in the style of Clarabel's `DefaultSettings`). `PlanOptions::default()`
+/// is what `flipsnap solve` uses without flags.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlanOptions {
+    /// Overrides the problem's search method (an error with fixed postures). Default `None`:
+    /// the problem file's `modes.search`.
+    pub search: Option<SearchMethod>,
+    /// Worker threads of the search. Default 0: rayon's current pool (all cores). The answer
+    /// does not depend on it.
     pub threads: usize,
-    /// Stop after this many nodes (branch-and-bound) and report the gap.
+    /// Stop after this many search nodes and return the best flyable sequence found with its
+    /// proven gap ([`Status::LimitReached`]). Default `None`: no limit.
     pub node_limit: Option<usize>,
-    /// Stop after this many seconds and report the gap.
+    /// Stop the search after this many seconds (as `node_limit`). Default `None`: no limit.
     pub time_limit: Option<f64>,
+    /// Seed branch-and-bound with the incumbent program ([`incumbent`]): `Some(on)`, or
+    /// `None` (default) for "on exactly when a node or time limit is set". Without a limit
+    /// best-first search expands every node whose bound is below the optimum anyway, and the
+    /// program's estimate solves cost more than the batch expansions they save (measured in
+    /// `docs/search.md`); with a limit it gives a flyable answer and a finite gap early.
+    pub milp_incumbent: Option<bool>,
 }
 
-impl Default for SearchOptions {
-    fn default() -> Self {
-        SearchOptions {
-            method: SearchMethod::BranchAndBound,
-            threads: 0,
-            node_limit: None,
-            time_limit: None,
+impl PlanOptions {
+    /// Whether branch-and-bound is seeded by the incumbent program (see `milp_incumbent`).
+    pub fn milp_incumbent_on(&self) -> bool {
+        self.milp_incumbent
+            .unwrap_or(self.node_limit.is_some() || self.time_limit.is_some())
+    }
+}
+
+/// How the posture sequence was chosen (the output format's `search.method`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Method {
+    /// Certified branch-and-bound.
+    BranchAndBound,
+    /// Every allowed sequence solved.
+    Exhaustive,
+    /// The problem fixes the postures (one sequence).
+    #[default]
+    Fixed,
+}
+
+impl Method {
+    /// The output format's spelling: `"branch-and-bound"`, `"exhaustive"` or `"fixed"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::BranchAndBound => SearchMethod::BranchAndBound.name(),
+            Method::Exhaustive => SearchMethod::Exhaustive.name(),
+            Method::Fixed => "fixed",
+        }
+    }
+}
+
+impl From<SearchMethod> for Method {
+    fn from(m: SearchMethod) -> Method {
+        match m {
+            SearchMethod::BranchAndBound => Method::BranchAndBound,
+            SearchMethod::Exhaustive => Method::Exhaustive,
         }
     }
 }
@@ -52,8 +92,8 @@ impl Default for SearchOptions {
 /// The output format's `search` block.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct SearchStats {
-    /// `"branch-and-bound"`, `"exhaustive"` or `"fixed"`.
-    pub method: String,
+    /// How the sequence was chosen.
+    pub method: Method,
     /// Number of sequences allowed by the problem.
     pub sequences: u64,
     /// Search nodes visited (exhaustive: sequences solved).
@@ -83,9 +123,9 @@ pub struct SearchStats {
     pub failed: u64,
 }
 
-/// How a search ended.
-#[derive(Clone, Debug, PartialEq)]
-pub enum SearchStatus {
+/// How a search or a plan ended (the output format's `status`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
     /// The best flyable sequence, proven optimal.
     Optimal,
     /// No allowed sequence admits a trajectory meeting the constraints.
@@ -93,12 +133,25 @@ pub enum SearchStatus {
     /// Feasible sequences exist but none is flyable.
     NotFlyable,
     /// A node or time limit stopped the search, or solver failures left sequences that might
-    /// beat or tie the incumbent (`stats.failed > 0`, [`SearchResult::failures`]): `best` (if
-    /// any) is within `gap` (absolute cost) of the optimum, not proven optimal.
-    LimitReached {
-        /// Incumbent cost minus proven lower bound.
-        gap: f64,
-    },
+    /// beat or tie the incumbent (`stats.failed > 0`, [`SearchResult::failures`]): the best
+    /// flyable sequence (if any) is within `stats.gap` (absolute cost) of the optimum, not
+    /// proven optimal. A plan reports it only with a trajectory (else [`Status::Error`]).
+    LimitReached,
+    /// A numerical failure (see the message); never returned by the search itself.
+    Error,
+}
+
+impl Status {
+    /// The output format's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Optimal => "optimal",
+            Status::Infeasible => "infeasible",
+            Status::NotFlyable => "not_flyable",
+            Status::LimitReached => "limit_reached",
+            Status::Error => "error",
+        }
+    }
 }
 
 /// The winning sequence with its trajectory.
@@ -117,8 +170,8 @@ pub struct Found {
 /// Result of a search.
 #[derive(Clone, Debug)]
 pub struct SearchResult {
-    /// Status.
-    pub status: SearchStatus,
+    /// Status (never [`Status::Error`]).
+    pub status: Status,
     /// Best flyable sequence found.
     pub best: Option<Found>,
     /// Statistics.
@@ -129,7 +182,7 @@ pub struct SearchResult {
 
 impl SearchResult {
     /// The failed sequences that could still beat or tie the answer: the reason a search
-    /// without node or time limit ends in [`SearchStatus::LimitReached`].
+    /// without node or time limit ends in [`Status::LimitReached`].
     pub fn uncertified(&self) -> Vec<&bnb::LeafFailure> {
         let inc = self.best.as_ref().map(|b| b.translation.cost);
         self.failures
@@ -151,55 +204,51 @@ impl SearchResult {
                 f.message
             ),
         };
-        match &self.status {
-            SearchStatus::Optimal if failures.is_empty() => String::new(),
-            SearchStatus::Optimal => format!(
+        match self.status {
+            Status::Optimal if failures.is_empty() => String::new(),
+            Status::Optimal => format!(
                 "optimal: {failures}; no failed sequence can beat or tie the answer (bounded by relaxations)"
             ),
-            SearchStatus::Infeasible => {
+            Status::Infeasible => {
                 "no allowed posture sequence admits a trajectory meeting the constraints".into()
             }
-            SearchStatus::NotFlyable => {
+            Status::NotFlyable => {
                 "feasible posture sequences exist but none keeps the rotor speeds within max_rotor_speed"
                     .into()
             }
-            SearchStatus::LimitReached { gap } => {
-                let open = self.uncertified();
-                if open.is_empty() {
-                    format!(
-                        "search limit reached: the best flyable sequence found is within {gap:.6e} of the proven lower bound (optimality not proven)"
-                    )
-                } else {
-                    let what = if self.best.is_some() {
-                        format!("the best flyable sequence found is within {gap:.6e} of the proven lower bound")
-                    } else {
-                        "no flyable sequence found".to_string()
-                    };
-                    format!(
-                        "not certified: {failures}; {} failed sequence(s) (e.g. {}) might beat or tie the answer; {what} (optimality not proven)",
-                        open.len(),
-                        seq(&open[0].sequence)
-                    )
-                }
-            }
+            Status::LimitReached => self.limit_message(&failures),
+            Status::Error => String::new(),
         }
     }
-}
 
-/// Tuning knobs of [`search_tuned`] beyond [`SearchOptions`].
-#[derive(Clone, Debug, PartialEq, Default)]
-pub struct SearchTuning {
-    /// Seed branch-and-bound with the incumbent program ([`incumbent`]): `Some(on)`, or
-    /// `None` (default) for "on exactly when a node or time limit is set". Without a limit
-    /// best-first search expands every node whose bound is below the optimum anyway, and the
-    /// program's estimate solves cost more than the batch expansions they save (measured in
-    /// `docs/search.md`); with a limit it gives a flyable answer and a finite gap early.
-    pub milp_incumbent: Option<bool>,
+    fn limit_message(&self, failures: &str) -> String {
+        let seq = |s: &[Posture]| s.iter().map(|p| p.symbol()).collect::<String>();
+        let gap = self.stats.gap.unwrap_or(f64::INFINITY);
+        let open = self.uncertified();
+        if open.is_empty() && self.best.is_none() {
+            return "search limit reached before any flyable sequence was found".into();
+        }
+        if open.is_empty() {
+            return format!(
+                "search limit reached: the best flyable sequence found is within {gap:.6e} of the proven lower bound (optimality not proven)"
+            );
+        }
+        let what = if self.best.is_some() {
+            format!("the best flyable sequence found is within {gap:.6e} of the proven lower bound")
+        } else {
+            "no flyable sequence found".to_string()
+        };
+        format!(
+            "not certified: {failures}; {} failed sequence(s) (e.g. {}) might beat or tie the answer; {what} (optimality not proven)",
+            open.len(),
+            seq(&open[0].sequence)
+        )
+    }
 }
 
 /// Searches the posture sequences allowed by `rules` for the cheapest flyable one.
 ///
-/// `options.method` chooses exhaustive enumeration (every allowed sequence is solved) or
+/// `options.search` (default branch-and-bound) chooses exhaustive enumeration (every allowed sequence is solved) or
 /// certified branch-and-bound (same sequence and cost, far fewer solves). Ties between
 /// equal-cost sequences (1e-9 relative) go to the lexicographically smallest sequence
 /// (`'+' < '-'`). A sequence whose flatness chain fails ([`PlanError::Flatness`]) counts as
@@ -209,7 +258,7 @@ pub struct SearchTuning {
 ///
 /// ```
 /// use flipsnap::model::problem::{AttitudeConstraint, AttitudeWhen, Problem, SequenceRules, Timing, Waypoint};
-/// use flipsnap::search::{search, SearchOptions, SearchStatus};
+/// use flipsnap::search::{search, PlanOptions, Status};
 /// use flipsnap::model::problem::SearchMethod;
 /// use flipsnap::translation::TranslationProgram;
 ///
@@ -230,13 +279,13 @@ pub struct SearchTuning {
 /// problem.validate("<memory>").unwrap();
 /// let program = TranslationProgram::new(&problem).unwrap();
 /// let rules = SequenceRules::default();
-/// let bnb = search(&problem, &program, &rules, &SearchOptions::default()).unwrap();
-/// let options = SearchOptions { method: SearchMethod::Exhaustive, ..SearchOptions::default() };
+/// let bnb = search(&problem, &program, &rules, &PlanOptions::default()).unwrap();
+/// let options = PlanOptions { search: Some(SearchMethod::Exhaustive), ..PlanOptions::default() };
 /// let reference = search(&problem, &program, &rules, &options).unwrap();
 /// assert_eq!(bnb.status, reference.status);
 /// assert_eq!(bnb.stats.sequences, 16);
 /// assert_eq!(reference.stats.qp_solves, 16);
-/// if bnb.status == SearchStatus::Optimal {
+/// if bnb.status == Status::Optimal {
 ///     let (a, b) = (bnb.best.unwrap(), reference.best.unwrap());
 ///     assert_eq!(a.postures, b.postures);
 ///     assert!((a.translation.cost - b.translation.cost).abs() <= 1e-7 * b.translation.cost);
@@ -248,9 +297,35 @@ pub fn search(
     problem: &Problem,
     program: &TranslationProgram,
     rules: &SequenceRules,
-    options: &SearchOptions,
+    options: &PlanOptions,
 ) -> Result<SearchResult, PlanError> {
-    search_tuned(problem, program, rules, options, &SearchTuning::default())
+    let n = problem.segment_count();
+    let method = options.search.unwrap_or(SearchMethod::BranchAndBound);
+    let relax = translation_relaxation(program);
+    let accept = flyability(problem);
+    let allowed = SearchSpace::from_rules(n, rules);
+    let result: CoreResult<Translation, (HybridTrajectory, Checks)> = match method {
+        SearchMethod::Exhaustive => bnb::exhaustive(&allowed, &relax, &accept, options)?,
+        SearchMethod::BranchAndBound => {
+            let space = sequences::presolve(problem, rules);
+            bnb::branch_and_bound(&space, &relax, &accept, options)?
+        }
+    };
+    let mut stats = result.stats;
+    stats.method = method.into();
+    stats.sequences = allowed.count();
+    let best = result.best.map(|b| Found {
+        postures: b.postures,
+        translation: b.payload,
+        trajectory: b.accepted.0,
+        checks: b.accepted.1,
+    });
+    Ok(SearchResult {
+        status: result.status,
+        best,
+        stats,
+        failures: result.failures,
+    })
 }
 
 /// The relaxation oracle of the real problem: [`TranslationProgram::solve`].
@@ -277,90 +352,4 @@ pub fn flyability(
         Err(PlanError::Flatness(_)) => Ok(None),
         Err(e) => Err(e),
     }
-}
-
-/// [`search`] with [`SearchTuning`].
-pub fn search_tuned(
-    problem: &Problem,
-    program: &TranslationProgram,
-    rules: &SequenceRules,
-    options: &SearchOptions,
-    tuning: &SearchTuning,
-) -> Result<SearchResult, PlanError> {
-    let n = problem.segment_count();
-    let core = CoreOptions {
-        threads: options.threads,
-        node_limit: options.node_limit,
-        time_limit: options.time_limit,
-        milp_incumbent: tuning
-            .milp_incumbent
-            .unwrap_or(options.node_limit.is_some() || options.time_limit.is_some()),
-    };
-    let relax = translation_relaxation(program);
-    let accept = flyability(problem);
-    let allowed = SearchSpace::from_rules(n, rules);
-    let result: CoreResult<Translation, (HybridTrajectory, Checks)> = match options.method {
-        SearchMethod::Exhaustive => bnb::exhaustive(&allowed, &relax, &accept, &core)?,
-        SearchMethod::BranchAndBound => {
-            let space = sequences::presolve(problem, rules);
-            bnb::branch_and_bound(&space, &relax, &accept, &core)?
-        }
-    };
-    let mut stats = result.stats;
-    stats.method = options.method.name().to_string();
-    stats.sequences = allowed.count();
-    let best = result.best.map(|b| Found {
-        postures: b.postures,
-        translation: b.payload,
-        trajectory: b.accepted.0,
-        checks: b.accepted.1,
-    });
-    Ok(SearchResult {
-        status: result.status,
-        best,
-        stats,
-        failures: result.failures,
-    })
-}
-
-/// One method's outcome in [`compare`].
-#[derive(Clone, Debug, PartialEq)]
-pub struct MethodRun {
-    /// Method.
-    pub method: SearchMethod,
-    /// Status.
-    pub status: SearchStatus,
-    /// Winning sequence.
-    pub postures: Option<Vec<Posture>>,
-    /// Its cost.
-    pub cost: Option<f64>,
-    /// Statistics (`qp_solves`, `seconds`, ...).
-    pub stats: SearchStats,
-}
-
-/// Runs branch-and-bound and exhaustive enumeration on the same problem (for `flipsnap
-/// bench`): `[branch-and-bound, exhaustive]`.
-pub fn compare(
-    problem: &Problem,
-    program: &TranslationProgram,
-    rules: &SequenceRules,
-    threads: usize,
-) -> Result<Vec<MethodRun>, PlanError> {
-    let mut out = Vec::new();
-    for method in [SearchMethod::BranchAndBound, SearchMethod::Exhaustive] {
-        let options = SearchOptions {
-            method,
-            threads,
-            ..SearchOptions::default()
-        };
-        let r = search(problem, program, rules, &options)?;
-        out.push(MethodRun {
-            method,
-            status: r.status,
-            postures: r.best.as_ref().map(|b| b.postures.clone()),
-            cost: r.best.as_ref().map(|b| b.translation.cost),
-            stats: r.stats,
-        });
-    }
-    Ok(out)
 }
