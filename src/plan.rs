@@ -135,6 +135,7 @@ pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, 
 /// Fixed postures: one sequence, one node, the statistics of [`plan_fixed`].
 fn record_fixed(plan: &mut Plan, problem: &Problem, postures: &[Posture]) {
     plan.stats.method = Method::Fixed;
+    plan.stats.threads = 1;
     plan.stats.sequences = 1;
     plan.stats.nodes = 1;
     match plan_fixed(problem, postures) {

@@ -6,7 +6,7 @@ use flipsnap::tools::plot::{FigureData, render};
 
 /// A minimal XML well-formedness checker: tags nest and close, attributes are quoted,
 /// entities are known, one root element. Returns the element names in document order.
-fn check_xml(s: &str) -> Result<Vec<String>, String> {
+pub(crate) fn check_xml(s: &str) -> Result<Vec<String>, String> {
     let b = s.as_bytes();
     let mut i = 0;
     let mut stack: Vec<String> = Vec::new();
@@ -281,94 +281,6 @@ fn bad_data_is_an_error() {
     let mut d = flip_data();
     d.position.pop();
     assert!(render(&d).is_err());
-}
-
-// ---------------------------------------------------------------------------------------
-// The `flipsnap plot` command (and figures of real trajectories).
-
-mod cli {
-    use super::check_xml;
-    use std::process::{Command, Output};
-
-    fn flipsnap(args: &[&str]) -> Output {
-        Command::new(env!("CARGO_BIN_EXE_flipsnap"))
-            .args(args)
-            .output()
-            .expect("run flipsnap")
-    }
-
-    #[test]
-    fn plot_writes_a_well_formed_svg() {
-        let dir = tempfile::tempdir().unwrap();
-        let toml = "format = 1\nname = \"climb\"\n[timing]\nnominal_speed = 1.5\n\
-                    [[waypoints]]\nposition = [0.0, 0.0, 0.0]\n[[waypoints]]\nposition = [0.0, 2.0, 1.0]\n\
-                    [[waypoints]]\nposition = [1.0, 3.0, 1.5]\n[modes]\npostures = [\"+\", \"+\"]\n";
-        let p = dir.path().join("climb.toml");
-        std::fs::write(&p, toml).unwrap();
-        let out = dir.path().join("climb.json");
-        let o = flipsnap(&[
-            "solve",
-            p.to_str().unwrap(),
-            "--output",
-            out.to_str().unwrap(),
-        ]);
-        assert_eq!(
-            o.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let fig = dir.path().join("fig.svg");
-        let o = flipsnap(&[
-            "plot",
-            out.to_str().unwrap(),
-            "--output",
-            fig.to_str().unwrap(),
-        ]);
-        assert_eq!(
-            o.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let svg = std::fs::read_to_string(&fig).unwrap();
-        let names = check_xml(&svg).unwrap();
-        assert_eq!(names[0], "svg");
-        assert!(svg.contains("flipsnap: climb"));
-        assert!(svg.contains("chart N") && svg.contains("posture +") && !svg.contains("posture -"));
-        // No temporary file left next to it.
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 3);
-    }
-
-    #[test]
-    fn bad_inputs_exit_2_and_write_nothing() {
-        let dir = tempfile::tempdir().unwrap();
-        let fig = dir.path().join("fig.svg");
-        let bad = dir.path().join("bad.json");
-        std::fs::write(
-            &bad,
-            r#"{"format": 1, "status": "not_flyable", "message": "too fast"}"#,
-        )
-        .unwrap();
-        let missing = dir.path().join("missing.json");
-        for (file, key) in [(&bad, "status"), (&missing, "missing.json")] {
-            let o = flipsnap(&[
-                "plot",
-                file.to_str().unwrap(),
-                "--output",
-                fig.to_str().unwrap(),
-            ]);
-            assert_eq!(o.status.code(), Some(2));
-            let err = String::from_utf8_lossy(&o.stderr);
-            assert!(
-                err.contains(file.to_str().unwrap()) && err.contains(key),
-                "{err}"
-            );
-            assert!(!fig.exists());
-        }
-        let o = flipsnap(&["plot", bad.to_str().unwrap()]);
-        assert_eq!(o.status.code(), Some(2), "--output is required");
-    }
 }
 
 #[test]

@@ -295,6 +295,7 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
         );
         pb
     });
+    let workers = pool.current_num_threads();
     let rows = pool.install(|| solve_all(&files, &args, progress.as_ref()));
     if let Some(pb) = progress {
         pb.finish_and_clear();
@@ -323,8 +324,9 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
     let optimal = rows.iter().filter(|r| r.status == "optimal").count();
     let dir = args.output_dir.display();
     eprintln!(
-        "{} problems: {} optimal, {} without trajectory, {} invalid.",
+        "{} problems ({} at once): {} optimal, {} without trajectory, {} invalid.",
         rows.len(),
+        workers,
         optimal,
         rows.iter().filter(|r| r.code == 1).count(),
         rows.iter().filter(|r| r.code == 2).count(),

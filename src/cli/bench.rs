@@ -35,10 +35,12 @@ pub struct Run {
     pub plan: Plan,
     /// Median wall-clock seconds.
     pub median_seconds: f64,
+    /// Timed repetitions the median is taken over.
+    pub repeats: usize,
 }
 
-/// Runs `plan` `repeats` times; returns the first plan and the median time.
-fn timed(problem: &Problem, options: &PlanOptions, repeats: u32) -> Result<(Plan, f64), Failure> {
+/// Runs `plan` `repeats` times: the first plan, the median time and the number of runs.
+fn timed(problem: &Problem, options: &PlanOptions, repeats: u32) -> Result<Run, Failure> {
     let mut times = Vec::new();
     let mut first = None;
     for _ in 0..repeats {
@@ -53,7 +55,12 @@ fn timed(problem: &Problem, options: &PlanOptions, repeats: u32) -> Result<(Plan
     } else {
         0.5 * (times[times.len() / 2 - 1] + times[times.len() / 2])
     };
-    Ok((first.expect("repeats >= 1"), median))
+    Ok(Run {
+        label: String::new(),
+        plan: first.expect("repeats >= 1"),
+        median_seconds: median,
+        repeats: times.len(),
+    })
 }
 
 /// The compared runs of one problem: branch-and-bound, exhaustive, then every fixed sequence
@@ -89,21 +96,17 @@ pub fn compare(problem: &Problem, repeats: u32, threads: usize) -> Result<Vec<Ru
             threads,
             ..PlanOptions::default()
         };
-        let (plan, median_seconds) = timed(&p, &opts, repeats)?;
         runs.push(Run {
             label: method.name().into(),
-            plan,
-            median_seconds,
+            ..timed(&p, &opts, repeats)?
         });
     }
     for seq in fixed {
         let mut p = problem.clone();
         p.modes = Modes::Fixed(seq.clone());
-        let (plan, median_seconds) = timed(&p, &PlanOptions::default(), repeats)?;
         runs.push(Run {
             label: format!("fixed {}", sequence_string(&seq)),
-            plan,
-            median_seconds,
+            ..timed(&p, &PlanOptions::default(), repeats)?
         });
     }
     Ok(runs)
@@ -123,6 +126,12 @@ pub fn same_optimum(a: &Plan, b: &Plan) -> bool {
 /// The markdown section of one problem.
 pub fn markdown(name: &str, runs: &[Run]) -> String {
     let mut s = format!("### {name}\n\n");
+    if let Some(search) = runs.first() {
+        s.push_str(&format!(
+            "Searches on {} thread(s); medians of {} run(s).\n\n",
+            search.plan.stats.threads, search.repeats
+        ));
+    }
     s.push_str("| run | status | postures | cost J | equals exhaustive optimum | QP solves | nodes | median time (ms) |\n");
     s.push_str("|---|---|---|---:|---|---:|---:|---:|\n");
     let reference = runs

@@ -99,7 +99,7 @@ pub fn summary_line(plan: &Plan) -> String {
         .unwrap_or_else(|| "-".into());
     let s = &plan.stats;
     let mut line = format!(
-        "{}: {} postures {} cost {} ({} {} sequences, {} nodes, {} qp solves, {} pruned, {} infeasible, {} rejected, {} failed) {:.3} s",
+        "{}: {} postures {} cost {} ({} {} sequences, {} nodes, {} qp solves, {} pruned, {} infeasible, {} rejected, {} failed, {} thread(s)) {:.3} s",
         plan.problem,
         plan.status.name(),
         postures,
@@ -112,6 +112,7 @@ pub fn summary_line(plan: &Plan) -> String {
         s.infeasible,
         s.rejected,
         s.failed,
+        s.threads,
         s.seconds
     );
     if !plan.message.is_empty() {

@@ -121,6 +121,9 @@ pub struct SearchStats {
     /// `qp_solves`). The search records them and goes on; the answer stays certified when
     /// no failed sequence can beat or tie it (see [`SearchResult::failures`]).
     pub failed: u64,
+    /// Worker threads the search ran on (`PlanOptions::threads`, or the size of rayon's
+    /// current pool for 0); 1 for fixed postures. Not part of the output format.
+    pub threads: usize,
 }
 
 /// How a search or a plan ended (the output format's `status`).
@@ -314,6 +317,10 @@ pub fn search(
     let mut stats = result.stats;
     stats.method = method.into();
     stats.sequences = allowed.count();
+    stats.threads = match options.threads {
+        0 => rayon::current_num_threads(),
+        t => t,
+    };
     let best = result.best.map(|b| Found {
         postures: b.postures,
         translation: b.payload,
