@@ -23,6 +23,12 @@
 //! The search *drives* the translation (relaxations give bounds) and the flatness chain
 //! (flyability accepts leaves). See `docs/architecture.md`.
 #![warn(missing_docs)]
+// Two crate-wide lint decisions (instead of the same line in every numerical module):
+// - index loops mirror the paper's component formulas (x, y, z and the four rotors written
+//   with their indices), which iterator chains would hide;
+// - `!(x <= limit)` is deliberate: it is also true for NaN, so a check written that way
+//   fails on a NaN instead of silently passing it.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod files;
 pub mod flatness;
@@ -37,3 +43,8 @@ pub use model::error::{InputError, PlanError};
 pub use model::mode::{Chart, Mode, Posture};
 pub use model::problem::Problem;
 pub use plan::{Plan, PlanOptions, Status, plan};
+
+/// The README's library example, compiled with the doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -4,22 +4,13 @@
 //! Every test prints the numbers the document quotes; run
 //! `cargo test --test experiments -- --nocapture --test-threads 1` to see them.
 
-use flipsnap::files::problem_toml::parse_problem;
 use flipsnap::flatness::HybridTrajectory;
 use flipsnap::model::mode::Posture::{self, Minus as M, Plus as P};
 use flipsnap::model::mode::sequence_string;
 use flipsnap::model::problem::{Modes, Problem, SearchMethod};
 use flipsnap::plan::{Plan, PlanOptions, Status, plan_validated};
 
-fn problems_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems")
-}
-
-fn shipped(stem: &str) -> Problem {
-    let path = problems_dir().join(format!("{stem}.toml"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    parse_problem(&text, &path.display().to_string()).unwrap_or_else(|e| panic!("{e}"))
-}
+use crate::util::shipped;
 
 fn plan_with(p: &Problem, search: Option<SearchMethod>) -> Plan {
     plan_validated(

@@ -14,11 +14,12 @@ use flipsnap::translation::{Outcome, Solver, Translation, TranslationProgram};
 
 const G: f64 = 9.81;
 
+/// Uniform in [0, 1) from the shared generator, advancing `seed`.
 fn lcg(seed: &mut u64) -> f64 {
-    *seed = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+    let mut rng = crate::util::Rng(*seed | 1);
+    let x = rng.next();
+    *seed = rng.0;
+    x
 }
 
 fn norm(v: [f64; 3]) -> f64 {
@@ -1313,7 +1314,7 @@ fn chart_switch_just_before_the_end_is_dropped() {
 /// dynamics (eq. 1) hold, and the paper's observations on b3 at the switches hold.
 #[test]
 fn example_problems_with_fixed_postures() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems");
+    let dir = crate::util::problems_dir();
     let mut seen = 0;
     for name in [
         "exp1a-mid-switch",

@@ -1305,15 +1305,7 @@ proptest! {
 // The shipped problems (problems/*.toml) and the documentation's example. What the planner
 // makes of them is tested in tests/experiments.rs.
 
-fn problems_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems")
-}
-
-fn shipped(stem: &str) -> Problem {
-    let path = problems_dir().join(format!("{stem}.toml"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    parse_problem(&text, &path.display().to_string()).unwrap_or_else(|e| panic!("{e}"))
-}
+use crate::util::{problems_dir, shipped};
 
 #[test]
 fn every_shipped_problem_parses_with_its_stem_and_a_description() {

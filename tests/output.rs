@@ -401,13 +401,10 @@ fn round_trip(problem: &Problem) {
     }
     // States equal at random instants (and at the knots).
     let end = orig.end_time();
-    let mut seed = 0x2545F4914F6CDD1Du64;
+    let mut rng = crate::util::Rng(0x2545F4914F6CDD1D);
     let mut instants: Vec<f64> = orig.knots.clone();
     for _ in 0..40 {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        instants.push(end * (seed >> 11) as f64 / (1u64 << 53) as f64);
+        instants.push(end * rng.next());
     }
     for &t in &instants {
         let (s0, s1) = (orig.state(t), back.state(t));
@@ -478,12 +475,10 @@ fn json_numbers_round_trip_exactly() {
     // The coefficients are "exact f64 values": serde_json writes the shortest representation
     // that reads back to the same double; check that its reader does read it back exactly
     // on coefficient-like magnitudes and on arbitrary bit patterns.
-    let mut seed = 88172645463325252u64;
+    let mut rng = crate::util::Rng(88172645463325252);
     let mut bad = Vec::new();
     for i in 0..50_000 {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
+        let seed = rng.next_u64();
         let x = if i % 2 == 0 {
             f64::from_bits(seed)
         } else {
@@ -579,13 +574,8 @@ fn accepted_files_never_panic_downstream() {
     let good = trajectory_json(&plan, 10.0);
     let mut paths = Vec::new();
     number_paths(&good, &mut Vec::new(), &mut paths);
-    let mut seed = 0x9E3779B97F4A7C15u64;
-    let mut next = || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        seed
-    };
+    let mut rng = crate::util::Rng(0x9E3779B97F4A7C15);
+    let mut next = || rng.next_u64();
     let (mut accepted, mut rejected) = (0, 0);
     for _ in 0..80 {
         let path = &paths[(next() % paths.len() as u64) as usize];

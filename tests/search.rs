@@ -210,9 +210,12 @@ proptest! {
     }
 }
 
+/// The statistics that must not depend on the machine: all but the time and the thread
+/// count.
 fn stats_without_time(s: &SearchStats) -> SearchStats {
     SearchStats {
         seconds: 0.0,
+        threads: 0,
         ..s.clone()
     }
 }
@@ -220,13 +223,8 @@ fn stats_without_time(s: &SearchStats) -> SearchStats {
 /// A 14-segment synthetic problem with continuous costs (no ties) and a few non-flyable
 /// sequences.
 fn big_model(n: usize, seed: u64) -> Model {
-    let mut x = seed;
-    let mut next = move || {
-        x = x
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (x >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = crate::util::Rng(seed | 1);
+    let mut next = move || rng.next();
     let seg = (0..n)
         .map(|_| [Some(next() * 3.0), Some(next() * 3.0)])
         .collect();
@@ -861,13 +859,8 @@ mod real {
     /// A random planar-ish problem: `n` segments, waypoints in a 2 m box, durations 0.7-1.2 s,
     /// random attitude cones at waypoints and on intervals.
     pub fn random_problem(n: usize, seed: u64) -> Problem {
-        let mut x = seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(1);
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::util::Rng(seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(1));
+        let mut next = move || rng.next();
         let waypoints: Vec<Waypoint> = (0..=n)
             .map(|j| {
                 Waypoint::at([
@@ -1280,23 +1273,7 @@ mod shipped {
     use flipsnap::translation::{Outcome, TranslationProgram};
 
     fn problems() -> Vec<(String, Problem)> {
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/problems");
-        let mut files: Vec<_> = std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().path())
-            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-            .collect();
-        files.sort();
-        files
-            .into_iter()
-            .map(|f| {
-                let name = f.display().to_string();
-                let text = std::fs::read_to_string(&f).unwrap();
-                let p = flipsnap::files::problem_toml::parse_problem(&text, &name)
-                    .unwrap_or_else(|e| panic!("{name}: {e}"));
-                (name, p)
-            })
-            .collect()
+        crate::util::shipped_problems()
     }
 
     /// The trajectory's mode changes and its densely sampled mode column are walks of the mode

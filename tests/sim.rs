@@ -561,13 +561,7 @@ fn shipped_fixed_posture_problems_are_tracked() {
     use flipsnap::plan::{PlanOptions, Status, plan_validated};
     use flipsnap::model::problem::Modes;
     use flipsnap::tools::sim::simulate;
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems");
-    let mut files: Vec<_> = std::fs::read_dir(&dir)
-        .expect("problems/ exists")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
-    files.sort();
+    let files = crate::util::shipped_problem_files();
     let mut simulated = Vec::new();
     for path in &files {
         let file = path.display().to_string();
@@ -615,7 +609,7 @@ fn shipped_fixed_posture_problems_are_tracked() {
     assert!(
         !simulated.is_empty(),
         "no fixed-posture problem in {}",
-        dir.display()
+        crate::util::problems_dir().display()
     );
 }
 

@@ -10,22 +10,7 @@ use flipsnap::translation::{Outcome, Solver, Translation, TranslationProgram};
 use flipsnap::{Posture, Problem};
 use nalgebra::{DMatrix, DVector};
 
-/// Deterministic xorshift generator.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.next()
-    }
-    fn vec3(&mut self, s: f64) -> [f64; 3] {
-        [self.range(-s, s), self.range(-s, s), self.range(-s, s)]
-    }
-}
+use crate::util::Rng;
 
 fn solved(o: Outcome) -> Translation {
     match o {

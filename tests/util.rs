@@ -61,3 +61,54 @@ pub fn write(dir: &Path, name: &str, text: &str) -> String {
 pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
+
+/// The tests' deterministic random generator: Marsaglia's xorshift64 (13, 7, 17). The seed
+/// must not be 0. One generator for every module, so a failing case is reproduced from its
+/// seed alone.
+#[derive(Clone, Debug)]
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// The next state (uniform on the nonzero `u64`s).
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+
+    /// Uniform in [0, 1): the top 53 bits of the next state.
+    #[allow(clippy::should_implement_trait)]
+    pub fn next(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in [a, b).
+    pub fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next()
+    }
+
+    /// A vector uniform in the cube [-s, s]^3.
+    pub fn vec3(&mut self, s: f64) -> [f64; 3] {
+        [self.range(-s, s), self.range(-s, s), self.range(-s, s)]
+    }
+}
+
+/// The shipped problem `problems/STEM.toml`, read and validated.
+pub fn shipped(stem: &str) -> flipsnap::Problem {
+    let path = problems_dir().join(format!("{stem}.toml"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    flipsnap::files::problem_toml::parse_problem(&text, &path.display().to_string())
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every shipped problem with its file name, sorted by file.
+pub fn shipped_problems() -> Vec<(String, flipsnap::Problem)> {
+    shipped_problem_files()
+        .into_iter()
+        .map(|f| {
+            let stem = f.file_stem().unwrap().to_string_lossy().to_string();
+            (f.display().to_string(), shipped(&stem))
+        })
+        .collect()
+}

@@ -262,7 +262,7 @@ pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
     }
     let knots = problem.knot_times();
     // instants may exceed [0, end] by rounding of the knot sums only
-    let tol = 1e-9 * end.max(1.0);
+    let tol = crate::numerics::time_tolerance(end);
 
     // modes
     match &problem.modes {

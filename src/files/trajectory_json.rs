@@ -683,8 +683,8 @@ pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
             c.chart == chart
                 && c.start <= mid
                 && mid <= c.end
-                && start >= c.start - 1e-9 * end.max(1.0)
-                && start + duration <= c.end + 1e-9 * end.max(1.0)
+                && start >= c.start - crate::numerics::time_tolerance(end)
+                && start + duration <= c.end + crate::numerics::time_tolerance(end)
         });
         if !inside {
             return Err(format!(

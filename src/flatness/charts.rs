@@ -28,7 +28,6 @@
 //! waypoint knots are left exact here; the yaw pass decides how to avoid short yaw pieces
 //! ([`crate::flatness::yaw::yaw_pass`]).
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::model::error::PlanError;
 use crate::model::mode::Chart;
@@ -248,9 +247,7 @@ fn bisect_crossing(axes: &[ThrustAxis], knots: &[f64], target: f64, lo: f64, hi:
     0.5 * (lo + hi)
 }
 
-fn eval(p: &[f64], x: f64) -> f64 {
-    p.iter().rev().fold(0.0, |acc, &c| acc * x + c)
-}
+use crate::numerics::poly::horner as eval;
 
 /// All real roots of the polynomial `p` (ascending coefficients) in `[a, b]`, sorted, by
 /// recursive derivative-root isolation. Roots of even multiplicity are found only when the

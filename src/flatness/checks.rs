@@ -13,7 +13,6 @@
 //!   the exclusion removes every instant (a trajectory shorter than about 0.1 s), over all
 //!   grid instants.
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::flatness::HybridTrajectory;
 use crate::numerics::poly::sample_times;
@@ -97,11 +96,8 @@ pub fn thrust_minima(axis: &ThrustAxis) -> Vec<f64> {
             continue; // a maximum or a plateau
         }
         // |G'| at the minimum, by the polynomial derivative.
-        let dg: [f64; 3] = std::array::from_fn(|i| {
-            (1..n)
-                .rev()
-                .fold(0.0, |acc, k| acc * tc + axis.g[i][k] * k as f64)
-        });
+        let dg: [f64; 3] =
+            std::array::from_fn(|i| crate::numerics::poly::eval_derivative(&axis.g[i][..n], 1, tc));
         let slope = (dg[0] * dg[0] + dg[1] * dg[1] + dg[2] * dg[2]).sqrt();
         let h = if slope > 0.0 {
             (here / slope).clamp(1e-7, 1e-3)

@@ -3,7 +3,6 @@
 //! point; its parts live in [`crate::flatness::thrust`], [`crate::flatness::charts`], [`crate::flatness::yaw`],
 //! [`crate::flatness::state`] and [`crate::flatness::checks`]. Method notes: `docs/flatness.md`.
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod charts;
 pub mod checks;

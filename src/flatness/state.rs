@@ -17,7 +17,6 @@
 //! `u3 = (S13 + m2/(kf L))/2`, `u2 = (S24 + m1/(kf L))/2`, `u4 = (S24 - m1/(kf L))/2`,
 //! `s_i = sgn(u_i) sqrt(|u_i|)`.
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::numerics::jet::{Jet, QuatJ, Vec3J, poly_jet};
 use crate::model::mode::{Chart, Mode};
@@ -259,21 +258,7 @@ pub fn full_state(
     }
 }
 
-/// Rotation matrix of a unit quaternion (body to world), `R(q) v`.
-pub fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
-    let [w, x, y, z] = q;
-    [
-        (1.0 - 2.0 * (y * y + z * z)) * v[0]
-            + 2.0 * (x * y - w * z) * v[1]
-            + 2.0 * (x * z + w * y) * v[2],
-        2.0 * (x * y + w * z) * v[0]
-            + (1.0 - 2.0 * (x * x + z * z)) * v[1]
-            + 2.0 * (y * z - w * x) * v[2],
-        2.0 * (x * z - w * y) * v[0]
-            + 2.0 * (y * z + w * x) * v[1]
-            + (1.0 - 2.0 * (x * x + y * y)) * v[2],
-    ]
-}
+pub use crate::numerics::quat::rotate;
 
 #[cfg(test)]
 mod tests {

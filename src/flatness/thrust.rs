@@ -16,7 +16,6 @@
 //! near it. The signed net thrust is `f = F . b3 = eta |D| |G|`, exactly 0 at the switch.
 //! Across a transversal switch `b3` is continuous: eta flips and so does the sign of `F`.
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::model::error::PlanError;
 use crate::numerics::jet::{Jet, Vec3J, norm, poly_jet};
@@ -167,7 +166,7 @@ impl ThrustAxis {
     pub fn g_at(&self, tau: f64) -> [f64; 3] {
         let mut out = [0.0; 3];
         for (o, g) in out.iter_mut().zip(self.g.iter()) {
-            *o = horner(&g[..self.len], tau);
+            *o = crate::numerics::poly::horner(&g[..self.len], tau);
         }
         out
     }
@@ -254,12 +253,7 @@ impl ThrustAxis {
 /// `|v|`.
 #[inline]
 pub fn norm3(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-}
-
-#[inline]
-fn horner(c: &[f64], x: f64) -> f64 {
-    c.iter().rev().fold(0.0, |acc, &ci| acc * x + ci)
+    crate::numerics::vec3::norm(&v)
 }
 
 #[cfg(test)]

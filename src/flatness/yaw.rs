@@ -17,7 +17,6 @@
 //!   to third order at the switch, so the attitude, body rates and angular accelerations are
 //!   continuous there (checked numerically in the tests).
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::flatness::charts::{ChartInterval, chart_at};
 use crate::model::error::PlanError;

@@ -10,8 +10,9 @@
 //! Vectors and quaternions of jets are plain arrays, with the helpers [`dot`], [`cross`],
 //! [`norm`], [`qmul`] and [`qconj`].
 // Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+pub use super::quat::{conj as qconj, mul as qmul};
+pub use super::vec3::{cross, dot};
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
 /// Truncated Taylor series with `N` normalised coefficients, `c[k] = f^(k) / k!`.
@@ -339,45 +340,10 @@ fn taylor_shift<const N: usize>(a: &mut [f64], tau: f64) -> Jet<N> {
     Jet { c: out }
 }
 
-/// `u . v`.
-#[inline]
-pub fn dot<const N: usize>(u: &Vec3J<N>, v: &Vec3J<N>) -> Jet<N> {
-    u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-}
-
-/// `u x v`.
-#[inline]
-pub fn cross<const N: usize>(u: &Vec3J<N>, v: &Vec3J<N>) -> Vec3J<N> {
-    [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ]
-}
-
 /// `|u|` (requires `u != 0`).
 #[inline]
 pub fn norm<const N: usize>(u: &Vec3J<N>) -> Jet<N> {
     dot(u, u).sqrt()
-}
-
-/// Hamilton product `p (x) q` of quaternions `[w, x, y, z]`.
-#[inline]
-pub fn qmul<const N: usize>(p: &QuatJ<N>, q: &QuatJ<N>) -> QuatJ<N> {
-    let [pw, px, py, pz] = *p;
-    let [qw, qx, qy, qz] = *q;
-    [
-        pw * qw - px * qx - py * qy - pz * qz,
-        pw * qx + px * qw + py * qz - pz * qy,
-        pw * qy - px * qz + py * qw + pz * qx,
-        pw * qz + px * qy - py * qx + pz * qw,
-    ]
-}
-
-/// Conjugate `[w, -x, -y, -z]`.
-#[inline]
-pub fn qconj<const N: usize>(q: &QuatJ<N>) -> QuatJ<N> {
-    [q[0], -q[1], -q[2], -q[3]]
 }
 
 /// Values of a vector of jets.

@@ -7,6 +7,12 @@ use crate::model::mode::Posture;
 /// Number of coefficients of a degree-7 polynomial.
 pub const NCOEF: usize = 8;
 
+/// Value of `sum c_i x^i` (Horner).
+#[inline]
+pub fn horner(c: &[f64], x: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &ci| acc * x + ci)
+}
+
 /// Value of the `k`-th derivative of `sum c_i tau^i` at `tau` (Horner on the derived
 /// coefficients). Works for any coefficient count.
 pub fn eval_derivative(c: &[f64], k: usize, tau: f64) -> f64 {

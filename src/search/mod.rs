@@ -336,7 +336,7 @@ pub fn search(
 }
 
 /// The relaxation oracle of the real problem: [`TranslationProgram::solve`].
-pub fn translation_relaxation(
+fn translation_relaxation(
     program: &TranslationProgram,
 ) -> impl Fn(&[Option<Posture>]) -> Result<Option<(f64, Translation)>, PlanError> + Sync + '_ {
     move |a: &[Option<Posture>]| match program.solve(a)? {
@@ -347,7 +347,7 @@ pub fn translation_relaxation(
 
 /// The flyability oracle of the real problem: the flatness chain and its checks; a
 /// [`PlanError::Flatness`] failure counts as not flyable.
-pub fn flyability(
+fn flyability(
     problem: &Problem,
 ) -> impl Fn(&[Posture], &Translation) -> Result<Option<(HybridTrajectory, Checks)>, PlanError> + Sync + '_
 {

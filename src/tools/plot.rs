@@ -53,7 +53,7 @@ impl FigureData {
         let end = traj.end_time();
         // The grid, without the points that (nearly) coincide with a knot, plus the knots
         // themselves (exactly: the free-fall switches are at knots).
-        let tol = 1e-9 * end.max(1.0);
+        let tol = crate::numerics::time_tolerance(end);
         let mut t: Vec<f64> = (0..=SAMPLES)
             .map(|i| end * i as f64 / SAMPLES as f64)
             .filter(|&x| traj.knots.iter().all(|&k| (x - k).abs() > tol))
@@ -103,15 +103,9 @@ impl FigureData {
     }
 }
 
-/// `R(q) e3` of `[w, x, y, z]`.
+/// `R(q) e3` of `[w, x, y, z]` (normalised first: read from a file).
 pub fn b3_of(q: [f64; 4]) -> [f64; 3] {
-    let [w, x, y, z] = q;
-    let n = w * w + x * x + y * y + z * z;
-    [
-        2.0 * (x * z + w * y) / n,
-        2.0 * (y * z - w * x) / n,
-        (w * w - x * x - y * y + z * z) / n,
-    ]
+    crate::numerics::quat::rotate(crate::numerics::quat::normalize(q), [0.0, 0.0, 1.0])
 }
 
 /// The figure of one trajectory as an SVG document.

@@ -20,8 +20,10 @@
 //!   the commanded force `F_c` is well away from zero; the net thrust `f = F_c . b3` is signed.
 
 use crate::flatness::HybridTrajectory;
-use crate::model::problem::Vehicle;
 use crate::flatness::state::State;
+use crate::model::problem::Vehicle;
+use crate::numerics::quat::{conj, mul as qmul, normalize, rotate, rotate_t};
+use crate::numerics::vec3::{cross, dot, norm};
 
 /// Which inputs drive the simulated vehicle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -151,7 +153,8 @@ pub struct SimReport {
 }
 
 // ---------------------------------------------------------------------------------------
-// Small vector / quaternion helpers ([w, x, y, z], Hamilton, body to world).
+// Small vector / quaternion helpers ([w, x, y, z], Hamilton, body to world); the products
+// and rotations are `numerics::{vec3, quat}`.
 
 type V3 = [f64; 3];
 type Q = [f64; 4];
@@ -165,48 +168,10 @@ fn sub(a: V3, b: V3) -> V3 {
 fn scale(a: V3, k: f64) -> V3 {
     [a[0] * k, a[1] * k, a[2] * k]
 }
-fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: V3, b: V3) -> V3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-fn norm(a: V3) -> f64 {
-    dot(a, a).sqrt()
-}
 fn mul3(k: V3, a: V3) -> V3 {
     [k[0] * a[0], k[1] * a[1], k[2] * a[2]]
 }
 
-/// Hamilton product.
-fn qmul(a: Q, b: Q) -> Q {
-    [
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-    ]
-}
-fn qconj(q: Q) -> Q {
-    [q[0], -q[1], -q[2], -q[3]]
-}
-fn qnormalize(q: Q) -> Q {
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
-}
-/// R(q) v (body to world).
-fn qrot(q: Q, v: V3) -> V3 {
-    let p = qmul(qmul(q, [0.0, v[0], v[1], v[2]]), qconj(q));
-    [p[1], p[2], p[3]]
-}
-/// R(q)^T v (world to body).
-fn qrot_t(q: Q, v: V3) -> V3 {
-    qrot(qconj(q), v)
-}
 /// Rotation by `angle` about the unit `axis`.
 fn qaxis(axis: V3, angle: f64) -> Q {
     let (s, c) = (0.5 * angle).sin_cos();
@@ -214,8 +179,8 @@ fn qaxis(axis: V3, angle: f64) -> Q {
 }
 /// Angle of the rotation between two attitudes, in [0, pi].
 pub fn attitude_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
-    let d = qmul(qconj(a), b);
-    2.0 * (norm([d[1], d[2], d[3]])).atan2(d[0].abs())
+    let d = qmul(&conj(&a), &b);
+    2.0 * (norm(&[d[1], d[2], d[3]])).atan2(d[0].abs())
 }
 
 // ---------------------------------------------------------------------------------------
@@ -269,11 +234,11 @@ impl X {
 /// Eqs. (1)-(2) with quaternion kinematics.
 fn derivative(x: &X, moments: V3, thrust: f64, vehicle: &Vehicle, gravity: f64) -> X {
     let j = vehicle.inertia;
-    let b3 = qrot(x.q, [0.0, 0.0, 1.0]);
+    let b3 = rotate(x.q, [0.0, 0.0, 1.0]);
     let acc = add([0.0, 0.0, -gravity], scale(b3, thrust / vehicle.mass));
-    let qd = qmul(x.q, [0.0, x.w[0], x.w[1], x.w[2]]).map(|c| 0.5 * c);
+    let qd = qmul(&x.q, &[0.0, x.w[0], x.w[1], x.w[2]]).map(|c| 0.5 * c);
     let jw = mul3(j, x.w);
-    let rhs = sub(moments, cross(x.w, jw));
+    let rhs = sub(moments, cross(&x.w, &jw));
     X {
         r: x.v,
         v: acc,
@@ -305,47 +270,47 @@ fn se3(x: &X, d: &State, vehicle: &Vehicle, gravity: f64, g: &Gains) -> [f64; 4]
         planned_force(d, vehicle, gravity),
         scale(add(scale(ex, kx), scale(ev, kv)), m),
     );
-    let fc_norm = norm(fc);
+    let fc_norm = norm(&fc);
     let eta = d.mode.posture.eta();
 
     // Desired attitude: the planned one, rotated towards b3c = eta F_c / |F_c| when |F_c| is
     // well away from zero (never near a free-fall switch, where F_c's direction is noise).
-    let qd = qnormalize(d.quaternion);
-    let b3d = qrot(qd, [0.0, 0.0, 1.0]);
+    let qd = normalize(d.quaternion);
+    let b3d = rotate(qd, [0.0, 0.0, 1.0]);
     let weight = smoothstep(
         (fc_norm / (m * gravity) - g.correction_off) / (g.correction_on - g.correction_off),
     );
     let mut qc = qd;
     if weight > 0.0 {
         let b3c = scale(fc, eta / fc_norm);
-        let axis = cross(b3d, b3c);
-        let sin = norm(axis);
-        let angle = sin.atan2(dot(b3d, b3c));
+        let axis = cross(&b3d, &b3c);
+        let sin = norm(&axis);
+        let angle = sin.atan2(dot(&b3d, &b3c));
         if sin > 1e-12 {
             let turn = (weight * angle).min(g.max_correction);
-            qc = qmul(qaxis(scale(axis, 1.0 / sin), turn), qd);
+            qc = qmul(&qaxis(scale(axis, 1.0 / sin), turn), &qd);
         }
     }
 
     // Signed net thrust along the actual b3.
-    let b3 = qrot(x.q, [0.0, 0.0, 1.0]);
-    let thrust = dot(fc, b3);
+    let b3 = rotate(x.q, [0.0, 0.0, 1.0]);
+    let thrust = dot(&fc, &b3);
 
     // Attitude errors (Lee et al. eqs. 10-11) in quaternion form: R_c^T R = q_e,
     // e_R = vee(R_e - R_e^T)/2 = 2 w_e v_e.
-    let qe = qmul(qconj(qc), x.q);
+    let qe = qmul(&conj(&qc), &x.q);
     let er = scale([qe[1], qe[2], qe[3]], 2.0 * qe[0]);
     // Planned rates as feed-forward, expressed in the actual body frame: R^T R_c w_d.
-    let wd = qrot_t(x.q, qrot(qc, d.angular_velocity));
-    let wdd = qrot_t(x.q, qrot(qc, d.angular_acceleration));
+    let wd = rotate_t(x.q, rotate(qc, d.angular_velocity));
+    let wdd = rotate_t(x.q, rotate(qc, d.angular_acceleration));
     let ew = sub(x.w, wd);
     let kr = scale(j, g.attitude_frequency * g.attitude_frequency);
     let kw = scale(j, 2.0 * g.attitude_damping * g.attitude_frequency);
     // M = -kR e_R - kw e_w + w x J w - J (hat(w) R^T R_c w_d - R^T R_c w_d').
     let jw = mul3(j, x.w);
-    let ff = sub(cross(x.w, wd), wdd);
+    let ff = sub(cross(&x.w, &wd), wdd);
     let moments = sub(
-        sub(cross(x.w, jw), add(mul3(kr, er), mul3(kw, ew))),
+        sub(cross(&x.w, &jw), add(mul3(kr, er), mul3(kw, ew))),
         mul3(j, ff),
     );
     allocate(vehicle, moments, thrust)
@@ -379,58 +344,14 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
     vehicle: &Vehicle,
     options: &SimOptions,
 ) -> Result<SimReport, String> {
-    if !(options.rate_hz.is_finite() && options.rate_hz > 0.0) {
-        return Err(format!(
-            "rate: expected a positive number of steps per second, found {}",
-            options.rate_hz
-        ));
-    }
-    let end = match options.duration {
-        Some(d) if d.is_finite() && d > 0.0 => d.min(end),
-        Some(d) => {
-            return Err(format!(
-                "duration: expected a positive number of seconds, found {d}"
-            ));
-        }
-        None => end,
-    };
-    if !(end.is_finite() && end > 0.0) {
-        return Err(format!(
-            "end time: expected a positive number of seconds, found {end}"
-        ));
-    }
-    // The step grid: equal steps of at most 1/rate inside every interval between breaks (the
-    // instants where the inputs may jump, e.g. the angular acceleration at a free-fall
-    // switch), so that no RK4 step straddles a discontinuity.
-    let mut grid_breaks: Vec<f64> = breaks
-        .iter()
-        .copied()
-        .filter(|b| b.is_finite() && *b > 0.0 && *b < end)
-        .collect();
-    grid_breaks.push(0.0);
-    grid_breaks.push(end);
-    grid_breaks.sort_by(|a, b| a.total_cmp(b));
-    grid_breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * end.max(1.0));
-    let intervals: Vec<(f64, f64, usize)> = grid_breaks
-        .windows(2)
-        .map(|w| {
-            (
-                w[0],
-                w[1],
-                (((w[1] - w[0]) * options.rate_hz - 1e-9).ceil() as usize).max(1),
-            )
-        })
-        .collect();
-    let steps: usize = intervals.iter().map(|i| i.2).sum();
-    if steps > 100_000_000 {
-        return Err(format!("rate: {steps} steps over {end} s is too many"));
-    }
+    let end = checked_end(end, options)?;
+    let (intervals, steps) = step_grid(breaks, end, options.rate_hz)?;
 
     let start = reference(0.0);
     let mut x = X {
         r: add(start.position, options.initial_position_offset),
         v: start.velocity,
-        q: qnormalize(start.quaternion),
+        q: normalize(start.quaternion),
         w: start.angular_velocity,
     };
     // Commanded rotor speeds (reported) ...
@@ -454,22 +375,8 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
         derivative(x, m, thrust, vehicle, gravity)
     };
 
-    let mut sum_sq = 0.0;
-    let mut samples = 0usize;
-    let mut max_pos = 0.0f64;
-    let mut max_att = 0.0f64;
-    let mut max_rotor = 0.0f64;
-    let mut final_pos = 0.0;
+    let mut errors = Errors::default();
     let mut diverged = false;
-    let mut record = |x: &X, d: &State, s: [f64; 4]| {
-        let e = norm(sub(x.r, d.position));
-        sum_sq += e * e;
-        samples += 1;
-        max_pos = max_pos.max(e);
-        max_att = max_att.max(attitude_angle(x.q, qnormalize(d.quaternion)));
-        max_rotor = s.iter().fold(max_rotor, |a, &si| a.max(si.abs()));
-        final_pos = e;
-    };
     'outer: for &(a, b, n) in &intervals {
         let h = (b - a) / n as f64;
         // Right limit at the interval's start (an instant at a waypoint belongs to the segment
@@ -486,23 +393,11 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
             } else {
                 t + h
             };
-            let dm = reference(t + 0.5 * h);
-            let d1 = reference(t1);
+            let (dm, d1) = (reference(t + 0.5 * h), reference(t1));
             // Errors at the step instant, inputs at every stage's time and state (RK4).
             let s1 = command(&x, &d0);
-            record(&x, &d0, s1);
-            let k1 = f(&x, applied(s1));
-            let x2 = x.axpy(0.5 * h, &k1);
-            let k2 = f(&x2, inputs(&x2, &dm));
-            let x3 = x.axpy(0.5 * h, &k2);
-            let k3 = f(&x3, inputs(&x3, &dm));
-            let x4 = x.axpy(h, &k3);
-            let k4 = f(&x4, inputs(&x4, &d1));
-            let mut next = x;
-            for (k, wgt) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
-                next = next.axpy(h * wgt / 6.0, k);
-            }
-            next.q = qnormalize(next.q);
+            errors.record(&x, &d0, s1);
+            let next = rk4_step(&x, h, applied(s1), (&dm, &d1), &f, &inputs);
             if !next.finite() {
                 diverged = true;
                 break 'outer;
@@ -515,24 +410,145 @@ pub fn simulate_reference<F: Fn(f64) -> State>(
         // The end instant.
         let d_end = reference(end);
         let s = command(&x, &d_end);
-        record(&x, &d_end, s);
+        errors.record(&x, &d_end, s);
     }
-    let rms = (sum_sq / samples as f64).sqrt();
-    Ok(SimReport {
-        controller: options.controller,
-        rate_hz: options.rate_hz,
-        steps,
-        duration: end,
-        rms_position_error: rms,
-        max_position_error: max_pos,
-        final_position_error: final_pos,
-        max_attitude_error: max_att,
-        max_attitude_error_deg: max_att.to_degrees(),
-        max_abs_rotor_speed: max_rotor,
-        max_rotor_speed: vehicle.max_rotor_speed,
-        rotor_limit_exceeded: max_rotor > vehicle.max_rotor_speed,
-        diverged,
-    })
+    Ok(errors.report(options, vehicle, steps, end, diverged))
+}
+
+/// One RK4 step of length `h` from `x`: inputs `s1` at the start, `inputs(stage, reference)`
+/// at the midpoint reference `dm` and the end reference `d1`; the quaternion renormalised.
+fn rk4_step(
+    x: &X,
+    h: f64,
+    s1: [f64; 4],
+    (dm, d1): (&State, &State),
+    f: &impl Fn(&X, [f64; 4]) -> X,
+    inputs: &impl Fn(&X, &State) -> [f64; 4],
+) -> X {
+    let k1 = f(x, s1);
+    let x2 = x.axpy(0.5 * h, &k1);
+    let k2 = f(&x2, inputs(&x2, dm));
+    let x3 = x.axpy(0.5 * h, &k2);
+    let k3 = f(&x3, inputs(&x3, dm));
+    let x4 = x.axpy(h, &k3);
+    let k4 = f(&x4, inputs(&x4, d1));
+    let mut next = *x;
+    for (k, wgt) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
+        next = next.axpy(h * wgt / 6.0, k);
+    }
+    next.q = normalize(next.q);
+    next
+}
+
+/// The simulated duration: the reference's `end`, or `options.duration` when shorter.
+fn checked_end(end: f64, options: &SimOptions) -> Result<f64, String> {
+    if !(options.rate_hz.is_finite() && options.rate_hz > 0.0) {
+        return Err(format!(
+            "rate: expected a positive number of steps per second, found {}",
+            options.rate_hz
+        ));
+    }
+    let end = match options.duration {
+        Some(d) if d.is_finite() && d > 0.0 => d.min(end),
+        Some(d) => {
+            return Err(format!(
+                "duration: expected a positive number of seconds, found {d}"
+            ));
+        }
+        None => end,
+    };
+    if !(end.is_finite() && end > 0.0) {
+        return Err(format!(
+            "end time: expected a positive number of seconds, found {end}"
+        ));
+    }
+    Ok(end)
+}
+
+/// The step grid: equal steps of at most `1/rate` inside every interval between breaks (the
+/// instants where the inputs may jump, e.g. the angular acceleration at a free-fall switch),
+/// so that no RK4 step straddles a discontinuity. `(start, end, steps)` per interval, and the
+/// total step count.
+fn step_grid(
+    breaks: &[f64],
+    end: f64,
+    rate_hz: f64,
+) -> Result<(Vec<(f64, f64, usize)>, usize), String> {
+    let mut grid_breaks: Vec<f64> = breaks
+        .iter()
+        .copied()
+        .filter(|b| b.is_finite() && *b > 0.0 && *b < end)
+        .collect();
+    grid_breaks.push(0.0);
+    grid_breaks.push(end);
+    grid_breaks.sort_by(|a, b| a.total_cmp(b));
+    grid_breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * end.max(1.0));
+    let intervals: Vec<(f64, f64, usize)> = grid_breaks
+        .windows(2)
+        .map(|w| {
+            (
+                w[0],
+                w[1],
+                (((w[1] - w[0]) * rate_hz - 1e-9).ceil() as usize).max(1),
+            )
+        })
+        .collect();
+    let steps: usize = intervals.iter().map(|i| i.2).sum();
+    if steps > 100_000_000 {
+        return Err(format!("rate: {steps} steps over {end} s is too many"));
+    }
+    Ok((intervals, steps))
+}
+
+/// The tracking errors and rotor speeds recorded at the step instants.
+#[derive(Default)]
+struct Errors {
+    sum_sq: f64,
+    samples: usize,
+    max_pos: f64,
+    max_att: f64,
+    max_rotor: f64,
+    final_pos: f64,
+}
+
+impl Errors {
+    /// Records the state `x` against the reference `d` with commanded rotor speeds `s`.
+    fn record(&mut self, x: &X, d: &State, s: [f64; 4]) {
+        let e = norm(&sub(x.r, d.position));
+        self.sum_sq += e * e;
+        self.samples += 1;
+        self.max_pos = self.max_pos.max(e);
+        self.max_att = self
+            .max_att
+            .max(attitude_angle(x.q, normalize(d.quaternion)));
+        self.max_rotor = s.iter().fold(self.max_rotor, |a, &si| a.max(si.abs()));
+        self.final_pos = e;
+    }
+
+    fn report(
+        &self,
+        options: &SimOptions,
+        vehicle: &Vehicle,
+        steps: usize,
+        end: f64,
+        diverged: bool,
+    ) -> SimReport {
+        SimReport {
+            controller: options.controller,
+            rate_hz: options.rate_hz,
+            steps,
+            duration: end,
+            rms_position_error: (self.sum_sq / self.samples as f64).sqrt(),
+            max_position_error: self.max_pos,
+            final_position_error: self.final_pos,
+            max_attitude_error: self.max_att,
+            max_attitude_error_deg: self.max_att.to_degrees(),
+            max_abs_rotor_speed: self.max_rotor,
+            max_rotor_speed: vehicle.max_rotor_speed,
+            rotor_limit_exceeded: self.max_rotor > vehicle.max_rotor_speed,
+            diverged,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -543,7 +559,7 @@ mod tests {
     fn quaternion_rotation_is_hamilton_body_to_world() {
         // 90 degrees about z maps e1 to e2.
         let q = qaxis([0.0, 0.0, 1.0], std::f64::consts::FRAC_PI_2);
-        let v = qrot(q, [1.0, 0.0, 0.0]);
+        let v = rotate(q, [1.0, 0.0, 0.0]);
         assert!((v[0]).abs() < 1e-12 && (v[1] - 1.0).abs() < 1e-12);
         assert!(
             (attitude_angle(q, [1.0, 0.0, 0.0, 0.0]) - std::f64::consts::FRAC_PI_2).abs() < 1e-12

@@ -109,13 +109,10 @@ fn bad(key: &str, expected: &str) -> PlanError {
     PlanError::Input(InputError::new("<memory>", key, expected))
 }
 
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
 
 /// The unit vector along `v` (axes are normalised on reading; be safe for code-built ones).
 fn unit_axis(v: [f64; 3], key: &str) -> Result<[f64; 3], PlanError> {
-    let n = dot(v, v).sqrt();
+    let n = crate::numerics::vec3::norm(&v);
     if !(n > 0.0 && n.is_finite()) {
         return Err(bad(key, "a non-zero finite axis"));
     }
@@ -171,7 +168,7 @@ impl TranslationProgram {
             return Err(bad("waypoints", "finite positions and derivatives"));
         }
         let instant = |t: f64| -> Result<(usize, f64), PlanError> {
-            if !(t.is_finite() && t >= -1e-9 * end.max(1.0) && t <= end * (1.0 + 1e-12) + 1e-12) {
+            if !(t.is_finite() && t >= -crate::numerics::time_tolerance(end) && t <= end * (1.0 + 1e-12) + 1e-12) {
                 return Err(bad("attitude", "instants inside [0, end]"));
             }
             let (j, tau) = crate::numerics::poly::locate(&knots, t);
@@ -359,7 +356,7 @@ impl TranslationProgram {
             match eqs[k][1] {
                 Some(v) => {
                     let sc = TOL * (1.0 + v.iter().map(|x| x.abs()).sum::<f64>());
-                    if dot(u, v).abs() > sc {
+                    if crate::numerics::vec3::dot(&u, &v).abs() > sc {
                         return Ok(Outcome::Infeasible);
                     }
                 }
@@ -389,7 +386,7 @@ impl TranslationProgram {
             match knot.and_then(|k| eqs[k][2]) {
                 Some(a) => {
                     let w = [a[0], a[1], a[2] + self.gravity];
-                    let wn = dot(w, w).sqrt();
+                    let wn = crate::numerics::vec3::norm(&w);
                     if conic::cone_value(&sample, w) < -TOL * (self.gravity + wn) {
                         return Ok(Outcome::Infeasible);
                     }
