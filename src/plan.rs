@@ -117,11 +117,13 @@ pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, 
         }
     }
     // Every planned trajectory's mode sequence must be a walk of the mode graph.
-    if let Some(found) = &plan.found {
-        if let Err(e) = validate_trajectory(&ModeGraph::new(), &found.trajectory) {
-            plan.status = Status::Error;
-            plan.message = format!("planned mode sequence is not a walk of the mode graph: {e}");
-        }
+    if let Some(Err(e)) = plan
+        .found
+        .as_ref()
+        .map(|found| validate_trajectory(&ModeGraph::new(), &found.trajectory))
+    {
+        plan.status = Status::Error;
+        plan.message = format!("planned mode sequence is not a walk of the mode graph: {e}");
     }
     if plan.status != Status::Optimal && plan.status != Status::LimitReached {
         plan.found = None;

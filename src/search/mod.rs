@@ -2,15 +2,16 @@
 //! reference) and certified branch-and-bound (the project's extension of the paper's
 //! footnote 1).
 //!
-//! - [`graph`]: the mode graph {+N, -N, +S, -S} with its guards and resets (section IV-D) and
-//!   the walk validator;
 //! - [`sequences`]: sequence rules, counting, enumeration order, presolve;
 //! - [`bnb`]: the search core, generic over a leaf oracle (relaxation + acceptance);
 //! - [`incumbent`]: the mixed-integer program that proposes a first incumbent.
 //!
 //! [`search`] wires the core to the [`TranslationProgram`] (relaxation: unfixed segments are
 //! `None`) and to the flatness chain (acceptance: [`HybridTrajectory::build`] then
-//! `checks().flyable`). Method notes: `docs/search.md`.
+//! `checks().flyable`). The mode graph it walks (guards and resets, section IV-D) is
+//! [`crate::model::graph`]. The options ([`PlanOptions`]), status ([`Status`]) and statistics
+//! ([`SearchStats`]) defined here are shared with [`crate::plan`](mod@crate::plan). Method notes:
+//! `docs/search.md`.
 
 pub mod bnb;
 pub mod incumbent;
@@ -335,10 +336,15 @@ pub fn search(
     })
 }
 
+/// A relaxation's answer: its cost and translation, or `None` when infeasible.
+type Relaxation = Result<Option<(f64, Translation)>, PlanError>;
+/// An acceptance check's answer: the flyable trajectory with its checks, or `None`.
+type Acceptance = Result<Option<(HybridTrajectory, Checks)>, PlanError>;
+
 /// The relaxation oracle of the real problem: [`TranslationProgram::solve`].
 fn translation_relaxation(
     program: &TranslationProgram,
-) -> impl Fn(&[Option<Posture>]) -> Result<Option<(f64, Translation)>, PlanError> + Sync + '_ {
+) -> impl Fn(&[Option<Posture>]) -> Relaxation + Sync + '_ {
     move |a: &[Option<Posture>]| match program.solve(a)? {
         Outcome::Solved(t) => Ok(Some((t.cost, t))),
         Outcome::Infeasible => Ok(None),
@@ -347,10 +353,7 @@ fn translation_relaxation(
 
 /// The flyability oracle of the real problem: the flatness chain and its checks; a
 /// [`PlanError::Flatness`] failure counts as not flyable.
-fn flyability(
-    problem: &Problem,
-) -> impl Fn(&[Posture], &Translation) -> Result<Option<(HybridTrajectory, Checks)>, PlanError> + Sync + '_
-{
+fn flyability(problem: &Problem) -> impl Fn(&[Posture], &Translation) -> Acceptance + Sync + '_ {
     move |_: &[Posture], t: &Translation| match HybridTrajectory::build(problem, t) {
         Ok(traj) => {
             let checks = traj.checks();

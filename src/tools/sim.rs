@@ -465,15 +465,14 @@ fn checked_end(end: f64, options: &SimOptions) -> Result<f64, String> {
     Ok(end)
 }
 
+/// An interval of the step grid: start, end, number of equal steps.
+type Interval = (f64, f64, usize);
+
 /// The step grid: equal steps of at most `1/rate` inside every interval between breaks (the
 /// instants where the inputs may jump, e.g. the angular acceleration at a free-fall switch),
 /// so that no RK4 step straddles a discontinuity. `(start, end, steps)` per interval, and the
 /// total step count.
-fn step_grid(
-    breaks: &[f64],
-    end: f64,
-    rate_hz: f64,
-) -> Result<(Vec<(f64, f64, usize)>, usize), String> {
+fn step_grid(breaks: &[f64], end: f64, rate_hz: f64) -> Result<(Vec<Interval>, usize), String> {
     let mut grid_breaks: Vec<f64> = breaks
         .iter()
         .copied()
@@ -483,7 +482,7 @@ fn step_grid(
     grid_breaks.push(end);
     grid_breaks.sort_by(|a, b| a.total_cmp(b));
     grid_breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * end.max(1.0));
-    let intervals: Vec<(f64, f64, usize)> = grid_breaks
+    let intervals: Vec<Interval> = grid_breaks
         .windows(2)
         .map(|w| {
             (
