@@ -1,8 +1,6 @@
 //! Helpers shared by the integration-test modules: running the binary, temporary files,
 //! the shipped problems, a small deterministic random generator.
 
-#![allow(dead_code)]
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

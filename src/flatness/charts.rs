@@ -27,7 +27,6 @@
 //! side), so that a flip and a chart switch never share an instant. Crossings near other
 //! waypoint knots are left exact here; the yaw pass decides how to avoid short yaw pieces
 //! ([`crate::flatness::yaw::yaw_pass`]).
-// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 
 use crate::model::error::PlanError;
 use crate::model::mode::Chart;

@@ -12,7 +12,6 @@
 //!   `|F|` vanishes by construction); if there are no switches, over all grid instants; if
 //!   the exclusion removes every instant (a trajectory shorter than about 0.1 s), over all
 //!   grid instants.
-// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 
 use crate::flatness::HybridTrajectory;
 use crate::numerics::poly::sample_times;

@@ -2,7 +2,6 @@
 //! any instant (paper sections III-IV with the errata). This is the flatness chain's entry
 //! point; its parts live in [`crate::flatness::thrust`], [`crate::flatness::charts`], [`crate::flatness::yaw`],
 //! [`crate::flatness::state`] and [`crate::flatness::checks`]. Method notes: `docs/flatness.md`.
-// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 
 pub mod charts;
 pub mod checks;

@@ -16,7 +16,6 @@
 //! `S13 = (f/kf + m3/km)/2`, `S24 = (f/kf - m3/km)/2`, `u1 = (S13 - m2/(kf L))/2`,
 //! `u3 = (S13 + m2/(kf L))/2`, `u2 = (S24 + m1/(kf L))/2`, `u4 = (S24 - m1/(kf L))/2`,
 //! `s_i = sgn(u_i) sqrt(|u_i|)`.
-// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 
 use crate::numerics::jet::{Jet, QuatJ, Vec3J, poly_jet};
 use crate::model::mode::{Chart, Mode};

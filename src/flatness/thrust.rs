@@ -15,7 +15,6 @@
 //! which is smooth and exact, including at the knot itself (the limit), without loss of digits
 //! near it. The signed net thrust is `f = F . b3 = eta |D| |G|`, exactly 0 at the switch.
 //! Across a transversal switch `b3` is continuous: eta flips and so does the sign of `F`.
-// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 
 use crate::model::error::PlanError;
 use crate::numerics::jet::{Jet, Vec3J, norm, poly_jet};

@@ -16,7 +16,6 @@
 //!   Then `q_N(b3) (x) q_psi(psi_N) = +-q_S(b3) (x) q_psi(psi_S)` holds as functions of time
 //!   to third order at the switch, so the attitude, body rates and angular accelerations are
 //!   continuous there (checked numerically in the tests).
-// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 
 use crate::flatness::charts::{ChartInterval, chart_at};
 use crate::model::error::PlanError;

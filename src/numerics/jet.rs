@@ -9,7 +9,6 @@
 //!
 //! Vectors and quaternions of jets are plain arrays, with the helpers [`dot`], [`cross`],
 //! [`norm`], [`qmul`] and [`qconj`].
-// Index loops mirror the formulas; `!(x > y)` is deliberate (true for NaN).
 
 pub use super::quat::{conj as qconj, mul as qmul};
 pub use super::vec3::{cross, dot};

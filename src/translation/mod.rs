@@ -109,7 +109,6 @@ fn bad(key: &str, expected: &str) -> PlanError {
     PlanError::Input(InputError::new("<memory>", key, expected))
 }
 
-
 /// The unit vector along `v` (axes are normalised on reading; be safe for code-built ones).
 fn unit_axis(v: [f64; 3], key: &str) -> Result<[f64; 3], PlanError> {
     let n = crate::numerics::vec3::norm(&v);
@@ -168,7 +167,10 @@ impl TranslationProgram {
             return Err(bad("waypoints", "finite positions and derivatives"));
         }
         let instant = |t: f64| -> Result<(usize, f64), PlanError> {
-            if !(t.is_finite() && t >= -crate::numerics::time_tolerance(end) && t <= end * (1.0 + 1e-12) + 1e-12) {
+            if !(t.is_finite()
+                && t >= -crate::numerics::time_tolerance(end)
+                && t <= end * (1.0 + 1e-12) + 1e-12)
+            {
                 return Err(bad("attitude", "instants inside [0, end]"));
             }
             let (j, tau) = crate::numerics::poly::locate(&knots, t);
