@@ -22,6 +22,11 @@
 //!
 //! The search *drives* the translation (relaxations give bounds) and the flatness chain
 //! (flyability accepts leaves). See `docs/architecture.md`.
+//!
+//! The entry point is [`plan()`]: one settings struct, [`PlanOptions`] (documented defaults,
+//! passed unchanged from the command line to the search core), one answer, [`Plan`], with one
+//! [`Status`]. The library does no I/O and knows no exit codes (that is the `flipsnap`
+//! binary's job, behind the default `cli` feature).
 #![warn(missing_docs)]
 // Two crate-wide lint decisions (instead of the same line in every numerical module):
 // - index loops mirror the paper's component formulas (x, y, z and the four rotors written

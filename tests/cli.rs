@@ -371,7 +371,7 @@ fn solve_threads_sets_the_search_workers() {
         &problem("[modes]\nsearch = \"branch-and-bound\""),
     );
     let mut answers = Vec::new();
-    for n in ["1", "3"] {
+    for n in ["1", "7"] {
         let o = flipsnap(&["solve", &p, "--threads", n]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         assert!(
@@ -490,7 +490,7 @@ fn batch_jobs_sets_the_problems_solved_at_once() {
         "c.toml",
         &problem("[modes]\npostures = [\"+\", \"+\"]"),
     );
-    for jobs in ["1", "3"] {
+    for jobs in ["1", "7"] {
         let (_, o) = batch(dir.path(), &[&p], &["--jobs", jobs]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         assert!(
@@ -615,13 +615,13 @@ fn bench_output_repeats_and_threads() {
         "--repeats",
         "2",
         "--threads",
-        "3",
+        "7",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(o.stdout.is_empty());
     let md = std::fs::read_to_string(&report).unwrap();
     assert!(
-        md.contains("Searches on 3 thread(s); medians of 2 run(s)."),
+        md.contains("Searches on 7 thread(s); medians of 2 run(s)."),
         "{md}"
     );
     for bad in ["0", "1001", "x"] {
