@@ -1,9 +1,10 @@
 //! Problem file format, version 1: the spec's example, defaults, every kind of bad input
 //! (key and line of the error), and a fuzz test that nothing panics.
 
-use flipsnap::files::problem_toml::{DEFAULT_CHART_HYSTERESIS, MAX_SAMPLES, parse_problem, validate};
+use flipsnap::files::problem_toml::parse_problem;
 use flipsnap::model::mode::Posture::{Minus as M, Plus as P};
 use flipsnap::model::problem::*;
+use flipsnap::model::validation::{DEFAULT_CHART_HYSTERESIS, MAX_SAMPLES, validate};
 use proptest::prelude::*;
 
 /// The spec's example block (comments included), completed with four more waypoints so that

@@ -1,16 +1,21 @@
-//! Problem file format, version 1 (TOML): parsing and semantic validation.
+//! Problem file format, version 1 (TOML): reading a file into a [`Problem`].
 //!
-//! Reading a file goes in four steps, each of which can only fail with an [`InputError`]:
+//! Reading a file goes in five steps, each of which can only fail with an [`InputError`]:
 //!
-//! 1. TOML syntax: the text is parsed into a spanned document (`toml::de::DeTable`);
-//! 2. layout: the document is deserialised with serde into private `Raw*` structs that mirror
+//! 1. encoding and TOML syntax: the bytes must be UTF-8 ([`parse_problem_bytes`] names the
+//!    line and column of the first bad byte), the text is parsed into a spanned document
+//!    (`toml::de::DeTable`);
+//! 2. shape: tables where the spec has tables (`vehicle = [...]` is refused, serde would read
+//!    it positionally), arrays of tables where it has those, integers in TOML's 64-bit range;
+//! 3. layout: the document is deserialised with serde into private `Raw*` structs that mirror
 //!    the file (`deny_unknown_fields`, so unknown keys and wrong TOML types are caught here,
 //!    with the span of the offending key or value);
-//! 3. conversion into a [`Problem`] (presets, defaults, degrees to radians, axes normalised,
-//!    the either/or rules of `[timing]`, `[modes]` and `[[attitude]]`);
-//! 4. [`validate`]: the semantic rules, shared with problems built in code.
+//! 4. conversion into a [`Problem`] (presets, defaults, degrees to radians, axes normalised,
+//!    the either/or rules of `[timing]`, `[modes]` and `[[attitude]]`), one function per table;
+//! 5. [`validate`]: the semantic rules and budgets of [`crate::model::validation`], shared
+//!    with problems built in code.
 //!
-//! Errors of steps 3 and 4 carry a key path such as `waypoints[2].velocity`; the line is then
+//! Errors of steps 4 and 5 carry a key path such as `waypoints[2].velocity`; the line is then
 //! found by looking that path up in the spanned document ([`line_of_key`]), so every error of
 //! a file names the file, the key, the line and what was expected.
 
@@ -20,6 +25,10 @@ use crate::model::problem::{
     AttitudeConstraint, AttitudeWhen, BenchSpec, Corridor, Modes, Problem, SearchMethod,
     SequenceRules, Timing, Vehicle, Waypoint, Window,
 };
+use crate::model::validation::{
+    DEFAULT_CHART_HYSTERESIS, DEFAULT_GRAVITY, finite, finite_vec, show_num, validate,
+    waypoint_budget,
+};
 use serde::Deserialize;
 use std::ops::Range;
 use toml::Spanned;
@@ -28,15 +37,12 @@ use toml::de::{DeTable, DeValue};
 /// The only version of the format this crate reads.
 pub const FORMAT_VERSION: i64 = 1;
 
-/// Largest `samples` accepted for one constraint (a guard against inputs that would exhaust
-/// memory in the conic program; not part of the spec, see docs/problem-format.md).
-pub const MAX_SAMPLES: usize = 10_000;
+/// Top-level keys that the format defines as tables (`[vehicle]`); serde would also accept
+/// an array there and read it positionally, so step 2 refuses that.
+const TABLES: &[&str] = &["vehicle", "timing", "modes", "bench"];
 
-/// Default gravity, m/s^2.
-pub const DEFAULT_GRAVITY: f64 = 9.81;
-
-/// Default `chart_hysteresis` (alpha of eqs. 13-14).
-pub const DEFAULT_CHART_HYSTERESIS: f64 = 0.5;
+/// Top-level keys that the format defines as arrays of tables (`[[waypoints]]`).
+const ARRAYS_OF_TABLES: &[&str] = &["waypoints", "attitude", "corridor", "window"];
 
 // ---------------------------------------------------------------------------------------------
 // The file's layout, as serde sees it.
@@ -142,6 +148,15 @@ struct RawBench {
 // ---------------------------------------------------------------------------------------------
 // Public entry points.
 
+/// Parses and validates a problem file's bytes: [`parse_problem`] after checking that they
+/// are UTF-8 (the error names the line and column of the first byte that is not).
+pub fn parse_problem_bytes(bytes: &[u8], file: &str) -> Result<Problem, InputError> {
+    match std::str::from_utf8(bytes) {
+        Ok(text) => parse_problem(text, file),
+        Err(e) => Err(encoding_error(bytes, file, &e)),
+    }
+}
+
 /// Parses and validates a problem file's text. `file` is the path used in messages; the name
 /// defaults to its stem.
 pub fn parse_problem(text: &str, file: &str) -> Result<Problem, InputError> {
@@ -150,12 +165,14 @@ pub fn parse_problem(text: &str, file: &str) -> Result<Problem, InputError> {
         Ok(doc) => doc,
         Err(e) => return Err(syntax_error(text, file, &e)),
     };
-    // 2. layout (unknown keys, TOML types)
+    // 2. shape (tables, arrays of tables, integer range)
+    check_shape(text, file, doc.get_ref())?;
+    // 3. layout (unknown keys, TOML types)
     let raw = match RawProblem::deserialize(toml::de::Deserializer::from(doc.clone())) {
         Ok(raw) => raw,
         Err(e) => return Err(layout_error(text, file, doc.get_ref(), &e)),
     };
-    // 3. conversion, 4. semantic rules; lines looked up from the key paths
+    // 4. conversion, 5. semantic rules; lines looked up from the key paths
     let stem = std::path::Path::new(file)
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -171,249 +188,131 @@ pub fn parse_problem(text: &str, file: &str) -> Result<Problem, InputError> {
         })
 }
 
-/// Checks the semantic rules of the format on a problem (built in code or parsed).
-///
-/// Keys in the errors are the file's key paths (`corridor[0].min`, `window[1].half_angle_deg`);
-/// lines are not known here (`None`), [`parse_problem`] adds them.
-pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
-    let err = |key: &str, expected: String| Err(InputError::new(file, key, expected));
+// ---------------------------------------------------------------------------------------------
+// Step 1: encoding.
 
-    // gravity and vehicle
-    positive(file, "gravity", problem.gravity)?;
-    let v = &problem.vehicle;
-    positive(file, "vehicle.mass", v.mass)?;
-    for (i, x) in v.inertia.iter().enumerate() {
-        positive(file, &format!("vehicle.inertia[{i}]"), *x)?;
+fn encoding_error(bytes: &[u8], file: &str, e: &std::str::Utf8Error) -> InputError {
+    let at = e.valid_up_to();
+    let line_start = bytes[..at]
+        .iter()
+        .rposition(|b| *b == b'\n')
+        .map_or(0, |i| i + 1);
+    let line = bytes[..at].iter().filter(|b| **b == b'\n').count() + 1;
+    // the column counts characters of the valid part of the line, 1-based
+    let column = String::from_utf8_lossy(&bytes[line_start..at])
+        .chars()
+        .count()
+        + 1;
+    let key = key_on_line(&String::from_utf8_lossy(bytes), line)
+        .filter(|k| !k.is_empty() && !k.starts_with('.'))
+        .unwrap_or_else(|| "(document)".to_string());
+    InputError {
+        file: file.to_string(),
+        key,
+        line: Some(line),
+        expected: format!(
+            "UTF-8 text (TOML files are UTF-8), found the byte 0x{:02x} at line {line}, column \
+             {column} (byte offset {at}), which is not UTF-8",
+            bytes[at]
+        ),
     }
-    positive(file, "vehicle.arm_length", v.arm_length)?;
-    positive(file, "vehicle.k_f", v.k_f)?;
-    positive(file, "vehicle.k_m", v.k_m)?;
-    positive(file, "vehicle.max_rotor_speed", v.max_rotor_speed)?;
+}
 
-    // waypoints
-    let k = problem.waypoints.len();
-    if k < 2 {
-        return err(
-            "waypoints",
-            format!("at least 2 waypoints ([[waypoints]] tables), found {k}"),
+// ---------------------------------------------------------------------------------------------
+// Step 2: shape.
+
+/// Tables where the format has tables, arrays of tables where it has those, and integers in
+/// the range TOML allows (64-bit signed; the parser hands larger ones over as text).
+fn check_shape(text: &str, file: &str, doc: &DeTable<'_>) -> Result<(), InputError> {
+    let at = |key: String, span: Range<usize>, expected: String| InputError {
+        file: file.to_string(),
+        key,
+        line: Some(line_at(text, span.start)),
+        expected,
+    };
+    for (k, v) in doc.iter() {
+        let name: &str = k.get_ref().as_ref();
+        if TABLES.contains(&name) && !v.get_ref().is_table() {
+            let found = match v.get_ref().as_array() {
+                Some(a) if header_line(text, k.span()) => format!(
+                    "an array of tables where a table belongs ({} [[{name}]] headers; write \
+                     [{name}] once)",
+                    a.len()
+                ),
+                Some(_) => "an array (the keys of a table cannot be given by position)".into(),
+                None => format!("a {}", v.get_ref().type_str()),
+            };
+            let expected = format!("a table [{name}], found {found}");
+            return Err(at(name.to_string(), k.span(), expected));
+        }
+        if ARRAYS_OF_TABLES.contains(&name) {
+            match v.get_ref() {
+                DeValue::Array(a) => {
+                    if let Some((i, item)) =
+                        a.iter().enumerate().find(|(_, x)| !x.get_ref().is_table())
+                    {
+                        let expected = format!(
+                            "a table ([[{name}]], one per entry), found a {}",
+                            item.get_ref().type_str()
+                        );
+                        return Err(at(format!("{name}[{i}]"), item.span(), expected));
+                    }
+                }
+                DeValue::Table(_) => {
+                    let expected =
+                        format!("an array of tables [[{name}]], found a single table [{name}]");
+                    return Err(at(name.to_string(), k.span(), expected));
+                }
+                _ => {}
+            }
+        }
+    }
+    integers_in_range(doc, "").map_err(|(key, span, s)| {
+        let expected = format!(
+            "an integer in TOML's 64-bit range ({}..={}), found {s}",
+            i64::MIN,
+            i64::MAX
         );
-    }
-    let segments = k - 1;
-    for (i, w) in problem.waypoints.iter().enumerate() {
-        finite_vec(file, &format!("waypoints[{i}].position"), &w.position)?;
-        for (name, d) in [
-            ("velocity", &w.velocity),
-            ("acceleration", &w.acceleration),
-            ("jerk", &w.jerk),
-        ] {
-            if let Some(d) = d {
-                finite_vec(file, &format!("waypoints[{i}].{name}"), d)?;
-            }
-        }
-        if let Some(y) = w.yaw {
-            finite(file, &format!("waypoints[{i}].yaw"), y)?;
-        }
-    }
+        at(key, span, expected)
+    })
+}
 
-    // timing
-    match &problem.timing {
-        Timing::NominalSpeed(speed) => {
-            positive(file, "timing.nominal_speed", *speed)?;
-            for (j, w) in problem.waypoints.windows(2).enumerate() {
-                if w[0].position == w[1].position {
-                    return err(
-                        &format!("waypoints[{}].position", j + 1),
-                        format!(
-                            "a position different from waypoints[{j}] (segment {j} has zero length, \
-                             which timing.nominal_speed cannot time; use timing.durations), found {}",
-                            show_vec(&w[1].position)
-                        ),
-                    );
-                }
-            }
-        }
-        Timing::Durations(d) => {
-            if d.len() != segments {
-                return err(
-                    "timing.durations",
-                    format!(
-                        "one duration per segment ({segments} for {k} waypoints), found {}",
-                        d.len()
-                    ),
-                );
-            }
-            for (j, x) in d.iter().enumerate() {
-                positive(file, &format!("timing.durations[{j}]"), *x)?;
-            }
-        }
-    }
-    let durations = problem.durations();
-    for (j, t) in durations.iter().enumerate() {
-        if !(t.is_finite() && *t > 0.0) {
-            return err(
-                "timing",
-                format!("a finite, positive duration for every segment; segment {j} gets {t} s"),
-            );
-        }
-    }
-    let end = durations.iter().sum::<f64>();
-    if !end.is_finite() {
-        return err("timing", format!("a finite total duration, found {end} s"));
-    }
-    let knots = problem.knot_times();
-    // instants may exceed [0, end] by rounding of the knot sums only
-    let tol = crate::numerics::time_tolerance(end);
+/// Whether the key at `span` is written in a `[[...]]` header.
+fn header_line(text: &str, span: Range<usize>) -> bool {
+    let start = text[..span.start.min(text.len())]
+        .rfind('\n')
+        .map_or(0, |i| i + 1);
+    text[start..].trim_start().starts_with("[[")
+}
 
-    // modes
-    match &problem.modes {
-        Modes::Fixed(p) => {
-            if p.len() != segments {
-                return err(
-                    "modes.postures",
-                    format!(
-                        "one posture per segment ({segments} for {k} waypoints), found {}",
-                        p.len()
-                    ),
-                );
-            }
-        }
-        Modes::Search { .. } => {}
-    }
-    let alpha = problem.chart_hysteresis;
-    if !(alpha > 0.0 && alpha < 1.0) {
-        return err(
-            "modes.chart_hysteresis",
-            format!("a number in (0, 1), found {}", alpha),
-        );
-    }
+type Located = (String, Range<usize>, String);
 
-    // attitude
-    for (i, a) in problem.attitude.iter().enumerate() {
-        let key = format!("attitude[{i}]");
-        unit_axis(file, &format!("{key}.axis"), &a.axis)?;
-        half_angle(file, &format!("{key}.half_angle_deg"), a.half_angle)?;
-        match &a.when {
-            AttitudeWhen::Waypoint(w) => {
-                if *w >= k {
-                    return err(
-                        &format!("{key}.waypoint"),
-                        format!("a waypoint index in 0..={}, found {w}", k - 1),
-                    );
-                }
-            }
-            AttitudeWhen::Interval { t0, t1, samples } => {
-                let tk = format!("{key}.time");
-                finite(file, &tk, *t0)?;
-                finite(file, &tk, *t1)?;
-                if t0 > t1 {
-                    return err(&tk, format!("[t0, t1] with t0 <= t1, found [{t0}, {t1}]"));
-                }
-                if *t0 < -tol || *t1 > end + tol {
-                    return err(
-                        &tk,
-                        format!(
-                            "an interval inside [0, {end}] (the trajectory's duration, s), found [{t0}, {t1}]"
-                        ),
-                    );
-                }
-                sample_count(file, &format!("{key}.samples"), *samples, 2)?;
-            }
-        }
+fn integers_in_range(table: &DeTable<'_>, prefix: &str) -> Result<(), Located> {
+    for (k, v) in table.iter() {
+        let key = if prefix.is_empty() {
+            k.get_ref().to_string()
+        } else {
+            format!("{prefix}.{}", k.get_ref())
+        };
+        integer_in_range(v, &key)?;
     }
+    Ok(())
+}
 
-    // corridors
-    for (i, c) in problem.corridors.iter().enumerate() {
-        let key = format!("corridor[{i}]");
-        if c.segments.is_empty() {
-            return err(
-                &format!("{key}.segments"),
-                "a non-empty list of segment indices, found []".into(),
-            );
-        }
-        for (n, s) in c.segments.iter().enumerate() {
-            if *s >= segments {
-                return err(
-                    &format!("{key}.segments[{n}]"),
-                    format!(
-                        "a segment index in 0..={} ({k} waypoints), found {s}",
-                        segments - 1
-                    ),
-                );
+fn integer_in_range(v: &Spanned<DeValue<'_>>, key: &str) -> Result<(), Located> {
+    match v.get_ref() {
+        DeValue::Integer(i) => {
+            if i64::from_str_radix(i.as_str(), i.radix()).is_err() {
+                return Err((key.to_string(), v.span(), i.as_str().to_string()));
             }
         }
-        finite_vec(file, &format!("{key}.min"), &c.min)?;
-        finite_vec(file, &format!("{key}.max"), &c.max)?;
-        for ax in 0..3 {
-            if c.min[ax] > c.max[ax] {
-                return err(
-                    &format!("{key}.max"),
-                    format!(
-                        "min <= max on every axis, found min[{ax}] = {} > max[{ax}] = {}",
-                        c.min[ax], c.max[ax]
-                    ),
-                );
+        DeValue::Array(a) => {
+            for (n, item) in a.iter().enumerate() {
+                integer_in_range(item, &format!("{key}[{n}]"))?;
             }
         }
-        sample_count(file, &format!("{key}.samples"), c.samples, 2)?;
-    }
-
-    // windows
-    for (i, w) in problem.windows.iter().enumerate() {
-        let key = format!("window[{i}]");
-        if w.waypoint == 0 || w.waypoint + 1 >= k {
-            return err(
-                &format!("{key}.waypoint"),
-                if k > 2 {
-                    format!(
-                        "an interior waypoint index in 1..={}, found {}",
-                        k - 2,
-                        w.waypoint
-                    )
-                } else {
-                    format!(
-                        "an interior waypoint index (there is none with {k} waypoints), found {}",
-                        w.waypoint
-                    )
-                },
-            );
-        }
-        unit_axis(file, &format!("{key}.narrow_axis"), &w.narrow_axis)?;
-        half_angle(file, &format!("{key}.half_angle_deg"), w.half_angle)?;
-        non_negative(file, &format!("{key}.before"), w.before)?;
-        non_negative(file, &format!("{key}.after"), w.after)?;
-        let tw = knots[w.waypoint];
-        if tw - w.before < -tol {
-            return err(
-                &format!("{key}.before"),
-                format!(
-                    "t_w - before >= 0 (the window's waypoint is passed at t_w = {tw} s), found before = {}",
-                    w.before
-                ),
-            );
-        }
-        if tw + w.after > end + tol {
-            return err(
-                &format!("{key}.after"),
-                format!(
-                    "t_w + after <= {end} s (the end; the window's waypoint is passed at t_w = {tw} s), found after = {}",
-                    w.after
-                ),
-            );
-        }
-        sample_count(file, &format!("{key}.samples"), w.samples, 1)?;
-    }
-
-    // bench
-    for (i, s) in problem.bench.sequences.iter().enumerate() {
-        if s.len() != segments {
-            return err(
-                &format!("bench.sequences[{i}]"),
-                format!(
-                    "one posture per segment ({segments} for {k} waypoints), found {}",
-                    s.len()
-                ),
-            );
-        }
+        DeValue::Table(t) => integers_in_range(t, key)?,
+        _ => {}
     }
     Ok(())
 }
@@ -645,320 +544,309 @@ fn line_at(text: &str, pos: usize) -> usize {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Step 3: conversion.
+// Step 4: conversion, one function per table.
 
 fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputError> {
-    let err = |key: &str, expected: String| InputError::new(file, key, expected);
+    format_version(file, raw.format)?;
+    waypoint_budget(file, raw.waypoints.len())?;
+    let (modes, chart_hysteresis) = modes_from(file, raw.modes)?;
+    Ok(Problem {
+        name: raw.name.unwrap_or_else(|| stem.to_string()),
+        description: raw.description.unwrap_or_default(),
+        gravity: raw.gravity.unwrap_or(DEFAULT_GRAVITY),
+        vehicle: vehicle_from(file, raw.vehicle)?,
+        timing: timing_from(file, raw.timing)?,
+        waypoints: waypoints_from(file, raw.waypoints)?,
+        modes,
+        chart_hysteresis,
+        attitude: list_from(file, "attitude", raw.attitude, attitude_from)?,
+        corridors: list_from(file, "corridor", raw.corridor, corridor_from)?,
+        windows: list_from(file, "window", raw.window, window_from)?,
+        bench: BenchSpec {
+            sequences: raw.bench.map(|b| b.sequences).unwrap_or_default(),
+        },
+    })
+}
 
-    match raw.format {
-        None => {
-            return Err(err(
-                "format",
-                format!("format = {FORMAT_VERSION} (required), found nothing"),
-            ));
-        }
-        Some(FORMAT_VERSION) => {}
-        Some(n) => {
-            return Err(err(
-                "format",
-                format!(
-                    "format = {FORMAT_VERSION} (the only version this program reads), found {n}"
-                ),
-            ));
-        }
+/// Converts each entry of an array of tables with its key (`attitude[2]`).
+fn list_from<R, T>(
+    file: &str,
+    name: &str,
+    raw: Vec<R>,
+    one: fn(&str, &str, R) -> Result<T, InputError>,
+) -> Result<Vec<T>, InputError> {
+    raw.into_iter()
+        .enumerate()
+        .map(|(i, r)| one(file, &format!("{name}[{i}]"), r))
+        .collect()
+}
+
+fn format_version(file: &str, format: Option<i64>) -> Result<(), InputError> {
+    match format {
+        Some(FORMAT_VERSION) => Ok(()),
+        None => Err(InputError::new(
+            file,
+            "format",
+            format!("format = {FORMAT_VERSION} (required), found nothing"),
+        )),
+        Some(n) => Err(InputError::new(
+            file,
+            "format",
+            format!("format = {FORMAT_VERSION} (the only version this program reads), found {n}"),
+        )),
     }
+}
 
-    let vehicle = match raw.vehicle {
-        None => Vehicle::crazyflie2(),
-        Some(rv) => {
-            let mut v = match rv.preset.as_deref() {
-                None | Some("crazyflie2") => Vehicle::crazyflie2(),
-                Some(other) => {
-                    return Err(err(
-                        "vehicle.preset",
-                        format!("\"crazyflie2\" (the only preset in version 1), found \"{other}\""),
-                    ));
-                }
-            };
-            if let Some(x) = rv.mass {
-                v.mass = x;
-            }
-            if let Some(x) = rv.inertia {
-                v.inertia = vec3(file, "vehicle.inertia", &x, "3 numbers [Ixx, Iyy, Izz]")?;
-            }
-            if let Some(x) = rv.arm_length {
-                v.arm_length = x;
-            }
-            if let Some(x) = rv.k_f {
-                v.k_f = x;
-            }
-            if let Some(x) = rv.k_m {
-                v.k_m = x;
-            }
-            if let Some(x) = rv.max_rotor_speed {
-                v.max_rotor_speed = x;
-            }
-            v
+fn vehicle_from(file: &str, raw: Option<RawVehicle>) -> Result<Vehicle, InputError> {
+    let Some(rv) = raw else {
+        return Ok(Vehicle::crazyflie2());
+    };
+    let mut v = match rv.preset.as_deref() {
+        None | Some("crazyflie2") => Vehicle::crazyflie2(),
+        Some(other) => {
+            return Err(InputError::new(
+                file,
+                "vehicle.preset",
+                format!("\"crazyflie2\" (the only preset in version 1), found \"{other}\""),
+            ));
         }
     };
-
-    let timing = match raw.timing {
-        None => {
-            return Err(err(
-                "timing",
-                "a [timing] table with exactly one of nominal_speed or durations, found nothing"
-                    .into(),
-            ));
+    if let Some(x) = rv.inertia {
+        v.inertia = vec3(file, "vehicle.inertia", &x, "3 numbers [Ixx, Iyy, Izz]")?;
+    }
+    for (field, value) in [
+        (&mut v.mass, rv.mass),
+        (&mut v.arm_length, rv.arm_length),
+        (&mut v.k_f, rv.k_f),
+        (&mut v.k_m, rv.k_m),
+        (&mut v.max_rotor_speed, rv.max_rotor_speed),
+    ] {
+        if let Some(x) = value {
+            *field = x;
         }
+    }
+    Ok(v)
+}
+
+fn timing_from(file: &str, raw: Option<RawTiming>) -> Result<Timing, InputError> {
+    let err = |key: &str, expected: &str| Err(InputError::new(file, key, expected));
+    match raw {
+        None => err(
+            "timing",
+            "a [timing] table with exactly one of nominal_speed or durations, found nothing",
+        ),
         Some(RawTiming {
             nominal_speed: Some(v),
             durations: None,
-        }) => Timing::NominalSpeed(v),
+        }) => Ok(Timing::NominalSpeed(v)),
         Some(RawTiming {
             nominal_speed: None,
             durations: Some(d),
-        }) => Timing::Durations(d),
+        }) => Ok(Timing::Durations(d)),
         Some(RawTiming {
             nominal_speed: Some(_),
             durations: Some(_),
-        }) => {
-            return Err(err(
-                "timing.durations",
-                "exactly one of timing.nominal_speed or timing.durations, found both".into(),
-            ));
-        }
+        }) => err(
+            "timing.durations",
+            "exactly one of timing.nominal_speed or timing.durations, found both",
+        ),
         Some(RawTiming {
             nominal_speed: None,
             durations: None,
-        }) => {
-            return Err(err(
-                "timing",
-                "exactly one of timing.nominal_speed or timing.durations, found neither".into(),
-            ));
-        }
-    };
+        }) => err(
+            "timing",
+            "exactly one of timing.nominal_speed or timing.durations, found neither",
+        ),
+    }
+}
 
-    let mut waypoints = Vec::with_capacity(raw.waypoints.len());
-    for (i, w) in raw.waypoints.into_iter().enumerate() {
+fn waypoints_from(file: &str, raw: Vec<RawWaypoint>) -> Result<Vec<Waypoint>, InputError> {
+    let mut waypoints = Vec::with_capacity(raw.len());
+    for (i, w) in raw.into_iter().enumerate() {
         let key = format!("waypoints[{i}]");
         let Some(position) = w.position else {
-            return Err(err(
+            return Err(InputError::new(
+                file,
                 &format!("{key}.position"),
-                "a position [x, y, z] (required), found nothing".into(),
+                "a position [x, y, z] (required), found nothing",
             ));
         };
-        let pos = vec3(
-            file,
-            &format!("{key}.position"),
-            &position,
-            "3 numbers [x, y, z]",
-        )?;
         let d = |name: &str, v: Option<Vec<f64>>| -> Result<Option<[f64; 3]>, InputError> {
             v.map(|v| vec3(file, &format!("{key}.{name}"), &v, "3 numbers [x, y, z]"))
                 .transpose()
         };
         waypoints.push(Waypoint {
-            position: pos,
+            position: d("position", Some(position))?.unwrap_or_default(),
             velocity: d("velocity", w.velocity)?,
             acceleration: d("acceleration", w.acceleration)?,
             jerk: d("jerk", w.jerk)?,
             yaw: w.yaw,
         });
     }
+    Ok(waypoints)
+}
 
-    let (modes, chart_hysteresis) = match raw.modes {
-        None => (
+/// `[modes]`: a fixed sequence or the search keys, and the chart hysteresis.
+fn modes_from(file: &str, raw: Option<RawModes>) -> Result<(Modes, f64), InputError> {
+    let Some(m) = raw else {
+        return Ok((
             Modes::Search {
                 method: SearchMethod::BranchAndBound,
                 rules: SequenceRules::default(),
             },
             DEFAULT_CHART_HYSTERESIS,
-        ),
-        Some(m) => {
-            let alpha = m.chart_hysteresis.unwrap_or(DEFAULT_CHART_HYSTERESIS);
-            let modes = match m.postures {
-                Some(p) => {
-                    for (name, given) in [
-                        ("search", m.search.is_some()),
-                        ("start", m.start.is_some()),
-                        ("end", m.end.is_some()),
-                        ("max_switches", m.max_switches.is_some()),
-                    ] {
-                        if given {
-                            return Err(err(
-                                &format!("modes.{name}"),
-                                format!(
-                                    "either modes.postures (a fixed sequence) or the search keys \
-                                     (search, start, end, max_switches), found modes.postures and modes.{name}"
-                                ),
-                            ));
-                        }
-                    }
-                    Modes::Fixed(p)
-                }
-                None => {
-                    let method = match m.search.as_deref() {
-                        None => SearchMethod::BranchAndBound,
-                        Some(s) => SearchMethod::from_name(s).ok_or_else(|| {
-                            err(
-                                "modes.search",
-                                format!("\"branch-and-bound\" or \"exhaustive\", found \"{s}\""),
-                            )
-                        })?,
-                    };
-                    Modes::Search {
-                        method,
-                        rules: SequenceRules {
-                            start: m.start,
-                            end: m.end,
-                            max_switches: m.max_switches,
-                        },
-                    }
-                }
+        ));
+    };
+    let alpha = m.chart_hysteresis.unwrap_or(DEFAULT_CHART_HYSTERESIS);
+    if let Some(p) = m.postures {
+        for (name, given) in [
+            ("search", m.search.is_some()),
+            ("start", m.start.is_some()),
+            ("end", m.end.is_some()),
+            ("max_switches", m.max_switches.is_some()),
+        ] {
+            if given {
+                return Err(InputError::new(
+                    file,
+                    &format!("modes.{name}"),
+                    format!(
+                        "either modes.postures (a fixed sequence) or the search keys \
+                         (search, start, end, max_switches), found modes.postures and modes.{name}"
+                    ),
+                ));
+            }
+        }
+        return Ok((Modes::Fixed(p), alpha));
+    }
+    let method = match m.search.as_deref() {
+        None => SearchMethod::BranchAndBound,
+        Some(s) => SearchMethod::from_name(s).ok_or_else(|| {
+            InputError::new(
+                file,
+                "modes.search",
+                format!("\"branch-and-bound\" or \"exhaustive\", found \"{s}\""),
+            )
+        })?,
+    };
+    let rules = SequenceRules {
+        start: m.start,
+        end: m.end,
+        max_switches: m.max_switches,
+    };
+    Ok((Modes::Search { method, rules }, alpha))
+}
+
+fn attitude_from(file: &str, key: &str, a: RawAttitude) -> Result<AttitudeConstraint, InputError> {
+    let err = |k: &str, expected: String| Err(InputError::new(file, k, expected));
+    let axis = unit_from_file(file, &format!("{key}.axis"), a.axis)?;
+    let half_angle = degrees_from_file(file, &format!("{key}.half_angle_deg"), a.half_angle_deg)?;
+    let when = match (a.waypoint, a.time) {
+        (Some(_), Some(_)) => {
+            return err(
+                &format!("{key}.time"),
+                "exactly one of waypoint or time, found both".into(),
+            );
+        }
+        (None, None) => return err(key, "exactly one of waypoint or time, found neither".into()),
+        (Some(w), None) => {
+            if let Some(n) = a.samples {
+                return err(
+                    &format!("{key}.samples"),
+                    format!(
+                        "no samples with waypoint (the constraint holds at that one instant), found samples = {n}"
+                    ),
+                );
+            }
+            AttitudeWhen::Waypoint(w)
+        }
+        (None, Some(t)) => {
+            if t.len() != 2 {
+                return err(
+                    &format!("{key}.time"),
+                    format!("2 numbers [t0, t1], found {}", t.len()),
+                );
+            }
+            let Some(samples) = a.samples else {
+                return err(
+                    &format!("{key}.samples"),
+                    "samples (an integer >= 2) together with time, found nothing".into(),
+                );
             };
-            (modes, alpha)
+            AttitudeWhen::Interval {
+                t0: t[0],
+                t1: t[1],
+                samples,
+            }
         }
     };
+    Ok(AttitudeConstraint {
+        axis,
+        half_angle,
+        when,
+    })
+}
 
-    let mut attitude = Vec::with_capacity(raw.attitude.len());
-    for (i, a) in raw.attitude.into_iter().enumerate() {
-        let key = format!("attitude[{i}]");
-        let axis = unit_from_file(file, &format!("{key}.axis"), a.axis)?;
-        let half_angle =
-            degrees_from_file(file, &format!("{key}.half_angle_deg"), a.half_angle_deg)?;
-        let when = match (a.waypoint, a.time) {
-            (Some(_), Some(_)) => {
-                return Err(err(
-                    &format!("{key}.time"),
-                    "exactly one of waypoint or time, found both".into(),
-                ));
-            }
-            (None, None) => {
-                return Err(err(
-                    &key,
-                    "exactly one of waypoint or time, found neither".into(),
-                ));
-            }
-            (Some(w), None) => {
-                if let Some(n) = a.samples {
-                    return Err(err(
-                        &format!("{key}.samples"),
-                        format!(
-                            "no samples with waypoint (the constraint holds at that one instant), found samples = {n}"
-                        ),
-                    ));
-                }
-                AttitudeWhen::Waypoint(w)
-            }
-            (None, Some(t)) => {
-                if t.len() != 2 {
-                    return Err(err(
-                        &format!("{key}.time"),
-                        format!("2 numbers [t0, t1], found {}", t.len()),
-                    ));
-                }
-                let Some(samples) = a.samples else {
-                    return Err(err(
-                        &format!("{key}.samples"),
-                        "samples (an integer >= 2) together with time, found nothing".into(),
-                    ));
-                };
-                AttitudeWhen::Interval {
-                    t0: t[0],
-                    t1: t[1],
-                    samples,
-                }
-            }
-        };
-        attitude.push(AttitudeConstraint {
-            axis,
-            half_angle,
-            when,
-        });
-    }
+fn corridor_from(file: &str, key: &str, c: RawCorridor) -> Result<Corridor, InputError> {
+    let segments = required(
+        file,
+        &format!("{key}.segments"),
+        c.segments,
+        "a list of segment indices",
+    )?;
+    let min = required_vec3(file, &format!("{key}.min"), c.min)?;
+    let max = required_vec3(file, &format!("{key}.max"), c.max)?;
+    let samples = required(
+        file,
+        &format!("{key}.samples"),
+        c.samples,
+        "samples (an integer >= 2, required)",
+    )?;
+    Ok(Corridor {
+        segments,
+        min,
+        max,
+        samples,
+    })
+}
 
-    let mut corridors = Vec::with_capacity(raw.corridor.len());
-    for (i, c) in raw.corridor.into_iter().enumerate() {
-        let key = format!("corridor[{i}]");
-        let Some(segments) = c.segments else {
-            return Err(err(
-                &format!("{key}.segments"),
-                "a list of segment indices (required), found nothing".into(),
-            ));
-        };
-        let min = required_vec3(file, &format!("{key}.min"), c.min)?;
-        let max = required_vec3(file, &format!("{key}.max"), c.max)?;
-        let Some(samples) = c.samples else {
-            return Err(err(
-                &format!("{key}.samples"),
-                "samples (an integer >= 2, required), found nothing".into(),
-            ));
-        };
-        corridors.push(Corridor {
-            segments,
-            min,
-            max,
-            samples,
-        });
-    }
+fn window_from(file: &str, key: &str, w: RawWindow) -> Result<Window, InputError> {
+    let waypoint = required(
+        file,
+        &format!("{key}.waypoint"),
+        w.waypoint,
+        "a waypoint index",
+    )?;
+    let narrow_axis = unit_from_file(file, &format!("{key}.narrow_axis"), w.narrow_axis)?;
+    let half_angle = degrees_from_file(file, &format!("{key}.half_angle_deg"), w.half_angle_deg)?;
+    let duration = "a duration >= 0 in s";
+    let before = required(file, &format!("{key}.before"), w.before, duration)?;
+    let after = required(file, &format!("{key}.after"), w.after, duration)?;
+    let samples = required(
+        file,
+        &format!("{key}.samples"),
+        w.samples,
+        "samples (an integer >= 1, required)",
+    )?;
+    Ok(Window {
+        waypoint,
+        narrow_axis,
+        half_angle,
+        before,
+        after,
+        samples,
+    })
+}
 
-    let mut windows = Vec::with_capacity(raw.window.len());
-    for (i, w) in raw.window.into_iter().enumerate() {
-        let key = format!("window[{i}]");
-        let Some(waypoint) = w.waypoint else {
-            return Err(err(
-                &format!("{key}.waypoint"),
-                "a waypoint index (required), found nothing".into(),
-            ));
+/// A required key: "`what` (required), found nothing" when absent (`what` may say
+/// "required" itself, in a closing parenthesis).
+fn required<T>(file: &str, key: &str, v: Option<T>, what: &str) -> Result<T, InputError> {
+    v.ok_or_else(|| {
+        let expected = if what.ends_with("required)") {
+            format!("{what}, found nothing")
+        } else {
+            format!("{what} (required), found nothing")
         };
-        let narrow_axis = unit_from_file(file, &format!("{key}.narrow_axis"), w.narrow_axis)?;
-        let half_angle =
-            degrees_from_file(file, &format!("{key}.half_angle_deg"), w.half_angle_deg)?;
-        let Some(before) = w.before else {
-            return Err(err(
-                &format!("{key}.before"),
-                "a duration >= 0 in s (required), found nothing".into(),
-            ));
-        };
-        let Some(after) = w.after else {
-            return Err(err(
-                &format!("{key}.after"),
-                "a duration >= 0 in s (required), found nothing".into(),
-            ));
-        };
-        let Some(samples) = w.samples else {
-            return Err(err(
-                &format!("{key}.samples"),
-                "samples (an integer >= 1, required), found nothing".into(),
-            ));
-        };
-        windows.push(Window {
-            waypoint,
-            narrow_axis,
-            half_angle,
-            before,
-            after,
-            samples,
-        });
-    }
-
-    let bench = BenchSpec {
-        sequences: raw.bench.map(|b| b.sequences).unwrap_or_default(),
-    };
-
-    Ok(Problem {
-        name: raw.name.unwrap_or_else(|| stem.to_string()),
-        description: raw.description.unwrap_or_default(),
-        gravity: raw.gravity.unwrap_or(DEFAULT_GRAVITY),
-        vehicle,
-        timing,
-        waypoints,
-        modes,
-        chart_hysteresis,
-        attitude,
-        corridors,
-        windows,
-        bench,
+        InputError::new(file, key, expected)
     })
 }
 
@@ -974,14 +862,8 @@ fn vec3(file: &str, key: &str, v: &[f64], what: &str) -> Result<[f64; 3], InputE
 }
 
 fn required_vec3(file: &str, key: &str, v: Option<Vec<f64>>) -> Result<[f64; 3], InputError> {
-    match v {
-        Some(v) => vec3(file, key, &v, "3 numbers [x, y, z]"),
-        None => Err(InputError::new(
-            file,
-            key,
-            "3 numbers [x, y, z] (required), found nothing",
-        )),
-    }
+    let v = required(file, key, v, "3 numbers [x, y, z]")?;
+    vec3(file, key, &v, "3 numbers [x, y, z]")
 }
 
 /// A non-zero, finite axis from the file, normalised.
@@ -1004,125 +886,26 @@ fn unit_from_file(file: &str, key: &str, v: Option<Vec<f64>>) -> Result<[f64; 3]
 
 /// A half angle in degrees from the file, checked in (0, 90] and converted to radians.
 fn degrees_from_file(file: &str, key: &str, deg: Option<f64>) -> Result<f64, InputError> {
-    let Some(deg) = deg else {
-        return Err(InputError::new(
-            file,
-            key,
-            "an angle in (0, 90] degrees (required), found nothing",
-        ));
-    };
+    let deg = required(file, key, deg, "an angle in (0, 90] degrees")?;
     finite(file, key, deg)?;
     if !(deg > 0.0 && deg <= 90.0) {
         return Err(InputError::new(
             file,
             key,
-            format!("an angle in (0, 90] degrees, found {deg}"),
+            format!("an angle in (0, 90] degrees, found {}", show_num(deg)),
         ));
     }
-    Ok((deg.to_radians()).min(std::f64::consts::FRAC_PI_2))
-}
-
-// ---------------------------------------------------------------------------------------------
-// Step 4 helpers.
-
-fn finite(file: &str, key: &str, x: f64) -> Result<(), InputError> {
-    if x.is_finite() {
-        Ok(())
-    } else {
-        Err(InputError::new(
-            file,
-            key,
-            format!("a finite number, found {x}"),
-        ))
-    }
-}
-
-fn positive(file: &str, key: &str, x: f64) -> Result<(), InputError> {
-    finite(file, key, x)?;
-    if x > 0.0 {
-        Ok(())
-    } else {
-        Err(InputError::new(
-            file,
-            key,
-            format!("a number > 0, found {x}"),
-        ))
-    }
-}
-
-fn non_negative(file: &str, key: &str, x: f64) -> Result<(), InputError> {
-    finite(file, key, x)?;
-    if x >= 0.0 {
-        Ok(())
-    } else {
-        Err(InputError::new(
-            file,
-            key,
-            format!("a number >= 0, found {x}"),
-        ))
-    }
-}
-
-fn finite_vec(file: &str, key: &str, v: &[f64; 3]) -> Result<(), InputError> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(InputError::new(
-            file,
-            key,
-            format!("finite numbers, found {}", show_vec(v)),
-        ))
-    }
-}
-
-fn unit_axis(file: &str, key: &str, v: &[f64; 3]) -> Result<(), InputError> {
-    finite_vec(file, key, v)?;
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if (n - 1.0).abs() <= 1e-9 {
-        Ok(())
-    } else {
-        Err(InputError::new(
-            file,
-            key,
-            format!("a unit vector, found {} (norm {n})", show_vec(v)),
-        ))
-    }
-}
-
-fn half_angle(file: &str, key: &str, rad: f64) -> Result<(), InputError> {
-    finite(file, key, rad)?;
-    if rad > 0.0 && rad <= std::f64::consts::FRAC_PI_2 * (1.0 + 1e-12) {
-        Ok(())
-    } else {
-        Err(InputError::new(
+    let rad = deg.to_radians();
+    if rad == 0.0 {
+        return Err(InputError::new(
             file,
             key,
             format!(
-                "an angle in (0, 90] degrees, found {} degrees",
-                rad.to_degrees()
+                "an angle in (0, 90] degrees, found {} degrees, too small to be represented in \
+                 radians (it would be 0)",
+                show_num(deg)
             ),
-        ))
+        ));
     }
-}
-
-fn sample_count(file: &str, key: &str, n: usize, at_least: usize) -> Result<(), InputError> {
-    if n < at_least {
-        Err(InputError::new(
-            file,
-            key,
-            format!("an integer >= {at_least}, found {n}"),
-        ))
-    } else if n > MAX_SAMPLES {
-        Err(InputError::new(
-            file,
-            key,
-            format!("an integer <= {MAX_SAMPLES}, found {n}"),
-        ))
-    } else {
-        Ok(())
-    }
-}
-
-fn show_vec(v: &[f64; 3]) -> String {
-    format!("[{}, {}, {}]", v[0], v[1], v[2])
+    Ok(rad.min(std::f64::consts::FRAC_PI_2))
 }

@@ -7,3 +7,4 @@ pub mod error;
 pub mod graph;
 pub mod mode;
 pub mod problem;
+pub mod validation;

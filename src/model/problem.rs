@@ -2,7 +2,8 @@
 //!
 //! A [`Problem`] is plain data in SI units (angles in radians, axes normalised). It is built
 //! either in code or by [`crate::files::problem_toml`] from a version-1 TOML problem file; in both cases
-//! [`Problem::validate`] checks the semantic rules of the problem format before planning.
+//! [`Problem::validate`] checks the semantic rules of the problem format before planning
+//! (they live in [`crate::model::validation`], with the defaults and the resource budgets).
 
 use crate::model::error::InputError;
 use crate::model::mode::Posture;
@@ -230,7 +231,7 @@ impl Problem {
         Problem {
             name: name.to_string(),
             description: String::new(),
-            gravity: 9.81,
+            gravity: crate::model::validation::DEFAULT_GRAVITY,
             vehicle: Vehicle::crazyflie2(),
             timing,
             waypoints,
@@ -238,7 +239,7 @@ impl Problem {
                 method: SearchMethod::BranchAndBound,
                 rules: SequenceRules::default(),
             },
-            chart_hysteresis: 0.5,
+            chart_hysteresis: crate::model::validation::DEFAULT_CHART_HYSTERESIS,
             attitude: Vec::new(),
             corridors: Vec::new(),
             windows: Vec::new(),
@@ -285,6 +286,6 @@ impl Problem {
     /// Checks every semantic rule of the problem format. `file` names the source in errors
     /// (use e.g. `"<memory>"` for problems built in code).
     pub fn validate(&self, file: &str) -> Result<(), InputError> {
-        crate::files::problem_toml::validate(self, file)
+        crate::model::validation::validate(self, file)
     }
 }
