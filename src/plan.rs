@@ -84,6 +84,7 @@ pub fn plan(problem: &Problem, options: &PlanOptions) -> Result<Plan, InputError
 /// [`plan`] for a problem already validated (e.g. by
 /// [`crate::files::problem_toml::parse_problem`], whose errors name the real file).
 pub fn plan_validated(problem: &Problem, options: &PlanOptions) -> Result<Plan, InputError> {
+    crate::model::validation::thread_budget("<options>", "threads", options.threads)?;
     let start = Instant::now();
     let mut plan = Plan {
         problem: problem.name.clone(),

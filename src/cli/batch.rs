@@ -20,7 +20,7 @@ pub struct BatchArgs {
     #[arg(long)]
     pub output_dir: PathBuf,
     /// Problems solved at once (0: all cores).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = super::solve::parse_threads)]
     pub jobs: usize,
     /// Overrides every file's search method (files with fixed postures keep them).
     #[arg(long, value_parser = parse_search)]
@@ -158,7 +158,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
         message: String::new(),
         code: 0,
     };
-    let plan = match solve_file(file, options) {
+    let plan = match solve_file(file, options, args.rate) {
         Ok(p) => p,
         Err(f) => {
             row.status = if f.code == 2 {

@@ -22,7 +22,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub repeats: u32,
     /// Worker threads of the search (0: all cores).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::solve::parse_threads)]
     pub threads: usize,
 }
 
@@ -189,9 +189,7 @@ pub fn run(args: BenchArgs) -> Result<i32, Failure> {
     ));
     let mut disagree = false;
     for file in &files {
-        let text = io::read_text(file)?;
-        let problem =
-            flipsnap::files::problem_toml::parse_problem(&text, &file.display().to_string())?;
+        let problem = io::read_problem(file)?;
         let runs = compare(&problem, args.repeats, args.threads)?;
         if !same_optimum(&runs[0].plan, &runs[1].plan) {
             disagree = true;

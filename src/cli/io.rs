@@ -10,6 +10,17 @@ pub fn read_text(path: &Path) -> Result<String, Failure> {
         .map_err(|e| Failure::input(format!("{}: cannot read: {e}", path.display())))
 }
 
+/// Reads and validates a problem file (bytes, so that a non-UTF-8 file gets a message with
+/// the line and column of the first bad byte); every failure is invalid input (exit 2).
+pub fn read_problem(path: &Path) -> Result<flipsnap::Problem, Failure> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| Failure::input(format!("{}: cannot read: {e}", path.display())))?;
+    Ok(flipsnap::files::problem_toml::parse_problem_bytes(
+        &bytes,
+        &path.display().to_string(),
+    )?)
+}
+
 /// Writes `contents` to `path` atomically.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), Failure> {
     let dir = path

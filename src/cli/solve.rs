@@ -20,7 +20,7 @@ pub struct SolveArgs {
     #[arg(long, default_value_t = 100.0, value_parser = parse_rate)]
     pub rate: f64,
     /// Worker threads of the search (0: all cores). The answer does not depend on it.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
     /// Also draw the paper's figures for the trajectory into this SVG file.
     #[arg(long)]
@@ -63,6 +63,17 @@ pub fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
+/// clap value parser for `--threads` and `--jobs`: at most
+/// [`flipsnap::model::validation::MAX_THREADS`] (more would fail to start, slowly).
+pub fn parse_threads(s: &str) -> Result<usize, String> {
+    let n = s
+        .parse::<usize>()
+        .map_err(|_| format!("expected a number of threads (0: one per core), got `{s}`"))?;
+    flipsnap::model::validation::thread_budget("<command line>", "threads", n)
+        .map(|()| n)
+        .map_err(|e| e.expected)
+}
+
 /// clap value parser for `--search`.
 pub fn parse_search(s: &str) -> Result<SearchMethod, String> {
     SearchMethod::from_name(s)
@@ -79,10 +90,12 @@ pub fn parse_rate(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Reads, validates and plans one problem file. Input errors are exit status 2.
-pub fn solve_file(path: &Path, options: &PlanOptions) -> Result<Plan, Failure> {
-    let text = io::read_text(path)?;
-    let problem = flipsnap::files::problem_toml::parse_problem(&text, &path.display().to_string())?;
+/// Reads, validates and plans one problem file, whose output samples at `rate` Hz must fit
+/// the budget. Input errors are exit status 2.
+pub fn solve_file(path: &Path, options: &PlanOptions, rate: f64) -> Result<Plan, Failure> {
+    let problem = io::read_problem(path)?;
+    let file = path.display().to_string();
+    flipsnap::model::validation::output_budget(&file, "--rate", problem.end_time(), rate)?;
     let plan = plan::plan_validated(&problem, options)?;
     Ok(plan)
 }
@@ -139,7 +152,7 @@ pub fn render_json(plan: &Plan, rate: f64) -> Result<Vec<u8>, Failure> {
 /// Runs the subcommand.
 pub fn run(args: SolveArgs) -> Result<i32, Failure> {
     let options = args.limits.options(args.search, args.threads);
-    let plan = solve_file(&args.problem, &options)?;
+    let plan = solve_file(&args.problem, &options, args.rate)?;
     let json = render_json(&plan, args.rate)?;
     // Render the figure before writing anything, so a failure leaves no partial output.
     let figure = match (&args.plot, &plan.found) {
