@@ -5,6 +5,7 @@
 // check. And a test's oracle is a closure whose type is spelled once, where it is built.
 #![allow(clippy::needless_range_loop, clippy::type_complexity)]
 
+mod bad_inputs;
 mod cli;
 mod experiments;
 mod flatness;

@@ -240,7 +240,7 @@ fn check_shape(text: &str, file: &str, doc: &DeTable<'_>) -> Result<(), InputErr
                     a.len()
                 ),
                 Some(_) => "an array (the keys of a table cannot be given by position)".into(),
-                None => format!("a {}", v.get_ref().type_str()),
+                None => a_type(v.get_ref()),
             };
             let expected = format!("a table [{name}], found {found}");
             return Err(at(name.to_string(), k.span(), expected));
@@ -252,8 +252,8 @@ fn check_shape(text: &str, file: &str, doc: &DeTable<'_>) -> Result<(), InputErr
                         a.iter().enumerate().find(|(_, x)| !x.get_ref().is_table())
                     {
                         let expected = format!(
-                            "a table ([[{name}]], one per entry), found a {}",
-                            item.get_ref().type_str()
+                            "a table ([[{name}]], one per entry), found {}",
+                            a_type(item.get_ref())
                         );
                         return Err(at(format!("{name}[{i}]"), item.span(), expected));
                     }
@@ -275,6 +275,17 @@ fn check_shape(text: &str, file: &str, doc: &DeTable<'_>) -> Result<(), InputErr
         );
         at(key, span, expected)
     })
+}
+
+/// "an integer", "a string", ... for the value's TOML type.
+fn a_type(v: &DeValue<'_>) -> String {
+    let t = v.type_str();
+    let article = if t.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        "an"
+    } else {
+        "a"
+    };
+    format!("{article} {t}")
 }
 
 /// Whether the key at `span` is written in a `[[...]]` header.

@@ -24,8 +24,9 @@ pub const DEFAULT_CHART_HYSTERESIS: f64 = 0.5;
 pub const MAX_SAMPLES: usize = 10_000;
 
 /// Largest number of sample instants of all constraints together (corridor samples count
-/// once per listed segment, window samples twice): each is a row block of the conic program.
-pub const MAX_TOTAL_SAMPLES: usize = 100_000;
+/// once per listed segment, window samples twice): each is a row block of the conic program
+/// (1e6 inactive corridor samples: 1.0 s and 190 MB on exp1-sized problems).
+pub const MAX_TOTAL_SAMPLES: usize = 1_000_000;
 
 /// Largest number of waypoints.
 pub const MAX_WAYPOINTS: usize = 100_000;
