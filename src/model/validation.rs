@@ -28,6 +28,11 @@ pub const MAX_SAMPLES: usize = 10_000;
 /// (1e6 inactive corridor samples: 1.0 s and 190 MB on exp1-sized problems).
 pub const MAX_TOTAL_SAMPLES: usize = 1_000_000;
 
+/// Largest number of cone instants (attitude and window samples) of all constraints together:
+/// each is a second-order cone of every node program (4,000 take 1.5 s and 15,000 take 8.8 s
+/// for one fixed-posture solve of exp3-window, release build).
+pub const MAX_CONE_SAMPLES: usize = 10_000;
+
 /// Largest number of waypoints.
 pub const MAX_WAYPOINTS: usize = 100_000;
 
@@ -415,11 +420,10 @@ fn bench_rules(file: &str, problem: &Problem) -> Result<(), InputError> {
     Ok(())
 }
 
-/// All constraints together have at most [`MAX_TOTAL_SAMPLES`] sample instants.
+/// All constraints together have at most [`MAX_TOTAL_SAMPLES`] sample instants, of which at
+/// most [`MAX_CONE_SAMPLES`] are cone instants (attitude and window).
 fn sample_budget(file: &str, problem: &Problem) -> Result<(), InputError> {
-    let mut total = 0usize;
-    let mut last = None;
-    let parts = problem
+    let cones = problem
         .attitude
         .iter()
         .enumerate()
@@ -427,10 +431,6 @@ fn sample_budget(file: &str, problem: &Problem) -> Result<(), InputError> {
             AttitudeWhen::Waypoint(_) => (format!("attitude[{i}]"), 1),
             AttitudeWhen::Interval { samples, .. } => (format!("attitude[{i}].samples"), samples),
         })
-        .chain(problem.corridors.iter().enumerate().map(|(i, c)| {
-            let n = c.samples.saturating_mul(c.segments.len());
-            (format!("corridor[{i}].samples"), n)
-        }))
         .chain(
             problem
                 .windows
@@ -438,25 +438,38 @@ fn sample_budget(file: &str, problem: &Problem) -> Result<(), InputError> {
                 .enumerate()
                 .map(|(i, w)| (format!("window[{i}].samples"), w.samples.saturating_mul(2))),
         );
+    let what = "cone instants (attitude samples, or 1 at a waypoint; window samples twice)";
+    budget(file, cones.clone(), MAX_CONE_SAMPLES, what)?;
+    let boxes = problem.corridors.iter().enumerate().map(|(i, c)| {
+        let n = c.samples.saturating_mul(c.segments.len());
+        (format!("corridor[{i}].samples"), n)
+    });
+    let what = "sample instants over all constraints (corridor samples count once per listed \
+                segment, window samples twice)";
+    budget(file, cones.chain(boxes), MAX_TOTAL_SAMPLES, what)
+}
+
+/// The running sum of `parts` stays within `limit`; else the error names the part crossing it.
+fn budget(
+    file: &str,
+    parts: impl Iterator<Item = (String, usize)>,
+    limit: usize,
+    what: &str,
+) -> Result<(), InputError> {
+    let mut total = 0usize;
     for (key, n) in parts {
         total = total.saturating_add(n);
-        if total > MAX_TOTAL_SAMPLES {
-            last = Some(key);
-            break;
+        if total > limit {
+            return Err(InputError::new(
+                file,
+                &key,
+                format!(
+                    "at most {limit} {what}; this constraint brings the total to {total} or more"
+                ),
+            ));
         }
     }
-    match last {
-        None => Ok(()),
-        Some(key) => Err(InputError::new(
-            file,
-            &key,
-            format!(
-                "at most {MAX_TOTAL_SAMPLES} sample instants over all constraints (corridor \
-                 samples count once per listed segment, window samples twice); this constraint \
-                 brings the total to {total} or more"
-            ),
-        )),
-    }
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------------
