@@ -647,6 +647,39 @@ mod tests {
     }
 
     #[test]
+    fn waypoint_and_cone_budgets() {
+        assert!(waypoint_budget("f", MAX_WAYPOINTS).is_ok());
+        let e = waypoint_budget("f", MAX_WAYPOINTS + 1).unwrap_err();
+        assert_eq!(e.key, "waypoints");
+        // a problem built in code with one waypoint too many is refused by validate too
+        let wps = (0..=MAX_WAYPOINTS)
+            .map(|i| Waypoint::at([i as f64 * 1e-3, 0.0, 0.0]))
+            .collect();
+        let p = Problem::new("many", wps, Timing::NominalSpeed(1.0));
+        assert_eq!(p.validate("<memory>").unwrap_err().key, "waypoints");
+        // cone instants: 2 x 5000 window samples fit, one more attitude instant does not
+        let wps = (0..3).map(|i| Waypoint::at([i as f64, 0.0, 0.0])).collect();
+        let mut p = Problem::new("cones", wps, Timing::NominalSpeed(1.0));
+        p.windows.push(crate::model::problem::Window {
+            waypoint: 1,
+            narrow_axis: [1.0, 0.0, 0.0],
+            half_angle: 0.2,
+            before: 0.5,
+            after: 0.5,
+            samples: MAX_CONE_SAMPLES / 2,
+        });
+        assert_eq!(p.validate("<memory>"), Ok(()));
+        p.attitude.push(crate::model::problem::AttitudeConstraint {
+            axis: [0.0, 0.0, 1.0],
+            half_angle: 1.0,
+            when: AttitudeWhen::Waypoint(0),
+        });
+        let e = p.validate("<memory>").unwrap_err();
+        assert_eq!(e.key, "window[0].samples", "{e}");
+        assert!(e.expected.contains("at most 10000 cone instants"), "{e}");
+    }
+
+    #[test]
     fn output_and_thread_budgets() {
         assert!(output_budget("f", "--rate", 10.0, 100.0).is_ok());
         let e = output_budget("f", "--rate", 100.0, 100_000.0).unwrap_err();

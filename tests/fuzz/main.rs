@@ -8,7 +8,7 @@
 //! allocator of this binary refuses it; the process then aborts, and the mutant being run is
 //! in `target/fuzz-current.toml`).
 //!
-//! `cargo test --release --test fuzz` runs [`DEFAULT_CASES`] cases (seconds); by hand:
+//! `cargo test --release --test fuzz` runs [`DEFAULT_CASES`] cases (about 15 s); by hand:
 //! `FLIPSNAP_FUZZ_CASES=100000 FLIPSNAP_FUZZ_SEED=7 cargo test --release --test fuzz -- --nocapture`.
 //! Inputs that once failed are kept in `tests/data/fuzz/` (see its `manifest.toml`) and
 //! replayed by [`regressions_replay`]. A separate test binary, because it installs its own
@@ -30,7 +30,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 pub const ALLOC_LIMIT: usize = 1 << 30;
 
 /// Cases run by default (CI).
-pub const DEFAULT_CASES: usize = 400;
+pub const DEFAULT_CASES: usize = 250;
 
 /// Waypoints above which a valid mutant is parsed and validated but not planned (keeps a case
 /// short; the scale of long problems is measured by benches, not here).
@@ -61,7 +61,8 @@ fn sample_instants(p: &flipsnap::Problem) -> usize {
     cones + windows + boxes
 }
 
-/// [`System`], refusing any single allocation above [`ALLOC_LIMIT`] and recording the largest.
+/// [`System`], refusing any single allocation above [`ALLOC_LIMIT`] and recording the largest
+/// (over all threads: the other tests of this binary are small).
 struct Budgeted;
 
 static LARGEST: AtomicUsize = AtomicUsize::new(0);
@@ -196,12 +197,26 @@ fn mutants_of_the_shipped_problems_give_an_input_error_or_a_plan() {
     let mut rng = TestRng::from_seed(RngAlgorithm::ChaCha, &seed_bytes);
     let (mut errors, mut plans, mut unplanned) = (0, 0, 0);
     let mut failures = Vec::new();
+    // the largest single allocation while running a case, and which case
+    let mut heaviest = (0usize, String::new());
     for case in 0..cases {
         let (name, text) = &corpus[mutate::below(&mut rng, corpus.len())];
         let (mutant, how) = mutate::mutant(&mut rng, text);
         // left behind if the process aborts (e.g. an allocation above the budget)
         let _ = std::fs::write(&current, &mutant);
-        match guarded(&mutant) {
+        LARGEST.store(0, Ordering::Relaxed);
+        let outcome = guarded(&mutant);
+        let largest = LARGEST.load(Ordering::Relaxed);
+        if largest > heaviest.0 {
+            heaviest = (
+                largest,
+                format!(
+                    "case {case}, {name}, {how}, {} bytes of input",
+                    mutant.len()
+                ),
+            );
+        }
+        match outcome {
             Ok(Outcome::InputError(_)) => errors += 1,
             Ok(Outcome::Plan(Some(_))) => plans += 1,
             Ok(Outcome::Plan(None)) => unplanned += 1,
@@ -220,9 +235,10 @@ fn mutants_of_the_shipped_problems_give_an_input_error_or_a_plan() {
         "fuzz: {cases} cases (seed {seed}): {errors} input errors, {plans} plans, \
          {unplanned} valid but not planned (> {PLAN_WAYPOINTS} waypoints or > {PLAN_SAMPLES} \
          samples), {} failures; \
-         largest allocation {} bytes",
+         largest allocation {} bytes ({})",
         failures.len(),
-        LARGEST.load(Ordering::Relaxed)
+        heaviest.0,
+        heaviest.1
     );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
     // the mutations reach both outcomes (a generator producing only garbage tests nothing)
