@@ -421,9 +421,20 @@ fn layout_error(text: &str, file: &str, doc: &DeTable<'_>, e: &toml::de::Error) 
     }
 }
 
-/// Serde's wording with Rust type names replaced by the format's words.
+/// Serde's wording with Rust type names replaced by the format's words, and floats quoted
+/// by serde (`floating point \`1e300\``, printed by serde with all 301 digits) shown as
+/// [`show_num`] does.
 fn friendly(message: &str) -> String {
     let mut m = message.trim().to_string();
+    let quote = "floating point `";
+    if let Some(i) = m.find(quote)
+        && let Some(len) = m[i + quote.len()..].find('`')
+    {
+        let at = i + quote.len();
+        if let Ok(x) = m[at..at + len].parse::<f64>() {
+            m.replace_range(at..at + len, &show_num(x));
+        }
+    }
     // "expected struct RawModes" -> "expected a table"
     while let Some(i) = m.find("struct Raw") {
         let end = m[i + 7..]

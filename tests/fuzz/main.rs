@@ -111,6 +111,9 @@ fn run_case(bytes: &[u8]) -> Result<Outcome, String> {
             if e.line.is_some_and(|l| l == 0 || l > lines) {
                 return Err(format!("line out of range (1..={lines}): {e}"));
             }
+            if longest_digit_run(&e.expected) > 24 {
+                return Err(format!("a number shown with more than 24 digits: {e}"));
+            }
             if !e.to_string().starts_with("fuzz/case.toml: ") {
                 return Err(format!("message does not start with the file: {e}"));
             }
@@ -139,6 +142,14 @@ fn run_case(bytes: &[u8]) -> Result<Outcome, String> {
         }
     }
     Ok(Outcome::Plan(Some(plan.status.name().to_string())))
+}
+
+/// Longest run of decimal digits in `s` (huge numbers are shown in exponent form).
+fn longest_digit_run(s: &str) -> usize {
+    s.split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0)
 }
 
 /// [`run_case`] with panics caught.

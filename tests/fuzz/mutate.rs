@@ -51,6 +51,9 @@ pub fn below(rng: &mut TestRng, n: usize) -> usize {
     (rng.next_u64() % n.max(1) as u64) as usize
 }
 
+/// Largest mutant, bytes (a mutation that would make it larger is dropped).
+pub const MAX_MUTANT: usize = 8 << 20;
+
 /// A mutant of `text`: one to three mutations, and their description.
 pub fn mutant(rng: &mut TestRng, text: &str) -> (Vec<u8>, String) {
     let mut bytes = text.as_bytes().to_vec();
@@ -58,6 +61,13 @@ pub fn mutant(rng: &mut TestRng, text: &str) -> (Vec<u8>, String) {
     for _ in 0..1 + below(rng, 3) {
         let kind = KINDS[below(rng, KINDS.len())];
         let (next, what) = apply(rng, kind, bytes.clone());
+        if next.len() <= MAX_MUTANT {
+            bytes = next;
+            how.push(what);
+        }
+    }
+    if how.is_empty() {
+        let (next, what) = flip(rng, bytes);
         bytes = next;
         how.push(what);
     }
@@ -268,9 +278,11 @@ fn huge_array(rng: &mut TestRng, root: &mut Value, all: &[Vec<Seg>]) -> Option<S
         .filter(|p| at(root, p).is_some_and(|v| v.is_array()))
         .collect();
     let p = arrays.get(below(rng, arrays.len().max(1)))?;
-    let n = [41, 500, 5_000, 200_000][below(rng, 4)];
     let a = at(root, p)?.as_array_mut()?;
     let proto = a.first().cloned().unwrap_or(Value::Float(0.0));
+    // at most MAX_MUTANT bytes: a huge array of huge arrays would exhaust the harness itself
+    let unit = proto.to_string().len().max(1) + 2;
+    let n = [41, 500, 5_000, 200_000][below(rng, 4)].min(MAX_MUTANT / unit);
     a.clear();
     for i in 0..n {
         let mut item = proto.clone();
