@@ -431,7 +431,9 @@ fn friendly(message: &str) -> String {
         && let Some(len) = m[i + quote.len()..].find('`')
     {
         let at = i + quote.len();
-        if let Ok(x) = m[at..at + len].parse::<f64>() {
+        if len > 24
+            && let Ok(x) = m[at..at + len].parse::<f64>()
+        {
             m.replace_range(at..at + len, &show_num(x));
         }
     }
