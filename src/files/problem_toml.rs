@@ -312,10 +312,8 @@ fn integers_in_range(table: &DeTable<'_>, prefix: &str) -> Result<(), Located> {
 
 fn integer_in_range(v: &Spanned<DeValue<'_>>, key: &str) -> Result<(), Located> {
     match v.get_ref() {
-        DeValue::Integer(i) => {
-            if i64::from_str_radix(i.as_str(), i.radix()).is_err() {
-                return Err((key.to_string(), v.span(), i.as_str().to_string()));
-            }
+        DeValue::Integer(i) if i64::from_str_radix(i.as_str(), i.radix()).is_err() => {
+            return Err((key.to_string(), v.span(), i.as_str().to_string()));
         }
         DeValue::Array(a) => {
             for (n, item) in a.iter().enumerate() {

@@ -211,7 +211,7 @@ fn grid_budget(file: &str, end: f64) -> Result<(), InputError> {
 /// `"<command line>"`, `"--rate"`).
 pub fn output_budget(file: &str, key: &str, end: f64, rate_hz: f64) -> Result<(), InputError> {
     let rows = (end * rate_hz).floor() + 1.0;
-    if !(rows <= MAX_OUTPUT_SAMPLES) {
+    if rows.is_nan() || rows > MAX_OUTPUT_SAMPLES {
         return Err(InputError::new(
             file,
             key,
