@@ -2,10 +2,12 @@
 //! relaxation monotonicity and infeasibility.
 
 use flipsnap::Posture::{Minus, Plus};
+use flipsnap::model::problem::{
+    AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window,
+};
+use flipsnap::numerics::poly::{Segment, eval_derivative, locate};
 use flipsnap::translation::conic::Formulation;
 use flipsnap::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
-use flipsnap::numerics::poly::{Segment, eval_derivative, locate};
-use flipsnap::model::problem::{AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window};
 use flipsnap::translation::{Outcome, Solver, Translation, TranslationProgram};
 use flipsnap::{Posture, Problem};
 use nalgebra::{DMatrix, DVector};
@@ -1432,14 +1434,73 @@ fn stress_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
     (p, post)
 }
 
+/// A harder stress program (the second stress set): [`stress_program`]'s kinds, then
+/// tightened: every window cone at 5 degrees with the postures switching there (free fall at
+/// the passage, cones at their apex), attitude intervals at 5 to 20 degrees, corridors 1 to
+/// 5 cm wider than the segment's chord, and (one program in four) a steep time scale
+/// (durations divided by up to 30: optimal costs up to about 1e14).
+fn hard_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
+    let (mut p, mut post) = stress_program(rng);
+    let n = p.segment_count();
+    for w in &mut p.windows {
+        w.half_angle = rng.range(5.0, 8.0).to_radians();
+        if rng.next() < 0.6 && w.waypoint < n {
+            let k = w.waypoint;
+            if let (Some(a), Some(b)) = (post[k - 1], post[k]) {
+                if a == b {
+                    post[k] = Some(b.flipped());
+                }
+            }
+        }
+    }
+    for a in &mut p.attitude {
+        a.half_angle = rng.range(5.0, 20.0).to_radians();
+    }
+    for c in &mut p.corridors {
+        let j = c.segments[0];
+        let (a, b) = (p.waypoints[j].position, p.waypoints[j + 1].position);
+        let m = rng.range(0.01, 0.05);
+        c.min = std::array::from_fn(|i| a[i].min(b[i]) - m);
+        c.max = std::array::from_fn(|i| a[i].max(b[i]) + m);
+    }
+    if rng.next() < 0.25 {
+        let f = rng.range(3.0, 30.0);
+        let Timing::Durations(d) = &p.timing else {
+            unreachable!()
+        };
+        let d: Vec<f64> = d.iter().map(|t| t / f).collect();
+        for w in &mut p.windows {
+            w.before /= f;
+            w.after /= f;
+        }
+        for a in &mut p.attitude {
+            if let AttitudeWhen::Interval { t0, t1, .. } = &mut a.when {
+                *t0 /= f;
+                *t1 /= f;
+            }
+        }
+        p.timing = Timing::Durations(d);
+    }
+    (p, post)
+}
+
 /// Outcome counts of `TranslationProgram::solve` on the stress programs of `seed`; every
 /// solved answer is checked against every constraint.
 fn stress_counts(seed: u64, count: usize) -> (usize, usize, Vec<String>) {
+    stress_counts_of(stress_program, seed, count)
+}
+
+/// [`stress_counts`] for the programs of `make`.
+fn stress_counts_of(
+    make: fn(&mut Rng) -> (Problem, Vec<Option<Posture>>),
+    seed: u64,
+    count: usize,
+) -> (usize, usize, Vec<String>) {
     let mut rng = Rng(seed);
     let (mut solved_n, mut infeasible) = (0, 0);
     let mut errors = Vec::new();
     for case in 0..count {
-        let (p, post) = stress_program(&mut rng);
+        let (p, post) = make(&mut rng);
         let prog = TranslationProgram::new(&p).unwrap();
         match prog.solve(&post) {
             Ok(Outcome::Solved(t)) => {
@@ -1488,6 +1549,21 @@ fn stress_random_programs_have_no_solver_failures() {
 #[ignore]
 fn stress_counts_500() {
     let (solved_n, infeasible, errors) = stress_counts(0xabad_1dea, 500);
+    println!(
+        "solved {solved_n}, infeasible {infeasible}, errors {}",
+        errors.len()
+    );
+    for e in &errors {
+        println!("{e}");
+    }
+}
+
+/// The second stress set (ignored: about X s in release): `cargo test --release --test
+/// integration -- --ignored stress_hard_500 --nocapture` prints the counts.
+#[test]
+#[ignore]
+fn stress_hard_500() {
+    let (solved_n, infeasible, errors) = stress_counts_of(hard_program, 0x0dd_ba11, 500);
     println!(
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()

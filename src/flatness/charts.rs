@@ -28,10 +28,10 @@
 //! waypoint knots are left exact here; the yaw pass decides how to avoid short yaw pieces
 //! ([`crate::flatness::yaw::yaw_pass`]).
 
+use crate::flatness::thrust::ThrustAxis;
 use crate::model::error::PlanError;
 use crate::model::mode::Chart;
 use crate::numerics::poly::locate;
-use crate::flatness::thrust::ThrustAxis;
 
 /// One chart interval `[start, end]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -165,9 +165,16 @@ pub fn chart_intervals(
         }
         // Keep a chart switch off a posture-switch instant (a flip and a chart switch at
         // the same instant is not an edge of the mode graph).
+        // Knots are increasing and a move only goes to k +- POSTURE_SEPARATION from a knot
+        // within POSTURE_SEPARATION: only the knots from ts - POSTURE_SEPARATION up to the
+        // (moving) t + POSTURE_SEPARATION can act, so scan just those (linear overall).
         let mut t = ts;
-        for (j, ax) in axes.iter().enumerate() {
+        let first = knots[..axes.len()].partition_point(|&k| k <= ts - POSTURE_SEPARATION);
+        for (j, ax) in axes.iter().enumerate().skip(first) {
             let k = knots[j];
+            if k >= t + POSTURE_SEPARATION {
+                break;
+            }
             if ax.start_switch && (t - k).abs() < POSTURE_SEPARATION {
                 t = if t < k {
                     k - POSTURE_SEPARATION

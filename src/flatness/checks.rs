@@ -14,10 +14,10 @@
 //!   grid instants.
 
 use crate::flatness::HybridTrajectory;
-use crate::numerics::poly::sample_times;
 use crate::flatness::state::rotational;
 use crate::flatness::thrust::ThrustAxis;
 use crate::flatness::yaw::yaw_jet;
+use crate::numerics::poly::sample_times;
 
 /// The output format's `checks` block.
 #[derive(Clone, Debug, PartialEq)]
@@ -118,11 +118,13 @@ pub fn evaluate(traj: &HybridTrajectory) -> Checks {
     let axes: Vec<ThrustAxis> = (0..traj.segments.len())
         .map(|j| traj.thrust_axis(j))
         .collect();
+    // Sorted (waypoint order), like the grid: the nearest switch is tracked by a cursor.
     let switch_times: Vec<f64> = traj
         .switch_waypoints
         .iter()
         .map(|&i| traj.knots[i])
         .collect();
+    let mut next_switch = 0;
     let mut max_s: f64 = 0.0;
     let mut max_w: f64 = 0.0;
     let mut min_f = f64::INFINITY;
@@ -142,9 +144,14 @@ pub fn evaluate(traj: &HybridTrajectory) -> Checks {
         max_w = max_w.max(wn);
         let thrust_norm = axes[j].thrust_norm(tau);
         min_all = min_all.min(thrust_norm);
-        if switch_times
-            .iter()
-            .all(|&ts| (t - ts).abs() > SWITCH_EXCLUSION)
+        // Switches more than SWITCH_EXCLUSION before t are passed; the first one left is the
+        // only one that can be within the exclusion (the grid is increasing, so the cursor only moves forward).
+        while next_switch < switch_times.len() && t - switch_times[next_switch] > SWITCH_EXCLUSION {
+            next_switch += 1;
+        }
+        if switch_times[next_switch..]
+            .first()
+            .is_none_or(|&ts| (t - ts).abs() > SWITCH_EXCLUSION)
         {
             min_f = min_f.min(thrust_norm);
         }

@@ -11,14 +11,14 @@ pub mod yaw;
 
 use crate::flatness::charts::{ChartInterval, chart_intervals};
 use crate::flatness::checks::Checks;
-use crate::model::error::{InputError, PlanError};
-use crate::model::mode::{Chart, Mode, Posture};
-use crate::numerics::poly::Segment;
-use crate::model::problem::{Problem, Vehicle};
 use crate::flatness::state::{Rotational, State, full_state, rotational};
 use crate::flatness::thrust::ThrustAxis;
-use crate::translation::Translation;
 use crate::flatness::yaw::{YawPiece, yaw_jet, yaw_pass};
+use crate::model::error::{InputError, PlanError};
+use crate::model::mode::{Chart, Mode, Posture};
+use crate::model::problem::{Problem, Vehicle};
+use crate::numerics::poly::Segment;
+use crate::translation::Translation;
 
 /// A planned trajectory with every mode fixed: what the output format describes.
 ///
@@ -92,8 +92,9 @@ impl HybridTrajectory {
         let switch_waypoints = switch_waypoints(&segments);
         let mut axes = Vec::with_capacity(segments.len());
         for (j, s) in segments.iter().enumerate() {
-            let start_sw = switch_waypoints.contains(&j);
-            let end_sw = switch_waypoints.contains(&(j + 1));
+            // (sorted: a binary search keeps the build linear in the waypoints)
+            let start_sw = switch_waypoints.binary_search(&j).is_ok();
+            let end_sw = switch_waypoints.binary_search(&(j + 1)).is_ok();
             axes.push(ThrustAxis::checked(
                 s,
                 problem.vehicle.mass,
@@ -129,8 +130,8 @@ impl HybridTrajectory {
     /// The thrust axis (`F = D G`, b3 map) of segment `j`, with the root factored out at its
     /// posture-switch knots.
     pub fn thrust_axis(&self, j: usize) -> ThrustAxis {
-        let start_sw = self.switch_waypoints.contains(&j);
-        let end_sw = self.switch_waypoints.contains(&(j + 1));
+        let start_sw = self.switch_waypoints.binary_search(&j).is_ok();
+        let end_sw = self.switch_waypoints.binary_search(&(j + 1)).is_ok();
         ThrustAxis::new(
             &self.segments[j],
             self.vehicle.mass,

@@ -16,7 +16,7 @@ use crate::model::error::PlanError;
 use crate::numerics::poly::falling;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
 /// A corridor sample: `min <= position(segment, tau) <= max` (SI).
@@ -170,208 +170,20 @@ pub enum Formulation {
 /// `benches/translation.rs`).
 const REDUCED_MAX_VARS: usize = 24 * 4;
 
-/// Solves the program in the given formulation(s); see [`solve`].
+/// Solves the program in the given formulation(s); see [`solve`] and the attempt table in
+/// `docs/solver.md`.
 pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutcome, PlanError> {
     let n = p.durations.len();
     if n == 0 || p.knots.len() != n + 1 || p.durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
     {
         return Err(PlanError::Solver("malformed conic program".into()));
     }
-    // Time unit u = mean duration; on segment j the variables are the monomial coefficients
-    // of p_j(s) = x(T_j s), s in [0, 1] (each segment in its own normalised time, so that
-    // short and long segments are equally well scaled): x^(d) = T_j^-d p^(d), and in the
-    // time unit u, x_u^(d) = u^d x^(d) = T'_j^-d p^(d) with T'_j = T_j / u.
-    let unit = p.durations.iter().sum::<f64>() / n as f64;
-    let tau: Vec<f64> = p.durations.iter().map(|&t| t / unit).collect();
-    let up = [1.0, unit, unit * unit, unit * unit * unit];
-    let g = p.gravity * unit * unit;
-    let nv = 24 * n;
-    // Variable scaling: segment j's variables are sigma_j^-1 p_j with sigma_j = T'_j^3.5,
-    // so that every segment's snap cost is the same form (T'^-7 sigma^2 = 1): without it a
-    // short segment's cost is larger than a long one's by the duration ratio to the 7th.
-    let sigma: Vec<f64> = tau.iter().map(|&t| t.powf(3.5)).collect();
-
-    // P = 2 H / sqrt(J0), upper triangle, with H_j = T'_j^-7 Q01 and J0 the expected optimum
-    // (time unit u): the primal cost and the equality multipliers then have comparable
-    // magnitudes (about sqrt(J0)); this does not move the optimum. Unscaled (costs up to
-    // 1e7) or fully scaled (cost 1) objectives both stall Clarabel on some test programs.
-    let obj_scale = 1.0 / (p.cost_hint * unit.powi(7)).max(1.0).sqrt();
-    let (mut pr, mut pc, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-    for j in 0..n {
-        let w = tau[j].powi(-7) * sigma[j] * sigma[j];
-        for axis in 0..3 {
-            for i in 4..8 {
-                for k in i..8 {
-                    let h = falling(i, 4) * falling(k, 4) / (i + k - 7) as f64;
-                    pr.push(var(j, axis, i));
-                    pc.push(var(j, axis, k));
-                    pv.push(2.0 * h * w * obj_scale);
-                }
-            }
-        }
-    }
-    let p_trip: Vec<(usize, usize, f64)> = (0..pr.len()).map(|e| (pr[e], pc[e], pv[e])).collect();
-    let pm = CscMatrix::new_from_triplets(nv, nv, pr, pc, pv);
-    // (segment, s) of waypoint k: the start of segment k, the end of the last.
-    let at = |k: usize| if k < n { (k, 0.0) } else { (n - 1, 1.0) };
-    // Row of T'_j^d x_u^(d) = p^(d)(s) for axis `axis`, scaled by `f`.
-    let row = |j: usize, axis: usize, d: usize, s: f64, f: f64| -> Vec<(usize, f64)> {
-        let r = deriv_row(d, s);
-        (0..8)
-            .map(|i| (var(j, axis, i), f * sigma[j] * r[i]))
-            .collect()
-    };
-
-    let mut eq = Builder::new();
-    // Waypoint positions and fixed derivatives.
-    for (k, kn) in p.knots.iter().enumerate() {
-        let (j, s) = at(k);
-        let Some(pos) = kn[0] else {
-            return Err(PlanError::Solver("waypoint position missing".into()));
-        };
-        for (d, val) in kn.iter().enumerate() {
-            if let Some(val) = val {
-                let td = tau[j].powi(d as i32);
-                for axis in 0..3 {
-                    eq.row(&row(j, axis, d, s, 1.0), val[axis] * up[d] * td);
-                }
-            }
-        }
-        // The end position of segment k-1 (interior waypoints).
-        if k > 0 && k < n {
-            for axis in 0..3 {
-                eq.row(&row(k - 1, axis, 0, 1.0, 1.0), pos[axis]);
-            }
-        }
-    }
-    // Continuity of orders 1..4 at interior waypoints (in the time unit u, times m^d with
-    // m the shorter of the two normalised durations).
-    for k in 1..n {
-        let m = tau[k - 1].min(tau[k]);
-        for d in 1..=4 {
-            let fe = (m / tau[k - 1]).powi(d as i32);
-            let fs = (m / tau[k]).powi(d as i32);
-            for axis in 0..3 {
-                let mut e = row(k - 1, axis, d, 1.0, fe);
-                e.extend(row(k, axis, d, 0.0, -fs));
-                eq.row(&e, 0.0);
-            }
-        }
-    }
-    // Window velocity planes (eq. 26).
-    for &(k, u) in &p.velocity_planes {
-        let (j, s) = at(k);
-        let mut e = Vec::new();
-        for axis in 0..3 {
-            e.extend(row(j, axis, 1, s, u[axis]));
-        }
-        eq.row(&e, 0.0);
-    }
-    let n_eq = eq.rows;
-
-    // Corridor samples: p <= max and -p <= -min.
-    let mut all = eq;
-    for bx in &p.boxes {
-        let s = bx.tau / p.durations[bx.segment];
-        for axis in 0..3 {
-            all.row(&row(bx.segment, axis, 0, s, 1.0), bx.max[axis]);
-            all.row(&row(bx.segment, axis, 0, s, -1.0), -bx.min[axis]);
-        }
-    }
-    // Cones on T'^2 w_u = p'' + T'^2 g_u e3 (a positive multiple of w: same cone).
-    // Half-spaces (cos = 0): eta u . w >= 0  <=>  -eta u . p'' + s = eta u_z T'^2 g_u.
-    let half: Vec<&ConeSample> = p.cones.iter().filter(|c| c.cos_half_angle <= 0.0).collect();
-    let socs: Vec<&ConeSample> = p.cones.iter().filter(|c| c.cos_half_angle > 0.0).collect();
-    for c in &half {
-        let s = c.tau / p.durations[c.segment];
-        let gz = g * tau[c.segment] * tau[c.segment];
-        let mut e = Vec::new();
-        for axis in 0..3 {
-            e.extend(row(c.segment, axis, 2, s, -c.eta * c.axis[axis]));
-        }
-        all.row(&e, c.eta * c.axis[2] * gz);
-    }
-    let n_nonneg = all.rows - n_eq;
-    // SOC: s0 = eta u . w, s_{1..3} = cos w, s = b - A x; the four rows share one scale
-    // (the cone is invariant under a positive scaling, not under scaling single rows).
-    for c in &socs {
-        let s = c.tau / p.durations[c.segment];
-        let gz = g * tau[c.segment] * tau[c.segment];
-        let mut e = Vec::new();
-        for axis in 0..3 {
-            e.extend(row(c.segment, axis, 2, s, -c.eta * c.axis[axis]));
-        }
-        let rest: Vec<Vec<(usize, f64)>> = (0..3)
-            .map(|axis| row(c.segment, axis, 2, s, -c.cos_half_angle))
-            .collect();
-        let f = rest.iter().map(|r| row_max(r)).fold(row_max(&e), f64::max);
-        all.row_scaled(&e, c.eta * c.axis[2] * gz, f);
-        for (axis, r) in rest.iter().enumerate() {
-            let b = if axis == 2 {
-                c.cos_half_angle * gz
-            } else {
-                0.0
-            };
-            all.row_scaled(r, b, f);
-        }
-    }
-    // The equality rows, kept for the polish.
-    let eq_rows: Vec<(usize, usize, f64)> = (0..all.ri.len())
-        .filter(|&e| all.ri[e] < n_eq)
-        .map(|e| (all.ri[e], all.ci[e], all.v[e]))
-        .collect();
-    let eq_b = all.b[..n_eq].to_vec();
-    let b_all = all.b.clone();
-    let a_trip: Vec<(usize, usize, f64)> = (0..all.ri.len())
-        .map(|e| (all.ri[e], all.ci[e], all.v[e]))
-        .collect();
-    let am = CscMatrix::new_from_triplets(all.rows, nv, all.ri, all.ci, all.v);
-    let mut cones = vec![SupportedConeT::ZeroConeT(n_eq)];
-    if n_nonneg > 0 {
-        cones.push(SupportedConeT::NonnegativeConeT(n_nonneg));
-    }
-    for _ in &socs {
-        cones.push(SupportedConeT::SecondOrderConeT(4));
-    }
-    let q = vec![0.0; nv];
-    let to_si = |x: &[f64]| -> Vec<[[f64; 8]; 3]> {
-        (0..n)
-            .map(|j| {
-                let mut c = [[0.0; 8]; 3];
-                for (axis, ca) in c.iter_mut().enumerate() {
-                    let mut ti = 1.0;
-                    for (i, ci) in ca.iter_mut().enumerate() {
-                        *ci = sigma[j] * x[var(j, axis, i)] / ti;
-                        ti *= p.durations[j];
-                    }
-                }
-                c
-            })
-            .collect()
-    };
-    // Objective of the scaled problem = obj_scale * u^7 * J (J the SI snap cost).
-    let to_cost = obj_scale * unit.powi(7);
-    // Attempts: a quick one (no iterative refinement of the KKT solves, no equilibration,
-    // the same tolerances: it usually verifies, and costs about half of the next
-    // one), the default settings, then tighter tolerances, then settings that got past
-    // the stalls seen on knife-edge windows (cones near their apex at a free-fall instant):
-    // no equilibration, more iterations; then a larger static regularisation. Every answer
-    // is verified, whatever the attempt.
-    let mut statuses = Vec::new();
-    let mut infeasible = false;
+    let s = Scaled::new(p)?;
+    let mut log = AttemptLog::default();
     if formulation != Formulation::Monomial {
-        let red = if formulation == Formulation::Reduced || nv <= REDUCED_MAX_VARS {
-            reduced(nv, &p_trip, &a_trip, &b_all, n_eq, n_nonneg, socs.len())
-        } else {
-            None
-        };
-        if let Some((x, pobj, dobj)) = red {
-            let (primal, dual) = (pobj / to_cost, dobj / to_cost);
-            if let Some(xp) = polish(&x, &eq_rows, &eq_b, n_eq) {
-                let c = to_si(&xp);
-                if verified(p, &c, primal, dual, QUICK_TOL) {
-                    return Ok(ConicOutcome::Solved(c));
-                }
+        if formulation == Formulation::Reduced || s.nv <= REDUCED_MAX_VARS {
+            if let Some(c) = s.try_reduced(p) {
+                return Ok(ConicOutcome::Solved(c));
             }
         }
         if formulation == Formulation::Reduced {
@@ -379,102 +191,600 @@ pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutco
                 "reduced formulation found no verified optimum".into(),
             ));
         }
-        statuses.push("reduced unverified".to_string());
+        log.statuses.push("reduced unverified".to_string());
     }
-    for attempt in 0..ATTEMPTS {
-        let mut b = DefaultSettingsBuilder::default();
-        b.verbose(false)
-            .tol_gap_abs(1e-9)
-            .tol_gap_rel(1e-9)
-            .tol_feas(1e-9)
-            .max_iter(200);
-        match attempt {
-            0 => {
-                b.iterative_refinement_enable(false)
-                    .equilibrate_enable(false);
-            }
-            1 => {}
-            2 => {
-                // Clarabel's tolerances are relative to the norms of the scaled problem;
-                // tighter ones bring its point closer in every constraint.
-                b.tol_feas(1e-13)
-                    .tol_gap_abs(1e-13)
-                    .tol_gap_rel(1e-13)
-                    .max_iter(400);
-            }
-            3 => {
-                b.equilibrate_enable(false).max_iter(400);
-            }
-            _ => {
-                b.max_iter(400)
-                    .static_regularization_constant(1e-7)
-                    .tol_feas(1e-8)
-                    .tol_gap_rel(1e-8);
-            }
-        }
-        let settings = b
-            .build()
-            .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
-        let mut solver = DefaultSolver::new(&pm, &q, &am, &b_all, &cones, settings)
-            .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
-        solver.solve();
-        let sol = &solver.solution;
-        statuses.push(format!("{:?}", sol.status));
-        match sol.status {
-            SolverStatus::PrimalInfeasible => {
-                return Ok(ConicOutcome::Infeasible);
-            }
-            SolverStatus::AlmostPrimalInfeasible => {
-                infeasible = true;
-                continue;
-            }
-            _ => {}
-        }
-        if !sol.x.iter().all(|v| v.is_finite()) {
-            continue;
-        }
-        // The polished point (equalities exact) when it verifies, else Clarabel's own.
-        let raw = to_si(&sol.x);
-        let (primal, dual) = (sol.obj_val / to_cost, sol.obj_val_dual / to_cost);
-        // The quick attempt's point must meet the constraints a hundred times more
-        // closely than the others' (its KKT solves are unrefined): else the next attempt.
-        let feas = if attempt == 0 { QUICK_TOL } else { VERIFY_TOL };
-        if let Some(xp) = polish(&sol.x, &eq_rows, &eq_b, n_eq) {
-            let c = to_si(&xp);
-            if verified(p, &c, primal, dual, feas) {
-                return Ok(ConicOutcome::Solved(c));
-            }
-        }
-        if attempt > 0 && verified(p, &raw, primal, dual, feas) {
-            return Ok(ConicOutcome::Solved(raw));
+    // The attempts of the table, with the objective scaled by the cost hint.
+    if let Some(o) = s.attempts(p, p.cost_hint, &ATTEMPTS, &mut log)? {
+        return Ok(o);
+    }
+    // Rescue: the same attempts with the objective scaled by the cost the attempts reached
+    // (steep programs cost up to 1e8 times their relaxation: scaled by the relaxation, the
+    // objective dwarfs the constraints and Clarabel stalls near the cones).
+    if let Some(j) = log.observed_cost(p.cost_hint) {
+        if let Some(o) = s.attempts(p, j, &RESCUE_ATTEMPTS, &mut log)? {
+            return Ok(o);
         }
     }
-    if infeasible {
-        // No verified optimum, and a certificate of infeasibility to reduced accuracy.
+    if log.infeasible {
+        // No verified optimum, and a verified certificate of infeasibility.
         return Ok(ConicOutcome::Infeasible);
     }
     // The feasibility problem (zero objective): interior-point methods certify
     // infeasibility more readily without the (badly scaled) objective.
-    let zero = CscMatrix::new_from_triplets(nv, nv, Vec::new(), Vec::new(), Vec::new());
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(400)
-        .build()
-        .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
-    let mut solver = DefaultSolver::new(&zero, &q, &am, &b_all, &cones, settings)
-        .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
-    solver.solve();
-    statuses.push(format!("feasibility {:?}", solver.solution.status));
-    if matches!(
-        solver.solution.status,
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
-    ) {
+    if s.feasibility(&mut log)? || (log.suspect && s.farkas(&mut log)?) {
         return Ok(ConicOutcome::Infeasible);
     }
     Err(PlanError::Solver(format!(
         "Clarabel found no verified optimum (statuses {})",
-        statuses.join(", ")
+        log.statuses.join(", ")
     )))
+}
+
+/// What the attempts of one [`solve_as`] saw.
+#[derive(Default)]
+struct AttemptLog {
+    /// Status of every attempt, for the error message.
+    statuses: Vec<String>,
+    /// Some attempt returned a certificate of infeasibility that [`Scaled::certifies`]
+    /// verified.
+    infeasible: bool,
+    /// Some attempt or the feasibility problem claimed infeasibility without a certificate
+    /// that verified: worth the Farkas program ([`Scaled::farkas`]).
+    suspect: bool,
+    /// Primal objectives (SI) of the attempts that ended with a finite point.
+    costs: Vec<f64>,
+}
+
+impl AttemptLog {
+    /// The median primal objective reached, when it is far (a factor 10) from `hint`.
+    fn observed_cost(&self, hint: f64) -> Option<f64> {
+        let mut c: Vec<f64> = self
+            .costs
+            .iter()
+            .copied()
+            .filter(|c| c.is_finite() && *c > 0.0)
+            .collect();
+        if c.is_empty() {
+            return None;
+        }
+        c.sort_by(f64::total_cmp);
+        let j = c[c.len() / 2];
+        (!(j <= 10.0 * hint && j * 10.0 >= hint)).then_some(j)
+    }
+}
+
+/// One attempt of the table in `docs/solver.md`.
+#[derive(Clone, Copy, Debug)]
+struct Attempt {
+    /// Iterative refinement and equilibration of Clarabel's KKT solves.
+    refine: bool,
+    equilibrate: bool,
+    /// Clarabel's feasibility and gap tolerances.
+    tol: f64,
+    max_iter: u32,
+    /// Static regularisation of the KKT matrix (Clarabel's default: 1e-8).
+    regularization: f64,
+    /// Feasibility tolerance of the verification ([`QUICK_TOL`] for unrefined attempts,
+    /// whose points must be polished to count).
+    verify: f64,
+}
+
+/// The attempts with the objective scaled by the cost hint: a quick one (no iterative
+/// refinement, no equilibration: it usually verifies at half the cost of the next one), the
+/// default settings, tighter tolerances (Clarabel's tolerances are relative to the norms of
+/// the scaled problem: tighter ones bring its point closer in every constraint), settings
+/// that got past stalls on knife-edge windows (no equilibration, more iterations), and a
+/// larger static regularisation.
+const ATTEMPTS: [Attempt; 5] = [
+    Attempt {
+        refine: false,
+        equilibrate: false,
+        tol: 1e-9,
+        max_iter: 200,
+        regularization: 1e-8,
+        verify: QUICK_TOL,
+    },
+    Attempt {
+        refine: true,
+        equilibrate: true,
+        tol: 1e-9,
+        max_iter: 200,
+        regularization: 1e-8,
+        verify: VERIFY_TOL,
+    },
+    Attempt {
+        refine: true,
+        equilibrate: true,
+        tol: 1e-13,
+        max_iter: 400,
+        regularization: 1e-8,
+        verify: VERIFY_TOL,
+    },
+    Attempt {
+        refine: true,
+        equilibrate: false,
+        tol: 1e-9,
+        max_iter: 400,
+        regularization: 1e-8,
+        verify: VERIFY_TOL,
+    },
+    Attempt {
+        refine: true,
+        equilibrate: true,
+        tol: 1e-8,
+        max_iter: 400,
+        regularization: 1e-7,
+        verify: VERIFY_TOL,
+    },
+];
+
+/// Rescue attempts, run with the objective scaled by the cost the first attempts reached.
+const RESCUE_ATTEMPTS: [Attempt; 3] = [ATTEMPTS[1], ATTEMPTS[2], ATTEMPTS[3]];
+
+impl Attempt {
+    fn settings(&self) -> Result<DefaultSettings<f64>, PlanError> {
+        DefaultSettingsBuilder::default()
+            .verbose(false)
+            .iterative_refinement_enable(self.refine)
+            .equilibrate_enable(self.equilibrate)
+            .tol_gap_abs(self.tol)
+            .tol_gap_rel(self.tol)
+            .tol_feas(self.tol)
+            .max_iter(self.max_iter)
+            .static_regularization_constant(self.regularization)
+            .build()
+            .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))
+    }
+}
+
+/// The objective scale of the Clarabel program for an expected cost `cost` (SI) in time
+/// unit `unit`: `P = 2 H / sqrt(J0)`, `J0 = cost u^7` (at least 1). The primal cost and the
+/// equality multipliers then have comparable magnitudes (about sqrt(J0)); this does not
+/// move the optimum. Unscaled (costs up to 1e7) or fully scaled (cost 1) objectives both
+/// stall Clarabel on some test programs.
+fn objective_scale(cost: f64, unit: f64) -> f64 {
+    1.0 / (cost * unit.powi(7)).max(1.0).sqrt()
+}
+
+/// The program in Clarabel's variables (see the module notes): time unit `u` = mean
+/// duration; on segment j the variables are the monomial coefficients of
+/// `p_j(s) = x(T_j s)`, `s in [0, 1]`, divided by `sigma_j = T'_j^3.5` (`T'_j = T_j / u`).
+struct Scaled {
+    n: usize,
+    nv: usize,
+    unit: f64,
+    /// Normalised durations `T'_j`.
+    tau: Vec<f64>,
+    sigma: Vec<f64>,
+    /// Upper triangle of `2 H` before the objective scale.
+    p_trip: Vec<(usize, usize, f64)>,
+    /// Rows: `n_eq` zero-cone rows, `n_nonneg` nonnegative rows, then `n_soc` cones of 4.
+    a_trip: Vec<(usize, usize, f64)>,
+    b: Vec<f64>,
+    n_eq: usize,
+    n_nonneg: usize,
+    n_soc: usize,
+    durations: Vec<f64>,
+}
+
+impl Scaled {
+    fn new(p: &ConicProgram) -> Result<Scaled, PlanError> {
+        let n = p.durations.len();
+        let unit = p.durations.iter().sum::<f64>() / n as f64;
+        let tau: Vec<f64> = p.durations.iter().map(|&t| t / unit).collect();
+        // sigma_j: every segment's snap cost gets the same form (T'^-7 sigma^2 = 1): without
+        // it a short segment's cost is larger than a long one's by the duration ratio to the
+        // 7th.
+        let sigma: Vec<f64> = tau.iter().map(|&t| t.powf(3.5)).collect();
+        let mut s = Scaled {
+            n,
+            nv: 24 * n,
+            unit,
+            tau,
+            sigma,
+            p_trip: Vec::new(),
+            a_trip: Vec::new(),
+            b: Vec::new(),
+            n_eq: 0,
+            n_nonneg: 0,
+            n_soc: 0,
+            durations: p.durations.clone(),
+        };
+        s.p_trip = s.objective();
+        let mut rows = Builder::new();
+        s.equality_rows(p, &mut rows)?;
+        s.n_eq = rows.rows;
+        s.inequality_rows(p, &mut rows);
+        s.n_soc = p.cones.iter().filter(|c| c.cos_half_angle > 0.0).count();
+        s.n_nonneg = rows.rows - s.n_eq - 4 * s.n_soc;
+        s.a_trip = (0..rows.ri.len())
+            .map(|e| (rows.ri[e], rows.ci[e], rows.v[e]))
+            .collect();
+        s.b = rows.b;
+        Ok(s)
+    }
+
+    /// `2 H`, upper triangle, `H_j = T'_j^-7 sigma_j^2 Q01` (the exact snap integral).
+    fn objective(&self) -> Vec<(usize, usize, f64)> {
+        let mut out = Vec::new();
+        for j in 0..self.n {
+            let w = self.tau[j].powi(-7) * self.sigma[j] * self.sigma[j];
+            for axis in 0..3 {
+                for i in 4..8 {
+                    for k in i..8 {
+                        let h = falling(i, 4) * falling(k, 4) / (i + k - 7) as f64;
+                        out.push((var(j, axis, i), var(j, axis, k), 2.0 * h * w));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Row of `T'_j^d x_u^(d) = p^(d)(s)` for `axis`, scaled by `f`.
+    fn row(&self, j: usize, axis: usize, d: usize, s: f64, f: f64) -> Vec<(usize, f64)> {
+        let r = deriv_row(d, s);
+        (0..8)
+            .map(|i| (var(j, axis, i), f * self.sigma[j] * r[i]))
+            .collect()
+    }
+
+    /// (segment, s) of waypoint k: the start of segment k, the end of the last.
+    fn at(&self, k: usize) -> (usize, f64) {
+        if k < self.n {
+            (k, 0.0)
+        } else {
+            (self.n - 1, 1.0)
+        }
+    }
+
+    /// Waypoint positions, fixed derivatives, continuity of orders 1..4 and window planes.
+    fn equality_rows(&self, p: &ConicProgram, eq: &mut Builder) -> Result<(), PlanError> {
+        let (n, u) = (self.n, self.unit);
+        let up = [1.0, u, u * u, u * u * u];
+        for (k, kn) in p.knots.iter().enumerate() {
+            let (j, s) = self.at(k);
+            let Some(pos) = kn[0] else {
+                return Err(PlanError::Solver("waypoint position missing".into()));
+            };
+            for (d, val) in kn.iter().enumerate() {
+                if let Some(val) = val {
+                    let td = self.tau[j].powi(d as i32);
+                    for axis in 0..3 {
+                        eq.row(&self.row(j, axis, d, s, 1.0), val[axis] * up[d] * td);
+                    }
+                }
+            }
+            // The end position of segment k-1 (interior waypoints).
+            if k > 0 && k < n {
+                for axis in 0..3 {
+                    eq.row(&self.row(k - 1, axis, 0, 1.0, 1.0), pos[axis]);
+                }
+            }
+        }
+        // Continuity of orders 1..4 at interior waypoints (in the time unit u, times m^d
+        // with m the shorter of the two normalised durations).
+        for k in 1..n {
+            let m = self.tau[k - 1].min(self.tau[k]);
+            for d in 1..=4 {
+                let fe = (m / self.tau[k - 1]).powi(d as i32);
+                let fs = (m / self.tau[k]).powi(d as i32);
+                for axis in 0..3 {
+                    let mut e = self.row(k - 1, axis, d, 1.0, fe);
+                    e.extend(self.row(k, axis, d, 0.0, -fs));
+                    eq.row(&e, 0.0);
+                }
+            }
+        }
+        // Window velocity planes (eq. 26).
+        for &(k, v) in &p.velocity_planes {
+            let (j, s) = self.at(k);
+            let mut e = Vec::new();
+            for axis in 0..3 {
+                e.extend(self.row(j, axis, 1, s, v[axis]));
+            }
+            eq.row(&e, 0.0);
+        }
+        Ok(())
+    }
+
+    /// Corridor samples, half-space cones (nonnegative rows), then second-order cones.
+    fn inequality_rows(&self, p: &ConicProgram, all: &mut Builder) {
+        // Corridor samples: p <= max and -p <= -min.
+        for bx in &p.boxes {
+            let s = bx.tau / p.durations[bx.segment];
+            for axis in 0..3 {
+                all.row(&self.row(bx.segment, axis, 0, s, 1.0), bx.max[axis]);
+                all.row(&self.row(bx.segment, axis, 0, s, -1.0), -bx.min[axis]);
+            }
+        }
+        // Cones on T'^2 w_u = p'' + T'^2 g_u e3 (a positive multiple of w: same cone).
+        // Half-spaces (cos = 0): eta u . w >= 0  <=>  -eta u . p'' + s = eta u_z T'^2 g_u.
+        let g = p.gravity * self.unit * self.unit;
+        let gz = |c: &ConeSample| g * self.tau[c.segment] * self.tau[c.segment];
+        let lead = |c: &ConeSample| {
+            let s = c.tau / p.durations[c.segment];
+            let mut e = Vec::new();
+            for axis in 0..3 {
+                e.extend(self.row(c.segment, axis, 2, s, -c.eta * c.axis[axis]));
+            }
+            e
+        };
+        for c in p.cones.iter().filter(|c| c.cos_half_angle <= 0.0) {
+            all.row(&lead(c), c.eta * c.axis[2] * gz(c));
+        }
+        // SOC: s0 = eta u . w, s_{1..3} = cos w, s = b - A x; the four rows share one scale
+        // (the cone is invariant under a positive scaling, not under scaling single rows).
+        for c in p.cones.iter().filter(|c| c.cos_half_angle > 0.0) {
+            let s = c.tau / p.durations[c.segment];
+            let e = lead(c);
+            let rest: Vec<Vec<(usize, f64)>> = (0..3)
+                .map(|axis| self.row(c.segment, axis, 2, s, -c.cos_half_angle))
+                .collect();
+            let f = rest.iter().map(|r| row_max(r)).fold(row_max(&e), f64::max);
+            all.row_scaled(&e, c.eta * c.axis[2] * gz(c), f);
+            for (axis, r) in rest.iter().enumerate() {
+                let b = if axis == 2 {
+                    c.cos_half_angle * gz(c)
+                } else {
+                    0.0
+                };
+                all.row_scaled(r, b, f);
+            }
+        }
+    }
+
+    fn cones(&self) -> Vec<SupportedConeT<f64>> {
+        let mut cones = vec![SupportedConeT::ZeroConeT(self.n_eq)];
+        if self.n_nonneg > 0 {
+            cones.push(SupportedConeT::NonnegativeConeT(self.n_nonneg));
+        }
+        cones.extend((0..self.n_soc).map(|_| SupportedConeT::SecondOrderConeT(4)));
+        cones
+    }
+
+    fn a_matrix(&self) -> CscMatrix<f64> {
+        let (r, c, v) = unzip3(&self.a_trip);
+        CscMatrix::new_from_triplets(self.b.len(), self.nv, r, c, v)
+    }
+
+    /// `P` with the objective scaled by `scale`.
+    fn p_matrix(&self, scale: f64) -> CscMatrix<f64> {
+        let (r, c, mut v) = unzip3(&self.p_trip);
+        v.iter_mut().for_each(|x| *x *= scale);
+        CscMatrix::new_from_triplets(self.nv, self.nv, r, c, v)
+    }
+
+    /// The equality rows (for the polish).
+    fn eq_rows(&self) -> Vec<(usize, usize, f64)> {
+        self.a_trip
+            .iter()
+            .copied()
+            .filter(|e| e.0 < self.n_eq)
+            .collect()
+    }
+
+    /// SI monomial coefficients of Clarabel's point `x`.
+    fn to_si(&self, x: &[f64]) -> Vec<[[f64; 8]; 3]> {
+        (0..self.n)
+            .map(|j| {
+                let mut c = [[0.0; 8]; 3];
+                for (axis, ca) in c.iter_mut().enumerate() {
+                    let mut ti = 1.0;
+                    for (i, ci) in ca.iter_mut().enumerate() {
+                        *ci = self.sigma[j] * x[var(j, axis, i)] / ti;
+                        ti *= self.durations[j];
+                    }
+                }
+                c
+            })
+            .collect()
+    }
+
+    /// The reduced formulation, polished and verified (to [`QUICK_TOL`]).
+    fn try_reduced(&self, p: &ConicProgram) -> Option<Vec<[[f64; 8]; 3]>> {
+        let scale = objective_scale(p.cost_hint, self.unit);
+        let p_trip: Vec<(usize, usize, f64)> = (self.p_trip.iter())
+            .map(|&(i, j, v)| (i, j, v * scale))
+            .collect();
+        let (x, pobj, dobj) = reduced(self, &p_trip)?;
+        let to_cost = scale * self.unit.powi(7);
+        let xp = polish(&x, &self.eq_rows(), &self.b[..self.n_eq], self.n_eq)?;
+        let c = self.to_si(&xp);
+        verified(p, &c, pobj / to_cost, dobj / to_cost, QUICK_TOL).then_some(c)
+    }
+
+    /// Runs `attempts` with the objective scaled for the expected cost `cost`: the first
+    /// verified optimum or certified infeasibility (status `PrimalInfeasible`), or `None`
+    /// (statuses, near-infeasible certificates and costs in `log`).
+    fn attempts(
+        &self,
+        p: &ConicProgram,
+        cost: f64,
+        attempts: &[Attempt],
+        log: &mut AttemptLog,
+    ) -> Result<Option<ConicOutcome>, PlanError> {
+        let scale = objective_scale(cost, self.unit);
+        let (pm, am) = (self.p_matrix(scale), self.a_matrix());
+        let (q, cones, eq_rows) = (vec![0.0; self.nv], self.cones(), self.eq_rows());
+        // Objective of the scaled problem = scale * u^7 * J (J the SI snap cost).
+        let to_cost = scale * self.unit.powi(7);
+        for a in attempts {
+            let mut solver = DefaultSolver::new(&pm, &q, &am, &self.b, &cones, a.settings()?)
+                .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
+            solver.solve();
+            let sol = &solver.solution;
+            log.statuses.push(format!("{:?}", sol.status));
+            match sol.status {
+                SolverStatus::PrimalInfeasible if self.certifies(&sol.z) => {
+                    return Ok(Some(ConicOutcome::Infeasible));
+                }
+                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                    log.infeasible |= self.certifies(&sol.z);
+                    log.suspect = true;
+                    continue;
+                }
+                _ => {}
+            }
+            if !sol.x.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            let (primal, dual) = (sol.obj_val / to_cost, sol.obj_val_dual / to_cost);
+            log.costs.push(primal);
+            // The polished point (equalities exact) when it verifies, else Clarabel's own
+            // (not for unrefined attempts: their points count only polished).
+            if let Some(xp) = polish(&sol.x, &eq_rows, &self.b[..self.n_eq], self.n_eq) {
+                let c = self.to_si(&xp);
+                if verified(p, &c, primal, dual, a.verify) {
+                    return Ok(Some(ConicOutcome::Solved(c)));
+                }
+            }
+            let raw = self.to_si(&sol.x);
+            if a.refine && verified(p, &raw, primal, dual, a.verify) {
+                return Ok(Some(ConicOutcome::Solved(raw)));
+            }
+        }
+        Ok(None)
+    }
+
+    /// The feasibility problem (zero objective); whether it certified infeasibility.
+    fn feasibility(&self, log: &mut AttemptLog) -> Result<bool, PlanError> {
+        let zero =
+            CscMatrix::new_from_triplets(self.nv, self.nv, Vec::new(), Vec::new(), Vec::new());
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(400)
+            .tol_infeas_abs(1e-13)
+            .tol_infeas_rel(1e-13)
+            .build()
+            .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
+        let (q, cones) = (vec![0.0; self.nv], self.cones());
+        let mut solver = DefaultSolver::new(&zero, &q, &self.a_matrix(), &self.b, &cones, settings)
+            .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
+        solver.solve();
+        let sol = &solver.solution;
+        log.statuses.push(format!("feasibility {:?}", sol.status));
+        let claimed = matches!(
+            sol.status,
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+        );
+        log.suspect |= claimed;
+        Ok(claimed && self.certifies(&sol.z))
+    }
+
+    /// The Farkas program: the best certificate `z` directly, `min t` subject to
+    /// `b.z = -1`, `-t <= (A^T z)_j <= t` and `z` in the dual cone (free on the zero-cone
+    /// rows). Its optimum `t*` is at least `1 / |x|_1` for every feasible point `x`, and 0
+    /// exactly when the program is infeasible; its `z` is then checked by
+    /// [`Scaled::certifies`] like any other.
+    fn farkas(&self, log: &mut AttemptLog) -> Result<bool, PlanError> {
+        let (m, nv) = (self.b.len(), self.nv);
+        let t = m; // the variable t after z
+        let mut rows = Builder::new();
+        let bz: Vec<(usize, f64)> = self.b.iter().copied().enumerate().collect();
+        rows.row_scaled(&bz, -1.0, 1.0);
+        let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nv];
+        for &(i, j, v) in &self.a_trip {
+            cols[j].push((i, v));
+        }
+        for col in &cols {
+            for sign in [1.0, -1.0] {
+                let mut e: Vec<(usize, f64)> = col.iter().map(|&(i, v)| (i, sign * v)).collect();
+                e.push((t, -1.0));
+                rows.row_scaled(&e, 0.0, 1.0);
+            }
+        }
+        for i in self.n_eq..m {
+            rows.row_scaled(&[(i, -1.0)], 0.0, 1.0);
+        }
+        let a = CscMatrix::new_from_triplets(rows.rows, m + 1, rows.ri, rows.ci, rows.v);
+        let zero = CscMatrix::new_from_triplets(m + 1, m + 1, Vec::new(), Vec::new(), Vec::new());
+        let mut q = vec![0.0; m + 1];
+        q[t] = 1.0;
+        let mut cones = vec![
+            SupportedConeT::ZeroConeT(1),
+            SupportedConeT::NonnegativeConeT(2 * nv + self.n_nonneg),
+        ];
+        cones.extend((0..self.n_soc).map(|_| SupportedConeT::SecondOrderConeT(4)));
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(400)
+            .tol_gap_abs(1e-14)
+            .tol_gap_rel(1e-12)
+            .tol_feas(1e-12)
+            .build()
+            .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
+        let mut solver = DefaultSolver::new(&zero, &q, &a, &rows.b, &cones, settings)
+            .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
+        solver.solve();
+        let sol = &solver.solution;
+        log.statuses.push(format!("farkas {:?}", sol.status));
+        Ok(sol.x.iter().all(|v| v.is_finite()) && self.certifies(&sol.x[..m]))
+    }
+
+    /// Whether `z` is a Farkas certificate of infeasibility of `A x + s = b, s in K`:
+    /// projected onto the dual cone `K*` (the zero cone's dual is free, the others are
+    /// self-dual), every feasible point would satisfy `0 <= z.s = b.z - (A^T z).x`, so
+    /// `b.z < 0` excludes every point with `|x|_inf < R = -b.z / |A^T z|_1`. Accepted when
+    /// `R` exceeds [`CERTIFICATE_RADIUS`] times `1 + |b|_inf`: in the scaled variables the
+    /// whole program's trajectories of any plausible cost (the scaled variables of a
+    /// trajectory of cost J are about sqrt(J u^7)). Computed here, from the program's own
+    /// rows, whatever Clarabel's internal scaling.
+    fn certifies(&self, z: &[f64]) -> bool {
+        if z.len() != self.b.len() || !z.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        let mut z = z.to_vec();
+        for v in &mut z[self.n_eq..self.n_eq + self.n_nonneg] {
+            *v = v.max(0.0);
+        }
+        for c in z[self.n_eq + self.n_nonneg..].chunks_mut(4) {
+            project_soc(c);
+        }
+        let bz: f64 = self.b.iter().zip(&z).map(|(b, z)| b * z).sum();
+        let mut r = vec![0.0; self.nv];
+        for &(i, j, v) in &self.a_trip {
+            r[j] += v * z[i];
+        }
+        let r1: f64 = r.iter().map(|x| x.abs()).sum();
+        let bmax = self.b.iter().fold(0.0f64, |m, b| m.max(b.abs()));
+        bz < 0.0 && -bz > CERTIFICATE_RADIUS * (1.0 + bmax) * r1
+    }
+}
+
+/// See [`Scaled::certifies`].
+const CERTIFICATE_RADIUS: f64 = 1e6;
+
+/// Euclidean projection onto the second-order cone `{(t, v): |v| <= t}`.
+fn project_soc(c: &mut [f64]) {
+    let t = c[0];
+    let nv = c[1..].iter().map(|x| x * x).sum::<f64>().sqrt();
+    if nv <= t {
+        return;
+    }
+    if nv <= -t {
+        c.iter_mut().for_each(|x| *x = 0.0);
+        return;
+    }
+    let a = 0.5 * (t + nv);
+    c[0] = a;
+    for x in &mut c[1..] {
+        *x *= a / nv;
+    }
+}
+
+fn unzip3(t: &[(usize, usize, f64)]) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+    let mut out = (
+        Vec::with_capacity(t.len()),
+        Vec::with_capacity(t.len()),
+        Vec::with_capacity(t.len()),
+    );
+    for &(i, j, v) in t {
+        out.0.push(i);
+        out.1.push(j);
+        out.2.push(v);
+    }
+    out
 }
 
 /// Reduced formulation: the equality rows that involve one axis only (positions, fixed
@@ -484,168 +794,24 @@ pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutco
 /// boxes and cones stay rows in `z`. A much smaller program for Clarabel (at 4 segments 18
 /// variables instead of 96). Returns the monomial point `x`, and the primal and dual
 /// objectives of the scaled program (with the constant term), or `None` when the rows are
-/// rank-deficient or Clarabel does not report `Solved`.
-fn reduced(
-    nv: usize,
-    p_trip: &[(usize, usize, f64)],
-    a_trip: &[(usize, usize, f64)],
-    b: &[f64],
-    n_eq: usize,
-    n_nonneg: usize,
-    n_soc: usize,
-) -> Option<(Vec<f64>, f64, f64)> {
-    use nalgebra::{DMatrix, DVector};
-    let m_all = b.len();
-    let nl = nv / 3; // per-axis variables
-    let axis_of = |v: usize| (v / 8) % 3;
-    let local = |v: usize| (v / 24) * 8 + v % 8;
-    // Axis of each row (None: several axes).
-    let mut row_axis: Vec<Option<Option<usize>>> = vec![None; m_all];
-    for &(i, j, _) in a_trip {
-        let a = axis_of(j);
-        row_axis[i] = match row_axis[i] {
-            None => Some(Some(a)),
-            Some(Some(c)) if c == a => Some(Some(a)),
-            _ => Some(None),
-        };
-    }
-    let eliminated = |i: usize| i < n_eq && matches!(row_axis[i], Some(Some(_)));
-    let mut x0 = vec![0.0; nv];
-    let mut basis: Vec<DMatrix<f64>> = Vec::with_capacity(3);
-    let mut factors: Vec<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> = Vec::new();
-    for axis in 0..3 {
-        let rows: Vec<usize> = (0..n_eq)
-            .filter(|&i| row_axis[i] == Some(Some(axis)))
-            .collect();
-        let m = rows.len();
-        if m >= nl {
-            return None;
-        }
-        let mut pos = vec![usize::MAX; m_all];
-        for (k, &i) in rows.iter().enumerate() {
-            pos[i] = k;
-        }
-        // E^T padded to a square matrix: its QR has the full orthogonal factor.
-        let mut et = DMatrix::<f64>::zeros(nl, nl);
-        for &(i, j, v) in a_trip {
-            if pos[i] != usize::MAX && axis_of(j) == axis {
-                et[(local(j), pos[i])] += v;
-            }
-        }
-        // The axes usually share their rows (fixed derivatives are fixed on all three):
-        // one factorisation then serves them all.
-        let (r, q) = match factors.iter().find(|f| f.0 == et) {
-            Some(f) => (f.1.clone(), f.2.clone()),
-            None => {
-                let qr = et.clone().qr();
-                let (r, q) = (qr.r(), qr.q());
-                factors.push((et, r.clone(), q.clone()));
-                (r, q)
-            }
-        };
-        let rmax = (0..m).fold(0.0f64, |a, k| a.max(r[(k, k)].abs()));
-        if m > 0 && (0..m).any(|k| !(r[(k, k)].abs() > 1e-10 * rmax)) {
-            return None;
-        }
-        // E = R1^T Q1^T: x0 = Q1 y with R1^T y = b.
-        let mut y = vec![0.0; m];
-        for k in 0..m {
-            let mut s = b[rows[k]];
-            for l in 0..k {
-                s -= r[(l, k)] * y[l];
-            }
-            y[k] = s / r[(k, k)];
-        }
-        for jl in 0..nl {
-            let v = (0..m).map(|k| q[(jl, k)] * y[k]).sum::<f64>();
-            let (seg, i) = (jl / 8, jl % 8);
-            x0[var(seg, axis, i)] = v;
-        }
-        basis.push(q.columns(m, nl - m).into_owned());
-    }
-    let dims: Vec<usize> = basis.iter().map(|nb| nb.ncols()).collect();
-    let off = [0, dims[0], dims[0] + dims[1]];
-    let nz = dims.iter().sum::<usize>();
-    // Per-axis cost blocks (P is block diagonal over the axes), symmetric.
-    let mut pa = vec![DMatrix::<f64>::zeros(nl, nl); 3];
-    for &(i, j, v) in p_trip {
-        let a = axis_of(i);
-        if axis_of(j) != a {
-            return None;
-        }
-        pa[a][(local(i), local(j))] += v;
-        if i != j {
-            pa[a][(local(j), local(i))] += v;
-        }
-    }
-    let mut pz = DMatrix::<f64>::zeros(nz, nz);
-    let mut qz = vec![0.0; nz];
-    let mut c0 = 0.0;
-    let mut reds: Vec<DMatrix<f64>> = Vec::with_capacity(3);
-    for a in 0..3 {
-        let x0a = DVector::from_iterator(nl, (0..nl).map(|jl| x0[var(jl / 8, a, jl % 8)]));
-        let px0 = &pa[a] * &x0a;
-        c0 += 0.5 * x0a.dot(&px0);
-        let same = (0..a).find(|&c| pa[c] == pa[a] && basis[c] == basis[a]);
-        let red = match same {
-            Some(c) => reds[c].clone(),
-            None => basis[a].transpose() * &pa[a] * &basis[a],
-        };
-        let lin = basis[a].transpose() * px0;
-        reds.push(red.clone());
-        for r in 0..dims[a] {
-            qz[off[a] + r] = lin[r];
-            for c in r..dims[a] {
-                pz[(off[a] + r, off[a] + c)] = 0.5 * (red[(r, c)] + red[(c, r)]);
-            }
-        }
-    }
+/// rank-deficient or Clarabel does not report `Solved`. `p_trip`: the scaled objective.
+fn reduced(s: &Scaled, p_trip: &[(usize, usize, f64)]) -> Option<(Vec<f64>, f64, f64)> {
+    let row_axis = row_axes(s);
+    let ns = NullSpaces::new(s, &row_axis)?;
+    let (pz, qz, c0) = ns.cost(p_trip)?;
     // Kept rows: A x = A x0 + (A N) z.
-    let kept: Vec<usize> = (0..m_all).filter(|&i| !eliminated(i)).collect();
-    let n_zero = kept.iter().filter(|&&i| i < n_eq).count();
-    let mut newpos = vec![usize::MAX; m_all];
-    for (k, &i) in kept.iter().enumerate() {
-        newpos[i] = k;
-    }
-    let mut az = DMatrix::<f64>::zeros(kept.len(), nz);
-    let mut bz: Vec<f64> = kept.iter().map(|&i| b[i]).collect();
-    for &(i, j, v) in a_trip {
-        let k = newpos[i];
-        if k == usize::MAX {
-            continue;
-        }
-        let a = axis_of(j);
-        bz[k] -= v * x0[j];
-        let nb = &basis[a];
-        for c in 0..dims[a] {
-            az[(k, off[a] + c)] += v * nb[(local(j), c)];
-        }
-    }
-    let dense = |m: &DMatrix<f64>, upper: bool| {
-        let (mut r, mut c, mut v) = (Vec::new(), Vec::new(), Vec::new());
-        for i in 0..m.nrows() {
-            for j in if upper { i } else { 0 }..m.ncols() {
-                if m[(i, j)] != 0.0 {
-                    r.push(i);
-                    c.push(j);
-                    v.push(m[(i, j)]);
-                }
-            }
-        }
-        CscMatrix::new_from_triplets(m.nrows(), m.ncols(), r, c, v)
-    };
-    let pm = dense(&pz, true);
-    let am = dense(&az, false);
+    let eliminated = |i: usize| i < s.n_eq && matches!(row_axis[i], Some(Some(_)));
+    let kept: Vec<usize> = (0..s.b.len()).filter(|&i| !eliminated(i)).collect();
+    let n_zero = kept.iter().filter(|&&i| i < s.n_eq).count();
+    let (az, bz) = ns.rows(s, &kept);
     let mut cones = Vec::new();
     if n_zero > 0 {
         cones.push(SupportedConeT::ZeroConeT(n_zero));
     }
-    if n_nonneg > 0 {
-        cones.push(SupportedConeT::NonnegativeConeT(n_nonneg));
+    if s.n_nonneg > 0 {
+        cones.push(SupportedConeT::NonnegativeConeT(s.n_nonneg));
     }
-    for _ in 0..n_soc {
-        cones.push(SupportedConeT::SecondOrderConeT(4));
-    }
+    cones.extend((0..s.n_soc).map(|_| SupportedConeT::SecondOrderConeT(4)));
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .tol_gap_abs(1e-9)
@@ -654,26 +820,221 @@ fn reduced(
         .max_iter(200)
         .build()
         .ok()?;
+    let (pm, am) = (dense_csc(&pz, true), dense_csc(&az, false));
     let mut solver = DefaultSolver::new(&pm, &qz, &am, &bz, &cones, settings).ok()?;
     solver.solve();
     let sol = &solver.solution;
     if sol.status != SolverStatus::Solved || !sol.x.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let mut x = x0;
-    for a in 0..3 {
-        for jl in 0..nl {
-            let v = (0..dims[a])
-                .map(|c| basis[a][(jl, c)] * sol.x[off[a] + c])
-                .sum::<f64>();
-            x[var(jl / 8, a, jl % 8)] += v;
-        }
-    }
-    Some((x, sol.obj_val + c0, sol.obj_val_dual + c0))
+    Some((ns.point(&sol.x), sol.obj_val + c0, sol.obj_val_dual + c0))
 }
 
-/// Clarabel attempts with different settings before giving up.
-const ATTEMPTS: usize = 5;
+/// Axis of each row of `s` (`Some(None)`: several axes; `None`: an empty row).
+fn row_axes(s: &Scaled) -> Vec<Option<Option<usize>>> {
+    let mut row_axis: Vec<Option<Option<usize>>> = vec![None; s.b.len()];
+    for &(i, j, _) in &s.a_trip {
+        let a = axis_of(j);
+        row_axis[i] = match row_axis[i] {
+            None => Some(Some(a)),
+            Some(Some(c)) if c == a => Some(Some(a)),
+            _ => Some(None),
+        };
+    }
+    row_axis
+}
+
+/// Axis of a monomial variable.
+fn axis_of(v: usize) -> usize {
+    (v / 8) % 3
+}
+
+/// Index of a monomial variable among its axis' variables.
+fn local(v: usize) -> usize {
+    (v / 24) * 8 + v % 8
+}
+
+/// The per-axis null spaces of the single-axis equality rows.
+struct NullSpaces {
+    /// Per-axis variable count.
+    nl: usize,
+    /// Minimum-norm solution of the eliminated rows (monomial variables).
+    x0: Vec<f64>,
+    /// Orthonormal null-space basis per axis.
+    basis: Vec<nalgebra::DMatrix<f64>>,
+    /// Offset of each axis' block in `z`.
+    off: [usize; 3],
+    dims: [usize; 3],
+}
+
+impl NullSpaces {
+    fn new(s: &Scaled, row_axis: &[Option<Option<usize>>]) -> Option<NullSpaces> {
+        use nalgebra::DMatrix;
+        let (nl, m_all) = (s.nv / 3, s.b.len());
+        let mut x0 = vec![0.0; s.nv];
+        let mut basis: Vec<DMatrix<f64>> = Vec::with_capacity(3);
+        let mut factors: Vec<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> = Vec::new();
+        for axis in 0..3 {
+            let rows: Vec<usize> = (0..s.n_eq)
+                .filter(|&i| row_axis[i] == Some(Some(axis)))
+                .collect();
+            let m = rows.len();
+            if m >= nl {
+                return None;
+            }
+            let mut pos = vec![usize::MAX; m_all];
+            for (k, &i) in rows.iter().enumerate() {
+                pos[i] = k;
+            }
+            // E^T padded to a square matrix: its QR has the full orthogonal factor.
+            let mut et = DMatrix::<f64>::zeros(nl, nl);
+            for &(i, j, v) in &s.a_trip {
+                if pos[i] != usize::MAX && axis_of(j) == axis {
+                    et[(local(j), pos[i])] += v;
+                }
+            }
+            // The axes usually share their rows (fixed derivatives are fixed on all three):
+            // one factorisation then serves them all.
+            let (r, q) = match factors.iter().find(|f| f.0 == et) {
+                Some(f) => (f.1.clone(), f.2.clone()),
+                None => {
+                    let qr = et.clone().qr();
+                    let (r, q) = (qr.r(), qr.q());
+                    factors.push((et, r.clone(), q.clone()));
+                    (r, q)
+                }
+            };
+            let rmax = (0..m).fold(0.0f64, |a, k| a.max(r[(k, k)].abs()));
+            if m > 0 && (0..m).any(|k| !(r[(k, k)].abs() > 1e-10 * rmax)) {
+                return None;
+            }
+            // E = R1^T Q1^T: x0 = Q1 y with R1^T y = b.
+            let mut y = vec![0.0; m];
+            for k in 0..m {
+                let mut acc = s.b[rows[k]];
+                for l in 0..k {
+                    acc -= r[(l, k)] * y[l];
+                }
+                y[k] = acc / r[(k, k)];
+            }
+            for jl in 0..nl {
+                let v = (0..m).map(|k| q[(jl, k)] * y[k]).sum::<f64>();
+                x0[var(jl / 8, axis, jl % 8)] = v;
+            }
+            basis.push(q.columns(m, nl - m).into_owned());
+        }
+        let dims = [basis[0].ncols(), basis[1].ncols(), basis[2].ncols()];
+        let off = [0, dims[0], dims[0] + dims[1]];
+        Some(NullSpaces {
+            nl,
+            x0,
+            basis,
+            off,
+            dims,
+        })
+    }
+
+    /// The objective in `z`: `P_z` (upper triangle filled symmetric), `q_z` and the
+    /// constant term; `None` when `P` couples the axes.
+    fn cost(&self, p_trip: &[(usize, usize, f64)]) -> Option<(DMatrixF, Vec<f64>, f64)> {
+        use nalgebra::{DMatrix, DVector};
+        let nl = self.nl;
+        // Per-axis cost blocks (P is block diagonal over the axes), symmetric.
+        let mut pa = vec![DMatrix::<f64>::zeros(nl, nl); 3];
+        for &(i, j, v) in p_trip {
+            let a = axis_of(i);
+            if axis_of(j) != a {
+                return None;
+            }
+            pa[a][(local(i), local(j))] += v;
+            if i != j {
+                pa[a][(local(j), local(i))] += v;
+            }
+        }
+        let nz = self.dims.iter().sum::<usize>();
+        let mut pz = DMatrix::<f64>::zeros(nz, nz);
+        let mut qz = vec![0.0; nz];
+        let mut c0 = 0.0;
+        let mut reds: Vec<DMatrix<f64>> = Vec::with_capacity(3);
+        for a in 0..3 {
+            let x0 = &self.x0;
+            let x0a = DVector::from_iterator(nl, (0..nl).map(|jl| x0[var(jl / 8, a, jl % 8)]));
+            let px0 = &pa[a] * &x0a;
+            c0 += 0.5 * x0a.dot(&px0);
+            let b = &self.basis;
+            let same = (0..a).find(|&c| pa[c] == pa[a] && b[c] == b[a]);
+            let red = match same {
+                Some(c) => reds[c].clone(),
+                None => b[a].transpose() * &pa[a] * &b[a],
+            };
+            let lin = b[a].transpose() * px0;
+            let o = self.off[a];
+            for r in 0..self.dims[a] {
+                qz[o + r] = lin[r];
+                for c in r..self.dims[a] {
+                    pz[(o + r, o + c)] = 0.5 * (red[(r, c)] + red[(c, r)]);
+                }
+            }
+            reds.push(red);
+        }
+        Some((pz, qz, c0))
+    }
+
+    /// The `kept` rows of `s` in `z`: `A N` and `b - A x0`.
+    fn rows(&self, s: &Scaled, kept: &[usize]) -> (DMatrixF, Vec<f64>) {
+        let nz = self.dims.iter().sum::<usize>();
+        let mut newpos = vec![usize::MAX; s.b.len()];
+        for (k, &i) in kept.iter().enumerate() {
+            newpos[i] = k;
+        }
+        let mut az = DMatrixF::zeros(kept.len(), nz);
+        let mut bz: Vec<f64> = kept.iter().map(|&i| s.b[i]).collect();
+        for &(i, j, v) in &s.a_trip {
+            let k = newpos[i];
+            if k == usize::MAX {
+                continue;
+            }
+            let a = axis_of(j);
+            bz[k] -= v * self.x0[j];
+            let nb = &self.basis[a];
+            for c in 0..self.dims[a] {
+                az[(k, self.off[a] + c)] += v * nb[(local(j), c)];
+            }
+        }
+        (az, bz)
+    }
+
+    /// The monomial point `x0 + N z`.
+    fn point(&self, z: &[f64]) -> Vec<f64> {
+        let mut x = self.x0.clone();
+        for a in 0..3 {
+            for jl in 0..self.nl {
+                let v = (0..self.dims[a])
+                    .map(|c| self.basis[a][(jl, c)] * z[self.off[a] + c])
+                    .sum::<f64>();
+                x[var(jl / 8, a, jl % 8)] += v;
+            }
+        }
+        x
+    }
+}
+
+type DMatrixF = nalgebra::DMatrix<f64>;
+
+/// A dense matrix as Clarabel's CSC (`upper`: its upper triangle only).
+fn dense_csc(m: &DMatrixF, upper: bool) -> CscMatrix<f64> {
+    let (mut r, mut c, mut v) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..m.nrows() {
+        for j in if upper { i } else { 0 }..m.ncols() {
+            if m[(i, j)] != 0.0 {
+                r.push(i);
+                c.push(j);
+                v.push(m[(i, j)]);
+            }
+        }
+    }
+    CscMatrix::new_from_triplets(m.nrows(), m.ncols(), r, c, v)
+}
 
 /// Feasibility tolerance of a verified answer (relative, see [`satisfies`]).
 const VERIFY_TOL: f64 = 1e-6;

@@ -965,7 +965,6 @@ impl KnotSystem {
     ) -> Result<(Vec<Vec<[f64; 4]>>, f64), Inconsistent> {
         let na = values.len();
         let n = self.tau.len();
-        let up = self.powers();
         let mut vs = Vec::with_capacity(na);
         let mut os = Vec::with_capacity(na);
         let mut zs = Vec::with_capacity(na);
@@ -976,13 +975,50 @@ impl KnotSystem {
             os.push(o);
             zs.push(z);
         }
-        // Rows in scaled free variables: terms on free entries, rhs with fixed moved over.
-        struct Row {
-            terms: Vec<(usize, usize, usize, f64)>,
-            rhs: f64,
-            scale: f64,
+        let active = self.active_rows(rows, &vs)?;
+        if !active.is_empty() {
+            let ys: Vec<RowResponse> = active.iter().map(|r| self.row_response(r)).collect();
+            // Rows on disjoint sets of axes are independent: one Schur system per group.
+            for members in row_groups(&active) {
+                schur_correct(&active, &ys, &members, &mut zs, n);
+            }
+            for r in &active {
+                let mag: f64 = r
+                    .terms
+                    .iter()
+                    .map(|&(a, k, d, c)| (c * zs[a][k][d]).abs())
+                    .sum::<f64>();
+                let val = r.apply(&zs) - r.rhs;
+                if val.abs() > 1e-8 * mag.max(r.scale).max(1.0) {
+                    return Err(Inconsistent);
+                }
+            }
         }
-        let mut active: Vec<Row> = Vec::new();
+        let mut cost = 0.0;
+        let mut out = Vec::with_capacity(na);
+        for a in 0..na {
+            for k in 0..=n {
+                for d in 0..4 {
+                    vs[a][k][d] += zs[a][k][d];
+                }
+            }
+            if want_cost {
+                cost += self.scaled_cost(&vs[a], &os[a]);
+            }
+            out.push(self.to_si(&vs[a]));
+        }
+        Ok((out, cost / self.unit.powi(7)))
+    }
+
+    /// The rows in scaled free variables: terms on free entries, the fixed ones moved to the
+    /// right-hand side; rows on fixed entries only are checked here (constants).
+    fn active_rows(
+        &self,
+        rows: &[KnotEquality],
+        vs: &[Vec<[f64; 4]>],
+    ) -> Result<Vec<ActiveRow>, Inconsistent> {
+        let (na, n, up) = (vs.len(), self.tau.len(), self.powers());
+        let mut active = Vec::new();
         for r in rows {
             let mut terms = Vec::new();
             let mut rhs = r.rhs;
@@ -1005,109 +1041,113 @@ impl KnotSystem {
                 }
                 continue;
             }
-            active.push(Row { terms, rhs, scale });
+            active.push(ActiveRow { terms, rhs, scale });
         }
-        if !active.is_empty() {
-            // Y_r = A^-1 C_r^T, kept only on the axes the row touches (A is the same
-            // block-diagonal matrix on every axis).
-            let ys: Vec<Vec<(usize, Vec<[f64; 4]>)>> = active
-                .iter()
-                .map(|r| {
-                    let mut y: Vec<(usize, Vec<[f64; 4]>)> = Vec::new();
-                    for &(a, k, d, c) in &r.terms {
-                        let i = match y.iter().position(|e| e.0 == a) {
-                            Some(i) => i,
-                            None => {
-                                y.push((a, vec![[0.0; 4]; n + 1]));
-                                y.len() - 1
-                            }
-                        };
-                        y[i].1[k][d] += c;
-                    }
-                    for (_, ya) in y.iter_mut() {
-                        self.inverse_apply(ya);
-                    }
-                    y
-                })
-                .collect();
-            let apply_y = |r: &Row, y: &[(usize, Vec<[f64; 4]>)]| -> f64 {
-                r.terms
-                    .iter()
-                    .map(|&(a, k, d, c)| y.iter().find(|e| e.0 == a).map_or(0.0, |e| c * e.1[k][d]))
-                    .sum()
+        Ok(active)
+    }
+
+    /// `Y_r = A^-1 C_r^T`, kept only on the axes the row touches (A is the same
+    /// block-diagonal matrix on every axis).
+    fn row_response(&self, r: &ActiveRow) -> RowResponse {
+        let n = self.tau.len();
+        let mut y: RowResponse = Vec::new();
+        for &(a, k, d, c) in &r.terms {
+            let i = match y.iter().position(|e| e.0 == a) {
+                Some(i) => i,
+                None => {
+                    y.push((a, vec![[0.0; 4]; n + 1]));
+                    y.len() - 1
+                }
             };
-            let apply = |r: &Row, z: &[Vec<[f64; 4]>]| -> f64 {
-                r.terms.iter().map(|&(a, k, d, c)| c * z[a][k][d]).sum()
-            };
-            // Rows on disjoint sets of axes are independent: one Schur system per group.
-            let masks: Vec<u64> = active
-                .iter()
-                .map(|r| r.terms.iter().fold(0u64, |m, t| m | (1u64 << (t.0 % 64))))
-                .collect();
-            let mut groups: Vec<(u64, Vec<usize>)> = Vec::new();
-            for (i, &mi) in masks.iter().enumerate() {
-                let mut m = mi;
-                let mut members = vec![i];
-                let mut g = 0;
-                while g < groups.len() {
-                    if groups[g].0 & m != 0 {
-                        let (gm, gv) = groups.remove(g);
-                        m |= gm;
-                        members.extend(gv);
-                    } else {
-                        g += 1;
-                    }
-                }
-                members.sort_unstable();
-                groups.push((m, members));
-            }
-            for (_, members) in &groups {
-                let m = members.len();
-                let mut sm = vec![vec![0.0; m]; m];
-                let mut res = vec![0.0; m];
-                for (i, &ri) in members.iter().enumerate() {
-                    for (j, &rj) in members.iter().enumerate() {
-                        sm[i][j] = apply_y(&active[ri], &ys[rj]);
-                    }
-                    res[i] = apply(&active[ri], &zs) - active[ri].rhs;
-                }
-                let lam = psd_solve(&mut sm, &res);
-                for (j, &rj) in members.iter().enumerate() {
-                    for (a, ya) in &ys[rj] {
-                        for k in 0..=n {
-                            for d in 0..4 {
-                                zs[*a][k][d] -= lam[j] * ya[k][d];
-                            }
-                        }
-                    }
-                }
-            }
-            for r in &active {
-                let mag: f64 = r
-                    .terms
-                    .iter()
-                    .map(|&(a, k, d, c)| (c * zs[a][k][d]).abs())
-                    .sum::<f64>();
-                let val = apply(r, &zs) - r.rhs;
-                if val.abs() > 1e-8 * mag.max(r.scale).max(1.0) {
-                    return Err(Inconsistent);
-                }
+            y[i].1[k][d] += c;
+        }
+        for (_, ya) in y.iter_mut() {
+            self.inverse_apply(ya);
+        }
+        y
+    }
+}
+
+/// A knot equality in scaled free variables (see [`KnotSystem::solve_constrained`]).
+struct ActiveRow {
+    /// `(axis, knot, order, coefficient)` on free entries.
+    terms: Vec<(usize, usize, usize, f64)>,
+    rhs: f64,
+    /// Magnitude of the moved fixed terms (for the consistency check).
+    scale: f64,
+}
+
+/// `A^-1 C_r^T` per touched axis.
+type RowResponse = Vec<(usize, Vec<[f64; 4]>)>;
+
+impl ActiveRow {
+    /// The row applied to knot values `z[axis][knot][order]`.
+    fn apply(&self, z: &[Vec<[f64; 4]>]) -> f64 {
+        self.terms.iter().map(|&(a, k, d, c)| c * z[a][k][d]).sum()
+    }
+
+    /// The row applied to a row response.
+    fn apply_response(&self, y: &RowResponse) -> f64 {
+        self.terms
+            .iter()
+            .map(|&(a, k, d, c)| y.iter().find(|e| e.0 == a).map_or(0.0, |e| c * e.1[k][d]))
+            .sum()
+    }
+}
+
+/// Groups of rows linked by shared axes (each group's members sorted).
+fn row_groups(active: &[ActiveRow]) -> Vec<Vec<usize>> {
+    let masks: Vec<u64> = active
+        .iter()
+        .map(|r| r.terms.iter().fold(0u64, |m, t| m | (1u64 << (t.0 % 64))))
+        .collect();
+    let mut groups: Vec<(u64, Vec<usize>)> = Vec::new();
+    for (i, &mi) in masks.iter().enumerate() {
+        let mut m = mi;
+        let mut members = vec![i];
+        let mut g = 0;
+        while g < groups.len() {
+            if groups[g].0 & m != 0 {
+                let (gm, gv) = groups.remove(g);
+                m |= gm;
+                members.extend(gv);
+            } else {
+                g += 1;
             }
         }
-        let mut cost = 0.0;
-        let mut out = Vec::with_capacity(na);
-        for a in 0..na {
+        members.sort_unstable();
+        groups.push((m, members));
+    }
+    groups.into_iter().map(|g| g.1).collect()
+}
+
+/// The Schur-complement correction of one group of rows: `S lambda = C z - rhs` with
+/// `S = C A^-1 C^T`, then `z -= Y lambda`.
+fn schur_correct(
+    active: &[ActiveRow],
+    ys: &[RowResponse],
+    members: &[usize],
+    zs: &mut [Vec<[f64; 4]>],
+    n: usize,
+) {
+    let m = members.len();
+    let mut sm = vec![vec![0.0; m]; m];
+    let mut res = vec![0.0; m];
+    for (i, &ri) in members.iter().enumerate() {
+        for (j, &rj) in members.iter().enumerate() {
+            sm[i][j] = active[ri].apply_response(&ys[rj]);
+        }
+        res[i] = active[ri].apply(zs) - active[ri].rhs;
+    }
+    let lam = psd_solve(&mut sm, &res);
+    for (j, &rj) in members.iter().enumerate() {
+        for (a, ya) in &ys[rj] {
             for k in 0..=n {
                 for d in 0..4 {
-                    vs[a][k][d] += zs[a][k][d];
+                    zs[*a][k][d] -= lam[j] * ya[k][d];
                 }
             }
-            if want_cost {
-                cost += self.scaled_cost(&vs[a], &os[a]);
-            }
-            out.push(self.to_si(&vs[a]));
         }
-        Ok((out, cost / self.unit.powi(7)))
     }
 }
 

@@ -25,12 +25,12 @@
 pub mod conic;
 pub mod minsnap;
 
-use crate::translation::conic::{BoxSample, ConeSample, ConicOutcome, ConicProgram};
 use crate::model::error::{InputError, PlanError};
-use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
 use crate::model::mode::Posture;
-use crate::numerics::poly::Segment;
 use crate::model::problem::{AttitudeWhen, Problem};
+use crate::numerics::poly::Segment;
+use crate::translation::conic::{BoxSample, ConeSample, ConicOutcome, ConicProgram};
+use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
 
 /// Which solver produced a translation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
