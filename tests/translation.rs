@@ -1528,14 +1528,19 @@ fn stress_counts_of(
 }
 
 /// Random programs with cones, windows, corridors and posture switches. Every answer meets
-/// every constraint (checked here), and a failure is a clear `PlanError::Solver`, never a
-/// panic or an unverified answer. Goal: no failure at all; known remaining ones (4 of these
-/// 100, all with knife-edge windows, three of them next to segments of 20 to 50 ms) are
-/// Clarabel runs whose points stay 1e-5..1e-2 off the cones, so nothing verifies; the bound
-/// below guards against regressions.
+/// every constraint (checked here), every "infeasible" carries a verified Farkas
+/// certificate (checked inside the solver), and a failure is a clear `PlanError::Solver`,
+/// never a panic or an unverified answer. Goal: no failure at all; the known remaining ones
+/// (see `docs/solver.md`) are programs with knife-edge windows where Clarabel stalls in
+/// every attempt or certifies infeasibility only to a small radius; the bound below guards
+/// against regressions.
 #[test]
 fn stress_random_programs_have_no_solver_failures() {
     let (solved_n, infeasible, errors) = stress_counts(0xfeed_beef_1234, 100);
+    println!(
+        "solved {solved_n}, infeasible {infeasible}, errors {}",
+        errors.len()
+    );
     assert!(errors.len() <= 4, "{} failures: {errors:#?}", errors.len());
     for e in &errors {
         assert!(e.contains("Clarabel found no verified optimum"), "{e}");
@@ -1558,7 +1563,23 @@ fn stress_counts_500() {
     }
 }
 
-/// The second stress set (ignored: about X s in release): `cargo test --release --test
+/// The first 100 programs of the second stress set (5-degree cones at free-fall passages,
+/// centimetre corridors, steep time scales), as `stress_random_programs_have_no_solver_failures`.
+#[test]
+fn stress_hard_programs_have_few_solver_failures() {
+    let (solved_n, infeasible, errors) = stress_counts_of(hard_program, 0x0dd_ba11, 100);
+    println!(
+        "solved {solved_n}, infeasible {infeasible}, errors {}",
+        errors.len()
+    );
+    assert!(errors.len() <= 2, "{} failures: {errors:#?}", errors.len());
+    for e in &errors {
+        assert!(e.contains("Clarabel found no verified optimum"), "{e}");
+    }
+    assert!(solved_n >= 50, "{solved_n} solved, {infeasible} infeasible");
+}
+
+/// The second stress set (ignored: about 17 s in release): `cargo test --release --test
 /// integration -- --ignored stress_hard_500 --nocapture` prints the counts.
 #[test]
 #[ignore]

@@ -178,7 +178,7 @@ pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutco
     {
         return Err(PlanError::Solver("malformed conic program".into()));
     }
-    let s = Scaled::new(p)?;
+    let s = Scaled::new(p, false)?.expect("the plain scaling always exists");
     let mut log = AttemptLog::default();
     if formulation != Formulation::Monomial {
         if formulation == Formulation::Reduced || s.nv <= REDUCED_MAX_VARS {
@@ -202,6 +202,14 @@ pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutco
     // objective dwarfs the constraints and Clarabel stalls near the cones).
     if let Some(j) = log.observed_cost(p.cost_hint) {
         if let Some(o) = s.attempts(p, j, &RESCUE_ATTEMPTS, &mut log)? {
+            return Ok(o);
+        }
+    }
+    // Rescue: cone rows scaled by their distance to a free-fall instant (where `w = 0`, the
+    // apex of every cone), so that their slacks are of order 1 instead of that distance.
+    if let Some(apex) = Scaled::new(p, true)? {
+        let j = log.observed_cost(p.cost_hint).unwrap_or(p.cost_hint);
+        if let Some(o) = apex.attempts(p, j, &RESCUE_ATTEMPTS, &mut log)? {
             return Ok(o);
         }
     }
@@ -368,7 +376,9 @@ struct Scaled {
 }
 
 impl Scaled {
-    fn new(p: &ConicProgram) -> Result<Scaled, PlanError> {
+    /// The program in Clarabel's variables; with `apex`, the cone rows scaled by their
+    /// distance to the nearest free-fall instant (`None` when there is none).
+    fn new(p: &ConicProgram, apex: bool) -> Result<Option<Scaled>, PlanError> {
         let n = p.durations.len();
         let unit = p.durations.iter().sum::<f64>() / n as f64;
         let tau: Vec<f64> = p.durations.iter().map(|&t| t / unit).collect();
@@ -394,14 +404,22 @@ impl Scaled {
         let mut rows = Builder::new();
         s.equality_rows(p, &mut rows)?;
         s.n_eq = rows.rows;
-        s.inequality_rows(p, &mut rows);
+        let apex_distance = if apex {
+            let Some(d) = apex_distances(p, unit) else {
+                return Ok(None);
+            };
+            d
+        } else {
+            vec![1.0; p.cones.len()]
+        };
+        s.inequality_rows(p, &apex_distance, &mut rows);
         s.n_soc = p.cones.iter().filter(|c| c.cos_half_angle > 0.0).count();
         s.n_nonneg = rows.rows - s.n_eq - 4 * s.n_soc;
         s.a_trip = (0..rows.ri.len())
             .map(|e| (rows.ri[e], rows.ci[e], rows.v[e]))
             .collect();
         s.b = rows.b;
-        Ok(s)
+        Ok(Some(s))
     }
 
     /// `2 H`, upper triangle, `H_j = T'_j^-7 sigma_j^2 Q01` (the exact snap integral).
@@ -489,7 +507,7 @@ impl Scaled {
     }
 
     /// Corridor samples, half-space cones (nonnegative rows), then second-order cones.
-    fn inequality_rows(&self, p: &ConicProgram, all: &mut Builder) {
+    fn inequality_rows(&self, p: &ConicProgram, apex: &[f64], all: &mut Builder) {
         // Corridor samples: p <= max and -p <= -min.
         for bx in &p.boxes {
             let s = bx.tau / p.durations[bx.segment];
@@ -510,18 +528,20 @@ impl Scaled {
             }
             e
         };
-        for c in p.cones.iter().filter(|c| c.cos_half_angle <= 0.0) {
-            all.row(&lead(c), c.eta * c.axis[2] * gz(c));
+        let cones = || p.cones.iter().zip(apex);
+        for (c, &d) in cones().filter(|c| c.0.cos_half_angle <= 0.0) {
+            let e = lead(c);
+            all.row_scaled(&e, c.eta * c.axis[2] * gz(c), row_max(&e) * d);
         }
         // SOC: s0 = eta u . w, s_{1..3} = cos w, s = b - A x; the four rows share one scale
         // (the cone is invariant under a positive scaling, not under scaling single rows).
-        for c in p.cones.iter().filter(|c| c.cos_half_angle > 0.0) {
+        for (c, &d) in cones().filter(|c| c.0.cos_half_angle > 0.0) {
             let s = c.tau / p.durations[c.segment];
             let e = lead(c);
             let rest: Vec<Vec<(usize, f64)>> = (0..3)
                 .map(|axis| self.row(c.segment, axis, 2, s, -c.cos_half_angle))
                 .collect();
-            let f = rest.iter().map(|r| row_max(r)).fold(row_max(&e), f64::max);
+            let f = d * rest.iter().map(|r| row_max(r)).fold(row_max(&e), f64::max);
             all.row_scaled(&e, c.eta * c.axis[2] * gz(c), f);
             for (axis, r) in rest.iter().enumerate() {
                 let b = if axis == 2 {
@@ -750,6 +770,33 @@ impl Scaled {
         let bmax = self.b.iter().fold(0.0f64, |m, b| m.max(b.abs()));
         bz < 0.0 && -bz > CERTIFICATE_RADIUS * (1.0 + bmax) * r1
     }
+}
+
+/// Per cone sample, its distance to the nearest free-fall knot (acceleration fixed to
+/// `-g e3`) in the time unit `unit`, between 1e-3 and 1; `None` without free-fall knots.
+fn apex_distances(p: &ConicProgram, unit: f64) -> Option<Vec<f64>> {
+    let ff = [0.0, 0.0, -p.gravity];
+    let mut t = 0.0;
+    let mut times = Vec::new();
+    let mut starts = Vec::with_capacity(p.durations.len());
+    for (k, kn) in p.knots.iter().enumerate() {
+        if kn[2] == Some(ff) {
+            times.push(t);
+        }
+        starts.push(t);
+        t += p.durations.get(k).copied().unwrap_or(0.0);
+    }
+    if times.is_empty() {
+        return None;
+    }
+    let d = p.cones.iter().map(|c| {
+        let tc = starts[c.segment] + c.tau;
+        let near = times
+            .iter()
+            .fold(f64::INFINITY, |m, &tk| m.min((tc - tk).abs()));
+        (near / unit).clamp(1e-3, 1.0)
+    });
+    Some(d.collect())
 }
 
 /// See [`Scaled::certifies`].
