@@ -1446,10 +1446,10 @@ fn hard_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
         w.half_angle = rng.range(5.0, 8.0).to_radians();
         if rng.next() < 0.6 && w.waypoint < n {
             let k = w.waypoint;
-            if let (Some(a), Some(b)) = (post[k - 1], post[k]) {
-                if a == b {
-                    post[k] = Some(b.flipped());
-                }
+            if let (Some(a), Some(b)) = (post[k - 1], post[k])
+                && a == b
+            {
+                post[k] = Some(b.flipped());
             }
         }
     }
@@ -1567,7 +1567,7 @@ fn stress_counts_500() {
 /// centimetre corridors, steep time scales), as `stress_random_programs_have_no_solver_failures`.
 #[test]
 fn stress_hard_programs_have_few_solver_failures() {
-    let (solved_n, infeasible, errors) = stress_counts_of(hard_program, 0x0dd_ba11, 100);
+    let (solved_n, infeasible, errors) = stress_counts_of(hard_program, 0x00dd_ba11, 100);
     println!(
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()
@@ -1584,7 +1584,7 @@ fn stress_hard_programs_have_few_solver_failures() {
 #[test]
 #[ignore]
 fn stress_hard_500() {
-    let (solved_n, infeasible, errors) = stress_counts_of(hard_program, 0x0dd_ba11, 500);
+    let (solved_n, infeasible, errors) = stress_counts_of(hard_program, 0x00dd_ba11, 500);
     println!(
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()

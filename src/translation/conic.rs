@@ -178,13 +178,15 @@ pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutco
     {
         return Err(PlanError::Solver("malformed conic program".into()));
     }
-    let s = Scaled::new(p, false)?.expect("the plain scaling always exists");
+    let Some(s) = Scaled::new(p, false)? else {
+        return Err(PlanError::Solver("no plain scaling".into())); // (new(_, false) is Some)
+    };
     let mut log = AttemptLog::default();
     if formulation != Formulation::Monomial {
-        if formulation == Formulation::Reduced || s.nv <= REDUCED_MAX_VARS {
-            if let Some(c) = s.try_reduced(p) {
-                return Ok(ConicOutcome::Solved(c));
-            }
+        if (formulation == Formulation::Reduced || s.nv <= REDUCED_MAX_VARS)
+            && let Some(c) = s.try_reduced(p)
+        {
+            return Ok(ConicOutcome::Solved(c));
         }
         if formulation == Formulation::Reduced {
             return Err(PlanError::Solver(
@@ -200,10 +202,10 @@ pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutco
     // Rescue: the same attempts with the objective scaled by the cost the attempts reached
     // (steep programs cost up to 1e8 times their relaxation: scaled by the relaxation, the
     // objective dwarfs the constraints and Clarabel stalls near the cones).
-    if let Some(j) = log.observed_cost(p.cost_hint) {
-        if let Some(o) = s.attempts(p, j, &RESCUE_ATTEMPTS, &mut log)? {
-            return Ok(o);
-        }
+    if let Some(j) = log.observed_cost(p.cost_hint)
+        && let Some(o) = s.attempts(p, j, &RESCUE_ATTEMPTS, &mut log)?
+    {
+        return Ok(o);
     }
     // Rescue: cone rows scaled by their distance to a free-fall instant (where `w = 0`, the
     // apex of every cone), so that their slacks are of order 1 instead of that distance.
