@@ -71,6 +71,7 @@ fn fixed_plan_memory_is_linear_in_waypoints() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let small = peak_bytes(&tour(1000, Some(0.0)));
     let large = peak_bytes(&tour(2000, Some(0.0)));
+    println!("peak heap: {small} bytes at 1000 waypoints, {large} at 2000");
     assert!(large < 1 << 30, "{large} bytes at 2000 waypoints");
     assert!(
         (large as f64) < 2.5 * small as f64,
