@@ -109,6 +109,17 @@ pub fn hermite_segment(d0: [f64; 4], d1: [f64; 4], duration: f64) -> [f64; 8] {
     c
 }
 
+/// The row of `p^(order)(s)` over the normalised Hermite data `[a0..a3, b0..b3]`
+/// (`a_d = p^(d)(0)`, `b_d = p^(d)(1)` on `s in [0, 1]`).
+pub(crate) fn hermite_row(order: usize, s: f64) -> [f64; 8] {
+    let b = basis();
+    std::array::from_fn(|m| {
+        (order..8)
+            .map(|i| falling(i, order) * s.powi((i - order) as i32) * b.minv[i][m])
+            .sum()
+    })
+}
+
 /// A linear equality on the left-side knot derivatives of a [`KnotSystem`] (SI):
 /// `sum coeff * x_axis^(order)(t_knot-) = rhs`.
 #[derive(Clone, Debug, PartialEq)]
@@ -307,7 +318,7 @@ impl BandLu {
 }
 
 /// Per segment Hessians in scaled derivatives [start; end] for scaled durations `tau`.
-fn segment_hessians(tau: &[f64]) -> Vec<M8> {
+pub(crate) fn segment_hessians(tau: &[f64]) -> Vec<M8> {
     let b = basis();
     tau.iter()
         .map(|&t| {

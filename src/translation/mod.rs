@@ -5,7 +5,10 @@
 //! [`TranslationProgram::solve`] then solves one program:
 //! - equality-only programs (and programs whose equality-only optimum already meets every
 //!   inequality) with the fast path of [`crate::translation::minsnap`];
-//! - programs with active cones or inequalities with Clarabel ([`crate::translation::conic`]).
+//! - programs with active cones or inequalities with the banded interior-point method of
+//!   [`crate::translation::banded_ipm`] (verified answers only), and with Clarabel
+//!   ([`crate::translation::conic`]) whenever that does not verify (infeasible programs
+//!   included) or is turned off ([`TranslationProgram::set_banded_ipm`]).
 //!
 //! `postures[j] == None` leaves segment `j` unfixed: the *relaxation* of the search keeps every
 //! posture-independent constraint and those of fixed segments, and drops the free-fall
@@ -22,6 +25,7 @@
 //! Snap continuity: the fast path imposes it at every interior knot as soon as one interior
 //! jerk is fixed (see [`crate::translation::minsnap::KnotSystem`]); otherwise it is the natural condition.
 
+pub mod banded_ipm;
 pub mod conic;
 pub mod minsnap;
 
@@ -39,6 +43,8 @@ pub enum Solver {
     FastPath,
     /// Clarabel interior-point solve.
     Clarabel,
+    /// Banded interior-point solve in knot form ([`crate::translation::banded_ipm`]).
+    BandedIpm,
 }
 
 /// An optimal translational trajectory.
@@ -103,6 +109,8 @@ pub struct TranslationProgram {
     boxes_infeasible: bool,
     /// Window velocity planes `(waypoint, narrow_axis)`.
     planes: Vec<(usize, [f64; 3])>,
+    /// Try the banded interior-point method before Clarabel (on by default).
+    banded_ipm: bool,
 }
 
 fn bad(key: &str, expected: &str) -> PlanError {
@@ -269,7 +277,19 @@ impl TranslationProgram {
             boxes,
             boxes_infeasible,
             planes,
+            banded_ipm: true,
         })
+    }
+
+    /// Turns the banded interior-point method on (the default) or off: off, every program
+    /// the fast path does not answer goes to Clarabel, as before that solver existed.
+    pub fn set_banded_ipm(&mut self, on: bool) {
+        self.banded_ipm = on;
+    }
+
+    /// Whether the banded interior-point method is tried before Clarabel.
+    pub fn banded_ipm(&self) -> bool {
+        self.banded_ipm
     }
 
     /// Number of segments.
@@ -285,7 +305,9 @@ impl TranslationProgram {
 
     /// Like [`TranslationProgram::solve`] with the solver forced: `Solver::Clarabel` solves
     /// the whole program with Clarabel (no fast path), `Solver::FastPath` returns the optimum
-    /// of the equalities alone (a relaxation when the program has inequalities or cones).
+    /// of the equalities alone (a relaxation when the program has inequalities or cones),
+    /// `Solver::BandedIpm` answers every program the fast path does not by the banded
+    /// interior-point method, and is [`PlanError::Solver`] when that does not verify.
     pub fn solve_with(
         &self,
         postures: &[Option<Posture>],
@@ -425,6 +447,22 @@ impl TranslationProgram {
             }
             // The optimum of the equalities alone: a lower bound for the program.
             program.cost_hint = self.translation(coeffs, postures, Solver::FastPath).cost;
+        }
+        if matches!(fast, Fast::Solved(_))
+            && (force == Some(Solver::BandedIpm) || (force.is_none() && self.banded_ipm))
+        {
+            if let Some(ans) = banded_ipm::solve(&program) {
+                return Ok(Outcome::Solved(self.translation(
+                    &ans.coeffs,
+                    postures,
+                    Solver::BandedIpm,
+                )));
+            }
+            if force == Some(Solver::BandedIpm) {
+                return Err(PlanError::Solver(
+                    "banded interior-point method: no verified answer".into(),
+                ));
+            }
         }
         if force == Some(Solver::FastPath) {
             // The fast path could not answer: the same equality-only program by Clarabel.

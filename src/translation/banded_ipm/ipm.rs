@@ -1,0 +1,280 @@
+//! Primal-dual interior-point iteration (Mehrotra predictor-corrector with Nesterov-Todd
+//! scaling, the scheme of CVXOPT's `coneqp`) on a [`NodeProgram`]:
+//! `min 1/2 z^T P z + q^T z  s.t.  G z + s = h, s in K`, with dual `lambda in K`.
+//!
+//! Each Newton system is reduced to `(P + G^T W^-2 G) dz = r`: `P` is block-tridiagonal over
+//! the knots and every cone's `G_c^T W_c^-2 G_c` is one segment block, so the matrix is
+//! block-tridiagonal and its block Cholesky factor costs O(segments); the two solves of an
+//! iteration (predictor and corrector) reuse it.
+
+use super::cones::{Scaling, add_identity, jordan, jordan_inv, max_step, min_eig, nt_scaling};
+use super::kkt::{BlockLu, BlockTri};
+use super::problem::NodeProgram;
+
+/// Iteration limit (a well-scaled node program converges in 10-25).
+const MAX_ITER: usize = 60;
+
+/// Relative tolerance of the residuals and of the complementarity gap.
+const EPS: f64 = 1e-10;
+
+/// A converged primal-dual point.
+#[derive(Clone, Debug)]
+pub(crate) struct IpmPoint {
+    pub z: Vec<f64>,
+    pub lam: Vec<f64>,
+    pub iterations: usize,
+}
+
+fn inf_norm(x: &[f64]) -> f64 {
+    x.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
+/// Workspace of one solve.
+struct Work<'a> {
+    prog: &'a NodeProgram,
+    k: BlockTri,
+    chol: BlockLu,
+    w: Vec<Scaling>,
+    /// Scaled point `lambda~ = W^-1 s = W lambda`.
+    lt: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl Work<'_> {
+    /// `K = P + sum G_c^T M_c^T M_c G_c` with `M_c` = `W_c^-1` (or the identity when
+    /// `scaled` is false), factorised.
+    fn factor(&mut self, scaled: bool) -> bool {
+        self.k.copy_from(&self.prog.p);
+        for (ci, c) in self.prog.cons.iter().enumerate() {
+            let w = c.g.len() / c.dim;
+            let mut m = c.g.clone();
+            if scaled {
+                let mut col = [0.0; 4];
+                for j in 0..w {
+                    for r in 0..c.dim {
+                        col[r] = m[r * w + j];
+                    }
+                    self.w[ci].apply_inv(&mut col[..c.dim]);
+                    for r in 0..c.dim {
+                        m[r * w + j] = col[r];
+                    }
+                }
+            }
+            let s = &mut self.scratch;
+            s.clear();
+            s.resize(w * w, 0.0);
+            for r in 0..c.dim {
+                let row = &m[r * w..(r + 1) * w];
+                for i in 0..w {
+                    let ri = row[i];
+                    if ri != 0.0 {
+                        for j in 0..w {
+                            s[i * w + j] += ri * row[j];
+                        }
+                    }
+                }
+            }
+            self.k.add_segment(c.seg, s);
+        }
+        self.chol.factor(&self.k)
+    }
+
+    /// Newton direction for residuals `rp = G z + s - h`, `rd = P z + q + G^T lambda` and the
+    /// scaled complementarity right-hand side `rc` (`lambda~ o (W^-1 ds + W dlambda) = rc`).
+    fn direction(&self, rp: &[f64], rd: &[f64], rc: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let prog = self.prog;
+        let nr = prog.rows;
+        // t_c = lambda~ \ rc ; u_c = W^-1 (W^-1 rp_c + t_c)
+        let mut t = vec![0.0; nr];
+        let mut u = vec![0.0; nr];
+        for (ci, c) in prog.cons.iter().enumerate() {
+            let r = c.row..c.row + c.dim;
+            jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut t[r.clone()]);
+            let mut v = [0.0; 4];
+            v[..c.dim].copy_from_slice(&rp[r.clone()]);
+            self.w[ci].apply_inv(&mut v[..c.dim]);
+            for i in 0..c.dim {
+                v[i] += t[c.row + i];
+            }
+            self.w[ci].apply_inv(&mut v[..c.dim]);
+            u[r].copy_from_slice(&v[..c.dim]);
+        }
+        let mut dz: Vec<f64> = rd.iter().map(|v| -v).collect();
+        let mut gu = vec![0.0; dz.len()];
+        prog.add_gt(&u, &mut gu);
+        for (a, b) in dz.iter_mut().zip(&gu) {
+            *a -= b;
+        }
+        self.chol.solve(&mut dz);
+        // dlambda_c = W^-1 (W^-1 (G dz + rp) + t), ds_c = W (t - W dlambda).
+        let mut gdz = vec![0.0; nr];
+        prog.g_mul(&dz, &mut gdz);
+        let mut dl = vec![0.0; nr];
+        let mut ds = vec![0.0; nr];
+        for (ci, c) in prog.cons.iter().enumerate() {
+            let mut v = [0.0; 4];
+            for i in 0..c.dim {
+                v[i] = gdz[c.row + i] + rp[c.row + i];
+            }
+            let w = &self.w[ci];
+            w.apply_inv(&mut v[..c.dim]);
+            for i in 0..c.dim {
+                v[i] += t[c.row + i];
+            }
+            w.apply_inv(&mut v[..c.dim]);
+            dl[c.row..c.row + c.dim].copy_from_slice(&v[..c.dim]);
+            let mut x = v;
+            w.apply(&mut x[..c.dim]);
+            for i in 0..c.dim {
+                x[i] = t[c.row + i] - x[i];
+            }
+            w.apply(&mut x[..c.dim]);
+            ds[c.row..c.row + c.dim].copy_from_slice(&x[..c.dim]);
+        }
+        (dz, dl, ds)
+    }
+
+    /// Largest step keeping `s + a ds` and `lambda + a dl` in their cones.
+    fn step(&self, s: &[f64], ds: &[f64], l: &[f64], dl: &[f64]) -> f64 {
+        let mut a = f64::INFINITY;
+        for c in &self.prog.cons {
+            let r = c.row..c.row + c.dim;
+            a = a
+                .min(max_step(&s[r.clone()], &ds[r.clone()]))
+                .min(max_step(&l[r.clone()], &dl[r]));
+        }
+        a
+    }
+}
+
+/// Moves `x` strictly inside the cones when it is not (`x + (1 + t) e`, `t` the largest
+/// violation), as CVXOPT's starting point.
+fn shift_inside(prog: &NodeProgram, x: &mut [f64]) {
+    let t = prog
+        .cons
+        .iter()
+        .map(|c| -min_eig(&x[c.row..c.row + c.dim]))
+        .fold(f64::NEG_INFINITY, f64::max);
+    if t >= -1e-8 * inf_norm(x).max(1.0) {
+        for c in &prog.cons {
+            add_identity(&mut x[c.row..c.row + c.dim], 1.0 + t);
+        }
+    }
+}
+
+/// Runs the interior-point method; `None` when it does not converge (infeasible programs
+/// included: infeasibility is left to Clarabel's certificate).
+pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
+    let nz = prog.p.size();
+    let nr = prog.rows;
+    let mut work = Work {
+        prog,
+        k: prog.p.clone(),
+        chol: BlockLu::new(&prog.p),
+        w: Vec::with_capacity(prog.cons.len()),
+        lt: vec![0.0; nr],
+        scratch: Vec::new(),
+    };
+    let h: Vec<f64> = prog.cons.iter().flat_map(|c| c.h[..c.dim].to_vec()).collect();
+    // Start: z = argmin 1/2 z'Pz + q'z + 1/2 |G z - h|^2, s = h - G z, lambda = -s, shifted.
+    if !work.factor(false) {
+        return None;
+    }
+    let mut z: Vec<f64> = prog.q.iter().map(|v| -v).collect();
+    prog.add_gt(&h, &mut z);
+    work.chol.solve(&mut z);
+    if nr == 0 {
+        return Some(IpmPoint {
+            z,
+            lam: Vec::new(),
+            iterations: 0,
+        });
+    }
+    let mut gz = vec![0.0; nr];
+    prog.g_mul(&z, &mut gz);
+    let mut s: Vec<f64> = (0..nr).map(|i| h[i] - gz[i]).collect();
+    let mut lam: Vec<f64> = s.iter().map(|v| -v).collect();
+    shift_inside(prog, &mut s);
+    shift_inside(prog, &mut lam);
+    let degree = prog.cons.len() as f64;
+    let (hn, qn) = (inf_norm(&h).max(1.0), inf_norm(&prog.q).max(1.0));
+    let mut pz = vec![0.0; nz];
+    for it in 0..MAX_ITER {
+        prog.g_mul(&z, &mut gz);
+        let rp: Vec<f64> = (0..nr).map(|i| gz[i] + s[i] - h[i]).collect();
+        prog.p.mul(&z, &mut pz);
+        let mut rd: Vec<f64> = (0..nz).map(|i| pz[i] + prog.q[i]).collect();
+        prog.add_gt(&lam, &mut rd);
+        let gap = dot(&s, &lam);
+        let pobj = 0.5 * dot(&z, &pz) + dot(&prog.q, &z) + prog.c0;
+        if !(gap.is_finite() && pobj.is_finite()) {
+            return None;
+        }
+        if inf_norm(&rp) <= EPS * hn && inf_norm(&rd) <= EPS * qn && gap <= EPS * pobj.abs().max(1.0)
+        {
+            return Some(IpmPoint {
+                z,
+                lam,
+                iterations: it,
+            });
+        }
+        work.w.clear();
+        for c in &prog.cons {
+            let r = c.row..c.row + c.dim;
+            let w = nt_scaling(&s[r.clone()], &lam[r.clone()])?;
+            let mut l = [0.0; 4];
+            l[..c.dim].copy_from_slice(&s[r.clone()]);
+            w.apply_inv(&mut l[..c.dim]);
+            work.lt[r].copy_from_slice(&l[..c.dim]);
+            work.w.push(w);
+        }
+        if !work.factor(true) {
+            return None;
+        }
+        // Predictor: rc = -lambda~ o lambda~.
+        let mut rc = vec![0.0; nr];
+        for c in &prog.cons {
+            let r = c.row..c.row + c.dim;
+            jordan(&work.lt[r.clone()], &work.lt[r.clone()], &mut rc[r.clone()]);
+        }
+        rc.iter_mut().for_each(|v| *v = -*v);
+        let (dza, dla, dsa) = work.direction(&rp, &rd, &rc);
+        let aa = work.step(&s, &dsa, &lam, &dla).min(1.0);
+        let gap_a: f64 = (0..nr).map(|i| (s[i] + aa * dsa[i]) * (lam[i] + aa * dla[i])).sum();
+        let sigma = (gap_a / gap).clamp(0.0, 1.0).powi(3);
+        let mu = gap / degree;
+        drop(dza);
+        // Corrector: rc -= (W^-1 ds_a) o (W dl_a) - sigma mu e.
+        for (ci, c) in prog.cons.iter().enumerate() {
+            let r = c.row..c.row + c.dim;
+            let (mut a, mut b) = ([0.0; 4], [0.0; 4]);
+            a[..c.dim].copy_from_slice(&dsa[r.clone()]);
+            b[..c.dim].copy_from_slice(&dla[r.clone()]);
+            work.w[ci].apply_inv(&mut a[..c.dim]);
+            work.w[ci].apply(&mut b[..c.dim]);
+            let mut p = [0.0; 4];
+            jordan(&a[..c.dim], &b[..c.dim], &mut p[..c.dim]);
+            for i in 0..c.dim {
+                rc[c.row + i] -= p[i];
+            }
+            add_identity(&mut rc[r], sigma * mu);
+        }
+        let (dz, dl, ds) = work.direction(&rp, &rd, &rc);
+        let alpha = (0.99 * work.step(&s, &ds, &lam, &dl)).min(1.0);
+        if !(alpha > 1e-12) {
+            return None;
+        }
+        for i in 0..nz {
+            z[i] += alpha * dz[i];
+        }
+        for i in 0..nr {
+            s[i] += alpha * ds[i];
+            lam[i] += alpha * dl[i];
+        }
+    }
+    None
+}

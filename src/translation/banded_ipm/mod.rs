@@ -1,0 +1,117 @@
+//! Structure-exploiting solver of the node programs (issue 10): a primal-dual interior-point
+//! method in the knot-derivative variables of the fast path, whose KKT matrix stays
+//! block-tridiagonal over the knots (cones and corridor rows add one segment block each; the
+//! three axes are coupled only through the cones and window planes), factorised in
+//! O(segments) per iteration.
+//!
+//! - [`problem`]: the knot form (equalities eliminated exactly by a per-knot null space).
+//! - [`kkt`]: block-tridiagonal matrices and their block Cholesky factor.
+//! - [`cones`]: Nesterov-Todd scalings and the Jordan algebra of the cones.
+//! - [`ipm`]: the Mehrotra predictor-corrector iteration.
+//!
+//! [`solve`] accepts an answer only after verification: every constraint of the program by
+//! [`crate::translation::conic::satisfies`] to [`VERIFY_TOL`] (stricter than Clarabel's
+//! acceptance), and the cost within [`GAP_TOL`] of a dual bound evaluated exactly from the
+//! final multipliers (`lambda` strictly inside the dual cone, the dual function computed by a
+//! factorisation of `P`), and not below the equality-only optimum. It never claims
+//! infeasibility: whatever it cannot verify (no convergence, infeasible programs, a
+//! program shape it does not take, such as snap-continuity rows) is `None`, and the caller
+//! falls back to Clarabel.
+
+mod cones;
+mod ipm;
+mod kkt;
+mod problem;
+
+use crate::numerics::poly::Segment;
+use crate::translation::conic::{ConicProgram, satisfies};
+use crate::translation::minsnap::hermite_segment;
+use problem::NodeProgram;
+
+/// Feasibility tolerance of an accepted answer (relative, as in `conic::satisfies`).
+pub const VERIFY_TOL: f64 = 1e-8;
+
+/// Largest relative distance of the accepted cost from the dual bound.
+pub const GAP_TOL: f64 = 1e-8;
+
+/// A verified optimum.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IpmAnswer {
+    /// SI monomial coefficients `[segment][axis]`.
+    pub coeffs: Vec<[[f64; 8]; 3]>,
+    /// Snap cost J (SI) of `coeffs`.
+    pub cost: f64,
+    /// A lower bound on the optimum from the dual multipliers (SI).
+    pub lower_bound: f64,
+    /// Interior-point iterations.
+    pub iterations: usize,
+}
+
+/// Solves a node program; `None` when the answer cannot be verified (see the module doc).
+pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
+    let prog = NodeProgram::new(p)?;
+    let point = ipm::solve(&prog)?;
+    let knots = prog.knot_values(&point.z);
+    let coeffs: Vec<[[f64; 8]; 3]> = (0..p.durations.len())
+        .map(|j| std::array::from_fn(|a| hermite_segment(knots[j][a], knots[j + 1][a], p.durations[j])))
+        .collect();
+    if coeffs.iter().flatten().flatten().any(|c| !c.is_finite()) {
+        return None;
+    }
+    if !satisfies(p, &coeffs, VERIFY_TOL) {
+        return None;
+    }
+    let cost: f64 = coeffs
+        .iter()
+        .zip(&p.durations)
+        .map(|(c, &t)| {
+            Segment {
+                start: 0.0,
+                duration: t,
+                posture: crate::Posture::Plus,
+                coeffs: *c,
+            }
+            .snap_cost()
+        })
+        .sum();
+    let lower_bound = dual_bound(&prog, &point.lam)? / prog.to_cost;
+    let tol = GAP_TOL * cost.abs().max(p.cost_hint) + 1e-12;
+    let ok = cost.is_finite()
+        && lower_bound <= cost + tol
+        && cost - lower_bound <= tol
+        && cost >= p.cost_hint - tol;
+    ok.then_some(IpmAnswer {
+        coeffs,
+        cost,
+        lower_bound,
+        iterations: point.iterations,
+    })
+}
+
+/// The dual function at `lambda` (scaled objective): `min_z 1/2 z'Pz + q'z + c0 +
+/// lambda'(G z - h) = c0 - h'lambda - 1/2 r' P^-1 r`, `r = q + G'lambda`; a lower bound on
+/// the optimum for `lambda` in the dual cone (the cones are self-dual). `None` when
+/// `lambda` is not strictly inside or `P` cannot be factorised.
+fn dual_bound(prog: &NodeProgram, lam: &[f64]) -> Option<f64> {
+    for c in &prog.cons {
+        if !(cones::min_eig(&lam[c.row..c.row + c.dim]) >= 0.0) {
+            return None;
+        }
+    }
+    let mut r = prog.q.clone();
+    prog.add_gt(lam, &mut r);
+    let mut chol = kkt::BlockLu::new(&prog.p);
+    if !chol.factor(&prog.p) {
+        return None;
+    }
+    let mut w = r.clone();
+    chol.solve(&mut w);
+    let hl: f64 = prog
+        .cons
+        .iter()
+        .map(|c| (0..c.dim).map(|i| c.h[i] * lam[c.row + i]).sum::<f64>())
+        .sum();
+    let rw: f64 = r.iter().zip(&w).map(|(a, b)| a * b).sum();
+    let g = prog.c0 - hl - 0.5 * rw;
+    g.is_finite().then_some(g)
+}

@@ -1,0 +1,410 @@
+//! The node program in knot form: `min 1/2 z^T P z + q^T z + c0` subject to
+//! `h - G z in K`, where `z` are the free knot derivatives.
+//!
+//! Knot `k` holds `y_k in R^12` (axis `a`, order `d` at `4 a + d`), the scaled derivatives
+//! `u^d x_a^(d)(t_k)` (time unit `u` = mean duration, as in [`crate::translation::minsnap`]).
+//! The equalities of a knot (fixed values, window velocity planes) are met exactly by
+//! `y_k = c_k + N_k z_k` with `N_k` an orthonormal basis of their null space, so no equality
+//! row is left: `P` is block-tridiagonal over the knots, with blocks of size `m_k <= 12`.
+//! Every corridor row and attitude cone sits on one segment `j` and is affine in
+//! `(z_j, z_{j+1})`: its contribution to the KKT matrix is one segment block.
+
+use super::kkt::BlockTri;
+use crate::translation::conic::ConicProgram;
+use crate::translation::minsnap::{hermite_row, segment_hessians};
+
+/// One knot's parametrisation `y = c + N z`.
+#[derive(Clone, Debug)]
+pub(crate) struct KnotParam {
+    pub c: [f64; 12],
+    /// Columns of `N` (orthonormal).
+    pub cols: Vec<[f64; 12]>,
+}
+
+/// One cone constraint `h - G [z_j; z_{j+1}] in K` (dimension 1 or 4) on segment `seg`.
+#[derive(Clone, Debug)]
+pub(crate) struct Constraint {
+    pub seg: usize,
+    pub dim: usize,
+    /// Offset of its rows in the stacked `s`, `lambda`.
+    pub row: usize,
+    /// `dim x width` row-major, `width = m_seg + m_{seg+1}`.
+    pub g: Vec<f64>,
+    pub h: [f64; 4],
+}
+
+/// The node program in knot form (objective scaled by [`NodeProgram::to_cost`]).
+#[derive(Clone, Debug)]
+pub(crate) struct NodeProgram {
+    pub unit: f64,
+    pub knots: Vec<KnotParam>,
+    pub p: BlockTri,
+    pub q: Vec<f64>,
+    pub c0: f64,
+    /// The scaled objective is `to_cost` times the SI snap cost J.
+    pub to_cost: f64,
+    pub cons: Vec<Constraint>,
+    /// Total rows of `s` (and `lambda`).
+    pub rows: usize,
+}
+
+/// The 24 scaled derivatives of segment `j`'s two knots (`12 side + 4 a + d`).
+type Seg24 = [f64; 24];
+
+/// Null-space parametrisation of knot `k`; `None` if a plane constrains a fixed velocity or
+/// the planes leave no consistent solution.
+fn knot_param(fixed: &[Option<[f64; 3]>; 4], planes: &[[f64; 3]], up: &[f64; 4]) -> Option<KnotParam> {
+    let mut c = [0.0; 12];
+    let mut cols = Vec::new();
+    for (d, v) in fixed.iter().enumerate() {
+        match v {
+            Some(v) => {
+                for a in 0..3 {
+                    c[4 * a + d] = v[a] * up[d];
+                }
+            }
+            None if d == 1 && !planes.is_empty() => {}
+            None => {
+                for a in 0..3 {
+                    let mut e = [0.0; 12];
+                    e[4 * a + d] = 1.0;
+                    cols.push(e);
+                }
+            }
+        }
+    }
+    if planes.is_empty() {
+        return Some(KnotParam { c, cols });
+    }
+    if fixed[1].is_some() {
+        return None;
+    }
+    // Orthonormal basis of the planes' normals, then its complement in R^3 (Gram-Schmidt).
+    let mut basis: Vec<[f64; 3]> = Vec::new();
+    let orth = |v: [f64; 3], basis: &[[f64; 3]]| -> Option<[f64; 3]> {
+        let mut w = v;
+        for b in basis {
+            let t = w[0] * b[0] + w[1] * b[1] + w[2] * b[2];
+            for i in 0..3 {
+                w[i] -= t * b[i];
+            }
+        }
+        let nrm = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        let n0 = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        (nrm > 1e-9 * n0.max(f64::MIN_POSITIVE)).then(|| [w[0] / nrm, w[1] / nrm, w[2] / nrm])
+    };
+    for &u in planes {
+        if let Some(b) = orth(u, &basis) {
+            basis.push(b);
+        }
+    }
+    let rank = basis.len();
+    for e in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
+        if basis.len() == 3 {
+            break;
+        }
+        if let Some(b) = orth(e, &basis) {
+            basis.push(b);
+        }
+    }
+    for b in &basis[rank..] {
+        let mut col = [0.0; 12];
+        for a in 0..3 {
+            col[4 * a + 1] = b[a];
+        }
+        cols.push(col);
+    }
+    Some(KnotParam { c, cols })
+}
+
+/// A linear functional `r . Y` of a segment's 24 derivatives as a row over
+/// `[z_j; z_{j+1}]` plus its constant.
+fn to_z(r: &Seg24, k0: &KnotParam, k1: &KnotParam) -> (Vec<f64>, f64) {
+    let mut row = Vec::with_capacity(k0.cols.len() + k1.cols.len());
+    for col in &k0.cols {
+        row.push((0..12).map(|i| r[i] * col[i]).sum());
+    }
+    for col in &k1.cols {
+        row.push((0..12).map(|i| r[12 + i] * col[i]).sum());
+    }
+    let c = (0..12).map(|i| r[i] * k0.c[i] + r[12 + i] * k1.c[i]).sum();
+    (row, c)
+}
+
+/// The row of axis `a`'s scaled derivative of `order` at normalised time `s` of a segment of
+/// scaled duration `t` over its 24 knot derivatives.
+fn derivative_row(a: usize, order: usize, s: f64, t: f64) -> Seg24 {
+    let h = hermite_row(order, s);
+    let mut r = [0.0; 24];
+    let f = t.powi(-(order as i32));
+    for side in 0..2 {
+        for d in 0..4 {
+            r[12 * side + 4 * a + d] = f * h[4 * side + d] * t.powi(d as i32);
+        }
+    }
+    r
+}
+
+impl NodeProgram {
+    /// The knot form of `p`; `None` when it does not fit (malformed, a plane on a fixed
+    /// velocity) or a constant row is violated: the caller then uses Clarabel.
+    pub fn new(p: &ConicProgram) -> Option<NodeProgram> {
+        let n = p.durations.len();
+        if n == 0 || p.knots.len() != n + 1 || p.knots.iter().any(|k| k[0].is_none()) {
+            return None;
+        }
+        let unit = p.durations.iter().sum::<f64>() / n as f64;
+        let tau: Vec<f64> = p.durations.iter().map(|&t| t / unit).collect();
+        let up = [1.0, unit, unit * unit, unit * unit * unit];
+        let mut knots = Vec::with_capacity(n + 1);
+        for (k, fx) in p.knots.iter().enumerate() {
+            let planes: Vec<[f64; 3]> = p
+                .velocity_planes
+                .iter()
+                .filter(|pl| pl.0 == k)
+                .map(|pl| pl.1)
+                .collect();
+            knots.push(knot_param(fx, &planes, &up)?);
+        }
+        let m: Vec<usize> = knots.iter().map(|k| k.cols.len()).collect();
+        // Snap continuity (three rows, one per axis) at every interior knot: multipliers
+        // after the knot's variables.
+        let nb: Vec<usize> = (0..=n).map(|k| m[k] + if k > 0 && k < n { 3 } else { 0 }).collect();
+        let mut pm = BlockTri::zeros(&nb, &m);
+        let mut q = vec![0.0; pm.size()];
+        let mut c0 = 0.0;
+        // Objective scale: the equality-only optimum (a lower bound) near 1.
+        let j0 = p.cost_hint * unit.powi(7);
+        let sigma = if j0 > 1e-300 && j0.is_finite() { 1.0 / j0 } else { 1.0 };
+        let hess = segment_hessians(&tau);
+        for j in 0..n {
+            let (k0, k1) = (&knots[j], &knots[j + 1]);
+            let w = m[j] + m[j + 1];
+            // Columns of E = blockdiag(N_j, N_{j+1}) as 24-vectors, and the constant part.
+            let mut e: Vec<Seg24> = Vec::with_capacity(w);
+            for col in &k0.cols {
+                let mut x = [0.0; 24];
+                x[..12].copy_from_slice(col);
+                e.push(x);
+            }
+            for col in &k1.cols {
+                let mut x = [0.0; 24];
+                x[12..].copy_from_slice(col);
+                e.push(x);
+            }
+            let mut yc = [0.0; 24];
+            yc[..12].copy_from_slice(&k0.c);
+            yc[12..].copy_from_slice(&k1.c);
+            let hmul = |x: &Seg24| -> Seg24 {
+                let mut y = [0.0; 24];
+                for a in 0..3 {
+                    for r in 0..8 {
+                        let ir = 12 * (r / 4) + 4 * a + r % 4;
+                        y[ir] = (0..8)
+                            .map(|c| hess[j][r][c] * x[12 * (c / 4) + 4 * a + c % 4])
+                            .sum();
+                    }
+                }
+                y
+            };
+            let dot = |x: &Seg24, y: &Seg24| (0..24).map(|i| x[i] * y[i]).sum::<f64>();
+            let he: Vec<Seg24> = e.iter().map(hmul).collect();
+            let hc = hmul(&yc);
+            let mut s = vec![0.0; w * w];
+            for r in 0..w {
+                for c in 0..w {
+                    s[r * w + c] = 2.0 * sigma * dot(&e[r], &he[c]);
+                }
+            }
+            pm.add_segment(j, &s);
+            for r in 0..w {
+                q[pm.seg_index(j, r)] += 2.0 * sigma * dot(&e[r], &hc);
+            }
+            c0 += sigma * dot(&yc, &hc);
+        }
+        let mut prog = NodeProgram {
+            unit,
+            knots,
+            p: pm,
+            q,
+            c0,
+            to_cost: sigma * unit.powi(7),
+            cons: Vec::new(),
+            rows: 0,
+        };
+        prog.add_snap_rows(&tau)?;
+        prog.add_boxes(p, &tau)?;
+        prog.add_cones(p, &tau)?;
+        Some(prog)
+    }
+
+    /// Appends a constraint of rows `g` (each over the segment's z, with constants) and
+    /// right-hand sides `h`, all rows divided by their common largest coefficient. A row set
+    /// without any coefficient is a constant: dropped when it holds, `None` when not.
+    fn push(&mut self, seg: usize, g: Vec<Vec<f64>>, h: [f64; 4]) -> Option<()> {
+        let dim = g.len();
+        let f = g.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
+        if f == 0.0 {
+            let holds = if dim == 1 {
+                h[0] >= 0.0
+            } else {
+                h[0] >= (h[1] * h[1] + h[2] * h[2] + h[3] * h[3]).sqrt()
+            };
+            return holds.then_some(());
+        }
+        if !f.is_finite() || h.iter().any(|x| !x.is_finite()) {
+            return None;
+        }
+        self.cons.push(Constraint {
+            seg,
+            dim,
+            row: self.rows,
+            g: g.iter().flatten().map(|v| v / f).collect(),
+            h: std::array::from_fn(|i| h[i] / f),
+        });
+        self.rows += dim;
+        Some(())
+    }
+
+    /// Snap continuity at interior knot `k`, axis `a`: `snap_end(k - 1) - snap_start(k) = 0`
+    /// over `z_{k-1}, z_k, z_{k+1}`, each row divided by its largest coefficient; its
+    /// multiplier is entry `m_k + a` of block `k` (`q` there is the row's constant, so that
+    /// the stationarity of the multiplier is the row). A row without coefficients is `None`.
+    fn add_snap_rows(&mut self, tau: &[f64]) -> Option<()> {
+        let n = tau.len();
+        for k in 1..n {
+            for a in 0..3 {
+                let end = derivative_row(a, 4, 1.0, tau[k - 1]);
+                let start = derivative_row(a, 4, 0.0, tau[k]);
+                let (r0, c0) = to_z(&end, &self.knots[k - 1], &self.knots[k]);
+                let (r1, c1) = to_z(&start, &self.knots[k], &self.knots[k + 1]);
+                let (mp, mk) = (self.p.m[k - 1], self.p.m[k]);
+                let f = r0.iter().chain(&r1).fold(0.0f64, |x, v| x.max(v.abs()));
+                if !(f > 0.0 && f.is_finite()) {
+                    return None;
+                }
+                let lr = mk + a;
+                for (i, v) in r0.iter().enumerate() {
+                    if i < mp {
+                        self.p.add_sym(k, lr, k - 1, i, v / f);
+                    } else {
+                        self.p.add_sym(k, lr, k, i - mp, v / f);
+                    }
+                }
+                for (i, v) in r1.iter().enumerate() {
+                    if i < mk {
+                        self.p.add_sym(k, lr, k, i, -v / f);
+                    } else {
+                        self.p.add_sym(k, lr, k + 1, i - mk, -v / f);
+                    }
+                }
+                self.q[self.p.off[k] + lr] = (c0 - c1) / f;
+            }
+        }
+        Some(())
+    }
+
+    /// Corridor samples: `max - x >= 0` and `x - min >= 0` per axis.
+    fn add_boxes(&mut self, p: &ConicProgram, tau: &[f64]) -> Option<()> {
+        for bx in &p.boxes {
+            let j = bx.segment;
+            let s = bx.tau / p.durations[j];
+            for a in 0..3 {
+                let r = derivative_row(a, 0, s, tau[j]);
+                let (row, c) = to_z(&r, &self.knots[j], &self.knots[j + 1]);
+                let neg: Vec<f64> = row.iter().map(|v| -v).collect();
+                // s = max - (row z + c) = h - G z with G = row.
+                self.push(j, vec![row], [bx.max[a] - c, 0.0, 0.0, 0.0])?;
+                self.push(j, vec![neg], [c - bx.min[a], 0.0, 0.0, 0.0])?;
+            }
+        }
+        Some(())
+    }
+
+    /// Attitude cones on `w_u = u^2 (a + g e3)`: `(eta axis . w, cos w)` in the second-order
+    /// cone, or `eta axis . w >= 0` at 90 degrees.
+    fn add_cones(&mut self, p: &ConicProgram, tau: &[f64]) -> Option<()> {
+        let gu = p.gravity * self.unit * self.unit;
+        for cn in &p.cones {
+            let j = cn.segment;
+            let s = cn.tau / p.durations[j];
+            // w = A z + b per axis.
+            let mut a_rows = Vec::with_capacity(3);
+            let mut b = [0.0; 3];
+            for (a, ba) in b.iter_mut().enumerate() {
+                let r = derivative_row(a, 2, s, tau[j]);
+                let (row, c) = to_z(&r, &self.knots[j], &self.knots[j + 1]);
+                a_rows.push(row);
+                *ba = c + if a == 2 { gu } else { 0.0 };
+            }
+            let width = a_rows[0].len();
+            // cone row: s_r = M_r . (A z + b), i.e. G_r = -M_r A, h_r = M_r . b.
+            let mut mrows: Vec<[f64; 3]> = vec![std::array::from_fn(|a| cn.eta * cn.axis[a])];
+            if cn.cos_half_angle > 0.0 {
+                for a in 0..3 {
+                    let mut e = [0.0; 3];
+                    e[a] = cn.cos_half_angle;
+                    mrows.push(e);
+                }
+            }
+            let mut g = Vec::with_capacity(mrows.len());
+            let mut h = [0.0; 4];
+            for (r, mr) in mrows.iter().enumerate() {
+                g.push(
+                    (0..width)
+                        .map(|c| -(0..3).map(|a| mr[a] * a_rows[a][c]).sum::<f64>())
+                        .collect(),
+                );
+                h[r] = (0..3).map(|a| mr[a] * b[a]).sum();
+            }
+            self.push(j, g, h)?;
+        }
+        Some(())
+    }
+
+    /// The knot values (SI, orders 0..3 per axis) of a solution `x`.
+    pub fn knot_values(&self, x: &[f64]) -> Vec<[[f64; 4]; 3]> {
+        let up = [1.0, self.unit, self.unit.powi(2), self.unit.powi(3)];
+        self.knots
+            .iter()
+            .enumerate()
+            .map(|(k, kn)| {
+                let mut y = kn.c;
+                let off = self.p.off[k];
+                for (i, col) in kn.cols.iter().enumerate() {
+                    for r in 0..12 {
+                        y[r] += col[r] * x[off + i];
+                    }
+                }
+                std::array::from_fn(|a| std::array::from_fn(|d| y[4 * a + d] / up[d]))
+            })
+            .collect()
+    }
+
+    /// `out += G^T lambda` (`out` over z).
+    pub fn add_gt(&self, lam: &[f64], out: &mut [f64]) {
+        for c in &self.cons {
+            let w = c.g.len() / c.dim;
+            for r in 0..c.dim {
+                let l = lam[c.row + r];
+                for (i, g) in c.g[r * w..(r + 1) * w].iter().enumerate() {
+                    out[self.p.seg_index(c.seg, i)] += g * l;
+                }
+            }
+        }
+    }
+
+    /// `out = G z` (over the stacked rows).
+    pub fn g_mul(&self, z: &[f64], out: &mut [f64]) {
+        for c in &self.cons {
+            let (o0, o1, m0) = (self.p.off[c.seg], self.p.off[c.seg + 1], self.p.m[c.seg]);
+            let w = c.g.len() / c.dim;
+            for r in 0..c.dim {
+                let g = &c.g[r * w..(r + 1) * w];
+                let a: f64 = g[..m0].iter().zip(&z[o0..o0 + m0]).map(|(g, x)| g * x).sum();
+                let b: f64 = g[m0..].iter().zip(&z[o1..]).map(|(g, x)| g * x).sum();
+                out[c.row + r] = a + b;
+            }
+        }
+    }
+}
