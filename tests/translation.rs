@@ -402,9 +402,9 @@ fn every_constraint_kind_is_met() {
     let prog = TranslationProgram::new(&p).unwrap();
     let post = vec![Some(Plus), Some(Plus), Some(Minus), Some(Minus)];
     let tr = solved(prog.solve(&post).unwrap());
-    assert_eq!(
+    assert_ne!(
         tr.solver,
-        Solver::Clarabel,
+        Solver::FastPath,
         "the rich problem has active inequalities"
     );
     check_all(&p, &post, &tr);
@@ -915,7 +915,7 @@ fn inactive_cones_keep_the_fast_path() {
     p.attitude[0].half_angle = 10f64.to_radians();
     let prog = TranslationProgram::new(&p).unwrap();
     let c = solved(prog.solve(&post).unwrap());
-    assert_eq!(c.solver, Solver::Clarabel);
+    assert_ne!(c.solver, Solver::FastPath);
     assert!(c.cost > a.cost * (1.0 + 1e-6));
     check_all(&p, &post, &c);
 }
@@ -1697,4 +1697,71 @@ fn reduced_formulation_matches_monomial() {
         mono_only * 10 <= both,
         "{mono_only} solved by the monomial formulation only"
     );
+}
+
+/// The banded interior-point method against Clarabel (two independent solvers, two
+/// formulations: knot form with eliminated equalities vs monomial coefficients with every
+/// equality as a row) on random programs with cones, corridors and knife-edge windows:
+/// every answer of the new solver meets every constraint, its cost agrees with Clarabel's to
+/// 1e-7 (relative) wherever both answer, it never answers a program Clarabel proves
+/// infeasible, and it answers most of the programs that reach it.
+#[test]
+fn banded_ipm_matches_clarabel_on_random_programs() {
+    let mut rng = Rng(0x1bad_5eed_2026);
+    let (mut compared, mut reached, mut declined) = (0, 0, 0);
+    for case in 0..150 {
+        let (p, post) = stress_program(&mut rng);
+        let prog = TranslationProgram::new(&p).unwrap();
+        let fast = prog.solve_with(&post, Solver::FastPath);
+        let clar = prog.solve_with(&post, Solver::Clarabel);
+        let ipm = prog.solve_with(&post, Solver::BandedIpm);
+        let needs_conic = matches!(&clar, Ok(Outcome::Solved(c)) if c.solver == Solver::Clarabel)
+            && !matches!(&fast, Ok(Outcome::Solved(f)) if check_ok(&p, &post, f));
+        if needs_conic {
+            reached += 1;
+        }
+        match (&ipm, &clar) {
+            (Ok(Outcome::Solved(a)), Ok(Outcome::Solved(b))) if a.solver == Solver::BandedIpm => {
+                check_all(&p, &post, a);
+                assert!(
+                    rel(a.cost, b.cost) < 1e-7,
+                    "case {case}: banded {} vs Clarabel {}",
+                    a.cost,
+                    b.cost
+                );
+                compared += 1;
+            }
+            (Ok(Outcome::Solved(a)), Ok(Outcome::Infeasible)) if a.solver == Solver::BandedIpm => {
+                panic!("case {case}: banded answer on a program Clarabel finds infeasible")
+            }
+            (Err(_), _) if needs_conic => declined += 1,
+            _ => {}
+        }
+    }
+    println!("compared {compared}, reached {reached}, declined {declined}");
+    assert!(compared >= 20, "only {compared} compared");
+    assert!(declined * 5 <= reached, "declined {declined} of {reached}");
+}
+
+/// Whether `check_all` passes (without panicking the test).
+fn check_ok(p: &Problem, post: &[Option<Posture>], t: &Translation) -> bool {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check_all(p, post, t))).is_ok()
+}
+
+/// The setting is observed: off, the active-cone program goes to Clarabel; on (the
+/// default), to the banded solver, at the same cost.
+#[test]
+fn banded_ipm_setting_is_observed() {
+    let mut p = rich_problem();
+    p.corridors.clear();
+    let post = vec![Some(Plus), Some(Plus), Some(Minus), Some(Minus)];
+    let mut prog = TranslationProgram::new(&p).unwrap();
+    assert!(prog.banded_ipm());
+    let on = solved(prog.solve(&post).unwrap());
+    prog.set_banded_ipm(false);
+    let off = solved(prog.solve(&post).unwrap());
+    assert_eq!(on.solver, Solver::BandedIpm);
+    assert_eq!(off.solver, Solver::Clarabel);
+    check_all(&p, &post, &on);
+    assert!(rel(on.cost, off.cost) < 1e-7, "{} vs {}", on.cost, off.cost);
 }

@@ -16,8 +16,11 @@ pub(crate) enum Scaling {
     Soc { beta: f64, v: [f64; 4] },
 }
 
+/// `x^T J x = x0^2 - |x1|^2`, as `(x0 - |x1|)(x0 + |x1|)` (no cancellation near the
+/// boundary).
 fn jdet(x: &[f64]) -> f64 {
-    x[0] * x[0] - x[1] * x[1] - x[2] * x[2] - x[3] * x[3]
+    let n = (x[1] * x[1] + x[2] * x[2] + x[3] * x[3]).sqrt();
+    (x[0] - n) * (x[0] + n)
 }
 
 /// The NT scaling of interior `s`, `z` of one cone (`s.len()` 1 or 4); `None` when either is

@@ -15,7 +15,11 @@ use super::problem::NodeProgram;
 const MAX_ITER: usize = 60;
 
 /// Relative tolerance of the residuals and of the complementarity gap.
-const EPS: f64 = 1e-10;
+const EPS: f64 = 1e-9;
+
+/// A point that stops making progress is still handed to the verification when its
+/// residuals and gap are within this (relative).
+const NEAR: f64 = 1e-7;
 
 /// A converged primal-dual point.
 #[derive(Clone, Debug)]
@@ -32,6 +36,9 @@ fn inf_norm(x: &[f64]) -> f64 {
 fn dot(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
+
+/// Iterative-refinement steps per KKT solve.
+const REFINE_STEPS: usize = 3;
 
 /// Workspace of one solve.
 struct Work<'a> {
@@ -109,7 +116,7 @@ impl Work<'_> {
         for (a, b) in dz.iter_mut().zip(&gu) {
             *a -= b;
         }
-        self.chol.solve(&mut dz);
+        self.solve_refined(&mut dz);
         // dlambda_c = W^-1 (W^-1 (G dz + rp) + t), ds_c = W (t - W dlambda).
         let mut gdz = vec![0.0; nr];
         prog.g_mul(&dz, &mut gdz);
@@ -136,6 +143,28 @@ impl Work<'_> {
             ds[c.row..c.row + c.dim].copy_from_slice(&x[..c.dim]);
         }
         (dz, dl, ds)
+    }
+
+    /// `x <- K^-1 x` with up to [`REFINE_STEPS`] steps of iterative refinement on `K` (the
+    /// factor loses accuracy as `W^-2` grows on the active cones).
+    fn solve_refined(&self, x: &mut [f64]) {
+        let b = x.to_vec();
+        self.chol.solve(x);
+        let bn = inf_norm(&b).max(f64::MIN_POSITIVE);
+        let mut r = vec![0.0; x.len()];
+        for _ in 0..REFINE_STEPS {
+            self.k.mul(x, &mut r);
+            for (ri, bi) in r.iter_mut().zip(&b) {
+                *ri = bi - *ri;
+            }
+            if inf_norm(&r) <= 1e-14 * bn {
+                break;
+            }
+            self.chol.solve(&mut r);
+            for (xi, ri) in x.iter_mut().zip(&r) {
+                *xi += ri;
+            }
+        }
     }
 
     /// Largest step keeping `s + a ds` and `lambda + a dl` in their cones.
@@ -186,7 +215,16 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
     }
     let mut z: Vec<f64> = prog.q.iter().map(|v| -v).collect();
     prog.add_gt(&h, &mut z);
+    #[cfg(test)]
+    let rhs0 = z.clone();
     work.chol.solve(&mut z);
+    #[cfg(test)]
+    {
+        let mut y = vec![0.0; nz];
+        work.k.mul(&z, &mut y);
+        let r = (0..nz).map(|i| (y[i] - rhs0[i]).abs()).fold(0.0, f64::max);
+        eprintln!("init solve residual {r:.2e}, |z| {:.2e} blocks {:?} m {:?}", inf_norm(&z), work.k.nb, work.k.m);
+    }
     if nr == 0 {
         return Some(IpmPoint {
             z,
@@ -214,18 +252,30 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
         if !(gap.is_finite() && pobj.is_finite()) {
             return None;
         }
-        if inf_norm(&rp) <= EPS * hn && inf_norm(&rd) <= EPS * qn && gap <= EPS * pobj.abs().max(1.0)
-        {
-            return Some(IpmPoint {
+        #[cfg(test)]
+        eprintln!("it {it}: rp {:.2e} rd {:.2e} gap {:.2e} pobj {:.6e}", inf_norm(&rp), inf_norm(&rd), gap, pobj);
+        let (erp, erd, egap) = (
+            inf_norm(&rp) / hn,
+            inf_norm(&rd) / qn,
+            gap / pobj.abs().max(1.0),
+        );
+        let near = erp <= NEAR && erd <= NEAR && egap <= NEAR;
+        let stop = |z: Vec<f64>, lam: Vec<f64>, ok: bool| {
+            ok.then_some(IpmPoint {
                 z,
                 lam,
                 iterations: it,
-            });
+            })
+        };
+        if erp <= EPS && erd <= EPS && egap <= EPS {
+            return stop(z, lam, true);
         }
         work.w.clear();
         for c in &prog.cons {
             let r = c.row..c.row + c.dim;
-            let w = nt_scaling(&s[r.clone()], &lam[r.clone()])?;
+            let Some(w) = nt_scaling(&s[r.clone()], &lam[r.clone()]) else {
+                return stop(z, lam, near);
+            };
             let mut l = [0.0; 4];
             l[..c.dim].copy_from_slice(&s[r.clone()]);
             w.apply_inv(&mut l[..c.dim]);
@@ -233,7 +283,7 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
             work.w.push(w);
         }
         if !work.factor(true) {
-            return None;
+            return stop(z, lam, near);
         }
         // Predictor: rc = -lambda~ o lambda~.
         let mut rc = vec![0.0; nr];
@@ -264,9 +314,35 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
             add_identity(&mut rc[r], sigma * mu);
         }
         let (dz, dl, ds) = work.direction(&rp, &rd, &rc);
+        #[cfg(test)]
+        {
+            let mut e1 = vec![0.0; nz];
+            prog.p.mul(&dz, &mut e1);
+            prog.add_gt(&dl, &mut e1);
+            let r1 = (0..nz).map(|i| (e1[i] + rd[i]).abs()).fold(0.0, f64::max);
+            let mut e2 = vec![0.0; nr];
+            prog.g_mul(&dz, &mut e2);
+            let r2 = (0..nr).map(|i| (e2[i] + ds[i] + rp[i]).abs()).fold(0.0, f64::max);
+            let mut r3 = 0.0f64;
+            for (ci, c) in prog.cons.iter().enumerate() {
+                let r = c.row..c.row + c.dim;
+                let (mut a, mut b) = ([0.0; 4], [0.0; 4]);
+                a[..c.dim].copy_from_slice(&dl[r.clone()]);
+                b[..c.dim].copy_from_slice(&ds[r.clone()]);
+                work.w[ci].apply(&mut a[..c.dim]);
+                work.w[ci].apply_inv(&mut b[..c.dim]);
+                for i in 0..c.dim { a[i] += b[i]; }
+                let mut p = [0.0; 4];
+                jordan(&work.lt[r.clone()], &a[..c.dim], &mut p[..c.dim]);
+                for i in 0..c.dim { r3 = r3.max((p[i] - rc[c.row + i]).abs()); }
+            }
+            eprintln!("   newton residuals {r1:.2e} {r2:.2e} {r3:.2e}");
+        }
         let alpha = (0.99 * work.step(&s, &ds, &lam, &dl)).min(1.0);
+        #[cfg(test)]
+        eprintln!("   alpha {alpha:.3e} aa {aa:.3e} sigma {sigma:.2e}");
         if !(alpha > 1e-12) {
-            return None;
+            return stop(z, lam, near);
         }
         for i in 0..nz {
             z[i] += alpha * dz[i];

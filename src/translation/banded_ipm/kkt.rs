@@ -144,7 +144,7 @@ pub(crate) struct BlockLu {
 }
 
 /// Relative pivot tolerance of the block LU (over the largest entry of the block).
-const PIVOT_TOL: f64 = 1e-13;
+const PIVOT_TOL: f64 = 1e-18;
 
 impl BlockLu {
     /// Storage for factors of matrices with the block sizes of `a`.
@@ -274,8 +274,11 @@ fn lu_in_place(a: &mut [f64], piv: &mut [usize], m: usize) -> bool {
 
 /// Solves with an [`lu_in_place`] factor.
 fn lu_solve(lu: &[f64], piv: &[usize], m: usize, b: &mut [f64]) {
+    // The factorisation swapped whole rows (multipliers included): all interchanges first.
     for j in 0..m {
         b.swap(j, piv[j]);
+    }
+    for j in 0..m {
         let bj = b[j];
         for r in (j + 1)..m {
             b[r] -= lu[r * m + j] * bj;

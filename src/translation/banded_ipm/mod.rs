@@ -115,3 +115,82 @@ fn dual_bound(prog: &NodeProgram, lam: &[f64]) -> Option<f64> {
     let g = prog.c0 - hl - 0.5 * rw;
     g.is_finite().then_some(g)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::translation::conic::{self, BoxSample, ConeSample};
+
+    /// A zig-zag of `n` segments (hover ends) with `cones` tight cones spread over the
+    /// segments' interiors, and a corridor sample when `boxed`.
+    pub(crate) fn program(n: usize, cones: usize, boxed: bool) -> ConicProgram {
+        let mut knots = Vec::new();
+        for k in 0..=n {
+            let a = k as f64 * 0.9;
+            let pos = [2.0 * a.cos(), 2.0 * a.sin(), 1.0 + 0.2 * k as f64];
+            let end = (k == 0 || k == n).then_some([0.0; 3]);
+            knots.push([Some(pos), end, end, end]);
+        }
+        let durations: Vec<f64> = (0..n).map(|j| 0.6 + 0.8 * ((j * 7 % 5) as f64 / 4.0)).collect();
+        let cones = (0..cones)
+            .map(|i| {
+                let segment = i % n;
+                let frac = 0.2 + 0.6 * ((i / n) as f64 + 0.5) / cones.div_ceil(n) as f64;
+                ConeSample {
+                    segment,
+                    tau: durations[segment] * frac,
+                    axis: [0.0, 0.0, 1.0],
+                    eta: 1.0,
+                    cos_half_angle: 20f64.to_radians().cos(),
+                }
+            })
+            .collect();
+        let boxes = if boxed {
+            vec![BoxSample {
+                segment: 0,
+                tau: 0.5 * durations[0],
+                min: [-10.0, -10.0, 1.0],
+                max: [10.0, 10.0, 1.15],
+            }]
+        } else {
+            Vec::new()
+        };
+        ConicProgram {
+            durations,
+            gravity: 9.81,
+            knots,
+            velocity_planes: Vec::new(),
+            boxes,
+            cones,
+            cost_hint: 0.0,
+        }
+    }
+
+    /// The new solver agrees with Clarabel on the bench-like programs, stage by stage.
+    #[test]
+    fn matches_clarabel_on_zigzag_programs() {
+        for (n, c, boxed) in [(3, 1, false), (4, 4, true), (8, 16, false), (16, 4, true)] {
+            let p = program(n, c, boxed);
+            let prog = NodeProgram::new(&p).expect("knot form");
+            let point = ipm::solve(&prog).expect("converges");
+            let ans = solve(&p).unwrap_or_else(|| panic!("{n}/{c}: not verified after {} its", point.iterations));
+            let conic::ConicOutcome::Solved(cc) = conic::solve(&p).unwrap() else {
+                panic!("clarabel infeasible")
+            };
+            let cost: f64 = cc
+                .iter()
+                .zip(&p.durations)
+                .map(|(c, &t)| {
+                    Segment {
+                        start: 0.0,
+                        duration: t,
+                        posture: crate::Posture::Plus,
+                        coeffs: *c,
+                    }
+                    .snap_cost()
+                })
+                .sum();
+            assert!((ans.cost - cost).abs() <= 1e-7 * cost, "{n}/{c}: {} vs {cost}", ans.cost);
+        }
+    }
+}

@@ -9,7 +9,7 @@
 //! Every corridor row and attitude cone sits on one segment `j` and is affine in
 //! `(z_j, z_{j+1})`: its contribution to the KKT matrix is one segment block.
 
-use super::kkt::BlockTri;
+use super::kkt::{BlockLu, BlockTri};
 use crate::translation::conic::ConicProgram;
 use crate::translation::minsnap::{hermite_row, segment_hessians};
 
@@ -173,9 +173,7 @@ impl NodeProgram {
         let mut pm = BlockTri::zeros(&nb, &m);
         let mut q = vec![0.0; pm.size()];
         let mut c0 = 0.0;
-        // Objective scale: the equality-only optimum (a lower bound) near 1.
-        let j0 = p.cost_hint * unit.powi(7);
-        let sigma = if j0 > 1e-300 && j0.is_finite() { 1.0 / j0 } else { 1.0 };
+        let sigma = 1.0;
         let hess = segment_hessians(&tau);
         for j in 0..n {
             let (k0, k1) = (&knots[j], &knots[j + 1]);
@@ -233,6 +231,7 @@ impl NodeProgram {
             rows: 0,
         };
         prog.add_snap_rows(&tau)?;
+        prog.scale_objective()?;
         prog.add_boxes(p, &tau)?;
         prog.add_cones(p, &tau)?;
         Some(prog)
@@ -301,6 +300,42 @@ impl NodeProgram {
                 self.q[self.p.off[k] + lr] = (c0 - c1) / f;
             }
         }
+        Some(())
+    }
+
+    /// Divides the objective by the equality-only optimum (so that the optimum is near 1 and
+    /// the multipliers of unit-scaled rows near their natural size). `None` when the
+    /// equality KKT matrix is singular.
+    fn scale_objective(&mut self) -> Option<()> {
+        let mut lu = BlockLu::new(&self.p);
+        if !lu.factor(&self.p) {
+            return None;
+        }
+        let mut x: Vec<f64> = self.q.iter().map(|v| -v).collect();
+        lu.solve(&mut x);
+        let j0 = self.c0 + 0.5 * self.q.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>();
+        if !(j0.is_finite()) {
+            return None;
+        }
+        let sigma = if j0 > 1e-300 { 1.0 / j0 } else { 1.0 };
+        let n = self.p.nb.len();
+        for k in 0..n {
+            let (mk, nk) = (self.p.m[k], self.p.nb[k]);
+            for r in 0..mk {
+                for c in 0..mk {
+                    self.p.d[k][r * nk + c] *= sigma;
+                }
+                self.q[self.p.off[k] + r] *= sigma;
+                if k + 1 < n {
+                    let (m1, n1) = (self.p.m[k + 1], self.p.nb[k + 1]);
+                    for c in 0..m1 {
+                        self.p.b[k][r * n1 + c] *= sigma;
+                    }
+                }
+            }
+        }
+        self.c0 *= sigma;
+        self.to_cost *= sigma;
         Some(())
     }
 
