@@ -12,7 +12,10 @@ use super::kkt::{BlockLu, BlockTri};
 use super::problem::NodeProgram;
 
 /// Iteration limit (a well-scaled node program converges in 10-25).
-const MAX_ITER: usize = 60;
+const MAX_ITER: usize = 50;
+
+/// Residuals not reduced five-fold over this many iterations: stalled.
+const STALL_WINDOW: usize = 8;
 
 /// Relative tolerance of the residuals and of the complementarity gap.
 const EPS: f64 = 1e-9;
@@ -215,16 +218,7 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
     }
     let mut z: Vec<f64> = prog.q.iter().map(|v| -v).collect();
     prog.add_gt(&h, &mut z);
-    #[cfg(test)]
-    let rhs0 = z.clone();
     work.chol.solve(&mut z);
-    #[cfg(test)]
-    {
-        let mut y = vec![0.0; nz];
-        work.k.mul(&z, &mut y);
-        let r = (0..nz).map(|i| (y[i] - rhs0[i]).abs()).fold(0.0, f64::max);
-        eprintln!("init solve residual {r:.2e}, |z| {:.2e} blocks {:?} m {:?}", inf_norm(&z), work.k.nb, work.k.m);
-    }
     if nr == 0 {
         return Some(IpmPoint {
             z,
@@ -241,6 +235,7 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
     let degree = prog.cons.len() as f64;
     let (hn, qn) = (inf_norm(&h).max(1.0), inf_norm(&prog.q).max(1.0));
     let mut pz = vec![0.0; nz];
+    let mut history = Vec::with_capacity(MAX_ITER);
     for it in 0..MAX_ITER {
         prog.g_mul(&z, &mut gz);
         let rp: Vec<f64> = (0..nr).map(|i| gz[i] + s[i] - h[i]).collect();
@@ -252,8 +247,6 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
         if !(gap.is_finite() && pobj.is_finite()) {
             return None;
         }
-        #[cfg(test)]
-        eprintln!("it {it}: rp {:.2e} rd {:.2e} gap {:.2e} pobj {:.6e}", inf_norm(&rp), inf_norm(&rd), gap, pobj);
         let (erp, erd, egap) = (
             inf_norm(&rp) / hn,
             inf_norm(&rd) / qn,
@@ -270,6 +263,13 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
         if erp <= EPS && erd <= EPS && egap <= EPS {
             return stop(z, lam, true);
         }
+        // Stalled residuals (typically an infeasible program, left to Clarabel's
+        // certificate): give up early rather than at the iteration limit.
+        let res = erp.max(erd);
+        if it >= STALL_WINDOW && !near && res > 0.2 * history[it - STALL_WINDOW] {
+            return None;
+        }
+        history.push(res);
         work.w.clear();
         for c in &prog.cons {
             let r = c.row..c.row + c.dim;
@@ -314,33 +314,7 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
             add_identity(&mut rc[r], sigma * mu);
         }
         let (dz, dl, ds) = work.direction(&rp, &rd, &rc);
-        #[cfg(test)]
-        {
-            let mut e1 = vec![0.0; nz];
-            prog.p.mul(&dz, &mut e1);
-            prog.add_gt(&dl, &mut e1);
-            let r1 = (0..nz).map(|i| (e1[i] + rd[i]).abs()).fold(0.0, f64::max);
-            let mut e2 = vec![0.0; nr];
-            prog.g_mul(&dz, &mut e2);
-            let r2 = (0..nr).map(|i| (e2[i] + ds[i] + rp[i]).abs()).fold(0.0, f64::max);
-            let mut r3 = 0.0f64;
-            for (ci, c) in prog.cons.iter().enumerate() {
-                let r = c.row..c.row + c.dim;
-                let (mut a, mut b) = ([0.0; 4], [0.0; 4]);
-                a[..c.dim].copy_from_slice(&dl[r.clone()]);
-                b[..c.dim].copy_from_slice(&ds[r.clone()]);
-                work.w[ci].apply(&mut a[..c.dim]);
-                work.w[ci].apply_inv(&mut b[..c.dim]);
-                for i in 0..c.dim { a[i] += b[i]; }
-                let mut p = [0.0; 4];
-                jordan(&work.lt[r.clone()], &a[..c.dim], &mut p[..c.dim]);
-                for i in 0..c.dim { r3 = r3.max((p[i] - rc[c.row + i]).abs()); }
-            }
-            eprintln!("   newton residuals {r1:.2e} {r2:.2e} {r3:.2e}");
-        }
         let alpha = (0.99 * work.step(&s, &ds, &lam, &dl)).min(1.0);
-        #[cfg(test)]
-        eprintln!("   alpha {alpha:.3e} aa {aa:.3e} sigma {sigma:.2e}");
         if !(alpha > 1e-12) {
             return stop(z, lam, near);
         }

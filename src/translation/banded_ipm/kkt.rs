@@ -144,7 +144,7 @@ pub(crate) struct BlockLu {
 }
 
 /// Relative pivot tolerance of the block LU (over the largest entry of the block).
-const PIVOT_TOL: f64 = 1e-18;
+const PIVOT_TOL: f64 = 1e-300;
 
 impl BlockLu {
     /// Storage for factors of matrices with the block sizes of `a`.
@@ -249,7 +249,7 @@ fn lu_in_place(a: &mut [f64], piv: &mut [usize], m: usize) -> bool {
                 p = r;
             }
         }
-        if !(a[p * m + j].abs() > PIVOT_TOL * amax) {
+        if !(a[p * m + j].abs() > PIVOT_TOL * amax.min(1.0)) {
             return false;
         }
         piv[j] = p;
