@@ -1,9 +1,16 @@
 //! Translational solve: fast path vs Clarabel, equality-only and with one attitude cone,
-//! for 4, 8, 16 and 32 segments.
+//! for 4, 8, 16 and 32 segments; node programs with 1, 4 and 16 active cones by the banded
+//! interior-point method vs Clarabel; and the posture search with the banded solver on and
+//! off (one thread).
+//!
+//! `cargo bench --bench translation` (`-- nodes` or `-- search` for one group).
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use flipsnap::Posture::{Minus, Plus};
-use flipsnap::model::problem::{AttitudeConstraint, AttitudeWhen, Timing, Waypoint};
+use flipsnap::model::problem::{
+    AttitudeConstraint, AttitudeWhen, SearchMethod, SequenceRules, Timing, Waypoint,
+};
+use flipsnap::search::{SearchOptions, search};
 use flipsnap::translation::{Outcome, Solver, TranslationProgram};
 use flipsnap::{Posture, Problem};
 use std::hint::black_box;
@@ -76,9 +83,114 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
+/// The zig-zag of [`problem`] with `count` active cones: b3 within 30 degrees of the thrust
+/// side's vertical (`eta e3`, so every cone is feasible) at instants spread over the
+/// segments' interiors.
+fn cone_problem(n: usize, count: usize) -> (Problem, Vec<Option<Posture>>) {
+    let (mut p, post) = problem(n, None, false);
+    let t = p.knot_times();
+    let per = count.div_ceil(n);
+    for i in 0..count {
+        let j = (i * n / count.max(1)) % n;
+        let frac = 0.2 + 0.6 * ((i % per) as f64 + 0.5) / per as f64;
+        let at = t[j] + frac * (t[j + 1] - t[j]);
+        let eta = post[j].map_or(1.0, |q| q.eta());
+        p.attitude.push(AttitudeConstraint {
+            axis: [0.0, 0.0, eta],
+            half_angle: 30f64.to_radians(),
+            when: AttitudeWhen::Interval {
+                t0: at,
+                t1: at,
+                samples: 1,
+            },
+        });
+    }
+    (p, post)
+}
+
+/// Node programs with 1, 4 and 16 active cones: `solve` (the banded interior-point method
+/// behind the fast path's check) vs Clarabel on the same program.
+fn nodes(c: &mut Criterion) {
+    let mut g = c.benchmark_group("nodes");
+    for &n in &[4usize, 8, 16, 32] {
+        for cones in [1usize, 4, 16] {
+            let (p, post) = cone_problem(n, cones);
+            let prog = TranslationProgram::new(&p).unwrap();
+            let auto = match prog.solve(&post).unwrap() {
+                Outcome::Solved(t) => t.solver,
+                Outcome::Infeasible => panic!("bench node infeasible"),
+            };
+            g.bench_with_input(
+                BenchmarkId::new(format!("cones{cones}/auto-{auto:?}"), n),
+                &n,
+                |b, _| b.iter(|| prog.solve(black_box(&post)).unwrap()),
+            );
+            g.bench_with_input(
+                BenchmarkId::new(format!("cones{cones}/clarabel"), n),
+                &n,
+                |b, _| b.iter(|| prog.solve_with(black_box(&post), Solver::Clarabel).unwrap()),
+            );
+        }
+    }
+    g.finish();
+}
+
+/// The zig-zag of `benches/search.rs` (inverted-attitude cones at every third interior
+/// waypoint, sideways cones at some others).
+fn search_problem(n: usize) -> Problem {
+    let waypoints: Vec<Waypoint> = (0..=n)
+        .map(|j| Waypoint::at([0.0, 0.8 * j as f64, if j % 2 == 1 { 0.4 } else { 0.0 }]))
+        .collect();
+    let mut p = Problem::new("zigzag", waypoints, Timing::Durations(vec![0.9; n]));
+    for i in 1..n {
+        let (axis, deg) = match (i % 3, i % 5) {
+            (2, _) => ([0.0, 0.0, -1.0], 60.0),
+            (_, 1) => ([0.0, 1.0, 0.0], 80.0),
+            _ => continue,
+        };
+        p.attitude.push(AttitudeConstraint {
+            axis,
+            half_angle: f64::to_radians(deg),
+            when: AttitudeWhen::Waypoint(i),
+        });
+    }
+    p
+}
+
+/// Certified branch-and-bound search (one thread) with the banded solver on and off.
+fn searches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("search");
+    g.sample_size(10);
+    let rules = SequenceRules::default();
+    let options = SearchOptions {
+        method: SearchMethod::BranchAndBound,
+        threads: 1,
+        ..SearchOptions::default()
+    };
+    for n in [12usize, 16, 24] {
+        let p = search_problem(n);
+        for on in [true, false] {
+            let mut prog = TranslationProgram::new(&p).unwrap();
+            prog.set_banded_ipm(on);
+            let r = search(&p, &prog, &rules, &options).unwrap();
+            eprintln!(
+                "search {n} banded {on}: {} QP solves, {:?}, cost {:?}",
+                r.stats.qp_solves,
+                r.status,
+                r.best.as_ref().map(|b| b.translation.cost)
+            );
+            let label = if on { "banded-ipm" } else { "clarabel" };
+            g.bench_with_input(BenchmarkId::new(label, n), &n, |b, _| {
+                b.iter(|| black_box(search(&p, &prog, &rules, &options).unwrap().stats.qp_solves))
+            });
+        }
+    }
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500)).sample_size(30);
-    targets = bench
+    targets = bench, nodes, searches
 }
 criterion_main!(benches);

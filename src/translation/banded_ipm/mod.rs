@@ -194,3 +194,43 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod timing {
+    use super::tests::program;
+    use super::*;
+
+    /// Median microseconds of `f` over `reps` calls.
+    fn median_us(reps: usize, mut f: impl FnMut()) -> f64 {
+        let mut t: Vec<f64> = (0..reps)
+            .map(|_| {
+                let s = std::time::Instant::now();
+                f();
+                s.elapsed().as_secs_f64() * 1e6
+            })
+            .collect();
+        t.sort_by(f64::total_cmp);
+        t[reps / 2]
+    }
+
+    /// `cargo test --release --lib banded_ipm::timing -- --ignored --nocapture`: iterations
+    /// and medians against Clarabel (a development aid; the benchmark is
+    /// `benches/translation.rs`).
+    #[test]
+    #[ignore]
+    fn print_timings() {
+        for n in [4, 8, 16, 32] {
+            for c in [1, 4, 16] {
+                let p = program(n, c, false);
+                let its = solve(&p).map(|a| a.iterations);
+                let ipm = median_us(21, || {
+                    std::hint::black_box(solve(&p));
+                });
+                let cl = median_us(5, || {
+                    std::hint::black_box(crate::translation::conic::solve(&p).ok());
+                });
+                println!("n {n} cones {c}: its {its:?} ipm {ipm:.1} us clarabel {cl:.1} us ratio {:.1}", cl / ipm);
+            }
+        }
+    }
+}
