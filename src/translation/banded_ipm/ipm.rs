@@ -8,6 +8,7 @@
 //! iteration (predictor and corrector) reuse it.
 
 use super::cones::{Scaling, add_identity, jordan, jordan_inv, max_step, min_eig, nt_scaling};
+use super::dual::{DUAL_MAX_ROWS, Dual};
 use super::kkt::{BlockLu, BlockTri};
 use super::problem::NodeProgram;
 
@@ -41,7 +42,7 @@ fn dot(x: &[f64], y: &[f64]) -> f64 {
 }
 
 /// Iterative-refinement steps per KKT solve.
-const REFINE_STEPS: usize = 3;
+const REFINE_STEPS: usize = 4;
 
 /// Workspace of one solve.
 struct Work<'a> {
@@ -52,12 +53,20 @@ struct Work<'a> {
     /// Scaled point `lambda~ = W^-1 s = W lambda`.
     lt: Vec<f64>,
     scratch: Vec<f64>,
+    /// The Woodbury form of the Newton systems (few cone rows), else banded per iteration.
+    dual: Option<Dual>,
+    /// Whether the current factor includes `W` (else `W = I`).
+    scaled: bool,
 }
 
 impl Work<'_> {
     /// `K = P + sum G_c^T M_c^T M_c G_c` with `M_c` = `W_c^-1` (or the identity when
     /// `scaled` is false), factorised.
     fn factor(&mut self, scaled: bool) -> bool {
+        self.scaled = scaled;
+        if let Some(d) = &mut self.dual {
+            return d.factor(self.prog, scaled.then_some(&self.w[..]));
+        }
         self.k.copy_from(&self.prog.p);
         for (ci, c) in self.prog.cons.iter().enumerate() {
             let w = c.g.len() / c.dim;
@@ -96,6 +105,9 @@ impl Work<'_> {
     /// Newton direction for residuals `rp = G z + s - h`, `rd = P z + q + G^T lambda` and the
     /// scaled complementarity right-hand side `rc` (`lambda~ o (W^-1 ds + W dlambda) = rc`).
     fn direction(&self, rp: &[f64], rd: &[f64], rc: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        if let Some(d) = &self.dual {
+            return self.direction_dual(d, rp, rd, rc);
+        }
         let prog = self.prog;
         let nr = prog.rows;
         // t_c = lambda~ \ rc ; u_c = W^-1 (W^-1 rp_c + t_c)
@@ -148,26 +160,103 @@ impl Work<'_> {
         (dz, dl, ds)
     }
 
+    /// [`Work::direction`] in the augmented form `[[K_eq, G^T], [G, -W^2]] [dz; dl] =
+    /// [-rd; -rp - W t]` (`t = lambda~ \ rc`), by the Schur complement on `K_eq`:
+    /// `(W^2 + G Y) dl = G K_eq^-1 (-rd) + rp + W t`, `dz = K_eq^-1 (-rd) - Y dl`,
+    /// `ds = W t - W^2 dl`. The multipliers come from the dense solve, not from `W^-2 G dz`
+    /// (which amplifies the rounding of `dz` on the active cones).
+    fn direction_dual(
+        &self,
+        d: &Dual,
+        rp: &[f64],
+        rd: &[f64],
+        rc: &[f64],
+    ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let prog = self.prog;
+        let nr = prog.rows;
+        let mut t = vec![0.0; nr];
+        let mut wt = vec![0.0; nr];
+        for (ci, c) in prog.cons.iter().enumerate() {
+            let r = c.row..c.row + c.dim;
+            jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut t[r.clone()]);
+            wt[r.clone()].copy_from_slice(&t[r.clone()]);
+            self.w[ci].apply(&mut wt[r]);
+        }
+        let mut y0: Vec<f64> = rd.iter().map(|v| -v).collect();
+        let mut dl = vec![0.0; nr];
+        d.solve_augmented(prog, &mut y0, &mut dl, |i| rp[i] + wt[i]);
+        let mut ds = vec![0.0; nr];
+        for (ci, c) in prog.cons.iter().enumerate() {
+            let r = c.row..c.row + c.dim;
+            let mut v = [0.0; 4];
+            v[..c.dim].copy_from_slice(&dl[r.clone()]);
+            self.w[ci].apply(&mut v[..c.dim]);
+            self.w[ci].apply(&mut v[..c.dim]);
+            for i in 0..c.dim {
+                ds[c.row + i] = wt[c.row + i] - v[i];
+            }
+        }
+        (y0, dl, ds)
+    }
+
     /// `x <- K^-1 x` with up to [`REFINE_STEPS`] steps of iterative refinement on `K` (the
     /// factor loses accuracy as `W^-2` grows on the active cones).
     fn solve_refined(&self, x: &mut [f64]) {
         let b = x.to_vec();
-        self.chol.solve(x);
+        self.raw_solve(x);
         let bn = inf_norm(&b).max(f64::MIN_POSITIVE);
         let mut r = vec![0.0; x.len()];
-        for _ in 0..REFINE_STEPS {
-            self.k.mul(x, &mut r);
+        let mut best = f64::INFINITY;
+        let mut prev = x.to_vec();
+        for _ in 0..=REFINE_STEPS {
+            self.k_mul(x, &mut r);
             for (ri, bi) in r.iter_mut().zip(&b) {
                 *ri = bi - *ri;
             }
-            if inf_norm(&r) <= 1e-14 * bn {
+            let rn = inf_norm(&r);
+            if !(rn < best) {
+                // The last step did not reduce the residual: keep the previous point.
+                x.copy_from_slice(&prev);
                 break;
             }
-            self.chol.solve(&mut r);
+            best = rn;
+            if rn <= 1e-14 * bn {
+                break;
+            }
+            prev.copy_from_slice(x);
+            self.raw_solve(&mut r);
             for (xi, ri) in x.iter_mut().zip(&r) {
                 *xi += ri;
             }
         }
+    }
+
+    /// `x <- K^-1 x` by the current factor.
+    fn raw_solve(&self, x: &mut [f64]) {
+        match &self.dual {
+            Some(d) => d.solve(self.prog, x),
+            None => self.chol.solve(x),
+        }
+    }
+
+    /// `out = K x`, `K = P + G^T W^-2 G` (`W = I` unless scaled).
+    fn k_mul(&self, x: &[f64], out: &mut [f64]) {
+        if self.dual.is_none() {
+            self.k.mul(x, out);
+            return;
+        }
+        let prog = self.prog;
+        prog.p.mul(x, out);
+        let mut gx = vec![0.0; prog.rows];
+        prog.g_mul(x, &mut gx);
+        if self.scaled {
+            for (ci, c) in prog.cons.iter().enumerate() {
+                let v = &mut gx[c.row..c.row + c.dim];
+                self.w[ci].apply_inv(v);
+                self.w[ci].apply_inv(v);
+            }
+        }
+        prog.add_gt(&gx, out);
     }
 
     /// Largest step keeping `s + a ds` and `lambda + a dl` in their cones.
@@ -210,7 +299,12 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
         w: Vec::with_capacity(prog.cons.len()),
         lt: vec![0.0; nr],
         scratch: Vec::new(),
+        dual: None,
+        scaled: false,
     };
+    if nr <= DUAL_MAX_ROWS {
+        work.dual = Dual::new(prog);
+    }
     let h: Vec<f64> = prog.cons.iter().flat_map(|c| c.h[..c.dim].to_vec()).collect();
     // Start: z = argmin 1/2 z'Pz + q'z + 1/2 |G z - h|^2, s = h - G z, lambda = -s, shifted.
     if !work.factor(false) {
@@ -218,7 +312,7 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
     }
     let mut z: Vec<f64> = prog.q.iter().map(|v| -v).collect();
     prog.add_gt(&h, &mut z);
-    work.chol.solve(&mut z);
+    work.solve_refined(&mut z);
     if nr == 0 {
         return Some(IpmPoint {
             z,

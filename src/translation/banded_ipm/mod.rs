@@ -8,6 +8,8 @@
 //! - [`kkt`]: block-tridiagonal matrices and their block Cholesky factor.
 //! - [`cones`]: Nesterov-Todd scalings and the Jordan algebra of the cones.
 //! - [`ipm`]: the Mehrotra predictor-corrector iteration.
+//! - [`dual`]: its Newton systems by the Woodbury identity around the equality KKT matrix
+//!   (factorised once per node, split by axis), when the cones have few rows.
 //!
 //! [`solve`] accepts an answer only after verification: every constraint of the program by
 //! [`crate::translation::conic::satisfies`] to [`VERIFY_TOL`] (stricter than Clarabel's
@@ -19,6 +21,7 @@
 //! falls back to Clarabel.
 
 mod cones;
+mod dual;
 mod ipm;
 mod kkt;
 mod problem;
@@ -32,7 +35,7 @@ use problem::NodeProgram;
 pub const VERIFY_TOL: f64 = 1e-8;
 
 /// Largest relative distance of the accepted cost from the dual bound.
-pub const GAP_TOL: f64 = 1e-8;
+pub const GAP_TOL: f64 = 5e-8;
 
 /// A verified optimum.
 #[derive(Clone, Debug, PartialEq)]

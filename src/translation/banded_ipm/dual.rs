@@ -1,0 +1,326 @@
+//! The Newton systems of the interior-point method through the equality KKT matrix
+//! `K_eq = [[P, A^T], [A, 0]]` (cost and snap-continuity rows), which does not change between
+//! iterations: `K = K_eq + G^T W^-2 G` is solved by the Woodbury identity
+//! `K^-1 = K_eq^-1 - Y (W^2 + G Y)^-1 Y^T`, `Y = K_eq^-1 G^T`, with one dense Cholesky factor
+//! of `W^2 + G Y` (one row per cone dimension) per iteration.
+//!
+//! `K_eq` is factorised once per node, and split into independent chains where it allows:
+//! without window planes the cost and the snap rows do not couple the axes, so each axis is a
+//! block-tridiagonal chain with blocks of at most four (three free derivatives and one snap
+//! multiplier per knot) instead of twelve.
+
+use super::cones::Scaling;
+use super::kkt::{BlockLu, BlockTri};
+use super::problem::NodeProgram;
+
+/// One independent chain of `K_eq`: its matrix, factor and the global indices of its
+/// entries.
+struct Chain {
+    lu: BlockLu,
+    index: Vec<usize>,
+}
+
+/// `K_eq^-1` by independent chains.
+pub(crate) struct EqSolver {
+    chains: Vec<Chain>,
+    n: usize,
+}
+
+/// Axis of entry `i` of knot block `k` (variables are ordered by order then axis, the snap
+/// multipliers by axis after them), `None` for a block the planes mix.
+fn axis_of(prog: &NodeProgram, k: usize, i: usize) -> usize {
+    let m = prog.p.m[k];
+    if i < m { i % 3 } else { (i - m) % 3 }
+}
+
+impl EqSolver {
+    /// Factorises `K_eq` (split by axis when no entry couples two axes); `None` when singular.
+    pub fn new(prog: &NodeProgram) -> Option<EqSolver> {
+        let p = &prog.p;
+        let n = p.size();
+        let split = prog.knots.iter().all(|k| {
+            k.cols
+                .iter()
+                .all(|c| c.iter().filter(|v| **v != 0.0).count() == 1)
+        }) && p.m.iter().all(|m| m % 3 == 0)
+            && p.nb.iter().zip(&p.m).all(|(b, m)| (b - m) % 3 == 0);
+        let mut chains = Vec::new();
+        if !split {
+            let mut lu = BlockLu::new(p);
+            if !lu.factor(p) {
+                return None;
+            }
+            chains.push(Chain {
+                lu,
+                index: (0..n).collect(),
+            });
+            return Some(EqSolver { chains, n });
+        }
+        for a in 0..3 {
+            // Local indices of axis a in each block.
+            let local: Vec<Vec<usize>> = (0..p.nb.len())
+                .map(|k| (0..p.nb[k]).filter(|&i| axis_of(prog, k, i) == a).collect())
+                .collect();
+            let nb: Vec<usize> = local.iter().map(|l| l.len()).collect();
+            let m: Vec<usize> = p.m.iter().map(|m| m / 3).collect();
+            let mut t = BlockTri::zeros(&nb, &m);
+            for k in 0..nb.len() {
+                let (nk, lk) = (p.nb[k], &local[k]);
+                for (r, &ir) in lk.iter().enumerate() {
+                    for (c, &ic) in lk.iter().enumerate() {
+                        t.d[k][r * nb[k] + c] = p.d[k][ir * nk + ic];
+                    }
+                    if k + 1 < nb.len() {
+                        let (n1, l1) = (p.nb[k + 1], &local[k + 1]);
+                        for (c, &ic) in l1.iter().enumerate() {
+                            t.b[k][r * nb[k + 1] + c] = p.b[k][ir * n1 + ic];
+                        }
+                    }
+                }
+            }
+            let mut lu = BlockLu::new(&t);
+            if !lu.factor(&t) {
+                return None;
+            }
+            let index = (0..nb.len())
+                .flat_map(|k| local[k].iter().map(move |&i| p.off[k] + i))
+                .collect();
+            chains.push(Chain { lu, index });
+        }
+        // The split is exact only if no entry couples two axes.
+        let coupled = (0..p.nb.len()).any(|k| {
+            let nk = p.nb[k];
+            (0..nk).any(|r| {
+                (0..nk).any(|c| {
+                    axis_of(prog, k, r) != axis_of(prog, k, c) && p.d[k][r * nk + c] != 0.0
+                }) || (k + 1 < p.nb.len()
+                    && (0..p.nb[k + 1]).any(|c| {
+                        axis_of(prog, k, r) != axis_of(prog, k + 1, c)
+                            && p.b[k][r * p.nb[k + 1] + c] != 0.0
+                    }))
+            })
+        });
+        if coupled {
+            return None;
+        }
+        Some(EqSolver { chains, n })
+    }
+
+    /// `x <- K_eq^-1 x`.
+    pub fn solve(&self, x: &mut [f64]) {
+        let mut buf = Vec::new();
+        for ch in &self.chains {
+            buf.clear();
+            buf.extend(ch.index.iter().map(|&i| x[i]));
+            if buf.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            ch.lu.solve(&mut buf);
+            for (&i, v) in ch.index.iter().zip(&buf) {
+                x[i] = *v;
+            }
+        }
+        debug_assert_eq!(x.len(), self.n);
+    }
+}
+
+/// The dense part of the Woodbury solve.
+pub(crate) struct Dual {
+    eq: EqSolver,
+    /// `Y = K_eq^-1 G^T`, one column (over z) per constraint row.
+    y: Vec<Vec<f64>>,
+    /// `G Y` (rows x rows, row-major).
+    gram: Vec<f64>,
+    /// Cholesky factor (lower) of `W^2 + G Y`.
+    l: Vec<f64>,
+}
+
+/// Largest number of constraint rows for the dense Woodbury solve; above it the banded
+/// factorisation per iteration is cheaper.
+pub(crate) const DUAL_MAX_ROWS: usize = 96;
+
+impl Dual {
+    /// Precomputes `Y` and `G Y`; `None` when `K_eq` is singular.
+    pub fn new(prog: &NodeProgram) -> Option<Dual> {
+        let eq = EqSolver::new(prog)?;
+        let (nz, m) = (prog.p.size(), prog.rows);
+        let mut y = Vec::with_capacity(m);
+        let mut e = vec![0.0; m];
+        for r in 0..m {
+            e[r] = 1.0;
+            let mut col = vec![0.0; nz];
+            prog.add_gt(&e, &mut col);
+            e[r] = 0.0;
+            eq.solve(&mut col);
+            y.push(col);
+        }
+        let mut gram = vec![0.0; m * m];
+        let mut gy = vec![0.0; m];
+        for (c, col) in y.iter().enumerate() {
+            prog.g_mul(col, &mut gy);
+            for r in 0..m {
+                gram[r * m + c] = gy[r];
+            }
+        }
+        // Symmetrise (rounding).
+        for r in 0..m {
+            for c in 0..r {
+                let v = 0.5 * (gram[r * m + c] + gram[c * m + r]);
+                gram[r * m + c] = v;
+                gram[c * m + r] = v;
+            }
+        }
+        Some(Dual {
+            eq,
+            y,
+            gram,
+            l: vec![0.0; m * m],
+        })
+    }
+
+    /// Factorises `W^2 + G Y` (`W = I` when `w` is `None`).
+    pub fn factor(&mut self, prog: &NodeProgram, w: Option<&[Scaling]>) -> bool {
+        let m = prog.rows;
+        self.l.copy_from_slice(&self.gram);
+        for (ci, c) in prog.cons.iter().enumerate() {
+            // Columns of W^2 on this cone's rows.
+            for j in 0..c.dim {
+                let mut col = [0.0; 4];
+                col[j] = 1.0;
+                if let Some(w) = w {
+                    w[ci].apply(&mut col[..c.dim]);
+                    w[ci].apply(&mut col[..c.dim]);
+                }
+                for i in 0..c.dim {
+                    self.l[(c.row + i) * m + c.row + j] += col[i];
+                }
+            }
+        }
+        dense_cholesky(&mut self.l, m)
+    }
+
+    /// `x <- (K_eq + G^T W^-2 G)^-1 x`.
+    pub fn solve(&self, prog: &NodeProgram, x: &mut [f64]) {
+        let m = prog.rows;
+        self.eq.solve(x);
+        let mut t = vec![0.0; m];
+        prog.g_mul(x, &mut t);
+        self.dense_solve(&mut t);
+        for (col, u) in self.y.iter().zip(&t) {
+            if *u != 0.0 {
+                for (xi, yi) in x.iter_mut().zip(col) {
+                    *xi -= u * yi;
+                }
+            }
+        }
+    }
+}
+
+impl Dual {
+    /// Solves `[[K_eq, G^T], [G, -W^2]] [x; l] = [b; -c]` (with the current factor):
+    /// on entry `x = b`, on exit `x`, `l`; `c(i)` gives the second right-hand side.
+    pub fn solve_augmented(
+        &self,
+        prog: &NodeProgram,
+        x: &mut [f64],
+        l: &mut [f64],
+        c: impl Fn(usize) -> f64,
+    ) {
+        let m = prog.rows;
+        self.eq.solve(x);
+        prog.g_mul(x, l);
+        for (i, li) in l.iter_mut().enumerate().take(m) {
+            *li += c(i);
+        }
+        self.dense_solve(l);
+        for (col, u) in self.y.iter().zip(l.iter()) {
+            if *u != 0.0 {
+                for (xi, yi) in x.iter_mut().zip(col) {
+                    *xi -= u * yi;
+                }
+            }
+        }
+    }
+
+    /// `t <- (W^2 + G Y)^-1 t`.
+    fn dense_solve(&self, t: &mut [f64]) {
+        let m = t.len();
+        for i in 0..m {
+            let mut s = t[i];
+            for k in 0..i {
+                s -= self.l[i * m + k] * t[k];
+            }
+            t[i] = s / self.l[i * m + i];
+        }
+        for i in (0..m).rev() {
+            let mut s = t[i];
+            for k in (i + 1)..m {
+                s -= self.l[k * m + i] * t[k];
+            }
+            t[i] = s / self.l[i * m + i];
+        }
+    }
+}
+
+/// Dense Cholesky (lower, in place, row-major `m x m`); `false` unless positive definite.
+fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
+    for j in 0..m {
+        let mut s = a[j * m + j];
+        for k in 0..j {
+            s -= a[j * m + k] * a[j * m + k];
+        }
+        if !(s > 0.0 && s.is_finite()) {
+            return false;
+        }
+        let d = s.sqrt();
+        a[j * m + j] = d;
+        for i in (j + 1)..m {
+            let mut s = a[i * m + j];
+            for k in 0..j {
+                s -= a[i * m + k] * a[j * m + k];
+            }
+            a[i * m + j] = s / d;
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The axis-split `K_eq^-1` equals the unsplit block factor, and the Woodbury solve
+    /// inverts `K_eq + G^T G`.
+    #[test]
+    fn split_and_woodbury_solves_match_the_banded_factor() {
+        let p = crate::translation::banded_ipm::tests::program(6, 5, true);
+        let prog = NodeProgram::new(&p).unwrap();
+        let eq = EqSolver::new(&prog).unwrap();
+        assert_eq!(eq.chains.len(), 3);
+        let n = prog.p.size();
+        let b: Vec<f64> = (0..n).map(|i| ((i * 37 % 11) as f64) - 5.0).collect();
+        let mut x = b.clone();
+        eq.solve(&mut x);
+        let mut lu = BlockLu::new(&prog.p);
+        assert!(lu.factor(&prog.p));
+        let mut y = b.clone();
+        lu.solve(&mut y);
+        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for i in 0..n {
+            assert!((x[i] - y[i]).abs() <= 1e-9 * scale, "{i}: {} vs {}", x[i], y[i]);
+        }
+        let mut d = Dual::new(&prog).unwrap();
+        assert!(d.factor(&prog, None));
+        let mut z = b.clone();
+        d.solve(&prog, &mut z);
+        let mut kz = vec![0.0; n];
+        prog.p.mul(&z, &mut kz);
+        let mut gz = vec![0.0; prog.rows];
+        prog.g_mul(&z, &mut gz);
+        prog.add_gt(&gz, &mut kz);
+        let bs = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for i in 0..n {
+            assert!((kz[i] - b[i]).abs() <= 1e-8 * bs, "{i}: {} vs {}", kz[i], b[i]);
+        }
+    }
+}
