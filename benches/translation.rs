@@ -83,10 +83,9 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-/// The zig-zag of [`problem`] with `count` active cones: b3 within 30 degrees of the thrust
-/// side's vertical (`eta e3`, so every cone is feasible) at instants spread over the
-/// segments' interiors.
-fn cone_problem(n: usize, count: usize) -> (Problem, Vec<Option<Posture>>) {
+/// The zig-zag of [`problem`] with `count` cones: b3 within `deg` degrees of the thrust
+/// side's vertical (`eta e3`) at instants spread over the segments' interiors.
+fn cone_problem(n: usize, count: usize, deg: f64) -> (Problem, Vec<Option<Posture>>) {
     let (mut p, post) = problem(n, None, false);
     let t = p.knot_times();
     let per = count.div_ceil(n);
@@ -97,7 +96,7 @@ fn cone_problem(n: usize, count: usize) -> (Problem, Vec<Option<Posture>>) {
         let eta = post[j].map_or(1.0, |q| q.eta());
         p.attitude.push(AttitudeConstraint {
             axis: [0.0, 0.0, eta],
-            half_angle: 30f64.to_radians(),
+            half_angle: deg.to_radians(),
             when: AttitudeWhen::Interval {
                 t0: at,
                 t1: at,
@@ -114,12 +113,21 @@ fn nodes(c: &mut Criterion) {
     let mut g = c.benchmark_group("nodes");
     for &n in &[4usize, 8, 16, 32] {
         for cones in [1usize, 4, 16] {
-            let (p, post) = cone_problem(n, cones);
-            let prog = TranslationProgram::new(&p).unwrap();
-            let auto = match prog.solve(&post).unwrap() {
-                Outcome::Solved(t) => t.solver,
-                Outcome::Infeasible => panic!("bench node infeasible"),
-            };
+            // The tightest of these angles that is feasible (30 degrees but where that is
+            // infeasible: 16 cones on 4 segments), every cone program active.
+            let (prog, post, auto, deg) = [30.0, 40.0, 50.0]
+                .into_iter()
+                .find_map(|deg| {
+                    let (p, post) = cone_problem(n, cones, deg);
+                    let prog = TranslationProgram::new(&p).unwrap();
+                    match prog.solve(&post) {
+                        Ok(Outcome::Solved(t)) => Some((prog, post, t.solver, deg)),
+                        _ => None,
+                    }
+                })
+                .expect("a feasible bench node");
+            assert_ne!(auto, Solver::FastPath, "inactive cones");
+            eprintln!("nodes: {n} segments, {cones} cones at {deg} degrees: {auto:?}");
             g.bench_with_input(
                 BenchmarkId::new(format!("cones{cones}/auto-{auto:?}"), n),
                 &n,

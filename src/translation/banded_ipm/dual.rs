@@ -178,6 +178,11 @@ impl Dual {
         })
     }
 
+    /// The equality KKT factor.
+    pub fn into_eq(self) -> EqSolver {
+        self.eq
+    }
+
     /// Factorises `W^2 + G Y` (`W = I` when `w` is `None`).
     pub fn factor(&mut self, prog: &NodeProgram, w: Option<&[Scaling]>) -> bool {
         let m = prog.rows;

@@ -8,7 +8,7 @@
 //! iteration (predictor and corrector) reuse it.
 
 use super::cones::{Scaling, add_identity, jordan, jordan_inv, max_step, min_eig, nt_scaling};
-use super::dual::{DUAL_MAX_ROWS, Dual};
+use super::dual::{DUAL_MAX_ROWS, Dual, EqSolver};
 use super::kkt::{BlockLu, BlockTri};
 use super::problem::NodeProgram;
 
@@ -26,11 +26,12 @@ const EPS: f64 = 1e-9;
 const NEAR: f64 = 1e-7;
 
 /// A converged primal-dual point.
-#[derive(Clone, Debug)]
 pub(crate) struct IpmPoint {
     pub z: Vec<f64>,
     pub lam: Vec<f64>,
     pub iterations: usize,
+    /// The equality KKT factor of the Woodbury form (reused by the dual bound).
+    pub eq: Option<EqSolver>,
 }
 
 fn inf_norm(x: &[f64]) -> f64 {
@@ -290,7 +291,6 @@ fn shift_inside(prog: &NodeProgram, x: &mut [f64]) {
 /// Runs the interior-point method; `None` when it does not converge (infeasible programs
 /// included: infeasibility is left to Clarabel's certificate).
 pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
-    let nz = prog.p.size();
     let nr = prog.rows;
     let mut work = Work {
         prog,
@@ -305,6 +305,19 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
     if nr <= DUAL_MAX_ROWS {
         work.dual = Dual::new(prog);
     }
+    let (z, lam, iterations) = run(prog, &mut work)?;
+    Some(IpmPoint {
+        z,
+        lam,
+        iterations,
+        eq: work.dual.map(Dual::into_eq),
+    })
+}
+
+/// The iteration: `(z, lambda, iterations)` of a converged point.
+fn run(prog: &NodeProgram, work: &mut Work) -> Option<(Vec<f64>, Vec<f64>, usize)> {
+    let nz = prog.p.size();
+    let nr = prog.rows;
     let h: Vec<f64> = prog.cons.iter().flat_map(|c| c.h[..c.dim].to_vec()).collect();
     // Start: z = argmin 1/2 z'Pz + q'z + 1/2 |G z - h|^2, s = h - G z, lambda = -s, shifted.
     if !work.factor(false) {
@@ -314,11 +327,7 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
     prog.add_gt(&h, &mut z);
     work.solve_refined(&mut z);
     if nr == 0 {
-        return Some(IpmPoint {
-            z,
-            lam: Vec::new(),
-            iterations: 0,
-        });
+        return Some((z, Vec::new(), 0));
     }
     let mut gz = vec![0.0; nr];
     prog.g_mul(&z, &mut gz);
@@ -347,13 +356,7 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
             gap / pobj.abs().max(1.0),
         );
         let near = erp <= NEAR && erd <= NEAR && egap <= NEAR;
-        let stop = |z: Vec<f64>, lam: Vec<f64>, ok: bool| {
-            ok.then_some(IpmPoint {
-                z,
-                lam,
-                iterations: it,
-            })
-        };
+        let stop = |z: Vec<f64>, lam: Vec<f64>, ok: bool| ok.then_some((z, lam, it));
         if erp <= EPS && erd <= EPS && egap <= EPS {
             return stop(z, lam, true);
         }

@@ -77,7 +77,7 @@ pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
             .snap_cost()
         })
         .sum();
-    let lower_bound = dual_bound(&prog, &point.lam)? / prog.to_cost;
+    let lower_bound = dual_bound(&prog, &point.lam, point.eq.as_ref())? / prog.to_cost;
     let tol = GAP_TOL * cost.abs().max(p.cost_hint) + 1e-12;
     let ok = cost.is_finite()
         && lower_bound <= cost + tol
@@ -94,8 +94,9 @@ pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
 /// The dual function at `lambda` (scaled objective): `min_z 1/2 z'Pz + q'z + c0 +
 /// lambda'(G z - h) = c0 - h'lambda - 1/2 r' P^-1 r`, `r = q + G'lambda`; a lower bound on
 /// the optimum for `lambda` in the dual cone (the cones are self-dual). `None` when
-/// `lambda` is not strictly inside or `P` cannot be factorised.
-fn dual_bound(prog: &NodeProgram, lam: &[f64]) -> Option<f64> {
+/// `lambda` is not strictly inside or `P` cannot be factorised. `eq`: a factor of the same
+/// matrix when there is one.
+fn dual_bound(prog: &NodeProgram, lam: &[f64], eq: Option<&dual::EqSolver>) -> Option<f64> {
     for c in &prog.cons {
         if !(cones::min_eig(&lam[c.row..c.row + c.dim]) >= 0.0) {
             return None;
@@ -103,12 +104,17 @@ fn dual_bound(prog: &NodeProgram, lam: &[f64]) -> Option<f64> {
     }
     let mut r = prog.q.clone();
     prog.add_gt(lam, &mut r);
-    let mut chol = kkt::BlockLu::new(&prog.p);
-    if !chol.factor(&prog.p) {
-        return None;
-    }
     let mut w = r.clone();
-    chol.solve(&mut w);
+    match eq {
+        Some(eq) => eq.solve(&mut w),
+        None => {
+            let mut lu = kkt::BlockLu::new(&prog.p);
+            if !lu.factor(&prog.p) {
+                return None;
+            }
+            lu.solve(&mut w);
+        }
+    }
     let hl: f64 = prog
         .cons
         .iter()

@@ -231,7 +231,7 @@ impl NodeProgram {
             rows: 0,
         };
         prog.add_snap_rows(&tau)?;
-        prog.scale_objective()?;
+        prog.scale_objective(p.cost_hint * unit.powi(7))?;
         prog.add_boxes(p, &tau)?;
         prog.add_cones(p, &tau)?;
         Some(prog)
@@ -304,16 +304,20 @@ impl NodeProgram {
     }
 
     /// Divides the objective by the equality-only optimum (so that the optimum is near 1 and
-    /// the multipliers of unit-scaled rows near their natural size). `None` when the
-    /// equality KKT matrix is singular.
-    fn scale_objective(&mut self) -> Option<()> {
-        let mut lu = BlockLu::new(&self.p);
-        if !lu.factor(&self.p) {
-            return None;
-        }
-        let mut x: Vec<f64> = self.q.iter().map(|v| -v).collect();
-        lu.solve(&mut x);
-        let j0 = self.c0 + 0.5 * self.q.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>();
+    /// the multipliers of unit-scaled rows near their natural size): `hint` (scaled units)
+    /// when positive, else solved here. `None` when the equality KKT matrix is singular.
+    fn scale_objective(&mut self, hint: f64) -> Option<()> {
+        let j0 = if hint > 0.0 && hint.is_finite() {
+            hint
+        } else {
+            let mut lu = BlockLu::new(&self.p);
+            if !lu.factor(&self.p) {
+                return None;
+            }
+            let mut x: Vec<f64> = self.q.iter().map(|v| -v).collect();
+            lu.solve(&mut x);
+            self.c0 + 0.5 * self.q.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>()
+        };
         if !(j0.is_finite()) {
             return None;
         }
