@@ -206,12 +206,29 @@ impl NodeProgram {
                 y
             };
             let dot = |x: &Seg24, y: &Seg24| (0..24).map(|i| x[i] * y[i]).sum::<f64>();
-            let he: Vec<Seg24> = e.iter().map(hmul).collect();
+            // E^T H E by the nonzeros of E's columns (one each, three for a plane velocity).
+            let nzs: Vec<Vec<(usize, f64)>> = e
+                .iter()
+                .map(|x| (0..24).filter(|&i| x[i] != 0.0).map(|i| (i, x[i])).collect())
+                .collect();
+            let h24 = |i: usize, k: usize| -> f64 {
+                let (ai, ak) = ((i % 12) / 4, (k % 12) / 4);
+                if ai != ak {
+                    return 0.0;
+                }
+                hess[j][4 * (i / 12) + i % 4][4 * (k / 12) + k % 4]
+            };
             let hc = hmul(&yc);
             let mut s = vec![0.0; w * w];
             for r in 0..w {
                 for c in 0..w {
-                    s[r * w + c] = 2.0 * sigma * dot(&e[r], &he[c]);
+                    let mut v = 0.0;
+                    for &(i, x) in &nzs[r] {
+                        for &(k, y) in &nzs[c] {
+                            v += x * h24(i, k) * y;
+                        }
+                    }
+                    s[r * w + c] = 2.0 * sigma * v;
                 }
             }
             pm.add_segment(j, &s);
