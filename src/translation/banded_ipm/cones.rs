@@ -127,7 +127,11 @@ pub(crate) fn min_eig(x: &[f64]) -> f64 {
 /// strictly inside.
 pub(crate) fn max_step(x: &[f64], d: &[f64]) -> f64 {
     if x.len() == 1 {
-        return if d[0] < 0.0 { -x[0] / d[0] } else { f64::INFINITY };
+        return if d[0] < 0.0 {
+            -x[0] / d[0]
+        } else {
+            f64::INFINITY
+        };
     }
     // f(alpha) = a alpha^2 + b alpha + c = (x + alpha d)^T J (x + alpha d), c > 0; the first
     // positive root (the boundary is also where x0 + alpha d0 = 0, inside f = 0's roots).
@@ -200,7 +204,11 @@ mod tests {
     #[test]
     fn max_step_reaches_the_boundary() {
         let x = [2.0, 0.3, -1.1, 0.7];
-        for d in [[-1.0, 0.5, 0.2, 0.0], [0.5, 3.0, 0.0, -1.0], [0.0, 0.0, 2.0, 0.0]] {
+        for d in [
+            [-1.0, 0.5, 0.2, 0.0],
+            [0.5, 3.0, 0.0, -1.0],
+            [0.0, 0.0, 2.0, 0.0],
+        ] {
             let a = max_step(&x, &d);
             assert!(a.is_finite() && a > 0.0);
             let at: Vec<f64> = (0..4).map(|i| x[i] + a * d[i]).collect();

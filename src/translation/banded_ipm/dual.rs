@@ -312,7 +312,12 @@ mod tests {
         lu.solve(&mut y);
         let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for i in 0..n {
-            assert!((x[i] - y[i]).abs() <= 1e-9 * scale, "{i}: {} vs {}", x[i], y[i]);
+            assert!(
+                (x[i] - y[i]).abs() <= 1e-9 * scale,
+                "{i}: {} vs {}",
+                x[i],
+                y[i]
+            );
         }
         let mut d = Dual::new(&prog).unwrap();
         assert!(d.factor(&prog, None));
@@ -325,7 +330,12 @@ mod tests {
         prog.add_gt(&gz, &mut kz);
         let bs = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for i in 0..n {
-            assert!((kz[i] - b[i]).abs() <= 1e-8 * bs, "{i}: {} vs {}", kz[i], b[i]);
+            assert!(
+                (kz[i] - b[i]).abs() <= 1e-8 * bs,
+                "{i}: {} vs {}",
+                kz[i],
+                b[i]
+            );
         }
     }
 }

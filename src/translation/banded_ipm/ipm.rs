@@ -318,7 +318,11 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
 fn run(prog: &NodeProgram, work: &mut Work) -> Option<(Vec<f64>, Vec<f64>, usize)> {
     let nz = prog.p.size();
     let nr = prog.rows;
-    let h: Vec<f64> = prog.cons.iter().flat_map(|c| c.h[..c.dim].to_vec()).collect();
+    let h: Vec<f64> = prog
+        .cons
+        .iter()
+        .flat_map(|c| c.h[..c.dim].to_vec())
+        .collect();
     // Start: z = argmin 1/2 z'Pz + q'z + 1/2 |G z - h|^2, s = h - G z, lambda = -s, shifted.
     if !work.factor(false) {
         return None;
@@ -391,7 +395,9 @@ fn run(prog: &NodeProgram, work: &mut Work) -> Option<(Vec<f64>, Vec<f64>, usize
         rc.iter_mut().for_each(|v| *v = -*v);
         let (dza, dla, dsa) = work.direction(&rp, &rd, &rc);
         let aa = work.step(&s, &dsa, &lam, &dla).min(1.0);
-        let gap_a: f64 = (0..nr).map(|i| (s[i] + aa * dsa[i]) * (lam[i] + aa * dla[i])).sum();
+        let gap_a: f64 = (0..nr)
+            .map(|i| (s[i] + aa * dsa[i]) * (lam[i] + aa * dla[i]))
+            .sum();
         let sigma = (gap_a / gap).clamp(0.0, 1.0).powi(3);
         let mu = gap / degree;
         drop(dza);

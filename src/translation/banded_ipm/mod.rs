@@ -20,6 +20,10 @@
 //! program shape it does not take, such as snap-continuity rows) is `None`, and the caller
 //! falls back to Clarabel.
 
+// Dense kernels on small blocks index several arrays in one loop, and the `!(x > y)` tests
+// are meant to fail on NaN.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
 mod cones;
 mod dual;
 mod ipm;
@@ -56,7 +60,9 @@ pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
     let point = ipm::solve(&prog)?;
     let knots = prog.knot_values(&point.z);
     let coeffs: Vec<[[f64; 8]; 3]> = (0..p.durations.len())
-        .map(|j| std::array::from_fn(|a| hermite_segment(knots[j][a], knots[j + 1][a], p.durations[j])))
+        .map(|j| {
+            std::array::from_fn(|a| hermite_segment(knots[j][a], knots[j + 1][a], p.durations[j]))
+        })
         .collect();
     if coeffs.iter().flatten().flatten().any(|c| !c.is_finite()) {
         return None;
@@ -140,7 +146,9 @@ mod tests {
             let end = (k == 0 || k == n).then_some([0.0; 3]);
             knots.push([Some(pos), end, end, end]);
         }
-        let durations: Vec<f64> = (0..n).map(|j| 0.6 + 0.8 * ((j * 7 % 5) as f64 / 4.0)).collect();
+        let durations: Vec<f64> = (0..n)
+            .map(|j| 0.6 + 0.8 * ((j * 7 % 5) as f64 / 4.0))
+            .collect();
         let cones = (0..cones)
             .map(|i| {
                 let segment = i % n;
@@ -182,7 +190,8 @@ mod tests {
             let p = program(n, c, boxed);
             let prog = NodeProgram::new(&p).expect("knot form");
             let point = ipm::solve(&prog).expect("converges");
-            let ans = solve(&p).unwrap_or_else(|| panic!("{n}/{c}: not verified after {} its", point.iterations));
+            let ans = solve(&p)
+                .unwrap_or_else(|| panic!("{n}/{c}: not verified after {} its", point.iterations));
             let conic::ConicOutcome::Solved(cc) = conic::solve(&p).unwrap() else {
                 panic!("clarabel infeasible")
             };
@@ -199,7 +208,11 @@ mod tests {
                     .snap_cost()
                 })
                 .sum();
-            assert!((ans.cost - cost).abs() <= 1e-7 * cost, "{n}/{c}: {} vs {cost}", ans.cost);
+            assert!(
+                (ans.cost - cost).abs() <= 1e-7 * cost,
+                "{n}/{c}: {} vs {cost}",
+                ans.cost
+            );
         }
     }
 }
@@ -238,7 +251,10 @@ mod timing {
                 let cl = median_us(5, || {
                     std::hint::black_box(crate::translation::conic::solve(&p).ok());
                 });
-                println!("n {n} cones {c}: its {its:?} ipm {ipm:.1} us clarabel {cl:.1} us ratio {:.1}", cl / ipm);
+                println!(
+                    "n {n} cones {c}: its {its:?} ipm {ipm:.1} us clarabel {cl:.1} us ratio {:.1}",
+                    cl / ipm
+                );
             }
         }
     }

@@ -53,7 +53,11 @@ type Seg24 = [f64; 24];
 
 /// Null-space parametrisation of knot `k`; `None` if a plane constrains a fixed velocity or
 /// the planes leave no consistent solution.
-fn knot_param(fixed: &[Option<[f64; 3]>; 4], planes: &[[f64; 3]], up: &[f64; 4]) -> Option<KnotParam> {
+fn knot_param(
+    fixed: &[Option<[f64; 3]>; 4],
+    planes: &[[f64; 3]],
+    up: &[f64; 4],
+) -> Option<KnotParam> {
     let mut c = [0.0; 12];
     let mut cols = Vec::new();
     for (d, v) in fixed.iter().enumerate() {
@@ -169,7 +173,9 @@ impl NodeProgram {
         let m: Vec<usize> = knots.iter().map(|k| k.cols.len()).collect();
         // Snap continuity (three rows, one per axis) at every interior knot: multipliers
         // after the knot's variables.
-        let nb: Vec<usize> = (0..=n).map(|k| m[k] + if k > 0 && k < n { 3 } else { 0 }).collect();
+        let nb: Vec<usize> = (0..=n)
+            .map(|k| m[k] + if k > 0 && k < n { 3 } else { 0 })
+            .collect();
         let mut pm = BlockTri::zeros(&nb, &m);
         let mut q = vec![0.0; pm.size()];
         let mut c0 = 0.0;
@@ -209,7 +215,12 @@ impl NodeProgram {
             // E^T H E by the nonzeros of E's columns (one each, three for a plane velocity).
             let nzs: Vec<Vec<(usize, f64)>> = e
                 .iter()
-                .map(|x| (0..24).filter(|&i| x[i] != 0.0).map(|i| (i, x[i])).collect())
+                .map(|x| {
+                    (0..24)
+                        .filter(|&i| x[i] != 0.0)
+                        .map(|i| (i, x[i]))
+                        .collect()
+                })
                 .collect();
             let h24 = |i: usize, k: usize| -> f64 {
                 let (ai, ak) = ((i % 12) / 4, (k % 12) / 4);
@@ -457,7 +468,11 @@ impl NodeProgram {
             let w = c.g.len() / c.dim;
             for r in 0..c.dim {
                 let g = &c.g[r * w..(r + 1) * w];
-                let a: f64 = g[..m0].iter().zip(&z[o0..o0 + m0]).map(|(g, x)| g * x).sum();
+                let a: f64 = g[..m0]
+                    .iter()
+                    .zip(&z[o0..o0 + m0])
+                    .map(|(g, x)| g * x)
+                    .sum();
                 let b: f64 = g[m0..].iter().zip(&z[o1..]).map(|(g, x)| g * x).sum();
                 out[c.row + r] = a + b;
             }
