@@ -307,7 +307,8 @@ impl TranslationProgram {
     /// the whole program with Clarabel (no fast path), `Solver::FastPath` returns the optimum
     /// of the equalities alone (a relaxation when the program has inequalities or cones),
     /// `Solver::BandedIpm` answers every program the fast path does not by the banded
-    /// interior-point method, and is [`PlanError::Solver`] when that does not verify.
+    /// interior-point method, and is [`PlanError::Solver`] when that does not verify
+    /// (programs whose equalities the fast path cannot solve still go to Clarabel).
     pub fn solve_with(
         &self,
         postures: &[Option<Posture>],
