@@ -10,7 +10,7 @@ use flipsnap::Posture::{Minus, Plus};
 use flipsnap::model::problem::{
     AttitudeConstraint, AttitudeWhen, SearchMethod, SequenceRules, Timing, Waypoint,
 };
-use flipsnap::search::{SearchOptions, search};
+use flipsnap::search::{PlanOptions, search};
 use flipsnap::translation::{Outcome, Solver, TranslationProgram};
 use flipsnap::{Posture, Problem};
 use std::hint::black_box;
@@ -170,10 +170,10 @@ fn searches(c: &mut Criterion) {
     let mut g = c.benchmark_group("search");
     g.sample_size(10);
     let rules = SequenceRules::default();
-    let options = SearchOptions {
-        method: SearchMethod::BranchAndBound,
+    let options = PlanOptions {
+        search: Some(SearchMethod::BranchAndBound),
         threads: 1,
-        ..SearchOptions::default()
+        ..PlanOptions::default()
     };
     for n in [12usize, 16, 24] {
         let p = search_problem(n);
