@@ -259,6 +259,58 @@ fn smoothstep(x: f64) -> f64 {
 
 /// The bidirectional SE(3) controller: rotor speeds for state `x` tracking `d`.
 fn se3(x: &X, d: &State, vehicle: &Vehicle, gravity: f64, g: &Gains) -> [f64; 4] {
+    let measured = Measured {
+        position: x.r,
+        velocity: x.v,
+        quaternion: x.q,
+        angular_velocity: x.w,
+    };
+    se3_command(&measured, d, vehicle, gravity, g).rotor_speeds
+}
+
+/// A measured rigid-body state, the input of [`se3_command`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measured {
+    /// m, world frame.
+    pub position: [f64; 3],
+    /// m/s, world frame.
+    pub velocity: [f64; 3],
+    /// `[w, x, y, z]`, Hamilton, body to world, unit.
+    pub quaternion: [f64; 4],
+    /// rad/s, body frame.
+    pub angular_velocity: [f64; 3],
+}
+
+/// What the SE(3) controller commands at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command {
+    /// rad/s, signed rotor speeds (the allocation of `thrust` and `moments`, eq. 3).
+    pub rotor_speeds: [f64; 4],
+    /// N, signed net thrust along the measured b3.
+    pub thrust: f64,
+    /// N m, body moments.
+    pub moments: [f64; 3],
+    /// `[w, x, y, z]`, the commanded attitude (the planned one, corrected towards the
+    /// commanded force away from free fall).
+    pub attitude: [f64; 4],
+}
+
+/// The bidirectional SE(3) tracking law of [`Controller::Se3`] for one measured state
+/// tracking the planned state `d`: what [`simulate`] applies at every RK4 stage, for
+/// simulators outside this crate (e.g. RotorPy through the Python package).
+pub fn se3_command(
+    x: &Measured,
+    d: &State,
+    vehicle: &Vehicle,
+    gravity: f64,
+    g: &Gains,
+) -> Command {
+    let x = X {
+        r: x.position,
+        v: x.velocity,
+        q: x.quaternion,
+        w: x.angular_velocity,
+    };
     let m = vehicle.mass;
     let j = vehicle.inertia;
     let ex = sub(x.r, d.position);
@@ -313,7 +365,12 @@ fn se3(x: &X, d: &State, vehicle: &Vehicle, gravity: f64, g: &Gains) -> [f64; 4]
         sub(cross(&x.w, &jw), add(mul3(kr, er), mul3(kw, ew))),
         mul3(j, ff),
     );
-    allocate(vehicle, moments, thrust)
+    Command {
+        rotor_speeds: allocate(vehicle, moments, thrust),
+        thrust,
+        moments,
+        attitude: qc,
+    }
 }
 
 /// Simulates `traj` with `options` (no I/O). Errors only for invalid options. The step grid
