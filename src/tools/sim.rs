@@ -373,6 +373,26 @@ pub fn se3_command(
     }
 }
 
+/// Rotor-speed commands for motors with a first-order lag `s' = (c - s) / tau` (RotorPy's
+/// motor model; flipsnap's own simulator has none): the command `c` that makes the measured
+/// speeds `s` follow `target` with the feed-forward `target_rate` and a first-order error
+/// decay at `bandwidth` (1/s): `s' = target_rate + bandwidth (target - s)`, so
+/// `c = s + tau (target_rate + bandwidth (target - s))`. `tau = 0` gives `target`.
+pub fn motor_command(
+    target: [f64; 4],
+    target_rate: [f64; 4],
+    measured: [f64; 4],
+    time_constant: f64,
+    bandwidth: f64,
+) -> [f64; 4] {
+    if time_constant <= 0.0 {
+        return target;
+    }
+    std::array::from_fn(|i| {
+        measured[i] + time_constant * (target_rate[i] + bandwidth * (target[i] - measured[i]))
+    })
+}
+
 /// Simulates `traj` with `options` (no I/O). Errors only for invalid options. The step grid
 /// is aligned with the waypoints and chart switches (see [`simulate_reference`]).
 pub fn simulate(traj: &HybridTrajectory, options: &SimOptions) -> Result<SimReport, String> {
