@@ -6,6 +6,7 @@
 #![allow(clippy::needless_range_loop, clippy::type_complexity)]
 
 mod bad_inputs;
+mod batch;
 mod cli;
 mod experiments;
 mod flatness;

@@ -5,7 +5,6 @@ use super::{Failure, io};
 use flipsnap::model::problem::SearchMethod;
 use flipsnap::plan::{PlanOptions, Status};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -14,11 +13,11 @@ use std::time::Instant;
 #[derive(clap::Args, Debug)]
 pub struct BatchArgs {
     /// Problem files and folders (searched recursively for `*.toml`).
-    #[arg(required = true)]
+    #[arg(required_unless_present = "merge")]
     pub paths: Vec<PathBuf>,
     /// Folder for one JSON per problem and `summary.csv` (created if missing).
-    #[arg(long)]
-    pub output_dir: PathBuf,
+    #[arg(long, required_unless_present = "merge")]
+    pub output_dir: Option<PathBuf>,
     /// Problems solved at once (0: all cores).
     #[arg(long, default_value_t = 0, value_parser = super::solve::parse_threads)]
     pub jobs: usize,
@@ -41,6 +40,17 @@ pub struct BatchArgs {
     /// Search limits of every problem.
     #[command(flatten)]
     pub limits: Limits,
+    /// Plan only shard K of N (job arrays): file i of the sorted list when i mod N == K;
+    /// writes `summary-K-of-N.csv` (see docs/cluster.md).
+    #[arg(long, value_name = "K/N", value_parser = super::shard::parse_shard)]
+    pub shard: Option<super::shard::Shard>,
+    /// Combine the shard summaries in OUT_DIR into `summary.csv` (fails, naming them, on
+    /// missing or duplicated problems).
+    #[arg(long, value_name = "OUT_DIR", conflicts_with_all = ["paths", "output_dir", "shard", "resume"])]
+    pub merge: Option<PathBuf>,
+    /// Skip problems whose JSON is present and whose input file is unchanged (`NAME.hash`).
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// One row of `summary.csv`.
@@ -100,7 +110,7 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> {
     Ok(())
 }
 
-fn csv_field(s: &str) -> String {
+pub(super) fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n', '\r']) {
         format!("\"{}\"", s.replace('"', "\"\""))
     } else {
@@ -129,7 +139,7 @@ pub fn csv(rows: &[Row]) -> String {
 }
 
 /// Output stem of every file: the file stem, made unique with `-2`, `-3`, ... in input order.
-fn stems(files: &[PathBuf]) -> Vec<String> {
+pub(super) fn stems(files: &[PathBuf]) -> Vec<String> {
     let mut seen = std::collections::HashMap::<String, usize>::new();
     files
         .iter()
@@ -143,6 +153,11 @@ fn stems(files: &[PathBuf]) -> Vec<String> {
             if *n == 1 { stem } else { format!("{stem}-{n}") }
         })
         .collect()
+}
+
+/// The output folder (clap requires it unless `--merge`).
+fn out_dir(args: &BatchArgs) -> &Path {
+    args.output_dir.as_deref().unwrap_or(Path::new("."))
 }
 
 fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -> Row {
@@ -184,7 +199,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
     row.message = plan.message.clone();
     row.code = super::exit_code(plan.status);
     let written = render_json(&plan, args.rate)
-        .and_then(|json| io::write_atomic(&args.output_dir.join(format!("{stem}.json")), &json))
+        .and_then(|json| io::write_atomic(&out_dir(args).join(format!("{stem}.json")), &json))
         .and_then(|_| match (&plan.found, args.plots) {
             (Some(found), true) => {
                 let svg = flipsnap::tools::plot::figure_svg(&found.trajectory, &plan.problem)
@@ -192,7 +207,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
                         code: 1,
                         message: format!("plot: {e}"),
                     })?;
-                io::write_atomic(&args.output_dir.join(format!("{stem}.svg")), svg.as_bytes())
+                io::write_atomic(&out_dir(args).join(format!("{stem}.svg")), svg.as_bytes())
             }
             _ => Ok(()),
         });
@@ -208,41 +223,34 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
     row
 }
 
-/// Solves the files in parallel; a panic inside a worker becomes an error row.
-pub fn solve_all(files: &[PathBuf], args: &BatchArgs, progress: Option<&ProgressBar>) -> Vec<Row> {
-    let options = args.limits.options(args.search, 1);
-    let names = stems(files);
-    files
-        .par_iter()
-        .zip(names.par_iter())
-        .map(|(file, stem)| {
-            let row = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                solve_one(file, stem, args, &options)
-            }))
-            .unwrap_or_else(|panic| {
-                let what = panic
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
-                    .unwrap_or_else(|| "unknown panic".into());
-                Row {
-                    name: stem.clone(),
-                    status: "error".into(),
-                    postures: String::new(),
-                    cost: String::new(),
-                    sequences: String::new(),
-                    qp_solves: String::new(),
-                    seconds: 0.0,
-                    message: format!("internal error (panic): {what}"),
-                    code: 1,
-                }
-            });
-            if let Some(pb) = progress {
-                pb.inc(1);
-            }
-            row
-        })
-        .collect()
+/// [`solve_one`] with a panic inside it turned into an error row.
+pub(super) fn solve_caught(
+    file: &Path,
+    stem: &str,
+    args: &BatchArgs,
+    options: &PlanOptions,
+) -> Row {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        solve_one(file, stem, args, options)
+    }))
+    .unwrap_or_else(|panic| {
+        let what = panic
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "unknown panic".into());
+        Row {
+            name: stem.to_string(),
+            status: "error".into(),
+            postures: String::new(),
+            cost: String::new(),
+            sequences: String::new(),
+            qp_solves: String::new(),
+            seconds: 0.0,
+            message: format!("internal error (panic): {what}"),
+            code: 1,
+        }
+    })
 }
 
 /// A human-readable table of the rows.
@@ -271,15 +279,18 @@ pub fn table(rows: &[Row]) -> String {
 /// Runs the subcommand. Exit status: 2 when any file is invalid, else 1 when any problem
 /// failed with status `error` (with `--strict`: when any problem has no trajectory), else 0.
 pub fn run(args: BatchArgs) -> Result<i32, Failure> {
+    if let Some(dir) = &args.merge {
+        return super::shard::merge(dir);
+    }
     let files = collect(&args.paths)?;
     if files.is_empty() {
         return Err(Failure::input(
             "no *.toml problem files under the given paths",
         ));
     }
-    std::fs::create_dir_all(&args.output_dir).map_err(|e| {
-        Failure::input(format!("{}: cannot create: {e}", args.output_dir.display()))
-    })?;
+    let dir = out_dir(&args).to_path_buf();
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| Failure::input(format!("{}: cannot create: {e}", dir.display())))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.jobs)
         .build()
@@ -296,11 +307,20 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
         pb
     });
     let workers = pool.current_num_threads();
-    let rows = pool.install(|| solve_all(&files, &args, progress.as_ref()));
+    let options = args.limits.options(args.search, 1);
+    let (rows, skipped) =
+        pool.install(|| super::shard::solve(&files, &args, &dir, &options, progress.as_ref()))?;
     if let Some(pb) = progress {
         pb.finish_and_clear();
     }
-    io::write_atomic(&args.output_dir.join("summary.csv"), csv(&rows).as_bytes())?;
+    let summary = super::shard::summary_name(args.shard);
+    io::write_atomic(&dir.join(&summary), csv(&rows).as_bytes())?;
+    if args.resume {
+        eprintln!(
+            "--resume: {skipped} problem(s) up to date, {} planned",
+            rows.len() - skipped
+        );
+    }
     if args.table {
         println!(
             "Planned {} problem(s): postures per segment ('+' thrust along b3, '-' reversed), snap cost J, convex solves of the posture search, wall time.\n",
@@ -322,7 +342,7 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
         .max()
         .unwrap_or(0);
     let optimal = rows.iter().filter(|r| r.status == "optimal").count();
-    let dir = args.output_dir.display();
+    let dir = dir.display();
     eprintln!(
         "{} problems ({} at once): {} optimal, {} without trajectory, {} invalid.",
         rows.len(),
@@ -332,7 +352,7 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
         rows.iter().filter(|r| r.code == 2).count(),
     );
     eprintln!(
-        "Trajectories (JSON, docs/trajectory-format.md): {dir}/NAME.json; table: {dir}/summary.csv"
+        "Trajectories (JSON, docs/trajectory-format.md): {dir}/NAME.json; table: {dir}/{summary}"
     );
     if args.plots {
         eprintln!(

@@ -7,6 +7,7 @@ pub mod batch;
 pub mod bench;
 pub mod io;
 pub mod plot;
+pub mod shard;
 pub mod simulate;
 pub mod solve;
 
