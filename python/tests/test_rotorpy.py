@@ -72,7 +72,7 @@ def test_flip_flown_in_rotorpy_within_the_bounds(stem, tau):
     assert result["time"][-1] == pytest.approx(plan.duration, abs=2.5e-3)
 
 
-def test_flipsnap_simulator_gives_errors_of_the_same_order(cli, tmp_path):
+def test_flipsnap_simulator_meets_the_same_bounds(cli, tmp_path):
     # flipsnap's own simulator (no motor dynamics) on the same plan, as a cross-check.
     target = tmp_path / "exp3.json"
     cli("solve", PROBLEMS / "exp3-window.toml", "--output", target, check=0)
