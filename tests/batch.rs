@@ -40,7 +40,12 @@ fn read(p: PathBuf) -> String {
 
 fn unsharded(dir: &Path) -> String {
     let o = flipsnap(&["batch", &problems(), "--output-dir", &s(dir)]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     read(dir.join("summary.csv"))
 }
 
@@ -56,7 +61,12 @@ fn sharded(dir: &Path) {
         .collect();
     for c in children {
         let o = c.expect("run shard");
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
 }
 
@@ -68,20 +78,36 @@ fn three_shards_merge_to_the_unsharded_summary() {
     assert!(!b.path().join("summary.csv").exists());
     // Every shard has its own rows: together, each problem once.
     let rows: usize = (0..3)
-        .map(|k| read(b.path().join(format!("summary-{k}-of-3.csv"))).lines().count() - 1)
+        .map(|k| {
+            read(b.path().join(format!("summary-{k}-of-3.csv")))
+                .lines()
+                .count()
+                - 1
+        })
         .sum();
     assert_eq!(rows, whole.lines().count() - 1);
     let o = flipsnap(&["batch", "--merge", &s(b.path())]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let merged = read(b.path().join("summary.csv"));
     assert_eq!(without_seconds(&merged), without_seconds(&whole));
-    assert_ne!(without_seconds(&whole), whole, "the seconds column was blanked");
+    assert_ne!(
+        without_seconds(&whole),
+        whole,
+        "the seconds column was blanked"
+    );
     // And the same JSON files, seconds aside.
     for entry in std::fs::read_dir(a.path()).unwrap() {
         let name = entry.unwrap().file_name();
         if name.to_string_lossy().ends_with(".json") {
-            let mut x: serde_json::Value = serde_json::from_str(&read(a.path().join(&name))).unwrap();
-            let mut y: serde_json::Value = serde_json::from_str(&read(b.path().join(&name))).unwrap();
+            let mut x: serde_json::Value =
+                serde_json::from_str(&read(a.path().join(&name))).unwrap();
+            let mut y: serde_json::Value =
+                serde_json::from_str(&read(b.path().join(&name))).unwrap();
             x["search"]["seconds"] = 0.into();
             y["search"]["seconds"] = 0.into();
             assert_eq!(x, y, "{name:?}");
@@ -120,13 +146,21 @@ fn merge_refuses_duplicated_problems() {
     sharded(dir.path());
     // A second array of another size into the same folder duplicates every problem.
     let o = flipsnap(&[
-        "batch", &problems(), "--output-dir", &s(dir.path()), "--shard", "0/2",
+        "batch",
+        &problems(),
+        "--output-dir",
+        &s(dir.path()),
+        "--shard",
+        "0/2",
     ]);
     assert_eq!(o.status.code(), Some(0));
     let o = flipsnap(&["batch", "--merge", &s(dir.path())]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("duplicated") && err.contains("summary-0-of-2.csv"), "{err}");
+    assert!(
+        err.contains("duplicated") && err.contains("summary-0-of-2.csv"),
+        "{err}"
+    );
     // A shard summary with a row too many names it.
     std::fs::remove_file(dir.path().join("summary-0-of-2.csv")).unwrap();
     let p = dir.path().join("summary-2-of-3.csv");
@@ -137,7 +171,10 @@ fn merge_refuses_duplicated_problems() {
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     let name = extra.split(',').next().unwrap();
-    assert!(err.contains("duplicated problems") && err.contains(name), "{err}");
+    assert!(
+        err.contains("duplicated problems") && err.contains(name),
+        "{err}"
+    );
 }
 
 #[test]
@@ -157,12 +194,19 @@ fn resume_replans_exactly_the_problems_without_json() {
     let before = jsons(dir.path());
     std::fs::remove_file(dir.path().join("exp3-window.json")).unwrap();
     let o = flipsnap(&[
-        "batch", &problems(), "--output-dir", &s(dir.path()), "--resume",
+        "batch",
+        &problems(),
+        "--output-dir",
+        &s(dir.path()),
+        "--resume",
     ]);
     assert_eq!(o.status.code(), Some(0));
     let err = String::from_utf8_lossy(&o.stderr);
     let n = before.len();
-    assert!(err.contains(&format!("{} problem(s) up to date, 1 planned", n - 1)), "{err}");
+    assert!(
+        err.contains(&format!("{} problem(s) up to date, 1 planned", n - 1)),
+        "{err}"
+    );
     let after = jsons(dir.path());
     assert_eq!(after.len(), n);
     for ((name, a), (_, b)) in before.iter().zip(&after) {
@@ -193,14 +237,22 @@ fn resume_replans_a_changed_input_file() {
     std::fs::write(&file, &text).unwrap();
     let run = || {
         let o = flipsnap(&[
-            "batch", &s(&file), "--output-dir", &s(dir.path()), "--resume",
+            "batch",
+            &s(&file),
+            "--output-dir",
+            &s(dir.path()),
+            "--resume",
         ]);
         assert_eq!(o.status.code(), Some(0));
         String::from_utf8_lossy(&o.stderr).to_string()
     };
     assert!(run().contains("0 problem(s) up to date, 1 planned"));
     assert!(run().contains("1 problem(s) up to date, 0 planned"));
-    std::fs::write(&file, text.replace("nominal_speed", "# changed\nnominal_speed")).unwrap();
+    std::fs::write(
+        &file,
+        text.replace("nominal_speed", "# changed\nnominal_speed"),
+    )
+    .unwrap();
     assert!(run().contains("0 problem(s) up to date, 1 planned"));
 }
 
@@ -208,7 +260,12 @@ fn resume_replans_a_changed_input_file() {
 fn shard_argument_is_checked() {
     for bad in ["3/3", "1", "a/2", "0/0"] {
         let o = flipsnap(&[
-            "batch", &problems(), "--output-dir", "/tmp/unused", "--shard", bad,
+            "batch",
+            &problems(),
+            "--output-dir",
+            "/tmp/unused",
+            "--shard",
+            bad,
         ]);
         assert_eq!(o.status.code(), Some(2), "{bad}");
     }

@@ -21,8 +21,6 @@ pub struct RawController {
     rate_step: f64,
 }
 
-
-
 fn finite<const N: usize>(name: &str, v: [f64; N]) -> PyResult<[f64; N]> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(v)
@@ -108,7 +106,9 @@ impl RawController {
         let q = finite("quaternion", quaternion)?;
         let n = (q.iter().map(|c| c * c).sum::<f64>()).sqrt();
         if n < 1e-9 {
-            return Err(PyValueError::new_err("quaternion: expected a unit quaternion"));
+            return Err(PyValueError::new_err(
+                "quaternion: expected a unit quaternion",
+            ));
         }
         let measured = Measured {
             position: finite("position", position)?,

@@ -120,7 +120,11 @@ pub fn solve(
     if let Some(s) = args.shard {
         let mut manifest = String::from("index,shard,stem\n");
         for (i, stem) in names.iter().enumerate() {
-            manifest.push_str(&format!("{i},{},{}\n", i % s.count, super::batch::csv_field(stem)));
+            manifest.push_str(&format!(
+                "{i},{},{}\n",
+                i % s.count,
+                super::batch::csv_field(stem)
+            ));
         }
         io::write_atomic(&dir.join(manifest_name(s.count)), manifest.as_bytes())?;
     }
@@ -139,10 +143,13 @@ pub fn solve(
         .map(|(file, stem)| {
             let hash = input_hash(file, args);
             let hash_path = dir.join(format!("{stem}.hash"));
-            let fresh = args.resume
-                && hash.is_some()
-                && std::fs::read_to_string(&hash_path).ok() == hash;
-            let resumed = if fresh { row_from_json(dir, stem) } else { None };
+            let fresh =
+                args.resume && hash.is_some() && std::fs::read_to_string(&hash_path).ok() == hash;
+            let resumed = if fresh {
+                row_from_json(dir, stem)
+            } else {
+                None
+            };
             let out = match resumed {
                 Some(row) => (row, true),
                 None => {
@@ -204,7 +211,12 @@ fn first_field(record: &str) -> String {
         }
         s
     } else {
-        record.split(',').next().unwrap_or("").trim_end().to_string()
+        record
+            .split(',')
+            .next()
+            .unwrap_or("")
+            .trim_end()
+            .to_string()
     }
 }
 
@@ -240,7 +252,11 @@ fn read_manifest(dir: &Path, count: usize) -> Result<Vec<(usize, usize, String)>
         let mut parts = rec.trim_end_matches(['\n', '\r']).splitn(3, ',');
         let (i, k) = (parts.next(), parts.next());
         let stem = parts.next().map(first_field);
-        match (i.and_then(|x| x.parse().ok()), k.and_then(|x| x.parse().ok()), stem) {
+        match (
+            i.and_then(|x| x.parse().ok()),
+            k.and_then(|x| x.parse().ok()),
+            stem,
+        ) {
             (Some(i), Some(k), Some(s)) => out.push((i, k, s)),
             _ => {
                 return Err(Failure::input(format!(
@@ -254,60 +270,78 @@ fn read_manifest(dir: &Path, count: usize) -> Result<Vec<(usize, usize, String)>
     Ok(out)
 }
 
-/// `flipsnap batch --merge OUT_DIR`: the shard summaries of one array combined into
-/// `summary.csv` in file order. Missing shards (or problems) and duplicated problems are an
-/// error (exit status 2) naming them; nothing is written then.
-pub fn merge(dir: &Path) -> Result<i32, Failure> {
-    let found = shard_summaries(dir)?;
+/// The one array size `N` of the shard summaries found (several sizes in one folder would
+/// duplicate problems).
+fn array_size(dir: &Path, found: &[(usize, usize, PathBuf)]) -> Result<usize, Failure> {
     let counts: std::collections::BTreeSet<usize> = found.iter().map(|f| f.1).collect();
-    let count = match counts.len() {
-        0 => {
-            return Err(Failure::input(format!(
-                "{}: no shard summaries (summary-K-of-N.csv) to merge",
-                dir.display()
-            )));
-        }
-        1 => *counts.iter().next().unwrap_or(&1),
+    match counts.iter().collect::<Vec<_>>()[..] {
+        [] => Err(Failure::input(format!(
+            "{}: no shard summaries (summary-K-of-N.csv) to merge",
+            dir.display()
+        ))),
+        [n] => Ok(*n),
         _ => {
             let names: Vec<String> = found
                 .iter()
-                .map(|f| f.2.file_name().unwrap_or_default().to_string_lossy().to_string())
+                .map(|f| {
+                    f.2.file_name()
+                        .unwrap_or_default()
+                        .to_string_lossy()
+                        .to_string()
+                })
                 .collect();
-            return Err(Failure::input(format!(
+            Err(Failure::input(format!(
                 "{}: duplicated problems: shard summaries of arrays of different sizes ({}) cover the same problems; keep one array's",
                 dir.display(),
                 names.join(", ")
-            )));
+            )))
         }
-    };
-    let manifest = read_manifest(dir, count)?;
+    }
+}
+
+/// The shard rows placed at their manifest index, and what is wrong (duplicated rows).
+fn place<'a>(
+    manifest: &[(usize, usize, String)],
+    texts: &'a [(usize, String)],
+    count: usize,
+) -> (Vec<Option<&'a str>>, Vec<String>) {
     let mut placed: Vec<Option<&str>> = vec![None; manifest.len()];
-    let texts: Vec<(usize, String)> = found
-        .iter()
-        .map(|(k, _, path)| io::read_text(path).map(|t| (*k, t)))
-        .collect::<Result<_, _>>()?;
     let mut problems = Vec::new();
-    let mut header = None;
-    for (k, text) in &texts {
+    for (k, text) in texts {
         let recs = records(text);
-        header.get_or_insert(recs.first().copied().unwrap_or(""));
-        let expected: Vec<usize> = manifest
-            .iter()
-            .filter(|m| m.1 == *k)
-            .map(|m| m.0)
-            .collect();
+        let expected: Vec<usize> = manifest.iter().filter(|m| m.1 == *k).map(|m| m.0).collect();
         let rows = &recs[1.min(recs.len())..];
         if rows.len() > expected.len() {
-            let extra: Vec<String> = rows[expected.len()..].iter().map(|r| first_field(r)).collect();
+            let extra: Vec<String> = rows[expected.len()..]
+                .iter()
+                .map(|r| first_field(r))
+                .collect();
             problems.push(format!(
                 "summary-{k}-of-{count}.csv: duplicated problems: {}",
                 extra.join(", ")
             ));
         }
         for (slot, rec) in expected.iter().zip(rows) {
-            placed[*slot] = Some(rec);
+            if let Some(p) = placed.get_mut(*slot) {
+                *p = Some(rec);
+            }
         }
     }
+    (placed, problems)
+}
+
+/// `flipsnap batch --merge OUT_DIR`: the shard summaries of one array combined into
+/// `summary.csv` in file order. Missing shards (or problems) and duplicated problems are an
+/// error (exit status 2) naming them; nothing is written then.
+pub fn merge(dir: &Path) -> Result<i32, Failure> {
+    let found = shard_summaries(dir)?;
+    let count = array_size(dir, &found)?;
+    let manifest = read_manifest(dir, count)?;
+    let texts: Vec<(usize, String)> = found
+        .iter()
+        .map(|(k, _, path)| io::read_text(path).map(|t| (*k, t)))
+        .collect::<Result<_, _>>()?;
+    let (placed, mut problems) = place(&manifest, &texts, count);
     let missing: Vec<String> = manifest
         .iter()
         .filter(|m| placed.get(m.0).is_none_or(|p| p.is_none()))
@@ -323,16 +357,20 @@ pub fn merge(dir: &Path) -> Result<i32, Failure> {
             problems.join("; ")
         )));
     }
-    let mut out = header.unwrap_or("").to_string();
+    let header = texts
+        .first()
+        .and_then(|t| records(&t.1).first().copied())
+        .unwrap_or("");
+    let mut out = header.to_string();
     for rec in placed.into_iter().flatten() {
         out.push_str(rec);
     }
-    io::write_atomic(&dir.join("summary.csv"), out.as_bytes())?;
+    let target = dir.join("summary.csv");
+    io::write_atomic(&target, out.as_bytes())?;
     eprintln!(
-        "Merged {} problems from {} shard summaries into {}",
+        "Merged {} problems from {count} shard summaries into {}",
         manifest.len(),
-        count,
-        dir.join("summary.csv").display()
+        target.display()
     );
     Ok(0)
 }
