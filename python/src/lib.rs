@@ -100,14 +100,12 @@ fn options(
             )
         })?),
     };
-    if let Some(t) = time_limit {
-        if !(t.is_finite() && t > 0.0) {
-            return Err(Failure::input(
-                "<arguments>",
-                "time_limit",
-                format!("expected a positive number of seconds, got {t}"),
-            ));
-        }
+    if let Some(t) = time_limit.filter(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(Failure::input(
+            "<arguments>",
+            "time_limit",
+            format!("expected a positive number of seconds, got {t}"),
+        ));
     }
     Ok(PlanOptions {
         search,

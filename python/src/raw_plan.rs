@@ -26,6 +26,9 @@ pub(crate) const VECTOR_KEYS: [(&str, usize); 10] = [
     ("rotor_speeds", 4),
 ];
 
+/// Sampled states: the JSON's numeric sample keys as flat columns, and the mode labels.
+type Samples = (HashMap<&'static str, Vec<f64>>, Vec<String>);
+
 /// A plan (immutable).
 #[pyclass(frozen, module = "flipsnap._flipsnap")]
 pub struct RawPlan {
@@ -168,11 +171,7 @@ impl RawPlan {
 
     /// States at the given instants (each in `[0, duration]`): the JSON's sample keys as
     /// flat lists (vectors row-major), and the mode labels.
-    fn sample_flat(
-        &self,
-        py: Python<'_>,
-        times: Vec<f64>,
-    ) -> PyResult<(HashMap<&'static str, Vec<f64>>, Vec<String>)> {
+    fn sample_flat(&self, py: Python<'_>, times: Vec<f64>) -> PyResult<Samples> {
         let traj = self.require_trajectory()?;
         let end = traj.end_time();
         if let Some(t) = times.iter().find(|t| !(**t >= 0.0 && **t <= end)) {

@@ -156,10 +156,11 @@ pub fn solve(
                     let _ = std::fs::remove_file(&hash_path);
                     let row = solve_caught(file, stem, args, options);
                     // The hash goes last: a run stopped before it re-plans the problem.
-                    if row.code != 2 && row.status != "error" {
-                        if let Some(h) = &hash {
-                            let _ = io::write_atomic(&hash_path, h.as_bytes());
-                        }
+                    if let Some(h) = hash
+                        .as_ref()
+                        .filter(|_| row.code != 2 && row.status != "error")
+                    {
+                        let _ = io::write_atomic(&hash_path, h.as_bytes());
                     }
                     (row, false)
                 }
@@ -233,10 +234,8 @@ fn shard_summaries(dir: &Path) -> Result<Vec<(usize, usize, PathBuf)>, Failure> 
         else {
             continue;
         };
-        if let Some((k, n)) = kn.split_once("-of-") {
-            if let (Ok(k), Ok(n)) = (k.parse(), n.parse()) {
-                out.push((k, n, entry.path()));
-            }
+        if let Some((Ok(k), Ok(n))) = kn.split_once("-of-").map(|(k, n)| (k.parse(), n.parse())) {
+            out.push((k, n, entry.path()));
         }
     }
     out.sort();
