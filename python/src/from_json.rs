@@ -9,7 +9,7 @@
 use flipsnap::files::trajectory_json::{read_trajectory, read_vehicle};
 use flipsnap::flatness::checks::Checks;
 use flipsnap::model::mode::Posture;
-use flipsnap::search::{Found, SearchStats};
+use flipsnap::search::{Found, Method, SearchStats};
 use flipsnap::translation::{Solver, Translation};
 use flipsnap::{Plan, Status};
 use serde_json::Value;
@@ -50,6 +50,13 @@ fn status_of(name: &str) -> Result<Status, String> {
     .ok_or_else(|| format!("status: unknown status `{name}`"))
 }
 
+fn method_of(name: &str) -> Result<Method, String> {
+    [Method::BranchAndBound, Method::Exhaustive, Method::Fixed]
+        .into_iter()
+        .find(|m| m.name() == name)
+        .ok_or_else(|| format!("search.method: unknown method `{name}`"))
+}
+
 fn search_stats(v: &Value) -> Result<SearchStats, String> {
     let p = "search.";
     let lower_bound = match key(v, p, "lower_bound")? {
@@ -60,7 +67,7 @@ fn search_stats(v: &Value) -> Result<SearchStats, String> {
         ),
     };
     Ok(SearchStats {
-        method: text(v, p, "method")?,
+        method: method_of(&text(v, p, "method")?)?,
         sequences: count(v, p, "sequences")?,
         nodes: count(v, p, "nodes")?,
         qp_solves: count(v, p, "qp_solves")?,

@@ -112,6 +112,7 @@ fn options(
         threads,
         node_limit,
         time_limit,
+        ..PlanOptions::default()
     })
 }
 
