@@ -298,13 +298,7 @@ pub struct Command {
 /// The bidirectional SE(3) tracking law of [`Controller::Se3`] for one measured state
 /// tracking the planned state `d`: what [`simulate`] applies at every RK4 stage, for
 /// simulators outside this crate (e.g. RotorPy through the Python package).
-pub fn se3_command(
-    x: &Measured,
-    d: &State,
-    vehicle: &Vehicle,
-    gravity: f64,
-    g: &Gains,
-) -> Command {
+pub fn se3_command(x: &Measured, d: &State, vehicle: &Vehicle, gravity: f64, g: &Gains) -> Command {
     let x = X {
         r: x.position,
         v: x.velocity,
