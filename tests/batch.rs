@@ -38,8 +38,16 @@ fn read(p: PathBuf) -> String {
     std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
-fn unsharded(dir: &Path) -> String {
-    let o = flipsnap(&["batch", &problems(), "--output-dir", &s(dir)]);
+fn unsharded(dir: &Path, extra: &[&str]) -> String {
+    let mut args = vec![
+        "batch".to_string(),
+        problems(),
+        "--output-dir".into(),
+        s(dir),
+    ];
+    args.extend(extra.iter().map(|a| a.to_string()));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = flipsnap(&args);
     assert_eq!(
         o.status.code(),
         Some(0),
@@ -73,7 +81,7 @@ fn sharded(dir: &Path) {
 #[test]
 fn three_shards_merge_to_the_unsharded_summary() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    let whole = unsharded(a.path());
+    let whole = unsharded(a.path(), &[]);
     sharded(b.path());
     assert!(!b.path().join("summary.csv").exists());
     // Every shard has its own rows: together, each problem once.
@@ -180,7 +188,7 @@ fn merge_refuses_duplicated_problems() {
 #[test]
 fn resume_replans_exactly_the_problems_without_json() {
     let dir = tempfile::tempdir().unwrap();
-    let first = unsharded(dir.path());
+    let first = unsharded(dir.path(), &["--resume"]);
     let jsons = |d: &Path| -> Vec<(String, String)> {
         let mut v: Vec<(String, String)> = std::fs::read_dir(d)
             .unwrap()

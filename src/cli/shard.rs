@@ -11,7 +11,8 @@
 //!   names them.
 //! - `--resume` skips a problem whose `NAME.json` is present and whose `NAME.hash` (a hash of
 //!   the input file and of the options that change the JSON) still matches; its row is read
-//!   back from the JSON.
+//!   back from the JSON. The hashes are written by runs with `--resume` or `--shard` (a plain
+//!   batch leaves only its JSON files and `summary.csv`).
 
 use super::batch::{BatchArgs, Row, solve_caught, stems};
 use super::{Failure, io};
@@ -156,9 +157,10 @@ pub fn solve(
                     let _ = std::fs::remove_file(&hash_path);
                     let row = solve_caught(file, stem, args, options);
                     // The hash goes last: a run stopped before it re-plans the problem.
+                    let record = args.resume || args.shard.is_some();
                     if let Some(h) = hash
                         .as_ref()
-                        .filter(|_| row.code != 2 && row.status != "error")
+                        .filter(|_| record && row.code != 2 && row.status != "error")
                     {
                         let _ = io::write_atomic(&hash_path, h.as_bytes());
                     }
