@@ -118,9 +118,13 @@ fn options(
 
 /// Reads, validates and plans one problem text; `file` names it in errors. A planner
 /// failure (status `error`) and a panic are `Failure::Plan`.
-pub(crate) fn plan_text(text: &str, file: &str, options: &PlanOptions) -> Result<RawPlan, Failure> {
+pub(crate) fn plan_text(
+    text: &[u8],
+    file: &str,
+    options: &PlanOptions,
+) -> Result<RawPlan, Failure> {
     let run = || -> Result<flipsnap::Plan, Failure> {
-        let problem = flipsnap::files::problem_toml::parse_problem(text, file)?;
+        let problem = flipsnap::files::problem_toml::parse_problem_bytes(text, file)?;
         Ok(flipsnap::plan::plan_validated(&problem, options)?)
     };
     let plan = std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)).map_err(|panic| {
@@ -139,7 +143,7 @@ pub(crate) fn plan_text(text: &str, file: &str, options: &PlanOptions) -> Result
 
 /// [`plan_text`] for a file: an unreadable file is invalid input, as in the CLI.
 pub(crate) fn plan_path(path: &str, options: &PlanOptions) -> Result<RawPlan, Failure> {
-    let text = std::fs::read_to_string(path).map_err(|e| Failure::Input {
+    let text = std::fs::read(path).map_err(|e| Failure::Input {
         file: path.to_string(),
         key: None,
         line: None,
@@ -178,7 +182,7 @@ fn plan_toml(
     time_limit: Option<f64>,
 ) -> PyResult<RawPlan> {
     let opts = options(search, threads, node_limit, time_limit).map_err(|f| f.into_py(py))?;
-    let text = text.to_string();
+    let text = text.as_bytes().to_vec();
     py.detach(|| plan_text(&text, name, &opts))
         .map_err(|f| f.into_py(py))
 }

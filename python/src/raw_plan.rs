@@ -160,6 +160,10 @@ impl RawPlan {
     #[pyo3(signature = (rate=100.0))]
     fn to_json(&self, py: Python<'_>, rate: f64) -> PyResult<String> {
         let rate = check_rate(rate).map_err(|f| f.into_py(py))?;
+        if let Some(end) = self.trajectory().map(|t| t.end_time()) {
+            flipsnap::model::validation::output_budget(&self.plan.problem, "rate", end, rate)
+                .map_err(|e| Failure::from(e).into_py(py))?;
+        }
         py.detach(|| {
             serde_json::to_string_pretty(&self.json_value(rate)).map(|mut s| {
                 s.push('\n');

@@ -251,3 +251,31 @@ def test_plan_survives_pickle_unchanged(stem, plans):
             a, b = p.sample(t), plan.sample(t)
             for k in a:
                 assert np.array_equal(a[k], b[k]), k
+
+
+# ---------------------------------------------------------------------------------------
+# Every bad file of the Rust suite (tests/data/bad/manifest.toml): the same key and line.
+
+BAD_DIR = PROBLEMS.parent / "tests" / "data" / "bad"
+
+
+def _manifest():
+    try:
+        import tomllib
+    except ImportError:  # Python < 3.11
+        pytest.skip("tomllib needs Python >= 3.11")
+    return tomllib.loads((BAD_DIR / "manifest.toml").read_text())["case"]
+
+
+def test_every_bad_file_of_the_rust_suite_raises_input_error_with_its_key():
+    cases = _manifest()
+    assert len(cases) > 100
+    for case in cases:
+        path = BAD_DIR / case["file"]
+        with pytest.raises(flipsnap.InputError) as info:
+            flipsnap.plan_file(path)
+        e = info.value
+        assert e.key == case["key"], (case["file"], e.key)
+        assert e.line == case.get("line"), (case["file"], e.line)
+        assert case["message"] in str(e), (case["file"], str(e))
+        assert e.file == str(path)
