@@ -2,14 +2,15 @@
 //! built by hand from chosen polynomials, and on real problems solved by the translation pass.
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
-use flipsnap::flatness::charts::{ChartInterval, chart_intervals};
 use flipsnap::flatness::HybridTrajectory;
-use flipsnap::numerics::jet::{Jet, poly_jet};
-use flipsnap::model::mode::{Chart, Posture};
-use flipsnap::numerics::poly::{NCOEF, Segment};
-use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint};
+use flipsnap::flatness::charts::{ChartInterval, chart_intervals};
 use flipsnap::flatness::state::{allocate, rotate};
 use flipsnap::flatness::thrust::ThrustAxis;
+use flipsnap::flatness::yaw_program::YawProgram;
+use flipsnap::model::mode::{Chart, Posture};
+use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint, YawObjective};
+use flipsnap::numerics::jet::{Jet, poly_jet};
+use flipsnap::numerics::poly::{NCOEF, Segment};
 use flipsnap::translation::{Outcome, Solver, Translation, TranslationProgram};
 
 const G: f64 = 9.81;
@@ -722,208 +723,151 @@ fn integrating_the_dynamics_with_the_rotor_speeds_reproduces_the_plan() {
 // ---------------------------------------------------------------------------------------
 // Yaw
 
-/// Dense reference of the yaw program (monomial coefficients, KKT system).
-fn reference_yaw(
-    durations: &[f64],
-    first: f64,
-    last: Option<f64>,
-    interior_values: &[Option<f64>],
-    offsets: &[[f64; 4]],
-) -> Vec<[f64; 8]> {
-    use nalgebra::{DMatrix, DVector};
-    let n = durations.len();
-    let nv = 8 * n;
-    let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
-    let fall = |i: usize, k: usize| flipsnap::numerics::poly::falling(i, k);
-    let deriv_row = |piece: usize, k: usize, tau: f64| -> Vec<(usize, f64)> {
-        (k..8)
-            .map(|i| (8 * piece + i, fall(i, k) * tau.powi((i - k) as i32)))
-            .collect()
+/// `traj` rebuilt with another yaw objective (same translation).
+pub fn with_objective(
+    p: &Problem,
+    traj: &HybridTrajectory,
+    obj: YawObjective,
+) -> (Problem, HybridTrajectory) {
+    let mut q = p.clone();
+    q.yaw_objective = obj;
+    let tr = Translation {
+        segments: traj.segments.clone(),
+        cost: 0.0,
+        solver: Solver::FastPath,
     };
-    for k in 0..4 {
-        rows.push((deriv_row(0, k, 0.0), if k == 0 { first } else { 0.0 }));
-        if k > 0 {
-            rows.push((deriv_row(n - 1, k, durations[n - 1]), 0.0));
-        }
-    }
-    if let Some(v) = last {
-        rows.push((deriv_row(n - 1, 0, durations[n - 1]), v));
-    }
-    for j in 1..n {
-        for k in 0..4 {
-            let mut r = deriv_row(j, k, 0.0);
-            for (c, v) in deriv_row(j - 1, k, durations[j - 1]) {
-                r.push((c, -v));
-            }
-            rows.push((r, offsets[j][k]));
-        }
-        if let Some(v) = interior_values[j] {
-            rows.push((deriv_row(j - 1, 0, durations[j - 1]), v));
-        }
-    }
-    let nc = rows.len();
-    let mut kkt = DMatrix::<f64>::zeros(nv + nc, nv + nc);
-    let mut b = DVector::<f64>::zeros(nv + nc);
-    for j in 0..n {
-        for a in 4..8 {
-            for c in 4..8 {
-                let p = (a + c - 7) as i32;
-                kkt[(8 * j + a, 8 * j + c)] =
-                    2.0 * fall(a, 4) * fall(c, 4) * durations[j].powi(p) / p as f64;
-            }
-        }
-    }
-    for (r, (terms, rhs)) in rows.iter().enumerate() {
-        for &(c, v) in terms {
-            kkt[(nv + r, c)] += v;
-            kkt[(c, nv + r)] += v;
-        }
-        b[nv + r] = *rhs;
-    }
-    let x = kkt.lu().solve(&b).expect("KKT solve");
-    (0..n)
-        .map(|j| std::array::from_fn(|i| x[8 * j + i]))
-        .collect()
+    let t = HybridTrajectory::build(&q, &tr).expect("flatness chain");
+    (q, t)
 }
 
+/// The yaw pass on hand-made and real trajectories, for every objective: the resets match
+/// finite differences of `2 atan2(a, b)` along `b3(t)`, the pieces equal the dense
+/// reference of `tests/yaw.rs` for the program read off the trajectory (knots, waypoint
+/// values, offsets), and the constraints hold.
 #[test]
 fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
-    for (name, p, traj) in all_cases() {
-        let pieces = &traj.yaw;
-        let n = pieces.len();
-        let durations: Vec<f64> = pieces.iter().map(|y| y.duration).collect();
-        // offsets by finite differences of 2 atan2(a, b) along b3(t) (independent of jets)
-        let mut offsets = vec![[0.0; 4]; n + 1];
-        let mut values = vec![None; n + 1];
-        for (k, piece) in pieces.iter().enumerate().skip(1) {
-            let t = piece.start;
-            if let Some(i) = traj.knots.iter().position(|&x| (x - t).abs() < 1e-12) {
-                values[k] = p.waypoints[i].yaw;
-            }
-            let prev = pieces[k - 1].chart;
-            if prev != piece.chart {
-                let d = |s: f64| {
-                    let b = traj.b3(s);
-                    2.0 * b[0].atan2(b[1])
-                };
-                let h = 1e-3;
-                let f: Vec<f64> = (-3..=3).map(|i| d(t + i as f64 * h)).collect();
-                // unwrap
-                let mut f2 = f.clone();
-                for i in 1..7 {
-                    while f2[i] - f2[i - 1] > std::f64::consts::PI {
-                        f2[i] -= 2.0 * std::f64::consts::TAU;
-                    }
-                    while f2[i] - f2[i - 1] < -std::f64::consts::PI {
-                        f2[i] += 2.0 * std::f64::consts::TAU;
-                    }
-                }
-                let f = f2;
-                let d1 = (f[4] - f[2]) / (2.0 * h);
-                let d2 = (f[4] - 2.0 * f[3] + f[2]) / (h * h);
-                let d3 = (f[5] - 2.0 * f[4] + 2.0 * f[2] - f[1]) / (2.0 * h * h * h);
-                let mut o = [d(t), d1, d2, d3];
-                if prev == Chart::S {
-                    o = o.map(|x| -x);
-                }
-                offsets[k] = o;
-                // check the reset directly on the pieces: right - left = offset
-                let left =
-                    poly_jet::<4>(&pieces[k - 1].coeffs, pieces[k - 1].duration).derivatives();
-                let right = poly_jet::<4>(&piece.coeffs, 0.0).derivatives();
-                let tol = [1e-9, 1e-5, 1e-3, 1e-1];
-                for q in 0..4 {
-                    let mut jump = right[q] - left[q];
-                    if q == 0 {
-                        // any multiple of 2 pi is the same attitude (up to the quaternion sign)
-                        let r = (jump - o[0]).rem_euclid(std::f64::consts::TAU);
-                        jump = o[0]
-                            + if r > std::f64::consts::PI {
-                                r - std::f64::consts::TAU
-                            } else {
-                                r
-                            };
-                    }
-                    let sc = o[q].abs().max(1.0);
-                    assert!(
-                        (jump - o[q]).abs() < tol[q] * sc,
-                        "{name}: reset order {q} at {t}: {jump} vs {}",
-                        o[q]
-                    );
-                }
-            }
-        }
-        // The reference yaw needs the exact offsets: take them from the pieces' jumps
-        // (verified against finite differences just above).
-        for k in 1..n {
-            if pieces[k - 1].chart != pieces[k].chart {
-                let left =
-                    poly_jet::<4>(&pieces[k - 1].coeffs, pieces[k - 1].duration).derivatives();
-                let right = poly_jet::<4>(&pieces[k].coeffs, 0.0).derivatives();
-                offsets[k] = std::array::from_fn(|q| right[q] - left[q]);
-                if let Some(v) = values[k] {
-                    values[k] = Some(v - offsets[k][0]);
-                }
-            }
-        }
-        let first = p.waypoints[0].yaw.unwrap_or(0.0);
-        let last = p.waypoints.last().unwrap().yaw;
-        let reference = reference_yaw(&durations, first, last, &values, &offsets);
-        for (k, (piece, r)) in pieces.iter().zip(&reference).enumerate() {
-            for tau in [0.0, 0.3 * piece.duration, piece.duration] {
-                for q in 0..5 {
-                    let a = flipsnap::numerics::poly::eval_derivative(&piece.coeffs, q, tau);
-                    let b = flipsnap::numerics::poly::eval_derivative(r, q, tau);
-                    assert!(
-                        (a - b).abs() < 1e-6 * b.abs().max(1.0),
-                        "{name}: piece {k} order {q}: {a} vs {b}"
-                    );
-                }
-            }
-        }
-        // waypoint yaw values in the chart active there; ends hover
-        for (i, w) in p.waypoints.iter().enumerate() {
-            if let Some(y) = w.yaw {
-                let s = traj.state(traj.knots[i]);
-                assert!(
-                    (s.yaw - y).abs() < 1e-9,
-                    "{name}: waypoint {i} yaw {} vs {y}",
-                    s.yaw
-                );
-            }
-        }
-        let y0 = traj.yaw_at(0.0);
-        let y1 = traj.yaw_at(traj.end_time());
-        assert!((y0[0] - p.waypoints[0].yaw.unwrap_or(0.0)).abs() < 1e-12);
-        for d in 1..3 {
-            assert!(
-                y0[d].abs() < 1e-9 && y1[d].abs() < 1e-9,
-                "{name}: ends hover"
-            );
-        }
-        let last_piece = pieces.last().unwrap();
-        assert!(
-            flipsnap::numerics::poly::eval_derivative(&last_piece.coeffs, 3, last_piece.duration).abs()
-                < 1e-9
-        );
-        // inside one chart, derivatives 0..4 continuous at yaw knots
-        for k in 1..n {
-            if pieces[k - 1].chart == pieces[k].chart {
-                for q in 0..5 {
-                    let l = flipsnap::numerics::poly::eval_derivative(
-                        &pieces[k - 1].coeffs,
-                        q,
-                        pieces[k - 1].duration,
-                    );
-                    let r = flipsnap::numerics::poly::eval_derivative(&pieces[k].coeffs, q, 0.0);
-                    assert!(
-                        (l - r).abs() < 1e-7 * l.abs().max(1.0),
-                        "{name}: yaw order {q} jumps at knot {k}"
-                    );
-                }
-            }
+    for (name, p0, traj0) in all_cases() {
+        for obj in YawObjective::ALL {
+            let (p, traj) = with_objective(&p0, &traj0, obj);
+            check_yaw_pass(&format!("{name} ({})", obj.name()), &p, &traj);
         }
     }
+}
+
+/// Offsets of the reset at chart switch `t` (from chart `prev`) by finite differences of
+/// `2 atan2(a, b)` along `b3(t)`.
+fn fd_offsets(traj: &HybridTrajectory, t: f64, prev: Chart) -> [f64; 4] {
+    let d = |s: f64| {
+        let b = traj.b3(s);
+        2.0 * b[0].atan2(b[1])
+    };
+    let h = 1e-3;
+    let mut f: Vec<f64> = (-3..=3).map(|i| d(t + i as f64 * h)).collect();
+    for i in 1..7 {
+        while f[i] - f[i - 1] > std::f64::consts::PI {
+            f[i] -= 2.0 * std::f64::consts::TAU;
+        }
+        while f[i] - f[i - 1] < -std::f64::consts::PI {
+            f[i] += 2.0 * std::f64::consts::TAU;
+        }
+    }
+    let d1 = (f[4] - f[2]) / (2.0 * h);
+    let d2 = (f[4] - 2.0 * f[3] + f[2]) / (h * h);
+    let d3 = (f[5] - 2.0 * f[4] + 2.0 * f[2] - f[1]) / (2.0 * h * h * h);
+    let o = [d(t), d1, d2, d3];
+    if prev == Chart::S { o.map(|x| -x) } else { o }
+}
+
+fn check_yaw_pass(name: &str, p: &Problem, traj: &HybridTrajectory) {
+    let pieces = &traj.yaw;
+    let n = pieces.len();
+    let mut offsets = vec![[0.0; 4]; n + 1];
+    let mut values = vec![None; n + 1];
+    let mut switch = vec![false; n + 1];
+    for k in 1..=n {
+        let t = if k < n {
+            pieces[k].start
+        } else {
+            traj.end_time()
+        };
+        if let Some(i) = traj.knots.iter().position(|&x| (x - t).abs() < 1e-12) {
+            values[k] = p.waypoints[i].yaw;
+        }
+        if k == n || pieces[k - 1].chart == pieces[k].chart {
+            continue;
+        }
+        switch[k] = true;
+        let ts = traj
+            .chart_switch_times()
+            .into_iter()
+            .find(|&s| (s - t).abs() <= 1e-9)
+            .unwrap();
+        let o = fd_offsets(traj, ts, pieces[k - 1].chart);
+        let left = poly_jet::<4>(&pieces[k - 1].coeffs, pieces[k - 1].duration).derivatives();
+        let right = poly_jet::<4>(&pieces[k].coeffs, 0.0).derivatives();
+        let tol = [1e-9, 1e-5, 1e-3, 1e-1];
+        for q in 0..4 {
+            let mut jump = right[q] - left[q];
+            if q == 0 {
+                // any multiple of 2 pi is the same attitude (up to the quaternion sign)
+                let r = (jump - o[0]).rem_euclid(std::f64::consts::TAU);
+                jump = o[0]
+                    + if r > std::f64::consts::PI {
+                        r - std::f64::consts::TAU
+                    } else {
+                        r
+                    };
+            }
+            assert!(
+                (jump - o[q]).abs() < tol[q] * o[q].abs().max(1.0),
+                "{name}: reset order {q} at {t}: {jump} vs {}",
+                o[q]
+            );
+        }
+        // the reference needs the exact offsets: the pieces' jumps, verified just above
+        offsets[k] = std::array::from_fn(|q| right[q] - left[q]);
+    }
+    let program = YawProgram {
+        durations: pieces.iter().map(|y| y.duration).collect(),
+        order: p.yaw_objective.order(),
+        first: p.waypoints[0].yaw.unwrap_or(0.0),
+        values,
+        offsets,
+        switch,
+    };
+    let reference = crate::yaw::dense_reference(&program);
+    let coeffs: Vec<[f64; 8]> = pieces.iter().map(|y| y.coeffs).collect();
+    let micro = program.durations.iter().any(|&h| h < 1e-5);
+    let diff = crate::yaw::max_difference(&program, &coeffs, &reference);
+    assert!(
+        diff < if micro { 1e-3 } else { 1e-6 },
+        "{name}: differs from the reference by {diff:e}"
+    );
+    let eq = crate::yaw::equality_residual(&program, &coeffs);
+    assert!(eq < 1e-9, "{name}: equalities to {eq:e}");
+    // waypoint yaw values in the chart active there; ends hover
+    for (i, w) in p.waypoints.iter().enumerate() {
+        if let Some(y) = w.yaw {
+            let s = traj.state(traj.knots[i]);
+            assert!(
+                (s.yaw - y).abs() < 1e-9,
+                "{name}: waypoint {i} yaw {} vs {y}",
+                s.yaw
+            );
+        }
+    }
+    let y0 = traj.yaw_at(0.0);
+    let y1 = traj.yaw_at(traj.end_time());
+    assert!((y0[0] - p.waypoints[0].yaw.unwrap_or(0.0)).abs() < 1e-12);
+    for d in 1..3 {
+        assert!(
+            y0[d].abs() < 1e-9 && y1[d].abs() < 1e-9,
+            "{name}: ends hover"
+        );
+    }
+    let last = pieces.last().unwrap();
+    assert!(flipsnap::numerics::poly::eval_derivative(&last.coeffs, 3, last.duration).abs() < 1e-9);
+    // (continuity inside a chart and the resets: `equality_residual` above)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1083,46 +1027,80 @@ fn real_problems_with_yaw_and_two_switches() {
     }
 }
 
-/// A chart switch 0.02 s before a waypoint knot: without a yaw value there the waypoint is not
-/// a yaw knot (the switch stays on the guard); with one, the switch moves onto the waypoint.
-/// Either way attitude and rates stay continuous and the yaw constraints hold.
+/// The yaw pieces' boundaries are exactly the waypoint instants and the chart switches
+/// (two within 1e-9 s are one knot).
+pub fn assert_spec_knots(name: &str, traj: &HybridTrajectory) {
+    let mut want: Vec<f64> = traj.knots.clone();
+    for t in traj.chart_switch_times() {
+        if want.iter().all(|&k| (k - t).abs() > 1e-9) {
+            want.push(t);
+        }
+    }
+    want.sort_by(f64::total_cmp);
+    let mut got: Vec<f64> = traj.yaw.iter().map(|y| y.start).collect();
+    got.push(traj.end_time());
+    assert_eq!(
+        got.len(),
+        want.len(),
+        "{name}: yaw knots {got:?}, spec {want:?}"
+    );
+    for (g, w) in got.iter().zip(&want) {
+        assert!(
+            (g - w).abs() <= 1e-12 * w.abs().max(1.0),
+            "{name}: knot {g} vs {w}"
+        );
+    }
+}
+
+/// A chart switch 0.02 s and 1e-6 s before a waypoint knot, with and without a yaw value
+/// there: the switch stays on the guard, the waypoint stays a yaw knot (a short yaw piece
+/// between them), the yaw value holds in the chart active at the waypoint, and the attitude
+/// and rates stay continuous, for every objective.
 #[test]
 fn chart_switch_near_a_waypoint() {
     let base = flip(1.0);
     let (_, t0) = build(&base, &[P, P, M, M], &[]);
     let ts = t0.chart_switch_times()[0];
-    let mut h = flip(1.0);
-    h.knots = vec![0.0, 1.2, 2.5, ts + 0.02, 5.0];
-    for yaw in [None, Some(0.4)] {
-        let (p, traj) = build(&h, &[P, P, M, M], &[None, None, None, yaw, None]);
-        let sw = traj.chart_switch_times();
-        assert_eq!(sw.len(), 1);
-        let c = |s: f64| traj.b3(s)[2];
-        match yaw {
-            None => {
-                assert!((sw[0] - ts).abs() < 1e-9);
-                assert!((c(sw[0]) + p.chart_hysteresis).abs() < 1e-9);
-                // no yaw knot at waypoint 3
-                assert!(traj.yaw.iter().all(|y| (y.start - h.knots[3]).abs() > 1e-3));
-            }
-            Some(y) => {
-                assert_eq!(sw[0], h.knots[3]);
-                assert_eq!(traj.chart_at(h.knots[3]), Chart::S);
-                assert!((traj.state(h.knots[3]).yaw - y).abs() < 1e-9);
+    for gap in [0.02, 1e-6] {
+        let mut h = flip(1.0);
+        h.knots = vec![0.0, 1.2, 2.5, ts + gap, 5.0];
+        for yaw in [None, Some(0.4)] {
+            let (p0, traj0) = build(&h, &[P, P, M, M], &[None, None, None, yaw, None]);
+            for obj in YawObjective::ALL {
+                let (p, traj) = with_objective(&p0, &traj0, obj);
+                let name = format!("gap {gap:e}, yaw {yaw:?}, {}", obj.name());
+                let sw = traj.chart_switch_times();
+                assert_eq!(sw.len(), 1);
+                assert!((sw[0] - ts).abs() < 1e-9, "{name}");
+                assert!(
+                    (traj.b3(sw[0])[2] + p.chart_hysteresis).abs() < 1e-9,
+                    "{name}"
+                );
+                assert_spec_knots(&name, &traj);
+                let piece = traj
+                    .yaw
+                    .iter()
+                    .find(|y| (y.start - sw[0]).abs() < 1e-12)
+                    .unwrap();
+                assert!((piece.duration - gap).abs() < 1e-9, "{name}");
+                if let Some(y) = yaw {
+                    assert_eq!(traj.chart_at(h.knots[3]), Chart::S);
+                    assert!((traj.state(h.knots[3]).yaw - y).abs() < 1e-9, "{name}");
+                }
+                for t in [sw[0], h.knots[3]] {
+                    let l = traj.state(t - 1e-7);
+                    let r = traj.state(t + 1e-7);
+                    assert!(q_close(l.quaternion, r.quaternion, 1e-5), "{name}");
+                    let wn = norm(l.angular_velocity).max(1.0);
+                    assert!(
+                        dist3(l.angular_velocity, r.angular_velocity) < 1e-5 * wn,
+                        "{name}"
+                    );
+                }
+                check_yaw_pass(&name, &p, &traj);
+                assert!(traj.checks().max_abs_rotor_speed.is_finite());
             }
         }
-        for t in [sw[0], h.knots[3]] {
-            let l = traj.state(t - 1e-7);
-            let r = traj.state(t + 1e-7);
-            assert!(q_close(l.quaternion, r.quaternion, 1e-5), "{yaw:?}");
-            let wn = norm(l.angular_velocity).max(1.0);
-            assert!(
-                dist3(l.angular_velocity, r.angular_velocity) < 1e-5 * wn,
-                "{yaw:?}"
-            );
-        }
-        let checks = traj.checks();
-        assert!(checks.max_abs_rotor_speed.is_finite());
     }
 }
 
@@ -1251,8 +1229,8 @@ fn random_flips_are_robust() {
 
 /// A flip whose guard crossing falls exactly on the free-fall instant: b3(t_s) = -u(0)/|u(0)|
 /// with c(t_s) = -alpha. The chart switch is kept 1e-8 s off the posture switch (a flip and a
-/// chart switch never share an instant), the free-fall waypoint is not a yaw knot, and with a
-/// yaw value there the chain reports an error instead of solving a 1e-8 s yaw piece.
+/// chart switch never share an instant); the free-fall waypoint and the switch are both yaw
+/// knots (a 1e-8 s yaw piece between them), with or without a yaw value there.
 #[test]
 fn chart_switch_at_a_free_fall_instant() {
     let alpha: f64 = 0.5;
@@ -1271,7 +1249,7 @@ fn chart_switch_at_a_free_fall_instant() {
     let d = (sw[0] - 2.5).abs();
     assert!((1e-8 * (1.0 - 1e-6)..1e-7).contains(&d), "{d:e}");
     flipsnap::model::graph::mode_changes(&traj).expect("a walk of the mode graph");
-    assert!(traj.yaw.iter().all(|y| (y.start - 2.5).abs() > 1e-9));
+    assert_spec_knots("free fall", &traj);
     for t in [sw[0], 2.5] {
         let l = traj.state(t - 1e-7);
         let r = traj.state(t + 1e-7);
@@ -1283,30 +1261,33 @@ fn chart_switch_at_a_free_fall_instant() {
         );
     }
     let p = h.problem(&[None, None, Some(0.3), None, None]);
-    let err = HybridTrajectory::build(&p, &h.translation(&[P, P, M, M])).unwrap_err();
-    assert!(matches!(err, flipsnap::PlanError::Flatness(_)), "{err}");
+    let traj = HybridTrajectory::build(&p, &h.translation(&[P, P, M, M])).unwrap();
+    assert_spec_knots("free fall with a yaw", &traj);
+    assert!((traj.state(2.5).yaw - 0.3).abs() < 1e-9);
+    check_yaw_pass("free fall with a yaw", &p, &traj);
 }
 
-/// A guard crossing just before the end time: the last chart switch is dropped when the old
-/// chart stays regular to the end.
+/// A guard crossing 5 ms before the end time: the chart switch is kept (the yaw has a 5 ms
+/// last piece in the new chart), the ends hover.
 #[test]
-fn chart_switch_just_before_the_end_is_dropped() {
+fn chart_switch_just_before_the_end_is_kept() {
     let base = flip(1.0);
     let (_, t0) = build(&base, &[P, P, M, M], &[]);
     let ts = t0.chart_switch_times()[0];
     let mut h = flip(1.0);
     h.knots = vec![0.0, 1.2, 2.5, 3.0, ts + 0.005];
-    let (_, traj) = build(&h, &[P, P, M, M], &[]);
-    assert_eq!(traj.charts.len(), 1);
-    assert_eq!(traj.charts[0].chart, Chart::N);
-    assert_eq!(traj.charts[0].end, traj.end_time());
-    let c_end = traj.b3(traj.end_time())[2];
-    assert!(c_end < -0.5 && c_end > -0.95);
+    let (p, traj) = build(&h, &[P, P, M, M], &[]);
+    assert_eq!(traj.charts.len(), 2);
+    assert!((traj.charts[1].start - ts).abs() < 1e-9);
+    assert_eq!(traj.charts[1].chart, Chart::S);
+    assert_spec_knots("end", &traj);
+    assert!((traj.yaw.last().unwrap().duration - 0.005).abs() < 1e-9);
     let s = traj.state(traj.end_time());
     assert!(all_finite(&s));
     for d in 1..3 {
         assert!(traj.yaw_at(traj.end_time())[d].abs() < 1e-9);
     }
+    check_yaw_pass("end", &p, &traj);
 }
 
 /// The repository's example problems with fixed postures (paper experiments 1-3): the chain

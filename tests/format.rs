@@ -164,6 +164,7 @@ fn spec_example_parses_to_the_expected_problem() {
         bench: BenchSpec {
             sequences: vec![vec![P, P, M, M], vec![P, M, M, P]],
         },
+        yaw_objective: YawObjective::Acceleration,
     };
     // angles and normalised axes agree to rounding; everything else exactly
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-15;
@@ -239,6 +240,24 @@ fn defaults_are_applied() {
     }
     assert!(p.attitude.is_empty() && p.corridors.is_empty() && p.windows.is_empty());
     assert!(p.bench.sequences.is_empty());
+    assert_eq!(
+        p.yaw_objective,
+        YawObjective::Acceleration,
+        "[yaw] minimize default"
+    );
+    for (name, obj) in [
+        ("acceleration", YawObjective::Acceleration),
+        ("jerk", YawObjective::Jerk),
+        ("snap", YawObjective::Snap),
+    ] {
+        let p = ok(&format!("{HEAD}[yaw]\nminimize = \"{name}\"\n"));
+        assert_eq!(p.yaw_objective, obj);
+        assert_eq!(obj.name(), name);
+    }
+    assert_eq!(
+        ok(&format!("{HEAD}[yaw]\n")).yaw_objective,
+        YawObjective::Acceleration
+    );
 
     // [modes] without search: branch-and-bound; the other method by name; rules read
     let p = ok(&format!(

@@ -168,6 +168,18 @@ fn flip_data() -> FigureData {
         })
         .collect();
     let knots = [0.0, 2.0, 4.0, 6.0, 8.0];
+    let rotor_speeds = t
+        .iter()
+        .map(|&t| {
+            let s = 1800.0 * (pi * t / end).cos();
+            [s, s + 300.0, s - 200.0, -s]
+        })
+        .collect();
+    let yaw = t.iter().map(|&t| [0.1 * t, 0.1]).collect();
+    let body_rate = t
+        .iter()
+        .map(|&t| [2.0 * (t - 3.0).sin(), 0.5, 0.1])
+        .collect();
     FigureData {
         name: "flip & <test>".into(),
         gravity: 9.81,
@@ -198,6 +210,10 @@ fn flip_data() -> FigureData {
             },
         ],
         switch_times: vec![4.0],
+        rotor_speeds,
+        max_rotor_speed: 2500.0,
+        yaw,
+        body_rate,
     }
 }
 
@@ -209,8 +225,9 @@ fn figure_is_well_formed_with_expected_series() {
     }
     let names = check_xml(&svg).unwrap_or_else(|e| panic!("malformed SVG: {e}"));
     assert_eq!(names[0], "svg");
-    // Curves: 2 paths + acceleration (one piece per posture) + 3 b3 components, plus the
-    // legend samples and mesh lines: count the long polylines (> 100 points).
+    // Curves: 4 rotor speeds + 3 b3 components + yaw, its rate and 3 body rates + 2 paths +
+    // acceleration (one piece per posture), plus the legend samples and mesh lines: count
+    // the long polylines (> 100 points).
     let long = svg
         .split("<polyline")
         .skip(1)
@@ -221,7 +238,7 @@ fn figure_is_well_formed_with_expected_series() {
                 .unwrap_or(false)
         })
         .count();
-    assert_eq!(long, 2 + 2 + 3, "long polylines");
+    assert_eq!(long, 4 + 3 + 5 + 2 + 2, "long polylines");
     let texts: Vec<String> = svg
         .split("<text")
         .skip(1)
@@ -266,9 +283,27 @@ fn figure_is_well_formed_with_expected_series() {
         "goal",
         "free-fall switch",
         "chart switch",
+        "rotor 1 (+b1)",
+        "rotor 2 (+b2)",
+        "rotor 3 (-b1)",
+        "rotor 4 (-b2)",
+        "+-max_rotor_speed",
+        "yaw psi [rad]",
+        "psi' [rad/s]",
+        "omega x",
+        "omega y",
+        "omega z",
+        "rotor speed [rad/s]",
     ] {
         assert!(texts.iter().any(|t| t == label), "missing label {label:?}");
     }
+    // The rotor-speed panel comes first (its title precedes every other panel's).
+    let pos = |needle: &str| texts.iter().position(|t| t.starts_with(needle)).unwrap();
+    assert!(pos("Rotor speeds") < pos("b3 components"));
+    assert!(pos("Rotor speeds") < pos("Path from above"));
+    // One posture band and one chart band per time panel (3), and the acceleration legend
+    assert_eq!(texts.iter().filter(|t| *t == "posture -").count(), 3 + 1);
+    assert_eq!(texts.iter().filter(|t| *t == "chart S").count(), 3);
     // Waypoints: 3 interior circles per path view (+ 1 legend circle each).
     assert_eq!(names.iter().filter(|n| *n == "circle").count(), 2 * (3 + 1));
 }
@@ -281,14 +316,23 @@ fn bad_data_is_an_error() {
     let mut d = flip_data();
     d.position.pop();
     assert!(render(&d).is_err());
+    let mut d = flip_data();
+    d.rotor_speeds[3][2] = f64::INFINITY;
+    assert!(render(&d).is_err());
+    let mut d = flip_data();
+    d.yaw.pop();
+    assert!(render(&d).is_err());
+    let mut d = flip_data();
+    d.max_rotor_speed = 0.0;
+    assert!(render(&d).is_err());
 }
 
 #[test]
 fn figure_of_a_planned_flip() {
     use flipsnap::model::mode::Posture::{Minus, Plus};
+    use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint};
     use flipsnap::plan::{PlanOptions, Status, plan};
     use flipsnap::tools::plot::figure_svg;
-    use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint};
     let wps = [
         [0.0, 0.0, 0.0],
         [0.0, 2.5, 1.0],
@@ -333,6 +377,31 @@ fn figure_of_a_planned_flip() {
         assert!((0..3).all(|k| (w[k] - p[k]).abs() < 1e-9), "{w:?} vs {p:?}");
     }
     assert_eq!(data.switch_times, vec![ts]);
+    // The new panels' series are the trajectory's own rotor speeds, yaw and body rates.
+    assert_eq!(data.max_rotor_speed, traj.vehicle.max_rotor_speed);
+    for (k, &t) in data.t.iter().enumerate().step_by(37) {
+        let s = traj.state(t);
+        let y = traj.yaw_at(t);
+        for i in 0..4 {
+            assert!((data.rotor_speeds[k][i] - s.rotor_speeds[i]).abs() <= 1e-9 * 2500.0);
+        }
+        for i in 0..3 {
+            assert!((data.body_rate[k][i] - s.angular_velocity[i]).abs() < 1e-9);
+        }
+        assert!((data.yaw[k][0] - y[0]).abs() < 1e-12 && (data.yaw[k][1] - y[1]).abs() < 1e-12);
+    }
+    let peak = data
+        .rotor_speeds
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, s| m.max(s.abs()));
+    let checks = traj.checks();
+    assert!(
+        peak <= checks.max_abs_rotor_speed * (1.0 + 1e-9),
+        "{peak} {}",
+        checks.max_abs_rotor_speed
+    );
+    assert!(peak > 0.9 * checks.max_abs_rotor_speed);
     let svg = figure_svg(&traj, "flip").unwrap();
     check_xml(&svg).unwrap();
     for label in [
@@ -366,6 +435,10 @@ fn degenerate_figure_still_renders() {
             chart: Chart::N,
         }],
         switch_times: vec![],
+        rotor_speeds: vec![[1500.0; 4]; n],
+        max_rotor_speed: 2500.0,
+        yaw: vec![[0.0; 2]; n],
+        body_rate: vec![[0.0; 3]; n],
     };
     let svg = render(&d).unwrap();
     check_xml(&svg).unwrap();

@@ -3,10 +3,10 @@
 //! so these tests check the simulator, the allocation and the controller on their own; the
 //! tests at the end run the real pipeline's trajectories.
 
+use flipsnap::flatness::state::State;
 use flipsnap::model::mode::{Chart, Mode, Posture};
 use flipsnap::model::problem::Vehicle;
 use flipsnap::tools::sim::{Controller, SimOptions, allocate, simulate_reference};
-use flipsnap::flatness::state::State;
 
 type V3 = [f64; 3];
 
@@ -442,8 +442,8 @@ fn invalid_options_are_errors() {
 mod pipeline {
     use flipsnap::flatness::HybridTrajectory;
     use flipsnap::model::mode::Posture::{self, Minus, Plus};
-    use flipsnap::plan::{PlanOptions, Status, plan};
     use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint};
+    use flipsnap::plan::{PlanOptions, Status, plan};
     use flipsnap::tools::sim::{Controller, SimOptions, simulate};
 
     pub fn planned(
@@ -558,8 +558,8 @@ mod pipeline {
 
 #[test]
 fn shipped_fixed_posture_problems_are_tracked() {
-    use flipsnap::plan::{PlanOptions, Status, plan_validated};
     use flipsnap::model::problem::Modes;
+    use flipsnap::plan::{PlanOptions, Status, plan_validated};
     use flipsnap::tools::sim::simulate;
     let files = crate::util::shipped_problem_files();
     let mut simulated = Vec::new();

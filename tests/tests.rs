@@ -18,3 +18,4 @@ mod search;
 mod sim;
 mod translation;
 mod util;
+mod yaw;

@@ -23,7 +23,7 @@ use crate::model::error::InputError;
 use crate::model::mode::Posture;
 use crate::model::problem::{
     AttitudeConstraint, AttitudeWhen, BenchSpec, Corridor, Modes, Problem, SearchMethod,
-    SequenceRules, Timing, Vehicle, Waypoint, Window,
+    SequenceRules, Timing, Vehicle, Waypoint, Window, YawObjective,
 };
 use crate::model::validation::{
     DEFAULT_CHART_HYSTERESIS, DEFAULT_GRAVITY, finite, finite_vec, show_num, validate,
@@ -39,7 +39,7 @@ pub const FORMAT_VERSION: i64 = 1;
 
 /// Top-level keys that the format defines as tables (`[vehicle]`); serde would also accept
 /// an array there and read it positionally, so step 2 refuses that.
-const TABLES: &[&str] = &["vehicle", "timing", "modes", "bench"];
+const TABLES: &[&str] = &["vehicle", "timing", "modes", "bench", "yaw"];
 
 /// Top-level keys that the format defines as arrays of tables (`[[waypoints]]`).
 const ARRAYS_OF_TABLES: &[&str] = &["waypoints", "attitude", "corridor", "window"];
@@ -66,6 +66,13 @@ struct RawProblem {
     #[serde(default)]
     window: Vec<RawWindow>,
     bench: Option<RawBench>,
+    yaw: Option<RawYaw>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawYaw {
+    minimize: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -587,7 +594,22 @@ fn convert(raw: RawProblem, file: &str, stem: &str) -> Result<Problem, InputErro
         bench: BenchSpec {
             sequences: raw.bench.map(|b| b.sequences).unwrap_or_default(),
         },
+        yaw_objective: yaw_from(file, raw.yaw)?,
     })
+}
+
+/// `[yaw]`: the objective of the yaw pass.
+fn yaw_from(file: &str, raw: Option<RawYaw>) -> Result<YawObjective, InputError> {
+    match raw.and_then(|y| y.minimize) {
+        None => Ok(YawObjective::default()),
+        Some(name) => YawObjective::from_name(&name).ok_or_else(|| {
+            InputError::new(
+                file,
+                "yaw.minimize",
+                format!("\"acceleration\", \"jerk\" or \"snap\", found \"{name}\""),
+            )
+        }),
+    }
 }
 
 /// Converts each entry of an array of tables with its key (`attitude[2]`).

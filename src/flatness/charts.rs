@@ -20,12 +20,12 @@
 //! by bisection on `c(t) -+ alpha` itself to 1e-12 s. A tangency (`c` touching `-+alpha`
 //! without crossing) is not a switch.
 //!
-//! Edge cases: a crossing within [`KNOT_SNAP`] (1e-6 s) of the end time is dropped (the old
-//! chart is kept to the end; it is still regular there); one within 1e-6 s of the start, or
-//! two switches closer than that, is a [`PlanError::Flatness`]. A crossing within
+//! Edge cases: a crossing within [`KNOT_SNAP`] (1e-9 s, the yaw pass's knot merge) of the end
+//! time is one instant with the end and dropped (the old chart is kept to the end); one within
+//! 1e-9 s of the start, or two switches closer than that, is a [`PlanError::Flatness`]. A crossing within
 //! [`POSTURE_SEPARATION`] (1e-8 s) of a posture-switch instant is moved to that distance (same
 //! side), so that a flip and a chart switch never share an instant. Crossings near other
-//! waypoint knots are left exact here; the yaw pass decides how to avoid short yaw pieces
+//! waypoint knots are left exact: the yaw pass keeps a knot at each, however close
 //! ([`crate::flatness::yaw::yaw_pass`]).
 
 use crate::flatness::thrust::ThrustAxis;
@@ -44,8 +44,9 @@ pub struct ChartInterval {
     pub chart: Chart,
 }
 
-/// Chart switches closer than this to the start, the end or each other are not resolved, s.
-pub const KNOT_SNAP: f64 = 1e-6;
+/// Chart switches closer than this to the start, the end or each other are not resolved, s
+/// (the yaw pass's [`crate::flatness::yaw::KNOT_MERGE`]).
+pub const KNOT_SNAP: f64 = crate::flatness::yaw::KNOT_MERGE;
 
 /// A chart switch is kept at least this far from a posture-switch instant, s.
 pub const POSTURE_SEPARATION: f64 = 1e-8;

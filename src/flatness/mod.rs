@@ -8,6 +8,7 @@ pub mod checks;
 pub mod state;
 pub mod thrust;
 pub mod yaw;
+pub mod yaw_program;
 
 use crate::flatness::charts::{ChartInterval, chart_intervals};
 use crate::flatness::checks::Checks;
@@ -56,7 +57,7 @@ impl HybridTrajectory {
     /// Errors: [`PlanError::Input`] for a chart hysteresis outside (0, 1);
     /// [`PlanError::Flatness`] for a segment count not matching the problem, non-finite
     /// coefficients, a posture switch that is not a transversal free-fall crossing (names
-    /// the waypoint), chart switches too close together, or a singular yaw system.
+    /// the waypoint), chart switches closer than 1e-9 s, or a yaw program without a verified solution.
     pub fn build(
         problem: &Problem,
         translation: &Translation,
@@ -104,8 +105,8 @@ impl HybridTrajectory {
                 j,
             )?);
         }
-        let mut charts = chart_intervals(&axes, &knots, problem.chart_hysteresis)?;
-        let yaw = yaw_pass(problem, &knots, &mut charts, &axes)?;
+        let charts = chart_intervals(&axes, &knots, problem.chart_hysteresis)?;
+        let yaw = yaw_pass(problem, &knots, &charts, &axes)?;
         Ok(HybridTrajectory {
             gravity: problem.gravity,
             vehicle: problem.vehicle.clone(),

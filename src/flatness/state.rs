@@ -17,11 +17,11 @@
 //! `u3 = (S13 + m2/(kf L))/2`, `u2 = (S24 + m1/(kf L))/2`, `u4 = (S24 - m1/(kf L))/2`,
 //! `s_i = sgn(u_i) sqrt(|u_i|)`.
 
-use crate::numerics::jet::{Jet, QuatJ, Vec3J, poly_jet};
-use crate::model::mode::{Chart, Mode};
-use crate::numerics::poly::Segment;
-use crate::model::problem::Vehicle;
 use crate::flatness::thrust::ThrustAxis;
+use crate::model::mode::{Chart, Mode};
+use crate::model::problem::Vehicle;
+use crate::numerics::jet::{Jet, QuatJ, Vec3J, poly_jet};
+use crate::numerics::poly::Segment;
 
 /// Everything the output format samples at one instant.
 #[derive(Clone, Debug, PartialEq)]
@@ -297,7 +297,8 @@ mod tests {
             let jet = consts(b3);
             let qn = crate::numerics::jet::values(&attitude(&jet, Jet::constant(psi), Chart::N));
             let reset = 2.0 * b3[0].atan2(b3[1]);
-            let qs = crate::numerics::jet::values(&attitude(&jet, Jet::constant(psi + reset), Chart::S));
+            let qs =
+                crate::numerics::jet::values(&attitude(&jet, Jet::constant(psi + reset), Chart::S));
             for q in [qn, qs] {
                 let r = rotate(q, [0.0, 0.0, 1.0]);
                 for i in 0..3 {
@@ -376,7 +377,8 @@ mod tests {
                 let q = attitude(&b3_at(t), psi_at(t), chart);
                 let (w, dw) = body_rates(&q);
                 let h = 1e-4;
-                let qv = |t: f64| crate::numerics::jet::values(&attitude(&b3_at(t), psi_at(t), chart));
+                let qv =
+                    |t: f64| crate::numerics::jet::values(&attitude(&b3_at(t), psi_at(t), chart));
                 let (qm, q0, qp) = (qv(t - h), qv(t), qv(t + h));
                 let dq: Vec<f64> = (0..4).map(|i| (qp[i] - qm[i]) / (2.0 * h)).collect();
                 let wfd = qvec_conj_mul(q0, [dq[0], dq[1], dq[2], dq[3]]).map(|x| 2.0 * x);

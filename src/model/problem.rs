@@ -188,6 +188,48 @@ pub struct Window {
     pub samples: usize,
 }
 
+/// The yaw pass's objective (the problem format's `[yaw] minimize`): the integral of the
+/// squared 2nd, 3rd or 4th yaw derivative.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum YawObjective {
+    /// `"acceleration"`: `integral (psi'')^2` (the default).
+    #[default]
+    Acceleration,
+    /// `"jerk"`: `integral (psi''')^2`.
+    Jerk,
+    /// `"snap"`: `integral (psi'''')^2` (the paper's choice).
+    Snap,
+}
+
+impl YawObjective {
+    /// Every objective, in order of the derivative.
+    pub const ALL: [YawObjective; 3] = [
+        YawObjective::Acceleration,
+        YawObjective::Jerk,
+        YawObjective::Snap,
+    ];
+    /// Order of the minimised derivative (2, 3 or 4).
+    pub fn order(self) -> usize {
+        match self {
+            YawObjective::Acceleration => 2,
+            YawObjective::Jerk => 3,
+            YawObjective::Snap => 4,
+        }
+    }
+    /// `"acceleration"`, `"jerk"` or `"snap"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            YawObjective::Acceleration => "acceleration",
+            YawObjective::Jerk => "jerk",
+            YawObjective::Snap => "snap",
+        }
+    }
+    /// Parses the names above.
+    pub fn from_name(s: &str) -> Option<YawObjective> {
+        YawObjective::ALL.into_iter().find(|o| o.name() == s)
+    }
+}
+
 /// `[bench]`: fixed sequences that `flipsnap bench` compares with the search.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct BenchSpec {
@@ -222,6 +264,8 @@ pub struct Problem {
     pub windows: Vec<Window>,
     /// Benchmark sequences.
     pub bench: BenchSpec,
+    /// Objective of the yaw pass (`[yaw] minimize`).
+    pub yaw_objective: YawObjective,
 }
 
 impl Problem {
@@ -244,6 +288,7 @@ impl Problem {
             corridors: Vec::new(),
             windows: Vec::new(),
             bench: BenchSpec::default(),
+            yaw_objective: YawObjective::default(),
         }
     }
 

@@ -3,6 +3,7 @@
 //! knowledge of quadrotors here. Every formula lives once: evaluate a polynomial with
 //! [`poly::horner`] or [`poly::eval_derivative`], rotate with [`quat::rotate`].
 
+pub mod dd;
 pub mod jet;
 pub mod poly;
 pub mod quat;

@@ -1,19 +1,24 @@
 //! SVG figures of a trajectory (the paper figure set), rendered to a string.
 //!
-//! One SVG with four panels (paper figs. 5-8):
-//! 1. the path seen from above (x-y), waypoints marked, start green, goal red;
-//! 2. the path seen from the side (y-z), the same marks;
-//! 3. the acceleration in the plane of motion (horizontal principal direction vs z''), with
-//!    the free-fall point (0, -g) marked: the path crosses it at every posture switch;
-//! 4. the components of b3 over time, the posture zones (+/-) and chart zones (N/S) shaded in
-//!    two bands at the top (and the `-` zones lightly behind the curves), free-fall switches
-//!    as solid and chart switches as dashed vertical lines.
+//! One SVG with six panels (the paper's figs. 5-8 and two more):
+//! 1. on top, full width: the four signed rotor speeds over time against the dashed lines
+//!    `+-max_rotor_speed` (a trajectory is flyable when every curve stays between them);
+//! 2. the components of b3 over time;
+//! 3. the chart-local yaw `psi`, its rate `psi'` and the body rates over time;
+//! 4. the path seen from above (x-y), waypoints marked, start green, goal red;
+//! 5. the path seen from the side (y-z), the same marks;
+//! 6. the acceleration in the plane of motion (horizontal principal direction vs z''), with
+//!    the free-fall point (0, -g) marked: the path crosses it at every posture switch.
+//!
+//! Every panel over time shows the posture zones (+/-) and chart zones (N/S) in two bands
+//! at the top (and the `-` zones lightly behind the curves), free-fall switches as solid and
+//! chart switches as dashed vertical lines, and a legend row below the curves.
 //!
 //! [`FigureData::from_trajectory`] samples the trajectory; [`render`] draws the data (plotters'
 //! SVG backend into a string: text is written as `<text>` elements, no font files needed).
 
-use crate::flatness::charts::ChartInterval;
 use crate::flatness::HybridTrajectory;
+use crate::flatness::charts::ChartInterval;
 use crate::model::mode::{Chart, Posture};
 use crate::numerics::poly::locate;
 use plotters::prelude::*;
@@ -44,6 +49,14 @@ pub struct FigureData {
     pub charts: Vec<ChartInterval>,
     /// s, instants of the free-fall switches (posture changes).
     pub switch_times: Vec<f64>,
+    /// rad/s, the four signed rotor speeds at the samples.
+    pub rotor_speeds: Vec<[f64; 4]>,
+    /// rad/s, the vehicle's limit on |rotor speed|.
+    pub max_rotor_speed: f64,
+    /// The chart-local yaw at the samples: `[psi (rad), psi' (rad/s)]`.
+    pub yaw: Vec<[f64; 2]>,
+    /// rad/s, body rates at the samples.
+    pub body_rate: Vec<[f64; 3]>,
 }
 
 impl FigureData {
@@ -64,12 +77,18 @@ impl FigureData {
         let mut position = Vec::with_capacity(t.len());
         let mut acceleration = Vec::with_capacity(t.len());
         let mut b3 = Vec::with_capacity(t.len());
-        for &ti in &t {
+        let mut rotor_speeds = Vec::with_capacity(t.len());
+        let mut yaw = Vec::with_capacity(t.len());
+        let mut body_rate = Vec::with_capacity(t.len());
+        for (&ti, s) in t.iter().zip(traj.states(&t)) {
             let (j, tau) = locate(&traj.knots, ti);
             position.push(traj.segments[j].derivative(0, tau));
             acceleration.push(traj.segments[j].derivative(2, tau));
-            let q = traj.state(ti).quaternion;
-            b3.push(b3_of(q));
+            b3.push(b3_of(s.quaternion));
+            rotor_speeds.push(s.rotor_speeds);
+            let y = traj.yaw_at(ti);
+            yaw.push([y[0], y[1]]);
+            body_rate.push(s.angular_velocity);
         }
         let waypoints = traj
             .knots
@@ -99,6 +118,10 @@ impl FigureData {
                 .iter()
                 .filter_map(|&k| traj.knots.get(k).copied())
                 .collect(),
+            rotor_speeds,
+            max_rotor_speed: traj.vehicle.max_rotor_speed,
+            yaw,
+            body_rate,
         }
     }
 }
@@ -114,7 +137,7 @@ pub fn figure_svg(traj: &HybridTrajectory, problem_name: &str) -> Result<String,
 }
 
 /// Width and height of the SVG, px.
-pub const SIZE: (u32, u32) = (1400, 1000);
+pub const SIZE: (u32, u32) = (1500, 1500);
 
 const MINUS_ZONE: RGBColor = RGBColor(220, 60, 60);
 const PLUS_ZONE: RGBColor = RGBColor(60, 110, 220);
@@ -238,22 +261,7 @@ fn emptiest_corner(
 
 /// Draws the figure (see the module doc).
 pub fn render(data: &FigureData) -> Result<String, String> {
-    let n = data.t.len();
-    if n < 2 || data.position.len() != n || data.acceleration.len() != n || data.b3.len() != n {
-        return Err("plot: expected at least two samples and columns of equal length".into());
-    }
-    if data.waypoints.is_empty() {
-        return Err("plot: expected at least one waypoint".into());
-    }
-    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-    if !data.t.iter().all(|x| x.is_finite())
-        || !data.position.iter().all(|p| finite(p))
-        || !data.acceleration.iter().all(|p| finite(p))
-        || !data.b3.iter().all(|p| finite(p))
-        || !data.waypoints.iter().all(|p| finite(p))
-    {
-        return Err("plot: the trajectory has non-finite values".into());
-    }
+    validate(data)?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
@@ -261,30 +269,67 @@ pub fn render(data: &FigureData) -> Result<String, String> {
         let root = root
             .titled(&format!("flipsnap: {}", data.name), ("sans-serif", 30))
             .map_err(err)?;
-        let panels = root.split_evenly((2, 2));
+        // The rotor speeds first and full width (flyability is judged there), then b3 and
+        // the yaw, then the path and the acceleration.
+        let (top, rest) = root.split_vertically(SIZE.1 * 30 / 100);
+        let (middle, bottom) = rest.split_vertically(SIZE.1 * 33 / 100);
+        rotor_panel(&top, data)?;
+        let mid = middle.split_evenly((1, 2));
+        b3_panel(&mid[0], data)?;
+        yaw_panel(&mid[1], data)?;
+        let low = bottom.split_evenly((1, 3));
         path_panel(
-            &panels[0],
+            &low[0],
             data,
-            0,
-            1,
+            (0, 1),
             "Path from above (x-y)",
-            "x [m]",
-            "y [m]",
+            ("x [m]", "y [m]"),
         )?;
         path_panel(
-            &panels[1],
+            &low[1],
             data,
-            1,
-            2,
+            (1, 2),
             "Path from the side (y-z)",
-            "y [m]",
-            "z [m]",
+            ("y [m]", "z [m]"),
         )?;
-        acceleration_panel(&panels[2], data)?;
-        b3_panel(&panels[3], data)?;
+        acceleration_panel(&low[2], data)?;
         root.present().map_err(err)?;
     }
     Ok(svg)
+}
+
+/// The data must have at least two samples, columns of equal length, a waypoint, and
+/// finite values.
+fn validate(data: &FigureData) -> Result<(), String> {
+    let n = data.t.len();
+    let lengths = [
+        data.position.len(),
+        data.acceleration.len(),
+        data.b3.len(),
+        data.rotor_speeds.len(),
+        data.yaw.len(),
+        data.body_rate.len(),
+    ];
+    if n < 2 || lengths.iter().any(|&l| l != n) {
+        return Err("plot: expected at least two samples and columns of equal length".into());
+    }
+    if data.waypoints.is_empty() {
+        return Err("plot: expected at least one waypoint".into());
+    }
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if !finite(&data.t)
+        || !data.position.iter().all(|p| finite(p))
+        || !data.acceleration.iter().all(|p| finite(p))
+        || !data.b3.iter().all(|p| finite(p))
+        || !data.waypoints.iter().all(|p| finite(p))
+        || !data.rotor_speeds.iter().all(|p| finite(p))
+        || !data.yaw.iter().all(|p| finite(p))
+        || !data.body_rate.iter().all(|p| finite(p))
+        || !(data.max_rotor_speed.is_finite() && data.max_rotor_speed > 0.0)
+    {
+        return Err("plot: the trajectory has non-finite values".into());
+    }
+    Ok(())
 }
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
@@ -292,11 +337,9 @@ type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
 fn path_panel(
     area: &Area,
     d: &FigureData,
-    i: usize,
-    j: usize,
+    (i, j): (usize, usize),
     title: &str,
-    xl: &str,
-    yl: &str,
+    (xl, yl): (&str, &str),
 ) -> Result<(), String> {
     let xr = range_of(d.position.iter().chain(&d.waypoints).map(|p| p[i]), 0.5);
     let yr = range_of(d.position.iter().chain(&d.waypoints).map(|p| p[j]), 0.5);
@@ -327,6 +370,34 @@ fn path_panel(
         .map_err(err)?
         .label("path")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], PATH.stroke_width(2)));
+    waypoint_marks(&mut chart, d, (i, j))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(emptiest_corner(
+            d.position.iter().chain(&d.waypoints).map(|p| (p[i], p[j])),
+            xr,
+            yr,
+        ))
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+type Chart2d<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Interior waypoints (dots), start (green) and goal (red) of a path view.
+fn waypoint_marks(
+    chart: &mut Chart2d,
+    d: &FigureData,
+    (i, j): (usize, usize),
+) -> Result<(), String> {
     let last = d.waypoints.len() - 1;
     chart
         .draw_series(
@@ -359,18 +430,6 @@ fn path_panel(
         .map_err(err)?
         .label("goal")
         .legend(|(x, y)| TriangleMarker::new((x + 10, y), 7, GOAL.filled()));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(emptiest_corner(
-            d.position.iter().chain(&d.waypoints).map(|p| (p[i], p[j])),
-            xr,
-            yr,
-        ))
-        .draw()
-        .map_err(err)?;
     Ok(())
 }
 
@@ -462,36 +521,230 @@ fn posture_at(d: &FigureData, t: f64) -> Posture {
 }
 
 fn b3_panel(area: &Area, d: &FigureData) -> Result<(), String> {
-    let end = *d.t.last().unwrap();
-    let t0 = d.t[0];
-    let span = end - t0;
-    let (ylo, yhi) = (-1.75, 1.55);
+    let colors = [
+        RGBColor(200, 30, 30),
+        RGBColor(20, 140, 20),
+        RGBColor(30, 60, 200),
+    ];
+    let curves: Vec<Curve> = ["b3 x", "b3 y", "b3 z"]
+        .iter()
+        .enumerate()
+        .map(|(i, name)| Curve {
+            name,
+            color: colors[i],
+            values: d.b3.iter().map(|b| b[i]).collect(),
+        })
+        .collect();
+    let panel = TimePanel {
+        title: "b3 components, posture and chart zones",
+        y_desc: "b3 component",
+        range: (-1.1, 1.1),
+        curves,
+        limits: None,
+    };
+    time_panel(area, d, &panel)
+}
+
+/// The four signed rotor speeds against +-max_rotor_speed: the flyability test.
+fn rotor_panel(area: &Area, d: &FigureData) -> Result<(), String> {
+    let colors = [
+        RGBColor(200, 30, 30),
+        RGBColor(20, 140, 20),
+        RGBColor(30, 60, 200),
+        RGBColor(150, 60, 170),
+    ];
+    let names = [
+        "rotor 1 (+b1)",
+        "rotor 2 (+b2)",
+        "rotor 3 (-b1)",
+        "rotor 4 (-b2)",
+    ];
+    let curves: Vec<Curve> = (0..4)
+        .map(|i| Curve {
+            name: names[i],
+            color: colors[i],
+            values: d.rotor_speeds.iter().map(|s| s[i]).collect(),
+        })
+        .collect();
+    let m = d.max_rotor_speed;
+    let peak = d
+        .rotor_speeds
+        .iter()
+        .flatten()
+        .fold(m, |a, s| a.max(s.abs()));
+    let panel = TimePanel {
+        title: "Rotor speeds [rad/s] against +-max_rotor_speed (flyable inside)",
+        y_desc: "rotor speed [rad/s]",
+        range: (-1.05 * peak, 1.05 * peak),
+        curves,
+        limits: Some(m),
+    };
+    time_panel(area, d, &panel)
+}
+
+/// The chart-local yaw, its rate and the body rates.
+fn yaw_panel(area: &Area, d: &FigureData) -> Result<(), String> {
+    let colors = [
+        RGBColor(0, 0, 0),
+        RGBColor(120, 120, 120),
+        RGBColor(200, 30, 30),
+        RGBColor(20, 140, 20),
+        RGBColor(30, 60, 200),
+    ];
+    let mut curves = vec![
+        Curve {
+            name: "yaw psi [rad]",
+            color: colors[0],
+            values: d.yaw.iter().map(|y| y[0]).collect(),
+        },
+        Curve {
+            name: "psi' [rad/s]",
+            color: colors[1],
+            values: d.yaw.iter().map(|y| y[1]).collect(),
+        },
+    ];
+    for (i, name) in ["omega x", "omega y", "omega z"].iter().enumerate() {
+        curves.push(Curve {
+            name,
+            color: colors[2 + i],
+            values: d.body_rate.iter().map(|w| w[i]).collect(),
+        });
+    }
+    let (lo, hi) = range_of(curves.iter().flat_map(|c| c.values.iter().copied()), 1.0);
+    let panel = TimePanel {
+        title: "Yaw (chart-local) and body rates [rad/s]",
+        y_desc: "rad, rad/s",
+        range: (lo, hi),
+        curves,
+        limits: None,
+    };
+    time_panel(area, d, &panel)
+}
+
+/// One sampled curve of a time panel.
+struct Curve<'a> {
+    name: &'a str,
+    color: RGBColor,
+    values: Vec<f64>,
+}
+
+/// A panel over time: curves in `range`, the posture and chart bands above them, switch
+/// instants as vertical lines, optional `+-limits` lines, a legend row below.
+struct TimePanel<'a> {
+    title: &'a str,
+    y_desc: &'a str,
+    range: (f64, f64),
+    curves: Vec<Curve<'a>>,
+    limits: Option<f64>,
+}
+
+/// Vertical layout of a time panel, from its data range `(lo, hi)`.
+struct Layout {
+    lo: f64,
+    hi: f64,
+    legend: f64,
+    chart_band: (f64, f64),
+    posture_band: (f64, f64),
+}
+
+impl Layout {
+    fn new((lo, hi): (f64, f64)) -> Layout {
+        let s = hi - lo;
+        Layout {
+            lo,
+            hi,
+            legend: lo - 0.16 * s,
+            chart_band: (hi + 0.01 * s, hi + 0.1 * s),
+            posture_band: (hi + 0.11 * s, hi + 0.2 * s),
+        }
+    }
+    fn y_range(&self) -> (f64, f64) {
+        let s = self.hi - self.lo;
+        (self.lo - 0.3 * s, self.hi + 0.2 * s)
+    }
+}
+
+fn time_panel(area: &Area, d: &FigureData, panel: &TimePanel) -> Result<(), String> {
+    let (t0, end) = (d.t[0], *d.t.last().unwrap());
+    let lay = Layout::new(panel.range);
+    let (ylo, yhi) = lay.y_range();
+    let (lo, hi) = (lay.lo, lay.hi);
     let mut chart = ChartBuilder::on(area)
-        .caption("b3 components, posture and chart zones", ("sans-serif", 22))
+        .caption(panel.title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(40)
-        .y_label_area_size(55)
+        .y_label_area_size(70)
         .build_cartesian_2d(t0..end, ylo..yhi)
         .map_err(err)?;
+    let tick = move |y: &f64| {
+        let eps = 1e-4 * (hi - lo);
+        if *y >= lo - eps && *y <= hi + eps {
+            format!("{y:.3}")
+                .trim_end_matches('0')
+                .trim_end_matches('.')
+                .to_string()
+        } else {
+            String::new()
+        }
+    };
     chart
         .configure_mesh()
         .x_desc("t [s]")
-        .y_desc("b3 component")
+        .y_desc(panel.y_desc)
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .light_line_style(RGBColor(240, 240, 240))
         .y_labels(12)
-        .y_label_formatter(&|y| {
-            if *y >= -1.0001 && *y <= 1.0001 {
-                format!("{y:.1}")
-            } else {
-                String::new()
-            }
-        })
+        .y_label_formatter(&tick)
         .draw()
         .map_err(err)?;
-    // Zones: light shading of the '-' posture behind the curves, and two bands on top.
-    let (band_p, band_c) = ((1.35, 1.55), (1.13, 1.33));
+    zones(&mut chart, d, &lay)?;
+    switch_lines(&mut chart, d, &lay)?;
+    let mut legend: Vec<(&str, RGBColor, bool)> = Vec::new();
+    if let Some(m) = panel.limits {
+        for y in [m, -m] {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(t0, y), (end, y)],
+                    10,
+                    5,
+                    BLACK.stroke_width(2),
+                ))
+                .map_err(err)?;
+        }
+    }
+    for c in &panel.curves {
+        chart
+            .draw_series(LineSeries::new(
+                d.t.iter().zip(&c.values).map(|(&t, &v)| (t, v)),
+                c.color.stroke_width(2),
+            ))
+            .map_err(err)?;
+        legend.push((c.name, c.color, false));
+    }
+    if panel.limits.is_some() {
+        legend.push(("+-max_rotor_speed", BLACK, true));
+    }
+    legend.push(("free-fall switch", BLACK, false));
+    legend.push(("chart switch", CHART_LINE, true));
+    legend_row(&mut chart, (t0, end), lay.legend, &legend)
+}
+
+const CHART_LINE: RGBColor = RGBColor(200, 130, 0);
+
+fn text_style(size: u32, h: plotters::style::text_anchor::HPos) -> TextStyle<'static> {
+    ("sans-serif", size)
+        .into_font()
+        .color(&BLACK)
+        .pos(plotters::style::text_anchor::Pos::new(
+            h,
+            plotters::style::text_anchor::VPos::Center,
+        ))
+}
+
+/// Posture and chart bands above the curves (labelled), the `-` zones lightly shaded.
+fn zones(chart: &mut Chart2d, d: &FigureData, lay: &Layout) -> Result<(), String> {
+    let (band_p, band_c) = (lay.posture_band, lay.chart_band);
     for &(a, b, p) in &d.postures {
         let color = if p == Posture::Minus {
             MINUS_ZONE
@@ -501,7 +754,7 @@ fn b3_panel(area: &Area, d: &FigureData) -> Result<(), String> {
         if p == Posture::Minus {
             chart
                 .draw_series(std::iter::once(Rectangle::new(
-                    [(a, -1.1), (b, 1.1)],
+                    [(a, lay.lo), (b, lay.hi)],
                     MINUS_ZONE.mix(0.10).filled(),
                 )))
                 .map_err(err)?;
@@ -522,99 +775,75 @@ fn b3_panel(area: &Area, d: &FigureData) -> Result<(), String> {
             )))
             .map_err(err)?;
     }
-    let centered = || {
-        ("sans-serif", 15)
-            .into_font()
-            .color(&BLACK)
-            .pos(plotters::style::text_anchor::Pos::new(
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Center,
-            ))
-    };
     // Zone labels (consecutive zones of the same posture merged).
-    let mut zones: Vec<(f64, f64, Posture)> = Vec::new();
+    let mut merged: Vec<(f64, f64, Posture)> = Vec::new();
     for &z in &d.postures {
-        match zones.last_mut() {
+        match merged.last_mut() {
             Some(last) if last.2 == z.2 => last.1 = z.1,
-            _ => zones.push(z),
+            _ => merged.push(z),
         }
     }
+    let center = plotters::style::text_anchor::HPos::Center;
     let y_p = 0.5 * (band_p.0 + band_p.1);
     let y_c = 0.5 * (band_c.0 + band_c.1);
     chart
-        .draw_series(
-            zones.iter().map(|&(a, b, p)| {
-                Text::new(format!("posture {p}"), (0.5 * (a + b), y_p), centered())
-            }),
-        )
-        .map_err(err)?;
-    chart
-        .draw_series(d.charts.iter().map(|c| {
+        .draw_series(merged.iter().map(|&(a, b, p)| {
             Text::new(
-                format!("chart {}", c.chart),
-                (0.5 * (c.start + c.end), y_c),
-                centered(),
+                format!("posture {p}"),
+                (0.5 * (a + b), y_p),
+                text_style(15, center),
             )
         }))
         .map_err(err)?;
-    // Chart switches (dashed) and free-fall switches (solid).
-    let chart_line = RGBColor(200, 130, 0);
+    chart
+        .draw_series(d.charts.iter().map(|c| {
+            let at = (0.5 * (c.start + c.end), y_c);
+            Text::new(format!("chart {}", c.chart), at, text_style(15, center))
+        }))
+        .map_err(err)?;
+    Ok(())
+}
+
+/// Chart switches (dashed) and free-fall switches (solid) across the panel.
+fn switch_lines(chart: &mut Chart2d, d: &FigureData, lay: &Layout) -> Result<(), String> {
     for w in d.charts.windows(2) {
         let ts = w[0].end;
         chart
             .draw_series(DashedLineSeries::new(
-                [(ts, -1.1), (ts, band_c.1)],
+                [(ts, lay.lo), (ts, lay.chart_band.1)],
                 6,
                 4,
-                chart_line.stroke_width(2),
+                CHART_LINE.stroke_width(2),
             ))
             .map_err(err)?;
     }
     for &ts in &d.switch_times {
         chart
             .draw_series(LineSeries::new(
-                [(ts, -1.1), (ts, band_p.1)],
+                [(ts, lay.lo), (ts, lay.posture_band.1)],
                 BLACK.stroke_width(2),
             ))
             .map_err(err)?;
     }
-    let colors = [
-        RGBColor(200, 30, 30),
-        RGBColor(20, 140, 20),
-        RGBColor(30, 60, 200),
-    ];
-    for (i, c) in colors.iter().enumerate() {
-        chart
-            .draw_series(LineSeries::new(
-                d.t.iter().zip(&d.b3).map(|(&t, b)| (t, b[i])),
-                c.stroke_width(2),
-            ))
-            .map_err(err)?;
-    }
-    // A horizontal legend row below the curves.
-    let left = || {
-        ("sans-serif", 14)
-            .into_font()
-            .color(&BLACK)
-            .pos(plotters::style::text_anchor::Pos::new(
-                plotters::style::text_anchor::HPos::Left,
-                plotters::style::text_anchor::VPos::Center,
-            ))
-    };
-    let y_l = -1.45;
-    let items: [(&str, RGBColor, f64, bool); 5] = [
-        ("b3 x", colors[0], 0.02, false),
-        ("b3 y", colors[1], 0.17, false),
-        ("b3 z", colors[2], 0.32, false),
-        ("free-fall switch", BLACK, 0.47, false),
-        ("chart switch", chart_line, 0.74, true),
-    ];
-    for (name, c, at, dashed) in items {
-        let (x0, x1) = (t0 + at * span, t0 + (at + 0.045) * span);
+    Ok(())
+}
+
+/// A horizontal legend row at height `y`: `(name, colour, dashed)` items, evenly spread.
+fn legend_row(
+    chart: &mut Chart2d,
+    (t0, end): (f64, f64),
+    y: f64,
+    items: &[(&str, RGBColor, bool)],
+) -> Result<(), String> {
+    let span = end - t0;
+    let step = 0.98 / items.len() as f64;
+    for (k, &(name, c, dashed)) in items.iter().enumerate() {
+        let at = 0.01 + k as f64 * step;
+        let (x0, x1) = (t0 + at * span, t0 + (at + 0.03) * span);
         if dashed {
             chart
                 .draw_series(DashedLineSeries::new(
-                    [(x0, y_l), (x1, y_l)],
+                    [(x0, y), (x1, y)],
                     6,
                     4,
                     c.stroke_width(2),
@@ -622,14 +851,15 @@ fn b3_panel(area: &Area, d: &FigureData) -> Result<(), String> {
                 .map_err(err)?;
         } else {
             chart
-                .draw_series(LineSeries::new([(x0, y_l), (x1, y_l)], c.stroke_width(2)))
+                .draw_series(LineSeries::new([(x0, y), (x1, y)], c.stroke_width(2)))
                 .map_err(err)?;
         }
+        let style = text_style(13, plotters::style::text_anchor::HPos::Left);
         chart
             .draw_series(std::iter::once(Text::new(
                 name.to_string(),
-                (x1 + 0.01 * span, y_l),
-                left(),
+                (x1 + 0.005 * span, y),
+                style,
             )))
             .map_err(err)?;
     }

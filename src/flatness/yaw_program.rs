@@ -1,0 +1,912 @@
+//! The yaw program and its banded solve (the numerical core of [`crate::flatness::yaw`]).
+//!
+//! Unknowns: for every yaw piece `j` (duration `h_j`) the *scaled* Taylor coefficients
+//! `c_{j,i} = h_j^i a_{j,i}` of `psi_j(tau) = sum_i a_{j,i} tau^i`, so that
+//! `psi_j(h_j s) = sum_i c_{j,i} s^i` on `s in [0, 1]`. In this basis every derivative at
+//! either end of a piece is a short sum of coefficients with no cancellation, however short
+//! the piece (a knot-derivative (Hermite) form instead recovers the high derivatives of a
+//! 1e-6 s piece from differences of its knot values, below their rounding).
+//!
+//! Cost (objective order `K` = 2, 3, 4): `sum_j integral (psi_j^(K))^2 =
+//! sum_j h_j^(1-2K) c_j^T Q_K c_j`, `Q_K[i][l] = f(i,K) f(l,K) / (i + l - 2K + 1)` for
+//! `i, l >= K` (`f` the falling factorial).
+//!
+//! Equalities, each written explicitly: the start (value and derivatives 1..3), the end
+//! (derivatives 1..3 and the value when given), interior values (the right-side value, in the
+//! chart active at the knot), and at every interior knot `right - left = offset` on orders
+//! 0..3 (the reset (16) at a chart switch, zero offsets inside a chart) plus order 4 inside a
+//! chart. A row of order `d` at a knot is scaled by `min(h_left, h_right)^d`.
+//!
+//! Solve: the KKT system `[[H, A^T], [A, 0]]` is ordered knot rows, piece 0, knot rows,
+//! piece 1, ... (half-bandwidth at most 13, whatever the number of knots), equilibrated
+//! symmetrically (Ruiz, rows and columns to unit max-norm), factorised by band LU with
+//! partial pivoting and refined iteratively. Time and memory are linear in the number of
+//! knots. Every solve is verified: each equality, evaluated on the returned monomial
+//! coefficients, must hold to [`EQUALITY_TOL`] relative to the size of its terms.
+// Index loops mirror the formulas.
+#![allow(clippy::needless_range_loop)]
+
+use crate::numerics::dd::Dd;
+use crate::numerics::poly::{eval_derivative, falling};
+
+/// Relative tolerance of every equality of the yaw program after a solve.
+pub const EQUALITY_TOL: f64 = 1e-9;
+
+/// Largest accepted normwise backward error of the KKT solve (the optimality part of
+/// the verification; rounding gives about 1e-16).
+pub const KKT_TOL: f64 = 1e-12;
+
+/// At most this many iterative-refinement steps per solve.
+const MAX_REFINEMENTS: usize = 8;
+
+/// A yaw program: pieces, knot data and the objective order.
+///
+/// Knot `k` (0..=n for n pieces) is the start of piece `k` and the end of piece `k-1`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct YawProgram {
+    /// Piece durations, s, each > 0.
+    pub durations: Vec<f64>,
+    /// Order `K` of the minimised derivative: 2, 3 or 4.
+    pub order: usize,
+    /// `psi(0)`; derivatives 1..3 are zero at the start.
+    pub first: f64,
+    /// Per knot 0..=n: the yaw value where given (interior knots: the start of piece k, in
+    /// its chart; the last knot: the end). Entry 0 is ignored (see `first`).
+    pub values: Vec<Option<f64>>,
+    /// Per knot 0..=n: `right - left` on derivatives 0..3 (entries 0 and n ignored).
+    pub offsets: Vec<[f64; 4]>,
+    /// Per knot 0..=n: a chart switch (no order-4 continuity there).
+    pub switch: Vec<bool>,
+}
+
+/// The solved yaw: monomial coefficients per piece, and the solve's diagnostics.
+#[derive(Clone, Debug, PartialEq)]
+pub struct YawSolution {
+    /// Per piece, coefficient of `tau^i` in local time, SI.
+    pub coeffs: Vec<[f64; 8]>,
+    /// Largest equality residual, relative to the size of that derivative order
+    /// ([`verify_coefficients`]).
+    pub max_relative_residual: f64,
+    /// Normwise backward error of the solution of the equilibrated KKT system.
+    pub kkt_residual: f64,
+    /// Iterative-refinement steps taken.
+    pub refinements: usize,
+    /// Whether the double-double fallback was needed.
+    pub extended: bool,
+}
+
+/// One equality row: `sum coeff * x[var] = rhs` (scaled coefficients as unknowns).
+#[derive(Clone, Debug)]
+struct Row {
+    terms: Vec<(usize, f64)>,
+    rhs: f64,
+    /// The factor the row was scaled by (`min(h_left, h_right)^d` for order d).
+    scale: f64,
+    /// Derivative order `d` of the equality.
+    order: usize,
+    /// A continuity (or reset) row between two pieces, rather than a value or an end.
+    continuity: bool,
+}
+
+/// Equality rows, grouped per knot, in the program's unknowns `c_{j,i}` (index `8 j + i`).
+fn knot_rows(p: &YawProgram, k: usize) -> Vec<Row> {
+    let n = p.durations.len();
+    let h = &p.durations;
+    let fact = |d: usize| falling(d, d);
+    // Order-d derivative of piece j at s = 1, times h_j^d: sum_i f(i,d) c_{j,i}.
+    let end_terms = |j: usize, d: usize, scale: f64| -> Vec<(usize, f64)> {
+        (d..8)
+            .map(|i| (8 * j + i, -falling(i, d) * scale))
+            .collect()
+    };
+    let mut rows = Vec::new();
+    if k == 0 {
+        for d in 0..4 {
+            let v = if d == 0 { p.first } else { 0.0 };
+            // d! c_{0,d} / h^d = v, scaled by h^d
+            rows.push(Row {
+                terms: vec![(d, fact(d))],
+                rhs: v * h[0].powi(d as i32),
+                scale: h[0].powi(d as i32),
+                order: d,
+                continuity: false,
+            });
+        }
+        return rows;
+    }
+    if k == n {
+        for d in 1..4 {
+            rows.push(Row {
+                terms: end_terms(n - 1, d, -1.0),
+                rhs: 0.0,
+                scale: h[n - 1].powi(d as i32),
+                order: d,
+                continuity: false,
+            });
+        }
+        if let Some(v) = p.values[n] {
+            rows.push(Row {
+                terms: end_terms(n - 1, 0, -1.0),
+                rhs: v,
+                scale: 1.0,
+                order: 0,
+                continuity: false,
+            });
+        }
+        return rows;
+    }
+    let (hl, hr) = (h[k - 1], h[k]);
+    let hm = hl.min(hr);
+    let top = if p.switch[k] { 4 } else { 5 };
+    for d in 0..top {
+        // right - left = offset, scaled by hm^d
+        let sl = (hm / hl).powi(d as i32);
+        let sr = (hm / hr).powi(d as i32);
+        let mut terms = end_terms(k - 1, d, sl);
+        terms.push((8 * k + d, fact(d) * sr));
+        let o = if d < 4 { p.offsets[k][d] } else { 0.0 };
+        rows.push(Row {
+            terms,
+            rhs: o * hm.powi(d as i32),
+            scale: hm.powi(d as i32),
+            order: d,
+            continuity: true,
+        });
+    }
+    if let Some(v) = p.values[k] {
+        rows.push(Row {
+            terms: vec![(8 * k, 1.0)],
+            rhs: v,
+            scale: 1.0,
+            order: 0,
+            continuity: false,
+        });
+    }
+    rows
+}
+
+/// `Q_K` of the cost on `[0, 1]` (8 x 8, zero below order K).
+fn gram(order: usize) -> [[f64; 8]; 8] {
+    let mut q = [[0.0; 8]; 8];
+    for i in order..8 {
+        for l in order..8 {
+            q[i][l] = falling(i, order) * falling(l, order) / (i + l + 1 - 2 * order) as f64;
+        }
+    }
+    q
+}
+
+/// The arithmetic of a band factorisation: `f64`, or [`Dd`] for the fallback.
+trait Scalar:
+    Copy
+    + Default
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+{
+    fn of(x: f64) -> Self;
+    fn lead(self) -> f64;
+}
+
+impl Scalar for f64 {
+    fn of(x: f64) -> f64 {
+        x
+    }
+    fn lead(self) -> f64 {
+        self
+    }
+}
+
+impl Scalar for Dd {
+    fn of(x: f64) -> Dd {
+        Dd::new(x)
+    }
+    fn lead(self) -> f64 {
+        self.hi
+    }
+}
+
+/// A square band matrix; row `r` stores columns `r - kl ..= r + kl + ku` (room for the
+/// fill of partial pivoting).
+#[derive(Clone, Debug)]
+struct Band<T = f64> {
+    n: usize,
+    kl: usize,
+    ku: usize,
+    width: usize,
+    data: Vec<T>,
+}
+
+impl<T: Scalar> Band<T> {
+    fn new(n: usize, kl: usize, ku: usize) -> Band<T> {
+        let width = 2 * kl + ku + 1;
+        Band {
+            n,
+            kl,
+            ku,
+            width,
+            data: vec![T::default(); n * width],
+        }
+    }
+    #[inline]
+    fn at(&self, r: usize, c: usize) -> usize {
+        r * self.width + (c + self.kl - r)
+    }
+    #[inline]
+    fn get(&self, r: usize, c: usize) -> T {
+        self.data[self.at(r, c)]
+    }
+    /// Columns of row `r` inside the original band.
+    fn cols(&self, r: usize) -> std::ops::Range<usize> {
+        r.saturating_sub(self.kl)..(r + self.ku + 1).min(self.n)
+    }
+}
+
+impl Band<f64> {
+    #[inline]
+    fn add(&mut self, r: usize, c: usize, v: f64) {
+        let i = self.at(r, c);
+        self.data[i] += v;
+    }
+    /// `b - A x`, each row accumulated in compensated (double-double) arithmetic, so that
+    /// iterative refinement converges to the accuracy of the data rather than of the
+    /// rounded products.
+    fn residual(&self, b: &[f64], x: &[f64]) -> Vec<f64> {
+        (0..self.n)
+            .map(|r| {
+                let mut s = Dd::new(b[r]);
+                for c in self.cols(r) {
+                    s = s - Dd::new(self.get(r, c)) * Dd::new(x[c]);
+                }
+                s.hi + s.lo
+            })
+            .collect()
+    }
+    /// Normwise backward error of `y` with residual `r = b - A y`: `|r| / (|A| |y| + |b|)` in
+    /// max-norms.
+    fn backward_error(&self, b: &[f64], y: &[f64], r: &[f64]) -> f64 {
+        let a = (0..self.n)
+            .map(|i| self.cols(i).map(|c| self.get(i, c).abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        let d = a * max_abs(y) + max_abs(b);
+        if d > 0.0 { max_abs(r) / d } else { 0.0 }
+    }
+    fn convert<T: Scalar>(&self) -> Band<T> {
+        Band {
+            n: self.n,
+            kl: self.kl,
+            ku: self.ku,
+            width: self.width,
+            data: self.data.iter().map(|&x| T::of(x)).collect(),
+        }
+    }
+}
+
+/// Band LU with partial pivoting (interchanges and multipliers applied step by step, as
+/// LAPACK's gbtrf/gbtrs). `None` when a pivot is zero or not finite.
+fn band_lu<T: Scalar>(mut a: Band<T>) -> Option<(Band<T>, Vec<usize>)> {
+    let n = a.n;
+    let reach = a.kl + a.ku;
+    let mut piv = vec![0; n];
+    for r in 0..n {
+        let last_row = (r + a.kl).min(n - 1);
+        let last_col = (r + reach).min(n - 1);
+        let p = (r..=last_row)
+            .max_by(|&i, &j| {
+                a.get(i, r)
+                    .lead()
+                    .abs()
+                    .total_cmp(&a.get(j, r).lead().abs())
+            })
+            .unwrap();
+        piv[r] = p;
+        let pv = a.get(p, r);
+        if pv.lead() == 0.0 || !pv.lead().is_finite() {
+            return None;
+        }
+        if p != r {
+            for c in r..=last_col {
+                let (i, j) = (a.at(r, c), a.at(p, c));
+                a.data.swap(i, j);
+            }
+        }
+        for i in r + 1..=last_row {
+            if a.get(i, r).lead() == 0.0 {
+                continue;
+            }
+            let l = a.get(i, r) / pv;
+            let ir = a.at(i, r);
+            a.data[ir] = l;
+            for c in r + 1..=last_col {
+                let (ic, rc) = (a.at(i, c), a.at(r, c));
+                a.data[ic] = a.data[ic] - l * a.data[rc];
+            }
+        }
+    }
+    Some((a, piv))
+}
+
+fn band_solve<T: Scalar>(lu: &Band<T>, piv: &[usize], b: &mut [T]) {
+    let n = lu.n;
+    let reach = lu.kl + lu.ku;
+    for r in 0..n {
+        b.swap(r, piv[r]);
+        let br = b[r];
+        for i in r + 1..=(r + lu.kl).min(n - 1) {
+            b[i] = b[i] - lu.get(i, r) * br;
+        }
+    }
+    for r in (0..n).rev() {
+        let mut s = b[r];
+        for c in r + 1..=(r + reach).min(n - 1) {
+            s = s - lu.get(r, c) * b[c];
+        }
+        b[r] = s / lu.get(r, r);
+    }
+}
+
+/// Pieces whose duration is below this fraction of a neighbour's are chained to it (see
+/// [`Formulation::Chained`]).
+pub const SHORT_RATIO: f64 = 0.1;
+
+/// At most this many consecutive chained knots (longer chains keep explicit rows, so that
+/// the bandwidth stays bounded).
+const MAX_CHAIN: usize = 4;
+
+/// How the program is written for the solve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Formulation {
+    /// Every coefficient an unknown, every equality a row.
+    Explicit,
+    /// As `Explicit`, except at a knot next to a short piece (shorter than [`SHORT_RATIO`]
+    /// times its neighbour): there the right piece's coefficients of orders 0..3 (0..4
+    /// inside a chart) are not unknowns but the exact continuation of the left piece
+    /// (`c_{j,d} = (h_j/h_{j-1})^d / d! sum_i f(i,d) c_{j-1,i} + h_j^d o_d / d!`), and the
+    /// knot's continuity rows disappear. A short piece then contributes 3 or 4 unknowns and
+    /// no row, instead of 8 unknowns and up to 10 nearly dependent rows.
+    Chained,
+}
+
+/// An affine expression `sum coef * x[var] + konst` in the unknowns of the solve.
+#[derive(Clone, Debug, Default)]
+struct Expr {
+    terms: Vec<(usize, f64)>,
+    konst: f64,
+}
+
+impl Expr {
+    fn axpy(&mut self, a: f64, e: &Expr) {
+        for &(v, c) in &e.terms {
+            match self.terms.iter_mut().find(|t| t.0 == v) {
+                Some(t) => t.1 += a * c,
+                None => self.terms.push((v, a * c)),
+            }
+        }
+        self.konst += a * e.konst;
+    }
+}
+
+/// For a chained piece with `m` chained low coefficients, the unknowns replacing
+/// `c_m..c_7` are `w_t = sum_{i >= m} f(i, d_t) c_i` for the top orders `d_t = m - 3 + t`
+/// (2, 3, 4 inside a chart; 1..4 after a switch): the share of the own coefficients in the
+/// piece's end derivatives of those orders (times `h^d`). Each then moves one derivative of
+/// the next piece, instead of all of them at scales `h^-d` apart. Returns `B` with
+/// `c_{m+r} = sum_t B[r][t] w_t`.
+fn defect_basis(m: usize) -> Vec<Vec<f64>> {
+    let q = 8 - m;
+    let mut a = nalgebra::DMatrix::<f64>::zeros(q, q);
+    for t in 0..q {
+        for r in 0..q {
+            a[(t, r)] = falling(m + r, m + t - 3);
+        }
+    }
+    let inv = a.try_inverse().expect("the defect basis is invertible");
+    (0..q)
+        .map(|r| (0..q).map(|t| inv[(r, t)]).collect())
+        .collect()
+}
+
+/// The coefficients as expressions in the unknowns, and the number of chained low
+/// coefficients of each piece (0 when the piece's coefficients are all unknowns).
+struct Unknowns {
+    expr: Vec<Expr>,
+    chained: Vec<usize>,
+    /// Piece owning each unknown.
+    owner: Vec<usize>,
+}
+
+fn unknowns(p: &YawProgram, form: Formulation) -> Unknowns {
+    let n = p.durations.len();
+    let h = &p.durations;
+    let mut chained = vec![0; n];
+    let mut chain = 0;
+    for j in 1..n {
+        let short = h[j].min(h[j - 1]) < SHORT_RATIO * h[j].max(h[j - 1]);
+        if form == Formulation::Chained && short && chain < MAX_CHAIN {
+            chained[j] = if p.switch[j] { 4 } else { 5 };
+            chain += 1;
+        } else {
+            chain = 0;
+        }
+    }
+    let mut expr: Vec<Expr> = Vec::with_capacity(8 * n);
+    let mut owner = Vec::with_capacity(8 * n);
+    for j in 0..n {
+        // chained low coefficients: the continuation of the left piece
+        let m = chained[j];
+        for d in 0..m {
+            let mut e = Expr::default();
+            let r = (h[j] / h[j - 1]).powi(d as i32) / falling(d, d);
+            for i in d..8 {
+                let prev = expr[8 * (j - 1) + i].clone();
+                e.axpy(r * falling(i, d), &prev);
+            }
+            if d < 4 {
+                e.konst += h[j].powi(d as i32) * p.offsets[j][d] / falling(d, d);
+            }
+            expr.push(e);
+        }
+        // own unknowns: plain coefficients, except the top ones of a piece that is chained
+        // or continued into the next piece, which are end derivatives (see `defect_basis`)
+        let next_chained = j + 1 < n && chained[j + 1] > 0;
+        let b = if m > 0 {
+            m
+        } else if next_chained {
+            4
+        } else {
+            8
+        };
+        for _ in m..b {
+            expr.push(Expr {
+                terms: vec![(owner.len(), 1.0)],
+                konst: 0.0,
+            });
+            owner.push(j);
+        }
+        if b < 8 {
+            let basis = defect_basis(b);
+            let first = owner.len();
+            for r in 0..8 - b {
+                let terms = (0..8 - b).map(|t| (first + t, basis[r][t])).collect();
+                expr.push(Expr { terms, konst: 0.0 });
+            }
+            owner.extend(std::iter::repeat_n(j, 8 - b));
+        }
+    }
+    Unknowns {
+        expr,
+        chained,
+        owner,
+    }
+}
+
+/// The assembled KKT system: matrix, right-hand side, and the position of every unknown.
+struct Kkt {
+    a: Band,
+    rhs: Vec<f64>,
+    unknowns: Unknowns,
+    /// Position of unknown `v` in the KKT ordering.
+    var_pos: Vec<usize>,
+}
+
+fn assemble(p: &YawProgram, form: Formulation) -> Kkt {
+    let n = p.durations.len();
+    let u = unknowns(p, form);
+    let nv = u.owner.len();
+    // explicit rows, grouped per knot, in the unknowns
+    let groups: Vec<Vec<(Expr, f64)>> = (0..=n)
+        .map(|k| {
+            let skip = if k < n { u.chained[k] } else { 0 };
+            knot_rows(p, k)
+                .into_iter()
+                .filter(|r| !(r.continuity && r.order < skip))
+                .map(|r| {
+                    let simple = |v: usize| {
+                        let e = &u.expr[v];
+                        e.terms.len() == 1 && e.konst == 0.0 && e.terms[0].1 == 1.0
+                    };
+                    if r.terms.iter().all(|&(v, _)| simple(v)) {
+                        // plain unknowns (the common case): no merging needed
+                        let terms = r.terms.iter().map(|&(v, c)| (u.expr[v].terms[0].0, c));
+                        let e = Expr {
+                            terms: terms.collect(),
+                            konst: 0.0,
+                        };
+                        return (e, r.rhs);
+                    }
+                    let mut e = Expr::default();
+                    for &(v, c) in &r.terms {
+                        e.axpy(c, &u.expr[v]);
+                    }
+                    let rhs = r.rhs - e.konst;
+                    (e, rhs)
+                })
+                .collect()
+        })
+        .collect();
+    let size = nv + groups.iter().map(Vec::len).sum::<usize>();
+    let mut var_pos = vec![0; nv];
+    let mut row_pos: Vec<usize> = Vec::new();
+    let mut pos = 0;
+    let mut v = 0;
+    for k in 0..=n {
+        for _ in &groups[k] {
+            row_pos.push(pos);
+            pos += 1;
+        }
+        while v < nv && u.owner[v] == k {
+            var_pos[v] = pos;
+            pos += 1;
+            v += 1;
+        }
+    }
+    let rows: Vec<(Expr, f64)> = groups.into_iter().flatten().collect();
+    // cost terms per piece: 2 w Q_il e_i e_l^T and the gradient 2 w Q_il konst_l e_i
+    let k = p.order;
+    let q = gram(k);
+    let mut hess: Vec<(usize, usize, f64)> = Vec::new();
+    let mut grad = vec![0.0; nv];
+    for (j, &h) in p.durations.iter().enumerate() {
+        let w = 2.0 * h.powi(1 - 2 * k as i32);
+        for i in k..8 {
+            for l in k..8 {
+                let (ei, el) = (&u.expr[8 * j + i], &u.expr[8 * j + l]);
+                let f = w * q[i][l];
+                for &(a, ca) in &ei.terms {
+                    for &(b, cb) in &el.terms {
+                        hess.push((a, b, f * ca * cb));
+                    }
+                    grad[a] += f * ca * el.konst;
+                }
+            }
+        }
+    }
+    let mut bw = 1;
+    for &(a, b, _) in &hess {
+        bw = bw.max(var_pos[a].abs_diff(var_pos[b]));
+    }
+    for (r, (e, _)) in rows.iter().enumerate() {
+        for &(v, _) in &e.terms {
+            bw = bw.max(row_pos[r].abs_diff(var_pos[v]));
+        }
+    }
+    let mut a = Band::new(size, bw, bw);
+    let mut rhs = vec![0.0; size];
+    for &(x, y, c) in &hess {
+        a.add(var_pos[x], var_pos[y], c);
+    }
+    for v in 0..nv {
+        rhs[var_pos[v]] = -grad[v];
+    }
+    for (r, (e, b)) in rows.iter().enumerate() {
+        for &(v, c) in &e.terms {
+            a.add(row_pos[r], var_pos[v], c);
+            a.add(var_pos[v], row_pos[r], c);
+        }
+        rhs[row_pos[r]] = *b;
+    }
+    Kkt {
+        a,
+        rhs,
+        unknowns: u,
+        var_pos,
+    }
+}
+
+/// At most this many Ruiz passes (each halves the log-range of the row and column norms).
+const RUIZ_PASSES: usize = 12;
+
+/// Ruiz equilibration: returns `(r, c)` with `R A C` of rows and columns of max-norm within a
+/// factor 4 of 1, applied to `a` in place. The passes work on a copy with exact square roots;
+/// the factors applied at the end are rounded to powers of two, so that the scaled matrix is
+/// exactly the assembled one, rescaled.
+fn equilibrate(a: &mut Band) -> (Vec<f64>, Vec<f64>) {
+    let n = a.n;
+    let (mut dr, mut dc) = (vec![1.0; n], vec![1.0; n]);
+    let mut w = a.clone();
+    let inv_sqrt = |m: f64| {
+        if m > 0.0 && m.is_finite() {
+            1.0 / m.sqrt()
+        } else {
+            1.0
+        }
+    };
+    let (mut rmax, mut cmax) = (vec![0.0f64; n], vec![0.0f64; n]);
+    for _ in 0..RUIZ_PASSES {
+        rmax.iter_mut().for_each(|x| *x = 0.0);
+        cmax.iter_mut().for_each(|x| *x = 0.0);
+        for r in 0..n {
+            for c in w.cols(r) {
+                let v = w.get(r, c).abs();
+                rmax[r] = rmax[r].max(v);
+                cmax[c] = cmax[c].max(v);
+            }
+        }
+        let close = |m: &f64| *m == 0.0 || (0.5..=2.0).contains(m);
+        if rmax.iter().all(close) && cmax.iter().all(close) {
+            break;
+        }
+        rmax.iter_mut().for_each(|x| *x = inv_sqrt(*x));
+        cmax.iter_mut().for_each(|x| *x = inv_sqrt(*x));
+        for r in 0..n {
+            for c in w.cols(r) {
+                let i = w.at(r, c);
+                w.data[i] *= rmax[r] * cmax[c];
+            }
+            dr[r] *= rmax[r];
+            dc[r] *= cmax[r];
+        }
+    }
+    let pow2 = |x: f64| x.log2().round().exp2();
+    dr.iter_mut().for_each(|x| *x = pow2(*x));
+    dc.iter_mut().for_each(|x| *x = pow2(*x));
+    for r in 0..n {
+        for c in a.cols(r) {
+            let i = a.at(r, c);
+            a.data[i] *= dr[r] * dc[c];
+        }
+    }
+    (dr, dc)
+}
+
+/// Solves the program. Errors (a sentence): a malformed program, a singular KKT system, or a
+/// solution that fails the verification (equalities to [`EQUALITY_TOL`], equilibrated KKT
+/// residual to [`KKT_TOL`]) in double and in double-double precision.
+pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
+    let n = p.durations.len();
+    if n == 0 || !(2..=4).contains(&p.order) || p.durations.iter().any(|h| !(*h > 0.0)) {
+        return Err("malformed yaw program".to_string());
+    }
+    let Kkt {
+        mut a,
+        rhs,
+        unknowns,
+        var_pos,
+    } = assemble(p, Formulation::Chained);
+    let rows: Vec<Row> = (0..=n).flat_map(|k| knot_rows(p, k)).collect();
+    let (dr, dc) = equilibrate(&mut a);
+    let b: Vec<f64> = rhs.iter().zip(&dr).map(|(r, s)| r * s).collect();
+    let coefficients = |y: &[f64]| -> Vec<[f64; 8]> {
+        let x: Vec<f64> = var_pos.iter().map(|&q| y[q] * dc[q]).collect();
+        let c = scaled_coefficients(&unknowns, &x);
+        (0..n)
+            .map(|j| {
+                let h = p.durations[j];
+                let mut hp = 1.0;
+                std::array::from_fn(|i| {
+                    let v = c[8 * j + i] / hp;
+                    hp *= h;
+                    v
+                })
+            })
+            .collect()
+    };
+    let mut failure = String::new();
+    for extended in [false, true] {
+        let Some((y, refinements, r)) = (if extended {
+            solve_extended(&a, &b)
+        } else {
+            solve_double(&a, &b)
+        }) else {
+            failure = "singular KKT system".to_string();
+            continue;
+        };
+        let kkt_residual = a.backward_error(&b, &y, &r);
+        let coeffs = coefficients(&y);
+        if coeffs.iter().flatten().any(|c| !c.is_finite()) {
+            failure = "non-finite coefficients".to_string();
+            continue;
+        }
+        let max_relative_residual = verify(p, &rows, &coeffs);
+        if max_relative_residual <= EQUALITY_TOL && kkt_residual <= KKT_TOL {
+            return Ok(YawSolution {
+                coeffs,
+                max_relative_residual,
+                kkt_residual,
+                refinements,
+                extended,
+            });
+        }
+        failure = format!(
+            "equalities to {max_relative_residual:.1e} relative, KKT residual {kkt_residual:.1e}"
+        );
+    }
+    Err(format!("no verified solution ({failure})"))
+}
+
+/// The scaled coefficients `c_{j,i}` from the unknowns, each evaluated from its expression
+/// (a chained coefficient is not recomputed from the left piece's rounded coefficients: the
+/// continuation from a short piece multiplies their rounding by `(h_j / h_{j-1})^d`).
+fn scaled_coefficients(u: &Unknowns, x: &[f64]) -> Vec<f64> {
+    u.expr
+        .iter()
+        .map(|e| e.terms.iter().map(|&(v, k)| k * x[v]).sum::<f64>() + e.konst)
+        .collect()
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// Band LU in double precision and iterative refinement on compensated residuals, while the
+/// residual decreases; returns the solution and the refinement steps taken.
+fn solve_double(a: &Band, b: &[f64]) -> Option<(Vec<f64>, usize, Vec<f64>)> {
+    let (lu, piv) = band_lu(a.clone())?;
+    Some(refine(a, b, &lu, &piv))
+}
+
+/// Solves with the factors and refines while the residual decreases; returns the solution,
+/// the refinement steps and the final residual.
+fn refine(a: &Band, b: &[f64], lu: &Band, piv: &[usize]) -> (Vec<f64>, usize, Vec<f64>) {
+    let mut y = b.to_vec();
+    band_solve(lu, piv, &mut y);
+    let mut r = a.residual(b, &y);
+    let mut refinements = 0;
+    for _ in 0..MAX_REFINEMENTS {
+        // at rounding level already (rows of the equilibrated matrix have norm about 1)
+        if max_abs(&r) <= 8.0 * f64::EPSILON * (max_abs(b) + max_abs(&y)) {
+            break;
+        }
+        let mut dy = r.clone();
+        band_solve(lu, piv, &mut dy);
+        let trial: Vec<f64> = y.iter().zip(&dy).map(|(a, b)| a + b).collect();
+        let rt = a.residual(b, &trial);
+        if !(max_abs(&rt) < max_abs(&r)) {
+            break;
+        }
+        y = trial;
+        r = rt;
+        refinements += 1;
+    }
+    (y, refinements, r)
+}
+
+/// The same band LU in double-double arithmetic (about 15 times the work), rounded to double:
+/// for the programs whose double-precision solve fails its verification (a very short piece
+/// next to long ones, the acceleration and jerk objectives).
+fn solve_extended(a: &Band, b: &[f64]) -> Option<(Vec<f64>, usize, Vec<f64>)> {
+    let (lu, piv) = band_lu(a.convert::<Dd>())?;
+    let mut y: Vec<Dd> = b.iter().map(|&x| Dd::new(x)).collect();
+    band_solve(&lu, &piv, &mut y);
+    let y: Vec<f64> = y.iter().map(|x| x.hi + x.lo).collect();
+    let r = a.residual(b, &y);
+    Some((y, 0, r))
+}
+
+/// Largest residual of the program's equalities on monomial coefficients, relative to the
+/// larger of the size of the equality's terms (the sum of their absolute values: what the
+/// evaluation of a derivative at a piece end can resolve) and the size of that derivative
+/// order (the largest `|psi^(d)|` at either side of any knot, the largest given value or
+/// offset of that order, and at least 1, SI).
+pub fn verify_coefficients(p: &YawProgram, coeffs: &[[f64; 8]]) -> f64 {
+    let n = p.durations.len();
+    let rows: Vec<Row> = (0..=n).flat_map(|k| knot_rows(p, k)).collect();
+    verify(p, &rows, coeffs)
+}
+
+fn verify(p: &YawProgram, rows: &[Row], coeffs: &[[f64; 8]]) -> f64 {
+    let mut size = [1.0f64; 5];
+    for (c, &h) in coeffs.iter().zip(&p.durations) {
+        for d in 0..5 {
+            let (a, b) = (eval_derivative(c, d, 0.0), eval_derivative(c, d, h));
+            size[d] = size[d].max(a.abs()).max(b.abs());
+        }
+    }
+    for k in 0..p.offsets.len() {
+        for d in 0..4 {
+            size[d] = size[d].max(p.offsets[k][d].abs());
+        }
+        size[0] = size[0].max(p.values[k].map_or(0.0, f64::abs));
+    }
+    size[0] = size[0].max(p.first.abs());
+    rows.iter()
+        .map(|row| {
+            let (mut s, mut mag) = (0.0, row.rhs.abs());
+            for &(v, c) in &row.terms {
+                let (j, i) = (v / 8, v % 8);
+                let x = c * coeffs[j][i] * p.durations[j].powi(i as i32);
+                s += x;
+                mag += x.abs();
+            }
+            (s - row.rhs).abs() / (mag / row.scale).max(size[row.order])
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The dense KKT matrix of the program in three forms, for conditioning measurements:
+/// monomial coefficients in physical local time with unscaled rows; scaled coefficients,
+/// scaled rows, equilibrated ([`Formulation::Explicit`]); the solve's form
+/// ([`Formulation::Chained`], equilibrated). Row-major, square.
+pub fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
+    let dense = |a: &Band| -> Vec<Vec<f64>> {
+        (0..a.n)
+            .map(|r| {
+                let mut row = vec![0.0; a.n];
+                for c in a.cols(r) {
+                    row[c] = a.get(r, c);
+                }
+                row
+            })
+            .collect()
+    };
+    let explicit = assemble(p, Formulation::Explicit);
+    let n = explicit.a.n;
+    let scaled = dense(&explicit.a);
+    // physical: the unknowns a_{j,i} = c_{j,i} / h_j^i, rows of order d not scaled
+    let mut unit = vec![1.0; n];
+    for (v, &pos) in explicit.var_pos.iter().enumerate() {
+        unit[pos] = p.durations[v / 8].powi((v % 8) as i32);
+    }
+    let rows: Vec<Row> = (0..=p.durations.len())
+        .flat_map(|k| knot_rows(p, k))
+        .collect();
+    let mut r = 0;
+    for pos in 0..n {
+        if !explicit.var_pos.contains(&pos) {
+            unit[pos] = 1.0 / rows[r].scale;
+            r += 1;
+        }
+    }
+    let physical: Vec<Vec<f64>> = (0..n)
+        .map(|i| (0..n).map(|j| scaled[i][j] * unit[i] * unit[j]).collect())
+        .collect();
+    let mut eq = explicit.a.clone();
+    equilibrate(&mut eq);
+    let mut chained = assemble(p, Formulation::Chained).a;
+    equilibrate(&mut chained);
+    [physical, dense(&eq), dense(&chained)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn program(durations: Vec<f64>, order: usize) -> YawProgram {
+        let n = durations.len();
+        let mut values = vec![None; n + 1];
+        values[n] = Some(1.0);
+        YawProgram {
+            durations,
+            order,
+            first: 0.5,
+            values,
+            offsets: vec![[0.0; 4]; n + 1],
+            switch: vec![false; n + 1],
+        }
+    }
+
+    fn cond(m: &[Vec<f64>]) -> f64 {
+        let n = m.len();
+        let d = nalgebra::DMatrix::from_fn(n, n, |r, c| m[r][c]);
+        let sv = d.singular_values();
+        sv.max() / sv.min()
+    }
+
+    /// The measurement behind the choice of formulation (docs/flatness.md): condition
+    /// numbers of the KKT matrix in three forms, on pieces of 1, 1e-3 and 1e-6 s next to
+    /// 0.4..1.5 s ones with a chart switch after the short piece, every objective. Run with
+    /// `--nocapture` to see them. The chained form must stay below 1e9 and solve verified
+    /// in double precision.
+    #[test]
+    fn conditioning_of_the_formulations() {
+        for order in [2, 3, 4] {
+            for short in [1.0, 1e-3, 1e-6] {
+                let mut p = program(vec![1.02, short, 0.387, 1.0, 1.52, 1.42], order);
+                p.switch[2] = true;
+                p.offsets[2] = [1.0, 0.5, -2.0, 3.0];
+                let f = dense_kkt_forms(&p);
+                let (c0, c1, c2) = (cond(&f[0]), cond(&f[1]), cond(&f[2]));
+                let s = solve(&p).unwrap();
+                println!(
+                    "K={order} short {short:e}: cond monomial {c0:.1e}, explicit equilibrated \
+                     {c1:.1e}, chained equilibrated {c2:.1e}; equalities {:.1e}, KKT residual \
+                     {:.1e}, extended {}",
+                    s.max_relative_residual, s.kkt_residual, s.extended
+                );
+                assert!(c2 < 1e9, "{c2:e}");
+                assert!(!s.extended);
+            }
+        }
+    }
+}
