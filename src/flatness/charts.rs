@@ -101,6 +101,36 @@ pub fn chart_intervals(
     let end = *knots.last().unwrap();
     let c0 = axes[0].b3(0.0)[2];
     let first = if c0 >= 0.0 { Chart::N } else { Chart::S };
+    let switches = guard_switches(axes, knots, alpha, first);
+    let snapped = snap_switches(axes, knots, end, &switches)?;
+    let mut out = Vec::with_capacity(snapped.len() + 1);
+    let mut start = 0.0;
+    let mut cur = first;
+    for (t, ch) in snapped {
+        out.push(ChartInterval {
+            start,
+            end: t,
+            chart: cur,
+        });
+        start = t;
+        cur = ch;
+    }
+    out.push(ChartInterval {
+        start,
+        end,
+        chart: cur,
+    });
+    Ok(out)
+}
+
+/// The instants where guards (13)-(14) fire, starting in chart `first`, with the chart
+/// entered at each.
+fn guard_switches(
+    axes: &[ThrustAxis],
+    knots: &[f64],
+    alpha: f64,
+    first: Chart,
+) -> Vec<(f64, Chart)> {
     let mut chart = first;
     let mut switches: Vec<(f64, Chart)> = Vec::new();
     let mut prev_t = 0.0;
@@ -148,7 +178,16 @@ pub fn chart_intervals(
             prev_t = tm;
         }
     }
-    // Snap switches near waypoint knots (see the module notes).
+    switches
+}
+
+/// Snap switches near waypoint knots (see the module notes); `end` is the last knot.
+fn snap_switches(
+    axes: &[ThrustAxis],
+    knots: &[f64],
+    end: f64,
+    switches: &[(f64, Chart)],
+) -> Result<Vec<(f64, Chart)>, PlanError> {
     let mut snapped: Vec<(f64, Chart)> = Vec::with_capacity(switches.len());
     for (i, &(ts, ch)) in switches.iter().enumerate() {
         if ts < KNOT_SNAP {
@@ -164,26 +203,7 @@ pub fn chart_intervals(
                 "chart switches closer than {KNOT_SNAP:e} s near t = {ts:.6} s"
             )));
         }
-        // Keep a chart switch off a posture-switch instant (a flip and a chart switch at
-        // the same instant is not an edge of the mode graph).
-        // Knots are increasing and a move only goes to k +- POSTURE_SEPARATION from a knot
-        // within POSTURE_SEPARATION: only the knots from ts - POSTURE_SEPARATION up to the
-        // (moving) t + POSTURE_SEPARATION can act, so scan just those (linear overall).
-        let mut t = ts;
-        let first = knots[..axes.len()].partition_point(|&k| k <= ts - POSTURE_SEPARATION);
-        for (j, ax) in axes.iter().enumerate().skip(first) {
-            let k = knots[j];
-            if k >= t + POSTURE_SEPARATION {
-                break;
-            }
-            if ax.start_switch && (t - k).abs() < POSTURE_SEPARATION {
-                t = if t < k {
-                    k - POSTURE_SEPARATION
-                } else {
-                    k + POSTURE_SEPARATION
-                };
-            }
-        }
+        let t = off_posture_switches(axes, knots, ts);
         if let Some(&(tp, _)) = snapped.last()
             && t - tp < KNOT_SNAP
         {
@@ -193,24 +213,31 @@ pub fn chart_intervals(
         }
         snapped.push((t, ch));
     }
-    let mut out = Vec::with_capacity(snapped.len() + 1);
-    let mut start = 0.0;
-    let mut cur = first;
-    for (t, ch) in snapped {
-        out.push(ChartInterval {
-            start,
-            end: t,
-            chart: cur,
-        });
-        start = t;
-        cur = ch;
+    Ok(snapped)
+}
+
+/// Keep a chart switch at `ts` off a posture-switch instant (a flip and a chart switch at
+/// the same instant is not an edge of the mode graph).
+fn off_posture_switches(axes: &[ThrustAxis], knots: &[f64], ts: f64) -> f64 {
+    // Knots are increasing and a move only goes to k +- POSTURE_SEPARATION from a knot
+    // within POSTURE_SEPARATION: only the knots from ts - POSTURE_SEPARATION up to the
+    // (moving) t + POSTURE_SEPARATION can act, so scan just those (linear overall).
+    let mut t = ts;
+    let first = knots[..axes.len()].partition_point(|&k| k <= ts - POSTURE_SEPARATION);
+    for (j, ax) in axes.iter().enumerate().skip(first) {
+        let k = knots[j];
+        if k >= t + POSTURE_SEPARATION {
+            break;
+        }
+        if ax.start_switch && (t - k).abs() < POSTURE_SEPARATION {
+            t = if t < k {
+                k - POSTURE_SEPARATION
+            } else {
+                k + POSTURE_SEPARATION
+            };
+        }
     }
-    out.push(ChartInterval {
-        start,
-        end,
-        chart: cur,
-    });
-    Ok(out)
+    t
 }
 
 /// Index of the chart interval owning `t` (at a switch instant: the interval that starts

@@ -490,12 +490,10 @@ struct Kkt {
     var_pos: Vec<usize>,
 }
 
-fn assemble(p: &YawProgram, form: Formulation) -> Kkt {
+/// The explicit rows (those not eliminated by chaining), grouped per knot, in the unknowns.
+fn explicit_rows(p: &YawProgram, u: &Unknowns) -> Vec<Vec<(Expr, f64)>> {
     let n = p.durations.len();
-    let u = unknowns(p, form);
-    let nv = u.owner.len();
-    // explicit rows, grouped per knot, in the unknowns
-    let groups: Vec<Vec<(Expr, f64)>> = (0..=n)
+    (0..=n)
         .map(|k| {
             let skip = if k < n { u.chained[k] } else { 0 };
             knot_rows(p, k)
@@ -524,25 +522,13 @@ fn assemble(p: &YawProgram, form: Formulation) -> Kkt {
                 })
                 .collect()
         })
-        .collect();
-    let size = nv + groups.iter().map(Vec::len).sum::<usize>();
-    let mut var_pos = vec![0; nv];
-    let mut row_pos: Vec<usize> = Vec::new();
-    let mut pos = 0;
-    let mut v = 0;
-    for k in 0..=n {
-        for _ in &groups[k] {
-            row_pos.push(pos);
-            pos += 1;
-        }
-        while v < nv && u.owner[v] == k {
-            var_pos[v] = pos;
-            pos += 1;
-            v += 1;
-        }
-    }
-    let rows: Vec<(Expr, f64)> = groups.into_iter().flatten().collect();
-    // cost terms per piece: 2 w Q_il e_i e_l^T and the gradient 2 w Q_il konst_l e_i
+        .collect()
+}
+
+/// Cost terms per piece: 2 w Q_il e_i e_l^T (as `(a, b, value)` Hessian entries) and the
+/// gradient 2 w Q_il konst_l e_i, in the unknowns.
+fn cost_terms(p: &YawProgram, u: &Unknowns) -> (Vec<(usize, usize, f64)>, Vec<f64>) {
+    let nv = u.owner.len();
     let k = p.order;
     let q = gram(k);
     let mut hess: Vec<(usize, usize, f64)> = Vec::new();
@@ -562,6 +548,34 @@ fn assemble(p: &YawProgram, form: Formulation) -> Kkt {
             }
         }
     }
+    (hess, grad)
+}
+
+/// The banded KKT system of the yaw program in formulation `form`.
+fn assemble(p: &YawProgram, form: Formulation) -> Kkt {
+    let n = p.durations.len();
+    let u = unknowns(p, form);
+    let nv = u.owner.len();
+    let groups = explicit_rows(p, &u);
+    // KKT ordering: per knot, its rows, then the unknowns it owns
+    let size = nv + groups.iter().map(Vec::len).sum::<usize>();
+    let mut var_pos = vec![0; nv];
+    let mut row_pos: Vec<usize> = Vec::new();
+    let mut pos = 0;
+    let mut v = 0;
+    for k in 0..=n {
+        for _ in &groups[k] {
+            row_pos.push(pos);
+            pos += 1;
+        }
+        while v < nv && u.owner[v] == k {
+            var_pos[v] = pos;
+            pos += 1;
+            v += 1;
+        }
+    }
+    let rows: Vec<(Expr, f64)> = groups.into_iter().flatten().collect();
+    let (hess, grad) = cost_terms(p, &u);
     let mut bw = 1;
     for &(a, b, _) in &hess {
         bw = bw.max(var_pos[a].abs_diff(var_pos[b]));

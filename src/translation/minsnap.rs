@@ -446,10 +446,22 @@ impl KnotSystem {
         };
         sys.refine = needs_refinement(&sys.tau);
         sys.hess = segment_hessians(&sys.tau);
+        let rows = sys.snap_rows();
+        let mut lu = sys.snap_kkt(&rows);
+        lu.factor()?;
+        sys.snap = Some(SnapKkt { rows, lu });
+        Some(sys)
+    }
+
+    /// The snap-continuity rows at the interior knots (scaled by the shorter duration^4);
+    /// a row is `constant` when all the knot values it touches are fixed.
+    fn snap_rows(&self) -> Vec<SnapRow> {
+        let n = self.tau.len();
+        let fixed = &self.fixed;
         let b = basis();
         let mut rows = Vec::with_capacity(n.saturating_sub(1));
         for k in 1..n {
-            let (t0, t1) = (sys.tau[k - 1], sys.tau[k]);
+            let (t0, t1) = (self.tau[k - 1], self.tau[k]);
             let f = t0.min(t1).powi(4);
             let tp = |t: f64| [1.0, t, t * t, t * t * t];
             let (p0, p1) = (tp(t0), tp(t1));
@@ -479,10 +491,18 @@ impl KnotSystem {
             }
             rows.push(r);
         }
+        rows
+    }
+
+    /// The banded KKT matrix of the masked optimality system with one multiplier per knot
+    /// (the snap row of an interior knot, else a unit placeholder), not yet factored.
+    fn snap_kkt(&self, rows: &[SnapRow]) -> BandLu {
+        let n = self.tau.len();
+        let fixed = &self.fixed;
         let nn = 5 * (n + 1);
         let mut lu = BandLu::new(nn, 9, 9);
         for k in 0..=n {
-            let a = sys.diag_block(k);
+            let a = self.diag_block(k);
             let scale = (0..4)
                 .map(|i| a[i][i].abs())
                 .fold(0.0, f64::max)
@@ -504,7 +524,7 @@ impl KnotSystem {
                 for i in 0..4 {
                     for j in 0..4 {
                         if !fx[i] && !fixed[k + 1][j] {
-                            let v = sys.hess[k][i][4 + j];
+                            let v = self.hess[k][i][4 + j];
                             lu.add(5 * k + i, 5 * (k + 1) + j, v);
                             lu.add(5 * (k + 1) + j, 5 * k + i, v);
                         }
@@ -527,9 +547,7 @@ impl KnotSystem {
                 }
             }
         }
-        lu.factor()?;
-        sys.snap = Some(SnapKkt { rows, lu });
-        Some(sys)
+        lu
     }
 
     /// Whether snap continuity is imposed at every interior knot
