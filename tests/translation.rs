@@ -290,16 +290,16 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
                     );
                 }
             }
-            if let (Some(a), Some(b)) = (post[k - 1], post[k]) {
-                if a != b {
-                    close(
-                        at(k, 2),
-                        [0.0, 0.0, -p.gravity],
-                        mag(k, 2),
-                        1e-9,
-                        &format!("free fall at {k}"),
-                    );
-                }
+            if let (Some(a), Some(b)) = (post[k - 1], post[k])
+                && a != b
+            {
+                close(
+                    at(k, 2),
+                    [0.0, 0.0, -p.gravity],
+                    mag(k, 2),
+                    1e-9,
+                    &format!("free fall at {k}"),
+                );
             }
         }
         assert_eq!(segs[k.min(n - 1)].start, knots[k.min(n - 1)]);
@@ -1217,7 +1217,7 @@ fn joint_error(p: &Problem, t: &Translation) -> f64 {
 /// Clarabel (where Clarabel solves).
 #[test]
 fn uneven_durations_match_dense_reference_and_clarabel() {
-    let mut rng = Rng(0x5eed_0f_d07a);
+    let mut rng = Rng(0x005e_ed0f_d07a);
     let mut clarabel_compared = 0;
     let mut max_ratio = 1.0f64;
     for case in 0..60 {
@@ -1661,7 +1661,7 @@ fn two_knife_edge_windows_solve() {
 /// constraint; and the reduced one answers most of the programs the monomial one solves.
 #[test]
 fn reduced_formulation_matches_monomial() {
-    let mut rng = Rng(0x5eed_0f_c0de);
+    let mut rng = Rng(0x005e_ed0f_c0de);
     let (mut both, mut mono_only, mut compared_cones) = (0, 0, 0);
     for case in 0..90 {
         let (p, post) = stress_program(&mut rng);

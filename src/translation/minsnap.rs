@@ -130,6 +130,9 @@ pub struct KnotEquality {
     pub rhs: f64,
 }
 
+/// Knot values per axis: `[axis][knot][d]`, the left-side derivative of order `d` (0..3, SI).
+pub type AxesKnots = Vec<Vec<[f64; 4]>>;
+
 /// The fixed equalities together with the extra rows of a constrained solve admit no solution.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Inconsistent;
@@ -971,7 +974,7 @@ impl KnotSystem {
         values: &[&[[f64; 4]]],
         offsets: &[&[[f64; 4]]],
         rows: &[KnotEquality],
-    ) -> Result<(Vec<Vec<[f64; 4]>>, f64), Inconsistent> {
+    ) -> Result<(AxesKnots, f64), Inconsistent> {
         self.constrained(values, offsets, rows, true)
     }
 
@@ -981,7 +984,7 @@ impl KnotSystem {
         values: &[&[[f64; 4]]],
         offsets: &[&[[f64; 4]]],
         rows: &[KnotEquality],
-    ) -> Result<Vec<Vec<[f64; 4]>>, Inconsistent> {
+    ) -> Result<AxesKnots, Inconsistent> {
         self.constrained(values, offsets, rows, false).map(|r| r.0)
     }
 
@@ -991,7 +994,7 @@ impl KnotSystem {
         offsets: &[&[[f64; 4]]],
         rows: &[KnotEquality],
         want_cost: bool,
-    ) -> Result<(Vec<Vec<[f64; 4]>>, f64), Inconsistent> {
+    ) -> Result<(AxesKnots, f64), Inconsistent> {
         let na = values.len();
         let n = self.tau.len();
         let mut vs = Vec::with_capacity(na);
