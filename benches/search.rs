@@ -1,4 +1,4 @@
-//! Branch-and-bound vs exhaustive enumeration on problems of 4 to 16 segments with attitude
+//! Branch-and-bound vs exhaustive enumeration on problems of 4 to 24 segments with attitude
 //! constraints: time (criterion, threads 1 and 2) and QP solves (a table printed once to
 //! stderr before the measurements, for `docs/performance.md`).
 //!
@@ -13,7 +13,7 @@ use flipsnap::translation::TranslationProgram;
 use std::hint::black_box;
 
 /// Segment counts benchmarked.
-const SIZES: [usize; 4] = [4, 8, 12, 16];
+const SIZES: [usize; 5] = [4, 8, 12, 16, 24];
 /// Exhaustive enumeration is timed up to this many segments (2^16 solves per run beyond).
 const EXHAUSTIVE_MAX: usize = 12;
 
@@ -138,7 +138,9 @@ fn bench(c: &mut Criterion) {
     for n in SIZES {
         let p = problem(n);
         let program = TranslationProgram::new(&p).expect("program");
-        for threads in [1usize, 2] {
+        // Two threads up to 16 segments; the 24-segment search on one thread only.
+        let threads: &[usize] = if n <= 16 { &[1, 2] } else { &[1] };
+        for &threads in threads {
             let bnb = options(SearchMethod::BranchAndBound, threads);
             group.bench_with_input(
                 BenchmarkId::new(format!("branch-and-bound/threads{threads}"), n),

@@ -522,7 +522,7 @@ fn gallery_not_flyable_reports_not_flyable() {
     assert_eq!(bb.status, Status::NotFlyable);
     assert!(bb.found.is_none());
     assert_eq!(
-        ex.stats.rejected, ex.stats.sequences,
+        u128::from(ex.stats.rejected), ex.stats.sequences,
         "every sequence feasible, none flyable"
     );
     assert_eq!(ex.stats.infeasible, 0);
@@ -533,7 +533,7 @@ fn gallery_infeasible_reports_infeasible() {
     let p = shipped("gallery-infeasible");
     let (bb, ex) = search_both(&p);
     assert_eq!(bb.status, Status::Infeasible);
-    assert_eq!(ex.stats.infeasible, ex.stats.sequences);
+    assert_eq!(u128::from(ex.stats.infeasible), ex.stats.sequences);
     assert_eq!(ex.stats.sequences, 8);
 }
 
@@ -553,7 +553,7 @@ fn gallery_long_tour_beats_the_obvious_sequence() {
         bb.stats.seconds
     );
     assert!(
-        bb.stats.qp_solves < bb.stats.sequences / 4,
+        u128::from(bb.stats.qp_solves) < bb.stats.sequences / 4,
         "the bound prunes"
     );
     assert_smooth_attitude(&bb.found.as_ref().unwrap().trajectory);

@@ -620,3 +620,62 @@ fn accepted_files_never_panic_downstream() {
         "{accepted} accepted, {rejected} rejected"
     );
 }
+
+/// The streaming writer gives the bytes of the pretty-printed value, on a full plan, on every
+/// status without trajectory, and on plans with non-finite numbers (header, trajectory and
+/// samples), where both turn the file into status `error` naming the same key.
+#[test]
+fn streamed_bytes_equal_the_pretty_printed_value() {
+    use flipsnap::files::trajectory_json::trajectory_json_bytes;
+    let same = |plan: &flipsnap::Plan, rate: f64| {
+        let value = trajectory_json(plan, rate);
+        let bytes = trajectory_json_bytes(plan, rate);
+        assert_eq!(
+            String::from_utf8(bytes).unwrap(),
+            serde_json::to_string_pretty(&value).unwrap()
+        );
+        value
+    };
+    let plan = planned(&flip());
+    for rate in [10.0, 100.0, 333.0, -1.0, f64::NAN] {
+        same(&plan, rate);
+    }
+    for status in [
+        Status::Infeasible,
+        Status::NotFlyable,
+        Status::Error,
+        Status::Optimal,
+    ] {
+        same(&empty_plan(status), 100.0);
+    }
+    let mut bad = empty_plan(Status::Infeasible);
+    bad.vehicle.mass = f64::NAN;
+    assert_eq!(same(&bad, 100.0)["status"], json!("error"));
+    // A non-finite coefficient: the trajectory is dropped, the key named.
+    let mut bad = plan.clone();
+    bad.found.as_mut().unwrap().trajectory.segments[1].coeffs[2][7] = f64::INFINITY;
+    let v = same(&bad, 50.0);
+    assert_eq!(v["status"], json!("error"));
+    assert!(
+        v["message"]
+            .as_str()
+            .unwrap()
+            .contains("segments.coefficients")
+    );
+    // A non-finite cost after a finite header.
+    let mut bad = plan.clone();
+    bad.found.as_mut().unwrap().translation.cost = f64::NAN;
+    assert!(
+        same(&bad, 50.0)["message"]
+            .as_str()
+            .unwrap()
+            .contains("`cost`")
+    );
+    // More sequences than a double holds exactly: a decimal string.
+    let mut many = plan.clone();
+    many.stats.sequences = 1u128 << 70;
+    let v = same(&many, 10.0);
+    assert_eq!(v["search"]["sequences"], json!("1180591620717411303424"));
+    many.stats.sequences = 1u128 << 53;
+    assert_eq!(same(&many, 10.0)["search"]["sequences"], json!(1u64 << 53));
+}

@@ -199,9 +199,14 @@ proptest! {
         prop_assert!(same_answer(&ex, &bb), "exhaustive {:?} vs bnb {:?}", ex.best.map(|b| b.postures), bb.best.map(|b| b.postures));
         prop_assert!(same_answer(&ex, &bb_plain));
         prop_assert_eq!(ex.stats.sequences, count_sequences(n, &rules));
-        prop_assert_eq!(ex.stats.nodes, ex.stats.sequences);
+        prop_assert_eq!(u128::from(ex.stats.nodes), ex.stats.sequences);
         // Solved once each (payloads kept for the acceptance checks, up to EXHAUSTIVE_KEEP).
-        prop_assert_eq!(ex.stats.qp_solves, ex.stats.sequences);
+        prop_assert_eq!(u128::from(ex.stats.qp_solves), ex.stats.sequences);
+        // Never more work than exhaustive (beyond the slack), with or without the incumbent
+        // program (whose own solves are not search work).
+        let slack = bnb::bnb_slack(n, count_sequences(n, &rules)) as u64;
+        prop_assert!(bb_plain.stats.qp_solves <= ex.stats.qp_solves + slack, "{} > {} + {}", bb_plain.stats.qp_solves, ex.stats.qp_solves, slack);
+        prop_assert!(bb.stats.qp_solves - bb.stats.heuristic_solves <= ex.stats.qp_solves + slack);
         if let Some(b) = &bb.best {
             prop_assert!(rules_allow(&b.postures, &rules));
             let lb = bb.stats.lower_bound.unwrap();
@@ -400,7 +405,7 @@ fn counting_matches_brute_force_and_rules_are_respected() {
                             brute += 1;
                         }
                     }
-                    assert_eq!(count_sequences(n, &rules), brute);
+                    assert_eq!(count_sequences(n, &rules), u128::from(brute));
                     let list = enumerate_sequences(n, &rules);
                     assert_eq!(list.len() as u64, brute);
                     assert!(
@@ -1012,6 +1017,10 @@ mod real {
             let space = flipsnap::search::sequences::presolve(&problem, &rules);
             let bb = bnb::branch_and_bound(&space, &relax, &accept, &opts).unwrap();
             agree(&ex, &bb, &rules)?;
+            // Never more work than exhaustive beyond the slack (the incumbent program's
+            // solves are not search work).
+            let slack = bnb::bnb_slack(n, space.count()) as u64;
+            prop_assert!(bb.stats.qp_solves - bb.stats.heuristic_solves <= ex.stats.qp_solves + slack, "{}: {} > {} + {} ({:?} / {:?})", problem.name, bb.stats.qp_solves, ex.stats.qp_solves, slack, bb.stats, ex.stats);
             if ex.stats.failed + bb.stats.failed > 0 {
                 eprintln!("{}: {} / {} solver failures ({:?} / {:?})", problem.name, ex.stats.failed, bb.stats.failed, ex.status, bb.status);
             }
@@ -1238,7 +1247,7 @@ mod real {
             Some(&best.postures)
         );
         assert!(
-            bb.stats.qp_solves * 20 <= exhaustive_solves,
+            u128::from(bb.stats.qp_solves) * 20 <= exhaustive_solves,
             "{} vs {}",
             bb.stats.qp_solves,
             exhaustive_solves
@@ -1319,6 +1328,12 @@ mod shipped {
                 search(&problem, &program, rules, &options).unwrap()
             };
             let bb = run(SearchMethod::BranchAndBound);
+            if bb.stats.sequences > 20_000 {
+                // Too many sequences to enumerate (the 32-segment gallery problem): check
+                // branch-and-bound against exhaustive enumeration of the presolved space.
+                presolved_exhaustive_agrees(&name, &problem, &program, rules, &bb);
+                continue;
+            }
             let ex = run(SearchMethod::Exhaustive);
             eprintln!(
                 "{name}: {} sequences; branch-and-bound {} QP solves ({} nodes, {} pruned, {} failed); exhaustive {} ({} failed)",
@@ -1370,6 +1385,54 @@ mod shipped {
         assert!(searched >= 2, "expected the shipped search problems");
     }
 
+    /// Branch-and-bound's answer on a large shipped problem = exhaustive enumeration of the
+    /// presolved space (the core's reference method on the same space, the real oracles).
+    fn presolved_exhaustive_agrees(
+        name: &str,
+        problem: &Problem,
+        program: &TranslationProgram,
+        rules: &SequenceRules,
+        bb: &flipsnap::search::SearchResult,
+    ) {
+        let space = flipsnap::search::sequences::presolve(problem, rules);
+        assert!(
+            space.count() <= 5_000,
+            "{name}: {} presolved sequences",
+            space.count()
+        );
+        let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, PlanError> {
+            Ok(match program.solve(a)? {
+                Outcome::Solved(t) => Some((t.cost, t.cost)),
+                Outcome::Infeasible => None,
+            })
+        };
+        // Flyability by the dense check (the search uses the fast one).
+        let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, PlanError> {
+            let Outcome::Solved(t) = program.solve_fixed(s)? else {
+                return Ok(None);
+            };
+            Ok(HybridTrajectory::build(problem, &t)
+                .is_ok_and(|traj| traj.checks().flyable)
+                .then_some(()))
+        };
+        let ex = bnb::exhaustive(&space, &relax, &accept, &CoreOptions::default()).unwrap();
+        eprintln!(
+            "{name}: {} sequences, {} presolved; branch-and-bound {} QP solves; exhaustive of the presolved space {}",
+            bb.stats.sequences,
+            space.count(),
+            bb.stats.qp_solves,
+            ex.stats.qp_solves
+        );
+        assert_eq!(bb.status, ex.status, "{name}");
+        assert_eq!(bb.status, SearchStatus::Optimal, "{name}");
+        let (a, b) = (bb.best.as_ref().unwrap(), ex.best.as_ref().unwrap());
+        assert_eq!(a.postures, b.postures, "{name}");
+        assert!(bnb::costs_equal(a.translation.cost, b.cost), "{name}");
+        let slack = bnb::bnb_slack(problem.segment_count(), space.count()) as u64;
+        assert!(bb.stats.qp_solves <= ex.stats.qp_solves + slack, "{name}");
+        assert_walk(name, &a.trajectory, &a.postures);
+    }
+
     /// Every shipped problem with fixed postures: its trajectory's mode sequence is a walk
     /// of the mode graph.
     #[test]
@@ -1390,5 +1453,77 @@ mod shipped {
             assert_walk(&name, &traj, postures);
         }
         assert!(fixed >= 4, "expected the shipped fixed problems");
+    }
+
+    /// The fast leaf check (`evaluate_if_flyable`) against the dense check (`evaluate`, the
+    /// reference): the same verdict, and the same values whenever flyable, on a trajectory
+    /// with its own limit and with the limit moved around its dense maximum (so both
+    /// verdicts occur, including a limit exactly at the maximum).
+    fn fast_matches_dense(name: &str, traj: &HybridTrajectory, verdicts: &mut [usize; 2]) {
+        use flipsnap::flatness::checks::{evaluate, evaluate_if_flyable};
+        let dense = evaluate(traj);
+        let max = dense.max_abs_rotor_speed;
+        let mut limits = vec![traj.vehicle.max_rotor_speed];
+        if max.is_finite() && max > 0.0 {
+            limits.extend([0.9, 1.0 - 1e-12, 1.0, 1.0 + 1e-12].map(|k| k * max));
+        }
+        for limit in limits {
+            let mut t = traj.clone();
+            t.vehicle.max_rotor_speed = limit;
+            let dense = evaluate(&t);
+            let fast = evaluate_if_flyable(&t);
+            assert_eq!(
+                fast.is_some(),
+                dense.flyable,
+                "{name}: verdict at limit {limit}"
+            );
+            if let Some(f) = fast {
+                assert_eq!(f, dense, "{name}: values at limit {limit}");
+            }
+            verdicts[usize::from(dense.flyable)] += 1;
+        }
+    }
+
+    /// Fast leaf check = dense check on every shipped problem (its fixed postures or its
+    /// bench sequences, and its search's answer) and on random problems (every sequence of
+    /// 3 and 4 segments).
+    #[test]
+    fn fast_leaf_check_matches_dense_check() {
+        let mut verdicts = [0usize; 2];
+        let mut trajectories = 0;
+        let mut check =
+            |name: &str, problem: &Problem, seqs: &[Vec<Posture>], v: &mut [usize; 2]| {
+                let program = TranslationProgram::new(problem).unwrap();
+                for s in seqs {
+                    let Ok(Outcome::Solved(t)) = program.solve_fixed(s) else {
+                        continue;
+                    };
+                    let Ok(traj) = HybridTrajectory::build(problem, &t) else {
+                        continue;
+                    };
+                    fast_matches_dense(name, &traj, v);
+                    trajectories += 1;
+                }
+            };
+        for (name, problem) in problems() {
+            let mut seqs = problem.bench.sequences.clone();
+            if let Modes::Fixed(p) = &problem.modes {
+                seqs.push(p.clone());
+            }
+            seqs.push(vec![P; problem.segment_count()]);
+            check(&name, &problem, &seqs, &mut verdicts);
+        }
+        for n in [3usize, 4] {
+            for seed in 0..6u64 {
+                let problem = super::real::random_problem(n, seed);
+                let seqs = enumerate_sequences(n, &SequenceRules::default());
+                check(&problem.name.clone(), &problem, &seqs, &mut verdicts);
+            }
+        }
+        assert!(trajectories >= 100, "{trajectories} trajectories");
+        assert!(
+            verdicts[0] > 0 && verdicts[1] > 0,
+            "both verdicts: {verdicts:?}"
+        );
     }
 }

@@ -63,7 +63,11 @@ fn timed(problem: &Problem, options: &PlanOptions, repeats: u32) -> Result<Run, 
     })
 }
 
-/// The compared runs of one problem: branch-and-bound, exhaustive, then every fixed sequence
+/// Exhaustive enumeration is run only up to this many allowed sequences.
+pub const EXHAUSTIVE_MAX_SEQUENCES: u128 = 100_000;
+
+/// The compared runs of one problem: branch-and-bound, exhaustive (up to
+/// [`EXHAUSTIVE_MAX_SEQUENCES`] sequences), then every fixed sequence
 /// (the file's `[bench] sequences`, plus its own `postures` when it fixes them).
 pub fn compare(problem: &Problem, repeats: u32, threads: usize) -> Result<Vec<Run>, Failure> {
     let mut fixed: Vec<Vec<Posture>> = Vec::new();
@@ -86,7 +90,11 @@ pub fn compare(problem: &Problem, repeats: u32, threads: usize) -> Result<Vec<Ru
         }
     }
     let mut runs = Vec::new();
+    let allowed = flipsnap::search::sequences::count_sequences(problem.segment_count(), &rules);
     for method in [SearchMethod::BranchAndBound, SearchMethod::Exhaustive] {
+        if method == SearchMethod::Exhaustive && allowed > EXHAUSTIVE_MAX_SEQUENCES {
+            continue; // out of reach (the 32-segment gallery problem): no reference row
+        }
         let mut p = problem.clone();
         p.modes = Modes::Search {
             method,
@@ -155,7 +163,8 @@ pub fn markdown(name: &str, runs: &[Run]) -> String {
                 (Some(_), Some(_)) => "no (cheaper, but outside the search rules)",
                 _ => "no",
             },
-            _ => "(reference)",
+            Some(_) => "(reference)",
+            None => "exhaustive not run",
         };
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {:.3} |\n",
@@ -191,7 +200,7 @@ pub fn run(args: BenchArgs) -> Result<i32, Failure> {
     for file in &files {
         let problem = io::read_problem(file)?;
         let runs = compare(&problem, args.repeats, args.threads)?;
-        if !same_optimum(&runs[0].plan, &runs[1].plan) {
+        if runs[1].label == "exhaustive" && !same_optimum(&runs[0].plan, &runs[1].plan) {
             disagree = true;
         }
         report.push_str(&markdown(&problem.name, &runs));

@@ -137,16 +137,9 @@ pub fn summary_line(plan: &Plan) -> String {
 
 /// Renders the trajectory JSON of a plan; a non-finite value is an internal error.
 pub fn render_json(plan: &Plan, rate: f64) -> Result<Vec<u8>, Failure> {
-    let value = flipsnap::files::trajectory_json::trajectory_json(plan, rate);
-    serde_json::to_vec_pretty(&value)
-        .map(|mut v| {
-            v.push(b'\n');
-            v
-        })
-        .map_err(|e| Failure {
-            code: 1,
-            message: format!("cannot serialise the trajectory: {e}"),
-        })
+    let mut bytes = flipsnap::files::trajectory_json::trajectory_json_bytes(plan, rate);
+    bytes.push(b'\n');
+    Ok(bytes)
 }
 
 /// Runs the subcommand.

@@ -20,13 +20,18 @@
 use crate::flatness::HybridTrajectory;
 use crate::flatness::charts::ChartInterval;
 use crate::flatness::checks::Checks;
+use crate::flatness::state::State;
 use crate::flatness::yaw::YawPiece;
+use crate::model::mode::Mode;
 use crate::model::mode::{Chart, Posture};
 use crate::model::problem::Vehicle;
 use crate::numerics::poly::{NCOEF, Segment, sample_times};
 use crate::plan::{Plan, Status};
+use crate::search::Found;
 use crate::search::SearchStats;
-use serde_json::{Map, Value};
+use serde::ser::{self, Serialize, SerializeMap, Serializer};
+use serde_json::Value;
+use std::cell::RefCell;
 
 /// Version of the output format written by [`trajectory_json`].
 pub const FORMAT_VERSION: u64 = 1;
@@ -36,179 +41,250 @@ pub fn status_name(status: Status) -> &'static str {
     status.name()
 }
 
-/// Number writer that remembers the first non-finite value and its key.
-struct Nums {
-    bad: Option<String>,
+/// Serialisation context: the first non-finite number stops the writer, its key kept here.
+struct Ctx {
+    bad: RefCell<Option<String>>,
 }
 
-impl Nums {
-    fn f(&mut self, key: &str, x: f64) -> Value {
-        match serde_json::Number::from_f64(x) {
-            Some(n) => Value::Number(n),
-            None => {
-                if self.bad.is_none() {
-                    self.bad = Some(key.to_string());
-                }
-                Value::Null
-            }
+impl Ctx {
+    fn new() -> Ctx {
+        Ctx {
+            bad: RefCell::new(None),
         }
     }
-    fn arr(&mut self, key: &str, xs: &[f64]) -> Value {
-        Value::Array(xs.iter().map(|&x| self.f(key, x)).collect())
+    fn fail<E: ser::Error>(&self, key: &str) -> E {
+        if self.bad.borrow().is_none() {
+            *self.bad.borrow_mut() = Some(key.to_string());
+        }
+        E::custom(format!("non-finite value in `{key}`"))
     }
 }
 
-fn vehicle_json(n: &mut Nums, v: &Vehicle) -> Value {
-    let mut m = Map::new();
-    m.insert("mass".into(), n.f("vehicle.mass", v.mass));
-    m.insert("inertia".into(), n.arr("vehicle.inertia", &v.inertia));
-    m.insert("arm_length".into(), n.f("vehicle.arm_length", v.arm_length));
-    m.insert("k_f".into(), n.f("vehicle.k_f", v.k_f));
-    m.insert("k_m".into(), n.f("vehicle.k_m", v.k_m));
-    m.insert(
-        "max_rotor_speed".into(),
-        n.f("vehicle.max_rotor_speed", v.max_rotor_speed),
-    );
-    Value::Object(m)
-}
+/// A number under `key` (non-finite: the writer stops).
+struct Num<'c>(&'c Ctx, &'static str, f64);
 
-fn search_json(n: &mut Nums, s: &SearchStats) -> Value {
-    let mut m = Map::new();
-    m.insert("method".into(), Value::from(s.method.name()));
-    m.insert("sequences".into(), Value::from(s.sequences));
-    m.insert("nodes".into(), Value::from(s.nodes));
-    m.insert("qp_solves".into(), Value::from(s.qp_solves));
-    m.insert("pruned".into(), Value::from(s.pruned));
-    m.insert("infeasible".into(), Value::from(s.infeasible));
-    m.insert("rejected".into(), Value::from(s.rejected));
-    m.insert(
-        "lower_bound".into(),
-        match s.lower_bound {
-            Some(b) => n.f("search.lower_bound", b),
-            None => Value::Null,
-        },
-    );
-    m.insert("seconds".into(), n.f("search.seconds", s.seconds));
-    Value::Object(m)
-}
-
-fn checks_json(n: &mut Nums, c: &Checks) -> Value {
-    let mut m = Map::new();
-    m.insert(
-        "max_abs_rotor_speed".into(),
-        n.f("checks.max_abs_rotor_speed", c.max_abs_rotor_speed),
-    );
-    m.insert("flyable".into(), Value::Bool(c.flyable));
-    m.insert(
-        "max_body_rate".into(),
-        n.f("checks.max_body_rate", c.max_body_rate),
-    );
-    m.insert(
-        "min_thrust_norm_off_switch".into(),
-        n.f(
-            "checks.min_thrust_norm_off_switch",
-            c.min_thrust_norm_off_switch,
-        ),
-    );
-    Value::Object(m)
-}
-
-fn segments_json(n: &mut Nums, segs: &[Segment]) -> Value {
-    Value::Array(
-        segs.iter()
-            .map(|s| {
-                let mut m = Map::new();
-                m.insert("start".into(), n.f("segments.start", s.start));
-                m.insert("duration".into(), n.f("segments.duration", s.duration));
-                m.insert("posture".into(), Value::from(s.posture.symbol()));
-                m.insert(
-                    "coefficients".into(),
-                    Value::Array(
-                        s.coeffs
-                            .iter()
-                            .map(|c| n.arr("segments.coefficients", c))
-                            .collect(),
-                    ),
-                );
-                Value::Object(m)
-            })
-            .collect(),
-    )
-}
-
-fn charts_json(n: &mut Nums, charts: &[ChartInterval]) -> Value {
-    Value::Array(
-        charts
-            .iter()
-            .map(|c| {
-                let mut m = Map::new();
-                m.insert("start".into(), n.f("charts.start", c.start));
-                m.insert("end".into(), n.f("charts.end", c.end));
-                m.insert("chart".into(), Value::from(c.chart.symbol()));
-                Value::Object(m)
-            })
-            .collect(),
-    )
-}
-
-fn yaw_json(n: &mut Nums, yaw: &[YawPiece]) -> Value {
-    Value::Array(
-        yaw.iter()
-            .map(|y| {
-                let mut m = Map::new();
-                m.insert("start".into(), n.f("yaw.start", y.start));
-                m.insert("duration".into(), n.f("yaw.duration", y.duration));
-                m.insert("chart".into(), Value::from(y.chart.symbol()));
-                m.insert("coefficients".into(), n.arr("yaw.coefficients", &y.coeffs));
-                Value::Object(m)
-            })
-            .collect(),
-    )
-}
-
-/// The `samples` block: full states at `poly::sample_times(end, rate_hz)`.
-fn samples_json(n: &mut Nums, traj: &HybridTrajectory, rate_hz: f64) -> Value {
-    let times = sample_times(traj.end_time(), rate_hz);
-    let mut cols: [Vec<Value>; 15] = Default::default();
-    for &t in &times {
-        let s = traj.state(t);
-        cols[0].push(n.f("samples.t", t));
-        cols[1].push(Value::from(s.mode.label()));
-        cols[2].push(n.arr("samples.position", &s.position));
-        cols[3].push(n.arr("samples.velocity", &s.velocity));
-        cols[4].push(n.arr("samples.acceleration", &s.acceleration));
-        cols[5].push(n.arr("samples.jerk", &s.jerk));
-        cols[6].push(n.arr("samples.snap", &s.snap));
-        cols[7].push(n.f("samples.yaw", s.yaw));
-        cols[8].push(n.arr("samples.quaternion", &s.quaternion));
-        cols[9].push(n.arr("samples.angular_velocity", &s.angular_velocity));
-        cols[10].push(n.arr("samples.angular_acceleration", &s.angular_acceleration));
-        cols[11].push(n.f("samples.thrust", s.thrust));
-        cols[12].push(n.arr("samples.moments", &s.moments));
-        cols[13].push(n.arr("samples.rotor_speeds", &s.rotor_speeds));
+impl Serialize for Num<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        if self.2.is_finite() {
+            s.serialize_f64(self.2)
+        } else {
+            Err(self.0.fail(self.1))
+        }
     }
-    let names = [
-        "t",
-        "mode",
-        "position",
-        "velocity",
-        "acceleration",
-        "jerk",
-        "snap",
-        "yaw",
-        "quaternion",
-        "angular_velocity",
-        "angular_acceleration",
-        "thrust",
-        "moments",
-        "rotor_speeds",
-    ];
-    let mut m = Map::new();
-    m.insert("rate_hz".into(), n.f("samples.rate_hz", rate_hz));
-    for (name, col) in names.iter().zip(cols.iter_mut()) {
-        m.insert((*name).into(), Value::Array(std::mem::take(col)));
+}
+
+/// An array of numbers under `key`.
+struct Nums<'c, 'a>(&'c Ctx, &'static str, &'a [f64]);
+
+impl Serialize for Nums<'_, '_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.2.iter().map(|&x| Num(self.0, self.1, x)))
     }
-    Value::Object(m)
+}
+
+/// A sequence of `n` items made by `item(i)`, written one at a time.
+struct Seq<F>(usize, F);
+
+impl<T: Serialize, F: Fn(usize) -> T> Serialize for Seq<F> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq((0..self.0).map(&self.1))
+    }
+}
+
+/// Largest integer JSON readers hold exactly in a double: `search.sequences` above it is
+/// written as a decimal string.
+pub const EXACT_JSON_INTEGER: u128 = 1 << 53;
+
+struct VehicleJ<'c>(&'c Ctx, &'c Vehicle);
+
+impl Serialize for VehicleJ<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (c, v) = (self.0, self.1);
+        let mut m = s.serialize_map(Some(6))?;
+        m.serialize_entry("mass", &Num(c, "vehicle.mass", v.mass))?;
+        m.serialize_entry("inertia", &Nums(c, "vehicle.inertia", &v.inertia))?;
+        m.serialize_entry("arm_length", &Num(c, "vehicle.arm_length", v.arm_length))?;
+        m.serialize_entry("k_f", &Num(c, "vehicle.k_f", v.k_f))?;
+        m.serialize_entry("k_m", &Num(c, "vehicle.k_m", v.k_m))?;
+        let max = Num(c, "vehicle.max_rotor_speed", v.max_rotor_speed);
+        m.serialize_entry("max_rotor_speed", &max)?;
+        m.end()
+    }
+}
+
+struct SearchJ<'c>(&'c Ctx, &'c SearchStats);
+
+impl Serialize for SearchJ<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (c, st) = (self.0, self.1);
+        let mut m = s.serialize_map(Some(9))?;
+        m.serialize_entry("method", st.method.name())?;
+        if st.sequences <= EXACT_JSON_INTEGER {
+            m.serialize_entry("sequences", &(st.sequences as u64))?;
+        } else {
+            m.serialize_entry("sequences", &st.sequences.to_string())?;
+        }
+        m.serialize_entry("nodes", &st.nodes)?;
+        m.serialize_entry("qp_solves", &st.qp_solves)?;
+        m.serialize_entry("pruned", &st.pruned)?;
+        m.serialize_entry("infeasible", &st.infeasible)?;
+        m.serialize_entry("rejected", &st.rejected)?;
+        let lb = st.lower_bound.map(|b| Num(c, "search.lower_bound", b));
+        m.serialize_entry("lower_bound", &lb)?;
+        m.serialize_entry("seconds", &Num(c, "search.seconds", st.seconds))?;
+        m.end()
+    }
+}
+
+struct ChecksJ<'c>(&'c Ctx, &'c Checks);
+
+impl Serialize for ChecksJ<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (c, k) = (self.0, self.1);
+        let mut m = s.serialize_map(Some(4))?;
+        let max_s = Num(c, "checks.max_abs_rotor_speed", k.max_abs_rotor_speed);
+        m.serialize_entry("max_abs_rotor_speed", &max_s)?;
+        m.serialize_entry("flyable", &k.flyable)?;
+        let max_w = Num(c, "checks.max_body_rate", k.max_body_rate);
+        m.serialize_entry("max_body_rate", &max_w)?;
+        let key = "checks.min_thrust_norm_off_switch";
+        let min_f = Num(c, key, k.min_thrust_norm_off_switch);
+        m.serialize_entry("min_thrust_norm_off_switch", &min_f)?;
+        m.end()
+    }
+}
+
+struct SegmentJ<'c>(&'c Ctx, &'c Segment);
+
+impl Serialize for SegmentJ<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (c, g) = (self.0, self.1);
+        let mut m = s.serialize_map(Some(4))?;
+        m.serialize_entry("start", &Num(c, "segments.start", g.start))?;
+        m.serialize_entry("duration", &Num(c, "segments.duration", g.duration))?;
+        m.serialize_entry("posture", g.posture.symbol())?;
+        let coeffs = Seq(3, |a: usize| {
+            Nums(c, "segments.coefficients", g.coeffs[a].as_slice())
+        });
+        m.serialize_entry("coefficients", &coeffs)?;
+        m.end()
+    }
+}
+
+struct ChartJ<'c>(&'c Ctx, &'c ChartInterval);
+
+impl Serialize for ChartJ<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (c, i) = (self.0, self.1);
+        let mut m = s.serialize_map(Some(3))?;
+        m.serialize_entry("start", &Num(c, "charts.start", i.start))?;
+        m.serialize_entry("end", &Num(c, "charts.end", i.end))?;
+        m.serialize_entry("chart", i.chart.symbol())?;
+        m.end()
+    }
+}
+
+struct YawJ<'c>(&'c Ctx, &'c YawPiece);
+
+impl Serialize for YawJ<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (c, y) = (self.0, self.1);
+        let mut m = s.serialize_map(Some(4))?;
+        m.serialize_entry("start", &Num(c, "yaw.start", y.start))?;
+        m.serialize_entry("duration", &Num(c, "yaw.duration", y.duration))?;
+        m.serialize_entry("chart", y.chart.symbol())?;
+        m.serialize_entry("coefficients", &Nums(c, "yaw.coefficients", &y.coeffs))?;
+        m.end()
+    }
+}
+
+/// The columns of `samples` (after `rate_hz`): output key and the key named in errors.
+const SAMPLE_COLUMNS: [(&str, &str); 14] = [
+    ("t", "samples.t"),
+    ("mode", "samples.mode"),
+    ("position", "samples.position"),
+    ("velocity", "samples.velocity"),
+    ("acceleration", "samples.acceleration"),
+    ("jerk", "samples.jerk"),
+    ("snap", "samples.snap"),
+    ("yaw", "samples.yaw"),
+    ("quaternion", "samples.quaternion"),
+    ("angular_velocity", "samples.angular_velocity"),
+    ("angular_acceleration", "samples.angular_acceleration"),
+    ("thrust", "samples.thrust"),
+    ("moments", "samples.moments"),
+    ("rotor_speeds", "samples.rotor_speeds"),
+];
+
+/// Column `k` of the sample at time `t` with state `s` ([`SAMPLE_COLUMNS`]): numbers, or the
+/// mode (`None`).
+fn column<'s>(t: &'s f64, s: &'s State, k: usize) -> Option<&'s [f64]> {
+    Some(match k {
+        0 => std::slice::from_ref(t),
+        1 => return None,
+        2 => &s.position,
+        3 => &s.velocity,
+        4 => &s.acceleration,
+        5 => &s.jerk,
+        6 => &s.snap,
+        7 => std::slice::from_ref(&s.yaw),
+        8 => &s.quaternion,
+        9 => &s.angular_velocity,
+        10 => &s.angular_acceleration,
+        11 => std::slice::from_ref(&s.thrust),
+        12 => &s.moments,
+        _ => &s.rotor_speeds,
+    })
+}
+
+/// The `samples` block: full states at `poly::sample_times(end, rate_hz)`, evaluated once
+/// into plain structs and written column by column (no JSON tree of the samples).
+struct SamplesJ<'c>(&'c Ctx, &'c HybridTrajectory, f64);
+
+impl Serialize for SamplesJ<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (c, traj, rate_hz) = (self.0, self.1, self.2);
+        let states: Vec<(f64, State)> = sample_times(traj.end_time(), rate_hz)
+            .into_iter()
+            .map(|t| (t, traj.state(t)))
+            .collect();
+        // The first non-finite number in sample order (as the keys would be read).
+        for (t, st) in &states {
+            for (k, (_, key)) in SAMPLE_COLUMNS.iter().enumerate() {
+                if column(t, st, k).is_some_and(|xs| xs.iter().any(|x| !x.is_finite())) {
+                    return Err(c.fail(key));
+                }
+            }
+        }
+        let labels = Mode::ALL.map(|m| (m, m.label()));
+        let label = |m: Mode| {
+            labels
+                .iter()
+                .find(|l| l.0 == m)
+                .map_or("", |l| l.1.as_str())
+        };
+        let mut m = s.serialize_map(Some(1 + SAMPLE_COLUMNS.len()))?;
+        m.serialize_entry("rate_hz", &Num(c, "samples.rate_hz", rate_hz))?;
+        for (k, (name, key)) in SAMPLE_COLUMNS.iter().enumerate() {
+            let n = states.len();
+            match k {
+                1 => m.serialize_entry(*name, &Seq(n, |i: usize| label(states[i].1.mode)))?,
+                0 | 7 | 11 => {
+                    let col = Seq(n, |i: usize| {
+                        Num(c, key, column(&states[i].0, &states[i].1, k).unwrap()[0])
+                    });
+                    m.serialize_entry(*name, &col)?
+                }
+                _ => {
+                    let col = Seq(n, |i: usize| {
+                        Nums(c, key, column(&states[i].0, &states[i].1, k).unwrap())
+                    });
+                    m.serialize_entry(*name, &col)?
+                }
+            }
+        }
+        m.end()
+    }
 }
 
 /// The keys of a trajectory-carrying output, in the order they are written.
@@ -244,47 +320,106 @@ pub const KEYS_WITHOUT_TRAJECTORY: [&str; 10] = [
     "search",
 ];
 
-/// Header shared by every status.
-fn header(n: &mut Nums, plan: &Plan, status: &str, message: &str) -> Map<String, Value> {
-    let mut m = Map::new();
-    m.insert("format".into(), Value::from(FORMAT_VERSION));
-    m.insert("problem".into(), Value::from(plan.problem.clone()));
-    m.insert("status".into(), Value::from(status));
-    m.insert("message".into(), Value::from(message));
-    m.insert("gravity".into(), n.f("gravity", plan.gravity));
-    m.insert("vehicle".into(), vehicle_json(n, &plan.vehicle));
-    m
+/// One output document: the header, then either the trajectory (`found`, with the sample
+/// rate) or the empty `cost`/`postures`/`switch_waypoints`.
+struct Doc<'c> {
+    ctx: &'c Ctx,
+    plan: &'c Plan,
+    status: &'c str,
+    message: &'c str,
+    found: Option<(&'c Found, f64)>,
 }
 
-/// The output without trajectory, with the given status and message.
-fn without_trajectory(plan: &Plan, status: &str, message: &str) -> Value {
-    let mut n = Nums { bad: None };
-    let mut m = header(&mut n, plan, status, message);
-    m.insert("cost".into(), Value::Null);
-    m.insert("postures".into(), Value::Array(Vec::new()));
-    m.insert("switch_waypoints".into(), Value::Array(Vec::new()));
-    m.insert("search".into(), search_json(&mut n, &plan.stats));
-    if let Some(key) = n.bad {
-        // Even the header is not finite (a bad vehicle, gravity or timer): write zeros there
-        // rather than NaN, with status error.
-        let mut fixed = plan.clone();
-        fixed.gravity = finite_or_zero(fixed.gravity);
-        let v = &mut fixed.vehicle;
-        v.mass = finite_or_zero(v.mass);
-        v.inertia = v.inertia.map(finite_or_zero);
-        v.arm_length = finite_or_zero(v.arm_length);
-        v.k_f = finite_or_zero(v.k_f);
-        v.k_m = finite_or_zero(v.k_m);
-        v.max_rotor_speed = finite_or_zero(v.max_rotor_speed);
-        fixed.stats.lower_bound = fixed.stats.lower_bound.filter(|b| b.is_finite());
-        fixed.stats.seconds = finite_or_zero(fixed.stats.seconds);
-        let msg = format!(
-            "non-finite value in `{key}` (written as 0){}",
-            sep_message(message)
-        );
-        return without_trajectory(&fixed, "error", &msg);
+impl Serialize for Doc<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (c, plan) = (self.ctx, self.plan);
+        let keys = if self.found.is_some() { 15 } else { 10 };
+        let mut m = s.serialize_map(Some(keys))?;
+        m.serialize_entry("format", &FORMAT_VERSION)?;
+        m.serialize_entry("problem", &plan.problem)?;
+        m.serialize_entry("status", self.status)?;
+        m.serialize_entry("message", self.message)?;
+        m.serialize_entry("gravity", &Num(c, "gravity", plan.gravity))?;
+        m.serialize_entry("vehicle", &VehicleJ(c, &plan.vehicle))?;
+        let Some((found, rate_hz)) = self.found else {
+            m.serialize_entry("cost", &())?;
+            m.serialize_entry("postures", &[(); 0])?;
+            m.serialize_entry("switch_waypoints", &[(); 0])?;
+            m.serialize_entry("search", &SearchJ(c, &plan.stats))?;
+            return m.end();
+        };
+        let traj = &found.trajectory;
+        m.serialize_entry("cost", &Num(c, "cost", found.translation.cost))?;
+        let postures = Seq(found.postures.len(), |i: usize| found.postures[i].symbol());
+        m.serialize_entry("postures", &postures)?;
+        m.serialize_entry("switch_waypoints", &traj.switch_waypoints)?;
+        let segs = &traj.segments;
+        m.serialize_entry(
+            "segments",
+            &Seq(segs.len(), |i: usize| SegmentJ(c, &segs[i])),
+        )?;
+        m.serialize_entry(
+            "charts",
+            &Seq(traj.charts.len(), |i: usize| ChartJ(c, &traj.charts[i])),
+        )?;
+        m.serialize_entry(
+            "yaw",
+            &Seq(traj.yaw.len(), |i: usize| YawJ(c, &traj.yaw[i])),
+        )?;
+        m.serialize_entry("search", &SearchJ(c, &plan.stats))?;
+        m.serialize_entry("checks", &ChecksJ(c, &found.checks))?;
+        // The samples are only computed for an otherwise finite trajectory (the writer
+        // stopped at the first non-finite number before).
+        m.serialize_entry("samples", &SamplesJ(c, traj, rate_hz))?;
+        m.end()
     }
-    Value::Object(m)
+}
+
+/// Writes one document with `write` (a serde serialiser); at the first non-finite number the
+/// document is replaced as the module doc says. `write` fails only through the document.
+fn emit<T, E: std::fmt::Display>(
+    plan: &Plan,
+    status: &str,
+    message: &str,
+    found: Option<(&Found, f64)>,
+    write: &mut dyn FnMut(&Doc) -> Result<T, E>,
+) -> T {
+    let ctx = Ctx::new();
+    let doc = Doc {
+        ctx: &ctx,
+        plan,
+        status,
+        message,
+        found,
+    };
+    let err = match write(&doc) {
+        Ok(t) => return t,
+        Err(e) => e,
+    };
+    let key = ctx.bad.take().unwrap_or_else(|| err.to_string());
+    if found.is_some() {
+        let msg = format!("non-finite value in `{key}`{}", sep_message(&plan.message));
+        return emit(plan, "error", &msg, None, write);
+    }
+    // Even the header is not finite (a bad vehicle, gravity or timer): write zeros there
+    // rather than NaN, with status error.
+    let mut fixed = plan.clone();
+    fixed.found = None;
+    fixed.gravity = finite_or_zero(fixed.gravity);
+    let v = &mut fixed.vehicle;
+    v.mass = finite_or_zero(v.mass);
+    v.inertia = v.inertia.map(finite_or_zero);
+    v.arm_length = finite_or_zero(v.arm_length);
+    v.k_f = finite_or_zero(v.k_f);
+    v.k_m = finite_or_zero(v.k_m);
+    v.max_rotor_speed = finite_or_zero(v.max_rotor_speed);
+    fixed.stats.lower_bound = fixed.stats.lower_bound.filter(|b| b.is_finite());
+    fixed.stats.seconds = finite_or_zero(fixed.stats.seconds);
+    let msg = format!(
+        "non-finite value in `{key}` (written as 0){}",
+        sep_message(message)
+    );
+    emit(&fixed, "error", &msg, None, write)
 }
 
 fn finite_or_zero(x: f64) -> f64 {
@@ -299,78 +434,65 @@ fn sep_message(m: &str) -> String {
     }
 }
 
-/// The output JSON of a plan, with samples at `rate_hz` (see the module doc for the key sets).
-///
-/// A plan carrying a trajectory is written in full; a non-finite number anywhere (or a rate
-/// that is not a positive finite number) turns it into status `error` without trajectory,
-/// with a message naming the key.
-pub fn trajectory_json(plan: &Plan, rate_hz: f64) -> Value {
+/// Which document a plan gives: (status, message, trajectory with rate); `Err` for an
+/// internal error (status `error` with this message, no trajectory).
+fn document_of(plan: &Plan, rate_hz: f64) -> Result<(&'static str, Option<(&Found, f64)>), String> {
     let carries = matches!(plan.status, Status::Optimal | Status::LimitReached);
     let found = match (&plan.found, plan.status) {
         (Some(f), _) if carries => f,
+        // "optimal" always carries a trajectory; a plan without one is an internal error.
         (None, Status::Optimal) => {
-            // "optimal" always carries a trajectory; a plan without one is an internal error.
-            let msg = format!(
+            return Err(format!(
                 "status optimal without a trajectory{}",
                 sep_message(&plan.message)
-            );
-            return without_trajectory(plan, "error", &msg);
+            ));
         }
-        _ => return without_trajectory(plan, status_name(plan.status), &plan.message),
+        _ => return Ok((status_name(plan.status), None)),
     };
     if !(rate_hz.is_finite() && rate_hz > 0.0) {
-        return without_trajectory(
-            plan,
-            "error",
-            &format!("samples.rate_hz: expected a positive number, got {rate_hz}"),
-        );
+        return Err(format!(
+            "samples.rate_hz: expected a positive number, got {rate_hz}"
+        ));
     }
     let traj = &found.trajectory;
     if traj.segments.is_empty()
         || traj.knots.len() != traj.segments.len() + 1
         || !traj.end_time().is_finite()
     {
-        return without_trajectory(plan, "error", "segments: the trajectory has no valid knots");
+        return Err("segments: the trajectory has no valid knots".into());
     }
-    let mut n = Nums { bad: None };
-    let mut m = header(&mut n, plan, status_name(plan.status), &plan.message);
-    m.insert("cost".into(), n.f("cost", found.translation.cost));
-    m.insert(
-        "postures".into(),
-        Value::Array(
-            found
-                .postures
-                .iter()
-                .map(|p| Value::from(p.symbol()))
-                .collect(),
-        ),
-    );
-    m.insert(
-        "switch_waypoints".into(),
-        Value::Array(
-            traj.switch_waypoints
-                .iter()
-                .map(|&w| Value::from(w))
-                .collect(),
-        ),
-    );
-    m.insert("segments".into(), segments_json(&mut n, &traj.segments));
-    m.insert("charts".into(), charts_json(&mut n, &traj.charts));
-    m.insert("yaw".into(), yaw_json(&mut n, &traj.yaw));
-    m.insert("search".into(), search_json(&mut n, &plan.stats));
-    m.insert("checks".into(), checks_json(&mut n, &found.checks));
-    if n.bad.is_none() {
-        // The samples are only computed for an otherwise finite trajectory.
-        m.insert("samples".into(), samples_json(&mut n, traj, rate_hz));
+    Ok((status_name(plan.status), Some((found, rate_hz))))
+}
+
+fn render<T, E: std::fmt::Display>(
+    plan: &Plan,
+    rate_hz: f64,
+    write: &mut dyn FnMut(&Doc) -> Result<T, E>,
+) -> T {
+    match document_of(plan, rate_hz) {
+        Ok((status, found)) => emit(plan, status, &plan.message, found, write),
+        Err(msg) => emit(plan, "error", &msg, None, write),
     }
-    match n.bad {
-        None => Value::Object(m),
-        Some(key) => without_trajectory(
-            plan,
-            "error",
-            &format!("non-finite value in `{key}`{}", sep_message(&plan.message)),
-        ),
-    }
+}
+
+/// The output JSON of a plan as a value, with samples at `rate_hz` (see the module doc for
+/// the key sets). Prefer [`trajectory_json_bytes`] for writing: it streams.
+///
+/// A plan carrying a trajectory is written in full; a non-finite number anywhere (or a rate
+/// that is not a positive finite number) turns it into status `error` without trajectory,
+/// with a message naming the key.
+pub fn trajectory_json(plan: &Plan, rate_hz: f64) -> Value {
+    render(plan, rate_hz, &mut |doc| serde_json::to_value(doc))
+}
+
+/// [`trajectory_json`] as pretty-printed bytes (two-space indent, no final newline), written
+/// by streaming: the samples are evaluated into plain structs and serialised directly, with
+/// no JSON tree. The bytes are those of `serde_json::to_vec_pretty(&trajectory_json(..))`.
+pub fn trajectory_json_bytes(plan: &Plan, rate_hz: f64) -> Vec<u8> {
+    render(plan, rate_hz, &mut |doc| {
+        let mut out = Vec::new();
+        serde_json::to_writer_pretty(&mut out, doc).map(|()| out)
+    })
 }
 
 // ---------------------------------------------------------------------------------------
@@ -481,6 +603,27 @@ pub fn read_vehicle(v: &Value) -> Result<Vehicle, String> {
 /// trajectory (contiguous segments, charts and yaw pieces covering `[0, end]`, each yaw piece
 /// inside a chart interval of its chart), so that evaluating it cannot fail.
 pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
+    read_status(json)?;
+    let gravity = as_positive(get(json, "", "gravity")?, "gravity")?;
+    let vehicle = read_vehicle(get(json, "", "vehicle")?)?;
+    let (segments, knots) = read_segments(json)?;
+    let end = *knots.last().unwrap();
+    let switch_waypoints = read_switch_waypoints(json, &segments)?;
+    let charts = read_charts(json, end)?;
+    let yaw = read_yaw(json, &charts, end)?;
+    Ok(HybridTrajectory {
+        gravity,
+        vehicle,
+        segments,
+        knots,
+        switch_waypoints,
+        charts,
+        yaw,
+    })
+}
+
+/// `format` and `status`: a version-1 file carrying a trajectory.
+fn read_status(json: &Value) -> Result<(), String> {
     if !json.is_object() {
         return Err(format!("expected a JSON object, found {}", short(json)));
     }
@@ -519,10 +662,38 @@ pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
             ));
         }
     }
-    let gravity = as_positive(get(json, "", "gravity")?, "gravity")?;
-    let vehicle = read_vehicle(get(json, "", "vehicle")?)?;
+    Ok(())
+}
 
-    // Segments and knots.
+/// One segment object at `p`: start, duration, posture, coefficients.
+fn read_segment(s: &Value, p: &str) -> Result<(f64, f64, Posture, [[f64; NCOEF]; 3]), String> {
+    if !s.is_object() {
+        return Err(format!("{p}: expected an object, found {}", short(s)));
+    }
+    let start = as_num(get(s, &p, "start")?, &format!("{p}.start"))?;
+    let duration = as_positive(get(s, &p, "duration")?, &format!("{p}.duration"))?;
+    let pv = get(s, &p, "posture")?;
+    let posture = pv
+        .as_str()
+        .and_then(Posture::from_symbol)
+        .ok_or_else(|| format!("{p}.posture: expected \"+\" or \"-\", found {}", short(pv)))?;
+    let ck = format!("{p}.coefficients");
+    let c = as_array(get(s, &p, "coefficients")?, &ck)?;
+    if c.len() != 3 {
+        return Err(format!(
+            "{ck}: expected 3 arrays (x, y, z) of {NCOEF} numbers, found {} elements",
+            c.len()
+        ));
+    }
+    let mut coeffs = [[0.0; NCOEF]; 3];
+    for axis in 0..3 {
+        coeffs[axis] = nums::<NCOEF>(&c[axis], &format!("{ck}[{axis}]"))?;
+    }
+    Ok((start, duration, posture, coeffs))
+}
+
+/// `segments`, contiguous from t = 0, and the knots (segment starts and the last end).
+fn read_segments(json: &Value) -> Result<(Vec<Segment>, Vec<f64>), String> {
     let segs = as_array(get(json, "", "segments")?, "segments")?;
     if segs.is_empty() {
         return Err("segments: expected at least one segment".into());
@@ -531,28 +702,7 @@ pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
     let mut knots = Vec::with_capacity(segs.len() + 1);
     for (j, s) in segs.iter().enumerate() {
         let p = format!("segments[{j}]");
-        if !s.is_object() {
-            return Err(format!("{p}: expected an object, found {}", short(s)));
-        }
-        let start = as_num(get(s, &p, "start")?, &format!("{p}.start"))?;
-        let duration = as_positive(get(s, &p, "duration")?, &format!("{p}.duration"))?;
-        let pv = get(s, &p, "posture")?;
-        let posture = pv
-            .as_str()
-            .and_then(Posture::from_symbol)
-            .ok_or_else(|| format!("{p}.posture: expected \"+\" or \"-\", found {}", short(pv)))?;
-        let ck = format!("{p}.coefficients");
-        let c = as_array(get(s, &p, "coefficients")?, &ck)?;
-        if c.len() != 3 {
-            return Err(format!(
-                "{ck}: expected 3 arrays (x, y, z) of {NCOEF} numbers, found {} elements",
-                c.len()
-            ));
-        }
-        let mut coeffs = [[0.0; NCOEF]; 3];
-        for axis in 0..3 {
-            coeffs[axis] = nums::<NCOEF>(&c[axis], &format!("{ck}[{axis}]"))?;
-        }
+        let (start, duration, posture, coeffs) = read_segment(s, &p)?;
         match knots.last() {
             None => {
                 if start != 0.0 {
@@ -587,7 +737,11 @@ pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
     if !end.is_finite() {
         return Err("segments: the end time is not finite".into());
     }
+    Ok((segments, knots))
+}
 
+/// `switch_waypoints`: exactly the interior waypoints where the posture changes.
+fn read_switch_waypoints(json: &Value, segments: &[Segment]) -> Result<Vec<usize>, String> {
     let sw = as_array(get(json, "", "switch_waypoints")?, "switch_waypoints")?;
     let mut switch_waypoints = Vec::with_capacity(sw.len());
     for (i, w) in sw.iter().enumerate() {
@@ -617,8 +771,11 @@ pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
             ));
         }
     }
+    Ok(switch_waypoints)
+}
 
-    // Charts.
+/// `charts`: consecutive intervals covering `[0, end]`.
+fn read_charts(json: &Value, end: f64) -> Result<Vec<ChartInterval>, String> {
     let ch = as_array(get(json, "", "charts")?, "charts")?;
     if ch.is_empty() {
         return Err("charts: expected at least one chart interval".into());
@@ -656,8 +813,11 @@ pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
             charts.len() - 1
         ));
     }
+    Ok(charts)
+}
 
-    // Yaw pieces.
+/// `yaw`: consecutive pieces covering `[0, end]`, each inside a chart interval of its chart.
+fn read_yaw(json: &Value, charts: &[ChartInterval], end: f64) -> Result<Vec<YawPiece>, String> {
     let yw = as_array(get(json, "", "yaw")?, "yaw")?;
     if yw.is_empty() {
         return Err("yaw: expected at least one yaw piece".into());
@@ -706,16 +866,7 @@ pub fn read_trajectory(json: &Value) -> Result<HybridTrajectory, String> {
             last_yaw.start + last_yaw.duration
         ));
     }
-
-    Ok(HybridTrajectory {
-        gravity,
-        vehicle,
-        segments,
-        knots,
-        switch_waypoints,
-        charts,
-        yaw,
-    })
+    Ok(yaw)
 }
 
 /// The `cost` of an output file recomputed from its segments (sum of the exact snap costs).

@@ -42,10 +42,7 @@ pub const SWITCH_EXCLUSION: f64 = 0.05;
 /// The check grid: 1 kHz samples, the end time, the waypoint knots, and the instants where
 /// the thrust vector comes closest to zero inside a segment ([`thrust_minima`]), sorted.
 pub fn check_grid(traj: &HybridTrajectory) -> Vec<f64> {
-    let axes: Vec<ThrustAxis> = (0..traj.segments.len())
-        .map(|j| traj.thrust_axis(j))
-        .collect();
-    grid_with(traj, &axes)
+    grid_with(traj, &thrust_axes(traj))
 }
 
 /// [`check_grid`] with the segments' thrust axes already built.
@@ -113,56 +110,138 @@ pub fn thrust_minima(axis: &ThrustAxis) -> Vec<f64> {
     out
 }
 
-/// Evaluates the checks of `traj` on [`check_grid`].
-pub fn evaluate(traj: &HybridTrajectory) -> Checks {
-    let axes: Vec<ThrustAxis> = (0..traj.segments.len())
-        .map(|j| traj.thrust_axis(j))
-        .collect();
-    // Sorted (waypoint order), like the grid: the nearest switch is tracked by a cursor.
-    let switch_times: Vec<f64> = traj
-        .switch_waypoints
-        .iter()
-        .map(|&i| traj.knots[i])
-        .collect();
-    let mut next_switch = 0;
-    let mut max_s: f64 = 0.0;
-    let mut max_w: f64 = 0.0;
-    let mut min_f = f64::INFINITY;
-    let mut min_all = f64::INFINITY;
-    let mut all_finite = true;
-    for t in grid_with(traj, &axes) {
+/// Running extrema of the checks over grid instants (any visiting order gives the same
+/// result: every field is a max or a min).
+struct Extrema<'a> {
+    traj: &'a HybridTrajectory,
+    axes: &'a [ThrustAxis],
+    switch_times: Vec<f64>,
+    max_s: f64,
+    max_w: f64,
+    min_f: f64,
+    min_all: f64,
+    all_finite: bool,
+}
+
+impl<'a> Extrema<'a> {
+    fn new(traj: &'a HybridTrajectory, axes: &'a [ThrustAxis]) -> Self {
+        Extrema {
+            traj,
+            axes,
+            switch_times: traj
+                .switch_waypoints
+                .iter()
+                .map(|&i| traj.knots[i])
+                .collect(),
+            max_s: 0.0,
+            max_w: 0.0,
+            min_f: f64::INFINITY,
+            min_all: f64::INFINITY,
+            all_finite: true,
+        }
+    }
+
+    /// Takes grid instant `t` into account; returns whether the trajectory is still
+    /// flyable there (every rotor speed finite and within the limit).
+    fn visit(&mut self, t: f64) -> bool {
+        let traj = self.traj;
         let (j, tau) = traj.locate(t);
         let (psi, chart) = yaw_jet::<3>(&traj.yaw, t);
-        let r = rotational(&axes[j], tau, psi, chart, &traj.vehicle);
+        let r = rotational(&self.axes[j], tau, psi, chart, &traj.vehicle);
+        let mut ok = true;
         for s in r.rotor_speeds {
-            all_finite &= s.is_finite();
-            max_s = max_s.max(s.abs());
+            ok &= s.is_finite() && s.abs() <= traj.vehicle.max_rotor_speed;
+            self.all_finite &= s.is_finite();
+            self.max_s = self.max_s.max(s.abs());
         }
         let w = r.angular_velocity;
         let wn = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-        all_finite &= wn.is_finite();
-        max_w = max_w.max(wn);
-        let thrust_norm = axes[j].thrust_norm(tau);
-        min_all = min_all.min(thrust_norm);
-        // Switches more than SWITCH_EXCLUSION before t are passed; the first one left is the
-        // only one that can be within the exclusion (the grid is increasing, so the cursor only moves forward).
-        while next_switch < switch_times.len() && t - switch_times[next_switch] > SWITCH_EXCLUSION {
-            next_switch += 1;
-        }
-        if switch_times[next_switch..]
-            .first()
+        self.all_finite &= wn.is_finite();
+        self.max_w = self.max_w.max(wn);
+        let thrust_norm = self.axes[j].thrust_norm(tau);
+        self.min_all = self.min_all.min(thrust_norm);
+        // The switch times are sorted (waypoint order) and `t - ts` decreases along them:
+        // the first one not more than SWITCH_EXCLUSION before t is the only one that can be
+        // within the exclusion (any visiting order; O(log switches) per instant).
+        let k = self
+            .switch_times
+            .partition_point(|&ts| t - ts > SWITCH_EXCLUSION);
+        if self
+            .switch_times
+            .get(k)
             .is_none_or(|&ts| (t - ts).abs() > SWITCH_EXCLUSION)
         {
-            min_f = min_f.min(thrust_norm);
+            self.min_f = self.min_f.min(thrust_norm);
+        }
+        ok && wn.is_finite()
+    }
+
+    fn checks(self) -> Checks {
+        let finite = self.all_finite;
+        let max_s = if finite { self.max_s } else { f64::INFINITY };
+        Checks {
+            max_abs_rotor_speed: max_s,
+            flyable: finite && max_s <= self.traj.vehicle.max_rotor_speed,
+            max_body_rate: if finite { self.max_w } else { f64::INFINITY },
+            min_thrust_norm_off_switch: if self.min_f.is_finite() {
+                self.min_f
+            } else {
+                self.min_all
+            },
         }
     }
-    if !all_finite {
-        max_s = f64::INFINITY;
+}
+
+fn thrust_axes(traj: &HybridTrajectory) -> Vec<ThrustAxis> {
+    (0..traj.segments.len())
+        .map(|j| traj.thrust_axis(j))
+        .collect()
+}
+
+/// Evaluates the checks of `traj` on [`check_grid`], every instant in time order (the dense
+/// reference of [`evaluate_if_flyable`]).
+pub fn evaluate(traj: &HybridTrajectory) -> Checks {
+    let axes = thrust_axes(traj);
+    let mut ext = Extrema::new(traj, &axes);
+    for t in grid_with(traj, &axes) {
+        ext.visit(t);
     }
-    Checks {
-        max_abs_rotor_speed: max_s,
-        flyable: all_finite && max_s <= traj.vehicle.max_rotor_speed,
-        max_body_rate: if all_finite { max_w } else { f64::INFINITY },
-        min_thrust_norm_off_switch: if min_f.is_finite() { min_f } else { min_all },
+    ext.checks()
+}
+
+/// Grid instants visited first by [`evaluate_if_flyable`]: one in this many.
+pub const COARSE_STRIDE: usize = 16;
+
+/// The checks of `traj` when it is flyable, `None` when it is not, with the verdict and
+/// every value of [`evaluate`] (the same grid, the same evaluation of each instant), but
+/// stopping at the first instant where a rotor speed exceeds `max_rotor_speed` or is not
+/// finite. Instants are visited where a violation is likeliest first: the thrust minima
+/// inside segments (where `|F|` comes near zero and the body rate peaks), then every
+/// [`COARSE_STRIDE`]-th grid instant, then the rest. A flyable trajectory is evaluated at
+/// every instant (its values are reported); a rejected one usually after a few.
+pub fn evaluate_if_flyable(traj: &HybridTrajectory) -> Option<Checks> {
+    let axes = thrust_axes(traj);
+    let mut ext = Extrema::new(traj, &axes);
+    for (j, axis) in axes.iter().enumerate() {
+        // Grid instants too (visiting one twice does not change an extremum).
+        for tau in thrust_minima(axis) {
+            if !ext.visit(traj.knots[j] + tau) {
+                return None;
+            }
+        }
     }
+    let grid = grid_with(traj, &axes);
+    let coarse = grid.iter().step_by(COARSE_STRIDE);
+    let rest = grid
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| i % COARSE_STRIDE != 0)
+        .map(|(_, t)| t);
+    for &t in coarse.chain(rest) {
+        if !ext.visit(t) {
+            return None;
+        }
+    }
+    let checks = ext.checks();
+    checks.flyable.then_some(checks)
 }

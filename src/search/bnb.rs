@@ -122,10 +122,23 @@ enum Relaxed<P> {
 }
 
 impl<P> Relaxed<P> {
-    fn solved(self) -> Option<(f64, P)> {
+    /// The same knowledge without the payload (what the cache keeps).
+    fn bound_only(&self) -> Relaxed<()> {
         match self {
-            Relaxed::Solved(c, p) => Some((c, p)),
-            _ => None,
+            Relaxed::Solved(c, _) => Relaxed::Solved(*c, ()),
+            Relaxed::Infeasible => Relaxed::Infeasible,
+            Relaxed::Failed(m) => Relaxed::Failed(m.clone()),
+        }
+    }
+}
+
+impl Relaxed<()> {
+    /// A cache hit: the bound, no payload.
+    fn hit<P>(&self) -> Relaxed<Option<P>> {
+        match self {
+            Relaxed::Solved(c, ()) => Relaxed::Solved(*c, None),
+            Relaxed::Infeasible => Relaxed::Infeasible,
+            Relaxed::Failed(m) => Relaxed::Failed(m.clone()),
         }
     }
 }
@@ -151,7 +164,7 @@ struct Candidate<P, R> {
 struct Engine<'a, P, R> {
     relax: &'a Relax<'a, P>,
     accept: &'a Accept<'a, P, R>,
-    cache: HashMap<Vec<Option<Posture>>, Relaxed<P>>,
+    cache: HashMap<Vec<Option<Posture>>, Relaxed<()>>,
     checked: HashMap<Vec<Posture>, bool>,
     candidates: Vec<Candidate<P, R>>,
     failures: Vec<LeafFailure>,
@@ -174,26 +187,30 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
         }
     }
 
-    /// Relaxations of `assigns` (cached; cache misses solved in parallel, in order). A
+    /// Relaxations of `assigns`, in order: cache misses are solved in parallel and carry
+    /// their payload; cache hits (and repeats inside `assigns`) carry only the bound (the
+    /// cache keeps no payload, so memory does not grow with the payloads of every node). A
     /// [`PlanError::Solver`] failure is recorded (`failed`) and returned as
     /// [`Relaxed::Failed`]; any other error aborts the search.
     fn solve_batch(
         &mut self,
         assigns: &[Vec<Option<Posture>>],
-    ) -> Result<Vec<Relaxed<P>>, PlanError> {
-        let mut misses: Vec<&Vec<Option<Posture>>> = Vec::new();
-        for a in assigns {
-            if !self.cache.contains_key(a) && !misses.contains(&a) {
-                misses.push(a);
-            }
-        }
+    ) -> Result<Vec<Relaxed<Option<P>>>, PlanError> {
+        let mut out: Vec<Option<Relaxed<Option<P>>>> = assigns
+            .iter()
+            .map(|a| self.cache.get(a).map(Relaxed::hit))
+            .collect();
+        let mut seen = std::collections::HashSet::new();
+        let misses: Vec<usize> = (0..assigns.len())
+            .filter(|&i| out[i].is_none() && seen.insert(&assigns[i]))
+            .collect();
         let relax = self.relax;
         let solved: Vec<Result<Option<(f64, P)>, PlanError>> =
-            misses.par_iter().map(|a| relax(a)).collect();
-        for (a, r) in misses.iter().zip(solved) {
+            misses.par_iter().map(|&i| relax(&assigns[i])).collect();
+        for (&i, r) in misses.iter().zip(solved) {
             self.stats.qp_solves += 1;
             let r = match r {
-                Ok(Some((c, p))) => Relaxed::Solved(c, p),
+                Ok(Some((c, p))) => Relaxed::Solved(c, Some(p)),
                 Ok(None) => Relaxed::Infeasible,
                 Err(PlanError::Solver(m)) => {
                     self.stats.failed += 1;
@@ -201,9 +218,44 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
                 }
                 Err(e) => return Err(e),
             };
-            self.cache.insert((*a).clone(), r);
+            self.cache.insert(assigns[i].clone(), r.bound_only());
+            out[i] = Some(r);
         }
-        Ok(assigns.iter().map(|a| self.cache[a].clone()).collect())
+        Ok(out
+            .into_iter()
+            .zip(assigns)
+            .map(|(r, a)| r.unwrap_or_else(|| self.cache[a].hit()))
+            .collect())
+    }
+
+    /// The payload of a feasible leaf of cost `cost`: `have`, else a new solve (counted). A
+    /// solver failure there makes the leaf a [`LeafFailure`] bounded by its cost (`None`).
+    fn leaf_payload(
+        &mut self,
+        seq: &[Posture],
+        cost: f64,
+        have: Option<P>,
+    ) -> Result<Option<P>, PlanError> {
+        if have.is_some() {
+            return Ok(have);
+        }
+        self.stats.qp_solves += 1;
+        match (self.relax)(&full(seq)) {
+            Ok(Some((_, p))) => Ok(Some(p)),
+            Ok(None) => Err(PlanError::Solver(
+                "a feasible sequence became infeasible on re-solve".into(),
+            )),
+            Err(PlanError::Solver(m)) => {
+                self.stats.failed += 1;
+                self.failures.push(LeafFailure {
+                    sequence: seq.to_vec(),
+                    bound: cost,
+                    message: m,
+                });
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
     }
 
     /// Acceptance checks of feasible leaves (each sequence checked once). A solver failure
@@ -367,6 +419,18 @@ pub fn exhaustive<P: Clone + Send + Sync, R: Send>(
     })?
 }
 
+/// What the enumeration pass of [`exhaustive`] learnt.
+struct Enumerated<P> {
+    /// Cost of every sequence (`None`: infeasible or failed), in enumeration order.
+    costs: Vec<Option<f64>>,
+    /// The cheapest [`EXHAUSTIVE_KEEP`] payloads: (cost, index, payload).
+    kept: Vec<(f64, usize, P)>,
+    /// Failed sequences (index, message).
+    failed: Vec<(usize, String)>,
+    /// The time limit stopped the pass.
+    limited: bool,
+}
+
 fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
@@ -376,49 +440,12 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
 ) -> Result<CoreResult<P, R>, PlanError> {
     let mut eng = Engine::new(relax, accept, Method::Exhaustive);
     let seqs = space.enumerate();
-    eng.stats.sequences = seqs.len() as u64;
-    let mut costs: Vec<Option<f64>> = Vec::with_capacity(seqs.len());
-    let mut kept: Vec<(f64, usize, P)> = Vec::new();
-    let mut failed: Vec<(usize, String)> = Vec::new();
-    let mut limited = false;
-    for chunk in seqs.chunks(EXHAUSTIVE_CHUNK) {
-        if options
-            .time_limit
-            .is_some_and(|t| start.elapsed().as_secs_f64() >= t)
-        {
-            limited = true;
-            break;
-        }
-        let base = costs.len();
-        let solved: Vec<Result<Option<(f64, P)>, PlanError>> =
-            chunk.par_iter().map(|s| relax(&full(s))).collect();
-        for (k, r) in solved.into_iter().enumerate() {
-            eng.stats.qp_solves += 1;
-            eng.stats.nodes += 1;
-            match r {
-                Ok(Some((c, p))) => {
-                    costs.push(Some(c));
-                    kept.push((c, base + k, p));
-                }
-                Ok(None) => {
-                    eng.stats.infeasible += 1;
-                    costs.push(None);
-                }
-                Err(PlanError::Solver(m)) => {
-                    eng.stats.failed += 1;
-                    failed.push((base + k, m));
-                    costs.push(None);
-                }
-                Err(e) => return Err(e),
-            }
-        }
-        kept.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        kept.truncate(EXHAUSTIVE_KEEP);
-    }
+    eng.stats.sequences = seqs.len() as u128;
+    let pass = solve_every(&mut eng, &seqs, options, start)?;
     // Failed sequences: no cost of their own; bound them by relaxations (one segment
     // unfixed, else prefixes), in lexicographic order.
-    for (idx, m) in failed {
-        if limited {
+    for (idx, m) in pass.failed {
+        if pass.limited {
             // Out of time: no fallback solves (the gap is infinite anyway).
             eng.failures.push(LeafFailure {
                 sequence: seqs[idx].clone(),
@@ -429,14 +456,78 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
             eng.fail_leaf(seqs[idx].clone(), f64::NEG_INFINITY, m)?;
         }
     }
-    // Feasible sequences in (cost, sequence) order; sequence index order is lexicographic.
+    let feasible = accept_in_order(&mut eng, &seqs, &pass.costs, pass.kept)?;
+    Ok(exhaustive_result(eng, pass.limited, feasible))
+}
+
+/// The enumeration pass of [`exhaustive`]: every sequence solved, in chunks of
+/// [`EXHAUSTIVE_CHUNK`] (the time limit is looked at between chunks).
+fn solve_every<P: Clone + Send + Sync, R: Send>(
+    eng: &mut Engine<'_, P, R>,
+    seqs: &[Vec<Posture>],
+    options: &PlanOptions,
+    start: Instant,
+) -> Result<Enumerated<P>, PlanError> {
+    let mut pass = Enumerated {
+        costs: Vec::with_capacity(seqs.len()),
+        kept: Vec::new(),
+        failed: Vec::new(),
+        limited: false,
+    };
+    let relax = eng.relax;
+    for chunk in seqs.chunks(EXHAUSTIVE_CHUNK) {
+        if options
+            .time_limit
+            .is_some_and(|t| start.elapsed().as_secs_f64() >= t)
+        {
+            pass.limited = true;
+            break;
+        }
+        let base = pass.costs.len();
+        let solved: Vec<Result<Option<(f64, P)>, PlanError>> =
+            chunk.par_iter().map(|s| relax(&full(s))).collect();
+        for (k, r) in solved.into_iter().enumerate() {
+            eng.stats.qp_solves += 1;
+            eng.stats.nodes += 1;
+            match r {
+                Ok(Some((c, p))) => {
+                    pass.costs.push(Some(c));
+                    pass.kept.push((c, base + k, p));
+                }
+                Ok(None) => {
+                    eng.stats.infeasible += 1;
+                    pass.costs.push(None);
+                }
+                Err(PlanError::Solver(m)) => {
+                    eng.stats.failed += 1;
+                    pass.failed.push((base + k, m));
+                    pass.costs.push(None);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        pass.kept
+            .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        pass.kept.truncate(EXHAUSTIVE_KEEP);
+    }
+    Ok(pass)
+}
+
+/// Acceptance checks of the feasible sequences in (cost, sequence) order until past the tie
+/// band of the least accepted cost; returns whether any sequence was feasible.
+fn accept_in_order<P: Clone + Send + Sync, R: Send>(
+    eng: &mut Engine<'_, P, R>,
+    seqs: &[Vec<Posture>],
+    costs: &[Option<f64>],
+    mut kept: Vec<(f64, usize, P)>,
+) -> Result<bool, PlanError> {
+    // Sequence index order is lexicographic.
     let mut order: Vec<(f64, usize)> = costs
         .iter()
         .enumerate()
         .filter_map(|(i, c)| c.map(|c| (c, i)))
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let feasible = !order.is_empty();
     let mut i = 0;
     while i < order.len() {
         // Past the tie band of the least accepted cost (a NaN cost also stops).
@@ -456,38 +547,26 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
         }
         let mut leaves = Vec::new();
         for &(c, idx) in &order[i..j] {
-            let payload = match kept.iter().find(|k| k.1 == idx) {
-                Some(k) => Some(k.2.clone()),
-                None => {
-                    eng.stats.qp_solves += 1;
-                    match relax(&full(&seqs[idx])) {
-                        Ok(Some((_, p))) => Some(p),
-                        Ok(None) => {
-                            return Err(PlanError::Solver(
-                                "a feasible sequence became infeasible on re-solve".into(),
-                            ));
-                        }
-                        Err(PlanError::Solver(m)) => {
-                            // Its cost is known: a failure bounded by it.
-                            eng.stats.failed += 1;
-                            eng.failures.push(LeafFailure {
-                                sequence: seqs[idx].clone(),
-                                bound: c,
-                                message: m,
-                            });
-                            None
-                        }
-                        Err(e) => return Err(e),
-                    }
-                }
-            };
-            if let Some(payload) = payload {
+            let have = kept
+                .iter()
+                .position(|k| k.1 == idx)
+                .map(|k| kept.swap_remove(k).2);
+            if let Some(payload) = eng.leaf_payload(&seqs[idx], c, have)? {
                 leaves.push((seqs[idx].clone(), c, payload));
             }
         }
         eng.accept_batch(leaves)?;
         i = j;
     }
+    Ok(!order.is_empty())
+}
+
+/// Status, lower bound and gap of an exhaustive run.
+fn exhaustive_result<P: Clone + Send + Sync, R: Send>(
+    mut eng: Engine<'_, P, R>,
+    limited: bool,
+    feasible: bool,
+) -> CoreResult<P, R> {
     let inc = eng.incumbent();
     let unresolved = eng.unresolved_bound();
     let best = eng.winner();
@@ -509,44 +588,84 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
     } else {
         Status::Infeasible
     };
+    finish(eng, status, best)
+}
+
+/// The [`CoreResult`] of a finished search (`gap` 0 when optimal; a limit set it).
+fn finish<P, R>(
+    mut eng: Engine<'_, P, R>,
+    status: Status,
+    best: Option<CoreBest<P, R>>,
+) -> CoreResult<P, R> {
     if status == Status::Optimal {
         eng.stats.gap = Some(0.0);
     }
-    Ok(CoreResult {
+    CoreResult {
         status,
         best,
         stats: eng.stats,
         failures: eng.failures,
-    })
+    }
 }
 
-#[derive(Clone, Debug)]
-struct Node {
+/// Relaxations branch-and-bound may solve beyond the sequences of its space, per segment
+/// (see [`bnb_slack`]).
+pub const BNB_SLACK_PER_SEGMENT: u128 = 4;
+/// The least slack of [`bnb_slack`].
+pub const BNB_SLACK_MIN: u128 = 16;
+/// The slack of [`bnb_slack`] grows with the sequences of the space: one in this many.
+pub const BNB_SLACK_FRACTION: u128 = 8;
+
+/// The work budget of branch-and-bound on `n` segments and `sequences` sequences beyond the
+/// sequences themselves: the node loop solves an internal node's relaxation only while
+/// (solves so far) + (sequences below the open internal nodes) + 1 stays within
+/// `sequences + bnb_slack(n, sequences)`, so a search never solves more than exhaustive
+/// enumeration plus this (pruned and infeasible subtrees give their sequences back to the
+/// budget; the incumbent program's solves are outside it). `max(16, 4 n, sequences / 8)`:
+/// before the first incumbent nothing can be pruned, and best-first search relaxes about
+/// two children per level and more where the relaxations are weak; a constant slack made
+/// the 16-segment zig-zag of `benches/search.rs` enumerate whole subtrees (1536 solves
+/// instead of 119, `docs/search.md`).
+pub fn bnb_slack(n: usize, sequences: u128) -> u128 {
+    (BNB_SLACK_PER_SEGMENT * n as u128)
+        .max(BNB_SLACK_MIN)
+        .max(sequences / BNB_SLACK_FRACTION)
+}
+
+/// A child whose subtree holds at most this many sequences is not relaxed: its sequences are
+/// solved directly (a relaxation costs one solve and cannot save more than it costs).
+pub const DIRECT_LEAVES: u128 = 2;
+
+/// An open node: a partial sequence with its bound, its number of completions in the space,
+/// and (for a leaf) the payload of its solve.
+struct Node<P> {
     bound: f64,
     assign: Vec<Option<Posture>>,
+    count: u128,
+    payload: Option<P>,
 }
 
-impl Node {
+impl<P> Node<P> {
     fn is_leaf(&self) -> bool {
-        self.assign.iter().all(|a| a.is_some())
+        self.count == 1
     }
     fn branch_position(&self) -> Option<usize> {
         self.assign.iter().position(|a| a.is_none())
     }
 }
 
-impl PartialEq for Node {
+impl<P> PartialEq for Node<P> {
     fn eq(&self, other: &Self) -> bool {
         self.cmp(other) == Ordering::Equal
     }
 }
-impl Eq for Node {}
-impl PartialOrd for Node {
+impl<P> Eq for Node<P> {}
+impl<P> PartialOrd for Node<P> {
     fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
         Some(self.cmp(other))
     }
 }
-impl Ord for Node {
+impl<P> Ord for Node<P> {
     /// Max-heap order: the smallest bound first, ties by the smaller assignment.
     fn cmp(&self, other: &Self) -> Ordering {
         other
@@ -562,10 +681,13 @@ impl Ord for Node {
 /// forces, [`SearchSpace::propagate`]); its bound is `relax` of that partial sequence. Nodes
 /// are expanded best-first (bound, then assignment) in batches of [`BATCH`]; a child takes
 /// its next posture from the mode graph's posture successors
-/// ([`SearchSpace::extensions`]). Nodes whose bound is [`prunable`] against the least
+/// ([`SearchSpace::extensions`]). A child with at most [`DIRECT_LEAVES`] completions, or
+/// any child once the work budget of [`bnb_slack`] is spent, is not relaxed: its complete
+/// sequences are solved directly. Nodes whose bound is [`prunable`] against the least
 /// accepted cost are pruned; infeasible nodes are dropped; leaves are checked for
 /// acceptance when they reach the head of the queue and only accepted leaves become
-/// incumbents. With `milp_incumbent`, the program of [`incumbent`] proposes a first leaf.
+/// incumbents. With `milp_incumbent`, the program of [`incumbent`] proposes a first leaf
+/// (its solves are `heuristic_solves`, outside the budget).
 pub fn branch_and_bound<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
@@ -580,6 +702,25 @@ pub fn branch_and_bound<P: Clone + Send + Sync, R: Send>(
     })?
 }
 
+/// A child to solve: its parent's bound, its assignment and its completion count.
+struct Child {
+    parent_bound: f64,
+    assign: Vec<Option<Posture>>,
+    count: u128,
+}
+
+/// The state of a branch-and-bound run.
+struct Tree<'s, 'a, P, R> {
+    eng: Engine<'a, P, R>,
+    space: &'s SearchSpace,
+    graph: crate::model::graph::ModeGraph,
+    heap: BinaryHeap<Node<P>>,
+    /// Completions below the open internal nodes (leaves in the heap are solved already).
+    outstanding: u128,
+    /// Sequences of the space plus [`bnb_slack`].
+    budget: u128,
+}
+
 fn bnb_inner<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
@@ -587,180 +728,245 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
     options: &PlanOptions,
     start: Instant,
 ) -> Result<CoreResult<P, R>, PlanError> {
-    let mut eng = Engine::new(relax, accept, Method::BranchAndBound);
-    eng.stats.sequences = space.count();
-    let n = space.n;
-    let Some(root_assign) = space.propagate(&vec![None; n]) else {
-        return Ok(CoreResult {
-            status: Status::Infeasible,
-            best: None,
-            stats: eng.stats,
-            failures: Vec::new(),
-        });
+    let mut tree = Tree {
+        eng: Engine::new(relax, accept, Method::BranchAndBound),
+        space,
+        graph: crate::model::graph::ModeGraph::new(),
+        heap: BinaryHeap::new(),
+        outstanding: 0,
+        budget: 0,
     };
-    let root = eng
-        .solve_batch(std::slice::from_ref(&root_assign))?
-        .pop()
-        .unwrap_or(Relaxed::Infeasible);
-    eng.stats.nodes += 1;
-    let mut heap = BinaryHeap::new();
-    match root {
-        Relaxed::Infeasible => {
-            eng.stats.infeasible += 1;
-            return Ok(CoreResult {
-                status: Status::Infeasible,
-                best: None,
-                stats: eng.stats,
-                failures: Vec::new(),
-            });
-        }
-        Relaxed::Solved(c0, _) => {
-            heap.push(Node {
-                bound: c0,
-                assign: root_assign.clone(),
-            });
-            if options.milp_incumbent_on() && root_assign.iter().any(|a| a.is_none()) {
-                milp_seed(&mut eng, space, &root_assign, c0)?;
-            }
-        }
-        // A failed root has no bound (-inf); its children are still searched.
-        Relaxed::Failed(m) => match as_complete(&root_assign) {
-            Some(seq) => eng.fail_leaf(seq, f64::NEG_INFINITY, m)?,
-            None => heap.push(Node {
-                bound: f64::NEG_INFINITY,
-                assign: root_assign.clone(),
-            }),
-        },
+    let total = space.count();
+    tree.eng.stats.sequences = total;
+    tree.budget = total.saturating_add(bnb_slack(space.n, total));
+    tree.root(options.milp_incumbent_on())?;
+    let limited = tree.run(options, start)?;
+    Ok(tree.result(limited))
+}
+
+impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
+    /// Solves beyond the heuristic ones (what the budget counts).
+    fn spent(&self) -> u128 {
+        u128::from(self.eng.stats.qp_solves - self.eng.stats.heuristic_solves)
     }
-    let mut limited = false;
-    while let Some(head) = heap.peek() {
-        if options
-            .node_limit
-            .is_some_and(|l| eng.stats.nodes as usize >= l)
-            || options
-                .time_limit
-                .is_some_and(|t| start.elapsed().as_secs_f64() >= t)
-        {
-            limited = true;
-            break;
+
+    /// The root: relaxed (and the incumbent program run from it) unless it holds at most
+    /// [`DIRECT_LEAVES`] sequences, which are solved directly.
+    fn root(&mut self, milp: bool) -> Result<(), PlanError> {
+        let n = self.space.n;
+        let Some(assign) = self.space.propagate(&vec![None; n]) else {
+            return Ok(()); // no member at all: infeasible
+        };
+        let count = self.space.completion_count(&assign);
+        let mut children = Vec::new();
+        self.plan_child(f64::NEG_INFINITY, assign, count, &mut 0, &mut children);
+        let root_bound = self.solve_children(children)?;
+        if let Some(c0) = root_bound.filter(|_| milp && count > DIRECT_LEAVES) {
+            let root = self
+                .heap
+                .peek()
+                .map(|r| r.assign.clone())
+                .unwrap_or_default();
+            milp_seed(&mut self.eng, self.space, &root, c0)?;
         }
-        let inc = eng.incumbent();
-        if inc.is_some_and(|c| prunable(head.bound, c)) {
-            // The heap is ordered by bound: every open node is prunable.
-            eng.stats.pruned += heap.len() as u64;
-            heap.clear();
-            break;
+        Ok(())
+    }
+
+    /// Plans the solve of one child: relaxed when it is a leaf, or when it holds more than
+    /// [`DIRECT_LEAVES`] sequences and one more relaxation fits the budget (`extra`: the
+    /// relaxations planned so far in this batch); else its sequences are listed as leaves.
+    fn plan_child(
+        &self,
+        parent_bound: f64,
+        assign: Vec<Option<Posture>>,
+        count: u128,
+        extra: &mut u128,
+        out: &mut Vec<Child>,
+    ) {
+        let committed = self.spent() + self.outstanding + *extra;
+        if count == 1 || (count > DIRECT_LEAVES && committed < self.budget) {
+            *extra += u128::from(count > 1);
+            out.push(Child {
+                parent_bound,
+                assign,
+                count,
+            });
+            return;
         }
-        if head.is_leaf() {
-            let first = heap.pop().unwrap();
-            let band = first.bound;
-            let mut batch = vec![first];
-            while batch.len() < LEAF_BATCH {
-                match heap.peek() {
-                    Some(n) if n.is_leaf() && n.bound - band <= TIE_REL * n.bound => {
-                        batch.push(heap.pop().unwrap())
-                    }
-                    _ => break,
-                }
-            }
-            let assigns: Vec<_> = batch.iter().map(|n| n.assign.clone()).collect();
-            // Leaves enter the heap only when solved: these are cache hits.
-            let solved = eng.solve_batch(&assigns)?;
-            let leaves = batch
-                .into_iter()
-                .zip(solved)
-                .filter_map(|(n, s)| {
-                    s.solved()
-                        .map(|(_, p)| (as_complete(&n.assign).unwrap(), n.bound, p))
-                })
-                .collect();
-            eng.accept_batch(leaves)?;
-            continue;
+        for seq in self.space.restricted(&assign).enumerate() {
+            out.push(Child {
+                parent_bound,
+                assign: full(&seq),
+                count: 1,
+            });
         }
-        let mut batch = vec![heap.pop().unwrap()];
-        while batch.len() < BATCH {
-            match heap.peek() {
-                Some(n) if !n.is_leaf() && !inc.is_some_and(|c| prunable(n.bound, c)) => {
-                    batch.push(heap.pop().unwrap())
-                }
-                _ => break,
-            }
-        }
-        let mut children: Vec<(f64, Vec<Option<Posture>>)> = Vec::new();
-        for node in &batch {
-            let l = node.branch_position().unwrap();
-            let succ = match l {
-                0 => vec![Posture::Plus, Posture::Minus],
-                _ => crate::model::graph::ModeGraph::new()
-                    .posture_successors(node.assign[l - 1].unwrap()),
-            };
-            for p in succ {
-                let mut a = node.assign.clone();
-                a[l] = Some(p);
-                if let Some(a) = space.propagate(&a) {
-                    children.push((node.bound, a));
-                }
-            }
-        }
-        let assigns: Vec<_> = children.iter().map(|c| c.1.clone()).collect();
-        let solved = eng.solve_batch(&assigns)?;
-        for ((parent_bound, assign), s) in children.into_iter().zip(solved) {
-            eng.stats.nodes += 1;
-            let leaf = assign.iter().all(|a| a.is_some());
-            let bound = match s {
+    }
+
+    /// Solves `children` (in parallel, in order) and files each: dropped when infeasible,
+    /// pruned against the incumbent, else pushed (a leaf with its exact cost and payload,
+    /// an internal node with the larger of its bound and its parent's). Returns the bound
+    /// of the first internal child pushed with a solved relaxation (the root's, when called
+    /// from [`Tree::root`]).
+    fn solve_children(&mut self, children: Vec<Child>) -> Result<Option<f64>, PlanError> {
+        let assigns: Vec<Vec<Option<Posture>>> =
+            children.iter().map(|c| c.assign.clone()).collect();
+        let solved = self.eng.solve_batch(&assigns)?;
+        let mut first_internal = None;
+        for (child, s) in children.into_iter().zip(solved) {
+            self.eng.stats.nodes += 1;
+            let leaf = child.count == 1;
+            let (bound, payload, own) = match s {
                 Relaxed::Infeasible => {
-                    eng.stats.infeasible += 1;
+                    self.eng.stats.infeasible += 1;
                     continue;
                 }
                 // A leaf keeps its exact cost; a child's bound is at least its parent's
                 // (more constraints).
-                Relaxed::Solved(c, _) if leaf => c,
-                Relaxed::Solved(c, _) => c.max(parent_bound),
+                Relaxed::Solved(c, p) if leaf => (c, p, true),
+                Relaxed::Solved(c, _) => (c.max(child.parent_bound), None, true),
                 // No bound of its own: the parent's is valid for it.
                 Relaxed::Failed(m) if leaf => {
-                    eng.fail_leaf(as_complete(&assign).unwrap(), parent_bound, m)?;
+                    let seq = as_complete(&child.assign).unwrap();
+                    self.eng.fail_leaf(seq, child.parent_bound, m)?;
                     continue;
                 }
-                Relaxed::Failed(_) => parent_bound,
+                Relaxed::Failed(_) => (child.parent_bound, None, false),
             };
-            if eng.incumbent().is_some_and(|i| prunable(bound, i)) {
-                eng.stats.pruned += 1;
+            if self.eng.incumbent().is_some_and(|i| prunable(bound, i)) {
+                self.eng.stats.pruned += 1;
+                continue;
+            }
+            if !leaf {
+                self.outstanding += child.count;
+                if own {
+                    first_internal.get_or_insert(bound);
+                }
+            }
+            self.heap.push(Node {
+                bound,
+                assign: child.assign,
+                count: child.count,
+                payload,
+            });
+        }
+        Ok(first_internal)
+    }
+
+    /// The node loop; returns whether a node or time limit stopped it.
+    fn run(&mut self, options: &PlanOptions, start: Instant) -> Result<bool, PlanError> {
+        while let Some(head) = self.heap.peek() {
+            if options
+                .node_limit
+                .is_some_and(|l| self.eng.stats.nodes as usize >= l)
+                || options
+                    .time_limit
+                    .is_some_and(|t| start.elapsed().as_secs_f64() >= t)
+            {
+                return Ok(true);
+            }
+            let inc = self.eng.incumbent();
+            if inc.is_some_and(|c| prunable(head.bound, c)) {
+                // The heap is ordered by bound: every open node is prunable.
+                self.eng.stats.pruned += self.heap.len() as u64;
+                self.heap.clear();
+                self.outstanding = 0;
+                break;
+            }
+            if head.is_leaf() {
+                self.check_leaves()?;
             } else {
-                heap.push(Node { bound, assign });
+                self.expand(inc)?;
             }
         }
+        Ok(false)
     }
-    let open_min = heap.iter().map(|n| n.bound).min_by(|a, b| a.total_cmp(b));
-    let inc = eng.incumbent();
-    let unresolved = eng.unresolved_bound();
-    let feasible_seen = eng.stats.rejected > 0 || inc.is_some();
-    let best = eng.winner();
-    let status = if limited || unresolved.is_some() {
-        let lb = [open_min, inc, unresolved]
-            .into_iter()
-            .flatten()
-            .min_by(|a, b| a.total_cmp(b))
-            .unwrap_or(f64::INFINITY);
-        eng.stats.lower_bound = Some(lb).filter(|l| l.is_finite());
-        eng.stats.gap = Some(inc.map(|c| (c - lb).max(0.0)).unwrap_or(f64::INFINITY));
-        Status::LimitReached
-    } else if best.is_some() {
-        eng.stats.lower_bound = inc;
-        Status::Optimal
-    } else if feasible_seen {
-        Status::NotFlyable
-    } else {
-        Status::Infeasible
-    };
-    if status == Status::Optimal {
-        eng.stats.gap = Some(0.0);
+
+    /// Pops the leaves at the head of the queue within the tie band of the first (at most
+    /// [`LEAF_BATCH`]) and checks their acceptance.
+    fn check_leaves(&mut self) -> Result<(), PlanError> {
+        let first = self.heap.pop().unwrap();
+        let band = first.bound;
+        let mut batch = vec![first];
+        while batch.len() < LEAF_BATCH {
+            match self.heap.peek() {
+                Some(n) if n.is_leaf() && n.bound - band <= TIE_REL * n.bound => {
+                    batch.push(self.heap.pop().unwrap())
+                }
+                _ => break,
+            }
+        }
+        let mut leaves = Vec::with_capacity(batch.len());
+        for node in batch {
+            let seq = as_complete(&node.assign).unwrap();
+            if let Some(p) = self.eng.leaf_payload(&seq, node.bound, node.payload)? {
+                leaves.push((seq, node.bound, p));
+            }
+        }
+        self.eng.accept_batch(leaves)
     }
-    Ok(CoreResult {
-        status,
-        best,
-        stats: eng.stats,
-        failures: eng.failures,
-    })
+
+    /// Pops up to [`BATCH`] internal nodes that the incumbent `inc` cannot prune and solves
+    /// their children.
+    fn expand(&mut self, inc: Option<f64>) -> Result<(), PlanError> {
+        let mut batch = vec![self.heap.pop().unwrap()];
+        while batch.len() < BATCH {
+            match self.heap.peek() {
+                Some(n) if !n.is_leaf() && !inc.is_some_and(|c| prunable(n.bound, c)) => {
+                    batch.push(self.heap.pop().unwrap())
+                }
+                _ => break,
+            }
+        }
+        let mut children = Vec::new();
+        let mut extra = 0;
+        for node in &batch {
+            let l = node.branch_position().unwrap();
+            let succ = match l {
+                0 => vec![Posture::Plus, Posture::Minus],
+                _ => self.graph.posture_successors(node.assign[l - 1].unwrap()),
+            };
+            for p in succ {
+                let mut a = node.assign.clone();
+                a[l] = Some(p);
+                if let Some(a) = self.space.propagate(&a) {
+                    let count = self.space.completion_count(&a);
+                    self.plan_child(node.bound, a, count, &mut extra, &mut children);
+                }
+            }
+        }
+        // The batch's completions are now the children's (planned above).
+        self.outstanding -= batch.iter().map(|n| n.count).sum::<u128>();
+        self.solve_children(children)?;
+        Ok(())
+    }
+
+    /// Status, lower bound and gap of the finished run.
+    fn result(self, limited: bool) -> CoreResult<P, R> {
+        let Tree { mut eng, heap, .. } = self;
+        let open_min = heap.iter().map(|n| n.bound).min_by(|a, b| a.total_cmp(b));
+        let inc = eng.incumbent();
+        let unresolved = eng.unresolved_bound();
+        let feasible_seen = eng.stats.rejected > 0 || inc.is_some();
+        let best = eng.winner();
+        let status = if limited || unresolved.is_some() {
+            let lb = [open_min, inc, unresolved]
+                .into_iter()
+                .flatten()
+                .min_by(|a, b| a.total_cmp(b))
+                .unwrap_or(f64::INFINITY);
+            eng.stats.lower_bound = Some(lb).filter(|l| l.is_finite());
+            eng.stats.gap = Some(inc.map(|c| (c - lb).max(0.0)).unwrap_or(f64::INFINITY));
+            Status::LimitReached
+        } else if best.is_some() {
+            eng.stats.lower_bound = inc;
+            Status::Optimal
+        } else if feasible_seen {
+            Status::NotFlyable
+        } else {
+            Status::Infeasible
+        };
+        finish(eng, status, best)
+    }
 }
 
 /// Builds and solves the incumbent program from the root relaxation `c0`, single-posture
@@ -861,9 +1067,11 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
         // A failed or infeasible proposal is simply dropped: the search reaches that leaf
         // again (and records a failure there) if it matters.
         if let Some(Relaxed::Solved(c, p)) = eng.solve_batch(std::slice::from_ref(&leaf))?.pop() {
-            let had = eng.candidates.len();
-            eng.accept_batch(vec![(seq, c, p)])?;
-            eng.stats.incumbent_from_milp = eng.candidates.len() > had;
+            if let Some(p) = eng.leaf_payload(&seq, c, p)? {
+                let had = eng.candidates.len();
+                eng.accept_batch(vec![(seq, c, p)])?;
+                eng.stats.incumbent_from_milp = eng.candidates.len() > had;
+            }
         }
     }
     eng.stats.heuristic_solves = eng.stats.qp_solves - before;

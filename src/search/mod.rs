@@ -95,8 +95,9 @@ impl From<SearchMethod> for Method {
 pub struct SearchStats {
     /// How the sequence was chosen.
     pub method: Method,
-    /// Number of sequences allowed by the problem.
-    pub sequences: u64,
+    /// Number of sequences allowed by the problem (exact; `u128::MAX` past 127 free
+    /// segments, where it saturates).
+    pub sequences: u128,
     /// Search nodes visited (exhaustive: sequences solved).
     pub nodes: u64,
     /// Convex solves.
@@ -355,10 +356,9 @@ fn translation_relaxation(
 /// [`PlanError::Flatness`] failure counts as not flyable.
 fn flyability(problem: &Problem) -> impl Fn(&[Posture], &Translation) -> Acceptance + Sync + '_ {
     move |_: &[Posture], t: &Translation| match HybridTrajectory::build(problem, t) {
-        Ok(traj) => {
-            let checks = traj.checks();
-            Ok(checks.flyable.then_some((traj, checks)))
-        }
+        // The fast leaf check: the dense check's verdict and values, stopping at the first
+        // instant over the rotor-speed limit.
+        Ok(traj) => Ok(crate::flatness::checks::evaluate_if_flyable(&traj).map(|c| (traj, c))),
         Err(PlanError::Flatness(_)) => Ok(None),
         Err(e) => Err(e),
     }

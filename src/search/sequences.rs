@@ -127,22 +127,24 @@ impl SearchSpace {
         suf
     }
 
-    /// Number of sequences in the space (saturating at `u64::MAX`).
-    pub fn count(&self) -> u64 {
+    /// Number of sequences in the space, exact (saturating at `u128::MAX`, i.e. past 127
+    /// segments with no switch budget). O(n min(m, n)) for the switch budget `m`.
+    pub fn count(&self) -> u128 {
         let n = self.n;
         if n == 0 {
             return 0;
         }
         let m = self.max_switches;
-        // ways[p][s]: prefixes ending in p with s switches.
+        // ways[s][p]: prefixes ending in p with s switches.
         let mut ways = vec![[0u128; 2]; m + 1];
+        let mut next = vec![[0u128; 2]; m + 1];
         for p in POSTURES {
             if self.allows(0, p) {
                 ways[0][idx(p)] = 1;
             }
         }
         for j in 1..n {
-            let mut next = vec![[0u128; 2]; m + 1];
+            next.iter_mut().for_each(|w| *w = [0; 2]);
             for s in 0..=m {
                 for p in POSTURES {
                     let w = ways[s][idx(p)];
@@ -161,13 +163,31 @@ impl SearchSpace {
                     }
                 }
             }
-            ways = next;
+            std::mem::swap(&mut ways, &mut next);
         }
-        let total: u128 = ways
-            .iter()
+        ways.iter()
             .map(|w| w[0].saturating_add(w[1]))
-            .fold(0u128, |a, b| a.saturating_add(b));
-        total.min(u64::MAX as u128) as u64
+            .fold(0u128, |a, b| a.saturating_add(b))
+    }
+
+    /// The members of the space that agree with the fixed segments of `partial` (`None` =
+    /// unfixed), as a space of their own.
+    pub fn restricted(&self, partial: &[Option<Posture>]) -> SearchSpace {
+        let mut out = self.clone();
+        for (d, f) in out.domains.iter_mut().zip(partial) {
+            if let Some(p) = *f {
+                let keep = d[idx(p)];
+                *d = [false; 2];
+                d[idx(p)] = keep;
+            }
+        }
+        out
+    }
+
+    /// Number of members of the space that agree with `partial` ([`SearchSpace::count`] of
+    /// [`SearchSpace::restricted`]).
+    pub fn completion_count(&self, partial: &[Option<Posture>]) -> u128 {
+        self.restricted(partial).count()
     }
 
     /// Every sequence of the space, in lexicographic order (`+` < `-`).
@@ -314,8 +334,8 @@ impl SearchSpace {
     }
 }
 
-/// Number of posture sequences of `n` segments allowed by `rules`.
-pub fn count_sequences(n: usize, rules: &SequenceRules) -> u64 {
+/// Number of posture sequences of `n` segments allowed by `rules` (exact).
+pub fn count_sequences(n: usize, rules: &SequenceRules) -> u128 {
     SearchSpace::from_rules(n, rules).count()
 }
 
@@ -441,7 +461,7 @@ mod tests {
                             .collect();
                         assert_eq!(
                             count_sequences(n, &rules),
-                            brute.len() as u64,
+                            brute.len() as u128,
                             "{n} {rules:?}"
                         );
                         assert_eq!(enumerate_sequences(n, &rules), brute, "{n} {rules:?}");
@@ -466,7 +486,7 @@ mod tests {
             .into_iter()
             .filter(|s| space.contains(s))
             .collect();
-        assert_eq!(space.count(), members.len() as u64);
+        assert_eq!(space.count(), members.len() as u128);
         assert_eq!(space.enumerate(), members);
         for mask in 0..3usize.pow(n as u32) {
             let partial: Vec<Option<Posture>> = (0..n)
@@ -481,6 +501,9 @@ mod tests {
                 .filter(|s| (0..n).all(|j| partial[j].is_none_or(|p| p == s[j])))
                 .collect();
             let dom = space.completion_domains(&partial);
+            assert_eq!(space.completion_count(&partial), agree.len() as u128);
+            let listed = space.restricted(&partial).enumerate();
+            assert_eq!(listed.iter().collect::<Vec<_>>(), agree);
             if agree.is_empty() {
                 assert!(dom.is_none());
             } else {
@@ -492,5 +515,32 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn counts_are_exact_past_64_segments() {
+        let free = SequenceRules::default();
+        // Every sequence: 2^n, past u64 from 64 segments on.
+        assert_eq!(count_sequences(64, &free), 1u128 << 64);
+        assert_eq!(count_sequences(100, &free), 1u128 << 100);
+        // At most one switch: the two constant sequences and 2 (n - 1) with one switch.
+        let one = SequenceRules {
+            max_switches: Some(1),
+            ..SequenceRules::default()
+        };
+        assert_eq!(count_sequences(10_000, &one), 2 + 2 * 9_999);
+        // At most two switches, start fixed: 1 + (n - 1) + C(n - 1, 2).
+        let two = SequenceRules {
+            start: Some(Posture::Plus),
+            end: None,
+            max_switches: Some(2),
+        };
+        let n = 200u128;
+        assert_eq!(
+            count_sequences(200, &two),
+            1 + (n - 1) + (n - 1) * (n - 2) / 2
+        );
+        // Saturates instead of wrapping.
+        assert_eq!(count_sequences(300, &free), u128::MAX);
     }
 }
