@@ -1400,14 +1400,14 @@ mod shipped {
             "{name}: {} presolved sequences",
             space.count()
         );
-        let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, PlanError> {
+        let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, flipsnap::PlanError> {
             Ok(match program.solve(a)? {
                 Outcome::Solved(t) => Some((t.cost, t.cost)),
                 Outcome::Infeasible => None,
             })
         };
         // Flyability by the dense check (the search uses the fast one).
-        let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, PlanError> {
+        let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, flipsnap::PlanError> {
             let Outcome::Solved(t) = program.solve_fixed(s)? else {
                 return Ok(None);
             };
@@ -1415,7 +1415,7 @@ mod shipped {
                 .is_ok_and(|traj| traj.checks().flyable)
                 .then_some(()))
         };
-        let ex = bnb::exhaustive(&space, &relax, &accept, &CoreOptions::default()).unwrap();
+        let ex = bnb::exhaustive(&space, &relax, &accept, &PlanOptions::default()).unwrap();
         eprintln!(
             "{name}: {} sequences, {} presolved; branch-and-bound {} QP solves; exhaustive of the presolved space {}",
             bb.stats.sequences,
@@ -1424,7 +1424,7 @@ mod shipped {
             ex.stats.qp_solves
         );
         assert_eq!(bb.status, ex.status, "{name}");
-        assert_eq!(bb.status, SearchStatus::Optimal, "{name}");
+        assert_eq!(bb.status, Status::Optimal, "{name}");
         let (a, b) = (bb.best.as_ref().unwrap(), ex.best.as_ref().unwrap());
         assert_eq!(a.postures, b.postures, "{name}");
         assert!(bnb::costs_equal(a.translation.cost, b.cost), "{name}");
