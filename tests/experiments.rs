@@ -522,7 +522,8 @@ fn gallery_not_flyable_reports_not_flyable() {
     assert_eq!(bb.status, Status::NotFlyable);
     assert!(bb.found.is_none());
     assert_eq!(
-        u128::from(ex.stats.rejected), ex.stats.sequences,
+        u128::from(ex.stats.rejected),
+        ex.stats.sequences,
         "every sequence feasible, none flyable"
     );
     assert_eq!(ex.stats.infeasible, 0);
