@@ -434,9 +434,12 @@ fn sep_message(m: &str) -> String {
     }
 }
 
-/// Which document a plan gives: (status, message, trajectory with rate); `Err` for an
-/// internal error (status `error` with this message, no trajectory).
-fn document_of(plan: &Plan, rate_hz: f64) -> Result<(&'static str, Option<(&Found, f64)>), String> {
+/// The trajectory of a document with its sample rate.
+type WithSamples<'a> = Option<(&'a Found, f64)>;
+
+/// Which document a plan gives: (status, trajectory with rate); `Err` for an internal error
+/// (status `error` with this message, no trajectory).
+fn document_of(plan: &Plan, rate_hz: f64) -> Result<(&'static str, WithSamples<'_>), String> {
     let carries = matches!(plan.status, Status::Optimal | Status::LimitReached);
     let found = match (&plan.found, plan.status) {
         (Some(f), _) if carries => f,
@@ -665,20 +668,23 @@ fn read_status(json: &Value) -> Result<(), String> {
     Ok(())
 }
 
-/// One segment object at `p`: start, duration, posture, coefficients.
-fn read_segment(s: &Value, p: &str) -> Result<(f64, f64, Posture, [[f64; NCOEF]; 3]), String> {
+/// A segment's start, duration, posture and coefficients.
+type SegmentParts = (f64, f64, Posture, [[f64; NCOEF]; 3]);
+
+/// One segment object at `p`.
+fn read_segment(s: &Value, p: &str) -> Result<SegmentParts, String> {
     if !s.is_object() {
         return Err(format!("{p}: expected an object, found {}", short(s)));
     }
-    let start = as_num(get(s, &p, "start")?, &format!("{p}.start"))?;
-    let duration = as_positive(get(s, &p, "duration")?, &format!("{p}.duration"))?;
-    let pv = get(s, &p, "posture")?;
+    let start = as_num(get(s, p, "start")?, &format!("{p}.start"))?;
+    let duration = as_positive(get(s, p, "duration")?, &format!("{p}.duration"))?;
+    let pv = get(s, p, "posture")?;
     let posture = pv
         .as_str()
         .and_then(Posture::from_symbol)
         .ok_or_else(|| format!("{p}.posture: expected \"+\" or \"-\", found {}", short(pv)))?;
     let ck = format!("{p}.coefficients");
-    let c = as_array(get(s, &p, "coefficients")?, &ck)?;
+    let c = as_array(get(s, p, "coefficients")?, &ck)?;
     if c.len() != 3 {
         return Err(format!(
             "{ck}: expected 3 arrays (x, y, z) of {NCOEF} numbers, found {} elements",

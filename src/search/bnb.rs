@@ -1066,12 +1066,12 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
         let leaf = full(&seq);
         // A failed or infeasible proposal is simply dropped: the search reaches that leaf
         // again (and records a failure there) if it matters.
-        if let Some(Relaxed::Solved(c, p)) = eng.solve_batch(std::slice::from_ref(&leaf))?.pop() {
-            if let Some(p) = eng.leaf_payload(&seq, c, p)? {
-                let had = eng.candidates.len();
-                eng.accept_batch(vec![(seq, c, p)])?;
-                eng.stats.incumbent_from_milp = eng.candidates.len() > had;
-            }
+        if let Some(Relaxed::Solved(c, p)) = eng.solve_batch(std::slice::from_ref(&leaf))?.pop()
+            && let Some(p) = eng.leaf_payload(&seq, c, p)?
+        {
+            let had = eng.candidates.len();
+            eng.accept_batch(vec![(seq, c, p)])?;
+            eng.stats.incumbent_from_milp = eng.candidates.len() > had;
         }
     }
     eng.stats.heuristic_solves = eng.stats.qp_solves - before;
