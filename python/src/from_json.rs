@@ -30,6 +30,16 @@ fn count(v: &Value, parent: &str, k: &str) -> Result<u64, String> {
         .ok_or_else(|| format!("{parent}{k}: expected a non-negative integer"))
 }
 
+/// `search.sequences`: a JSON number up to 2^53, a decimal string above (trajectory-format).
+fn sequence_count(v: &Value, parent: &str, k: &str) -> Result<u128, String> {
+    let value = key(v, parent, k)?;
+    value
+        .as_u64()
+        .map(u128::from)
+        .or_else(|| value.as_str().and_then(|s| s.parse::<u128>().ok()))
+        .ok_or_else(|| format!("{parent}{k}: expected a non-negative integer or a decimal string"))
+}
+
 fn text(v: &Value, parent: &str, k: &str) -> Result<String, String> {
     key(v, parent, k)?
         .as_str()
@@ -68,7 +78,7 @@ fn search_stats(v: &Value) -> Result<SearchStats, String> {
     };
     Ok(SearchStats {
         method: method_of(&text(v, p, "method")?)?,
-        sequences: count(v, p, "sequences")?,
+        sequences: sequence_count(v, p, "sequences")?,
         nodes: count(v, p, "nodes")?,
         qp_solves: count(v, p, "qp_solves")?,
         pruned: count(v, p, "pruned")?,
