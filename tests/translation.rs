@@ -1765,3 +1765,49 @@ fn banded_ipm_setting_is_observed() {
     check_all(&p, &post, &on);
     assert!(rel(on.cost, off.cost) < 1e-7, "{} vs {}", on.cost, off.cost);
 }
+
+/// Debugging aid (ignored): `STRESS_CASES=counts:188,hard:400 cargo test --release --test
+/// integration -- --ignored stress_case_debug --nocapture` prints, for each case, the
+/// outcome with and without the banded method and the first unmet constraint.
+#[test]
+#[ignore]
+fn stress_case_debug() {
+    let spec = std::env::var("STRESS_CASES").unwrap_or_default();
+    for item in spec.split(',').filter(|s| !s.is_empty()) {
+        let (set, case) = item.split_once(':').unwrap();
+        let (make, seed): (fn(&mut Rng) -> (Problem, Vec<Option<Posture>>), u64) = match set {
+            "hard" => (hard_program, 0x00dd_ba11),
+            _ => (stress_program, 0xabad_1dea),
+        };
+        let case: usize = case.parse().unwrap();
+        let mut rng = Rng(seed);
+        let mut prob = None;
+        for _ in 0..=case {
+            prob = Some(make(&mut rng));
+        }
+        let (p, post) = prob.unwrap();
+        for banded in [true, false] {
+            let mut prog = TranslationProgram::new(&p).unwrap();
+            prog.set_banded_ipm(banded);
+            match prog.solve(&post) {
+                Ok(Outcome::Solved(t)) => {
+                    let check = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        check_all(&p, &post, &t)
+                    }));
+                    let msg = match check {
+                        Ok(()) => "all met".to_string(),
+                        Err(e) => e
+                            .downcast_ref::<String>()
+                            .cloned()
+                            .unwrap_or_else(|| "panic".into()),
+                    };
+                    println!(
+                        "{item} banded {banded}: {:?} cost {:e}: {msg}",
+                        t.solver, t.cost
+                    );
+                }
+                other => println!("{item} banded {banded}: {other:?}"),
+            }
+        }
+    }
+}

@@ -481,6 +481,18 @@ impl TranslationProgram {
             Ok(ConicOutcome::Infeasible) => Ok(Outcome::Infeasible),
             // The equalities contradict each other by the fast path's own residual check.
             Err(_) if matches!(fast, Fast::Inconsistent) => Ok(Outcome::Infeasible),
+            // Every Clarabel attempt failed: the banded method once more, patiently (a
+            // verified answer only; it never claims infeasibility).
+            Err(e) if matches!(fast, Fast::Solved(_)) && force.is_none() && self.banded_ipm => {
+                match banded_ipm::solve_rescue(&program) {
+                    Some(ans) => Ok(Outcome::Solved(self.translation(
+                        &ans.coeffs,
+                        postures,
+                        Solver::BandedIpm,
+                    ))),
+                    None => Err(e),
+                }
+            }
             Err(e) => Err(e),
         }
     }

@@ -25,6 +25,37 @@ const EPS: f64 = 1e-9;
 /// residuals and gap are within this (relative).
 const NEAR: f64 = 1e-7;
 
+/// Iteration settings: [`Settings::FIRST`] before Clarabel, [`Settings::RESCUE`] after
+/// every Clarabel attempt failed.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Settings {
+    /// Iteration limit.
+    pub max_iter: usize,
+    /// Give up on stalled residuals (see [`STALL_WINDOW`]).
+    pub stall_exit: bool,
+    /// Smallest centring parameter sigma (Mehrotra's `(gap_a/gap)^3` is raised to it).
+    pub sigma_min: f64,
+    /// Fraction of the step to the cone boundary.
+    pub step_fraction: f64,
+}
+
+impl Settings {
+    /// The first attempt: fast, gives up early.
+    pub const FIRST: Settings = Settings {
+        max_iter: MAX_ITER,
+        stall_exit: true,
+        sigma_min: 0.0,
+        step_fraction: 0.99,
+    };
+    /// The rescue: more iterations, no stall exit, more centring, shorter steps.
+    pub const RESCUE: Settings = Settings {
+        max_iter: 400,
+        stall_exit: false,
+        sigma_min: 0.05,
+        step_fraction: 0.9,
+    };
+}
+
 /// A converged primal-dual point.
 pub(crate) struct IpmPoint {
     pub z: Vec<f64>,
@@ -290,7 +321,7 @@ fn shift_inside(prog: &NodeProgram, x: &mut [f64]) {
 
 /// Runs the interior-point method; `None` when it does not converge (infeasible programs
 /// included: infeasibility is left to Clarabel's certificate).
-pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
+pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
     let nr = prog.rows;
     let mut work = Work {
         prog,
@@ -305,7 +336,7 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
     if nr <= DUAL_MAX_ROWS {
         work.dual = Dual::new(prog);
     }
-    let (z, lam, iterations) = run(prog, &mut work)?;
+    let (z, lam, iterations) = run(prog, &mut work, set)?;
     Some(IpmPoint {
         z,
         lam,
@@ -315,7 +346,11 @@ pub(crate) fn solve(prog: &NodeProgram) -> Option<IpmPoint> {
 }
 
 /// The iteration: `(z, lambda, iterations)` of a converged point.
-fn run(prog: &NodeProgram, work: &mut Work) -> Option<(Vec<f64>, Vec<f64>, usize)> {
+fn run(
+    prog: &NodeProgram,
+    work: &mut Work,
+    set: Settings,
+) -> Option<(Vec<f64>, Vec<f64>, usize)> {
     let nz = prog.p.size();
     let nr = prog.rows;
     let h: Vec<f64> = prog
@@ -342,8 +377,8 @@ fn run(prog: &NodeProgram, work: &mut Work) -> Option<(Vec<f64>, Vec<f64>, usize
     let degree = prog.cons.len() as f64;
     let (hn, qn) = (inf_norm(&h).max(1.0), inf_norm(&prog.q).max(1.0));
     let mut pz = vec![0.0; nz];
-    let mut history = Vec::with_capacity(MAX_ITER);
-    for it in 0..MAX_ITER {
+    let mut history = Vec::with_capacity(set.max_iter);
+    for it in 0..set.max_iter {
         prog.g_mul(&z, &mut gz);
         let rp: Vec<f64> = (0..nr).map(|i| gz[i] + s[i] - h[i]).collect();
         prog.p.mul(&z, &mut pz);
@@ -367,7 +402,7 @@ fn run(prog: &NodeProgram, work: &mut Work) -> Option<(Vec<f64>, Vec<f64>, usize
         // Stalled residuals (typically an infeasible program, left to Clarabel's
         // certificate): give up early rather than at the iteration limit.
         let res = erp.max(erd);
-        if it >= STALL_WINDOW && !near && res > 0.2 * history[it - STALL_WINDOW] {
+        if set.stall_exit && it >= STALL_WINDOW && !near && res > 0.2 * history[it - STALL_WINDOW] {
             return None;
         }
         history.push(res);
@@ -398,7 +433,7 @@ fn run(prog: &NodeProgram, work: &mut Work) -> Option<(Vec<f64>, Vec<f64>, usize
         let gap_a: f64 = (0..nr)
             .map(|i| (s[i] + aa * dsa[i]) * (lam[i] + aa * dla[i]))
             .sum();
-        let sigma = (gap_a / gap).clamp(0.0, 1.0).powi(3);
+        let sigma = (gap_a / gap).clamp(0.0, 1.0).powi(3).max(set.sigma_min);
         let mu = gap / degree;
         drop(dza);
         // Corrector: rc -= (W^-1 ds_a) o (W dl_a) - sigma mu e.
@@ -417,7 +452,7 @@ fn run(prog: &NodeProgram, work: &mut Work) -> Option<(Vec<f64>, Vec<f64>, usize
             add_identity(&mut rc[r], sigma * mu);
         }
         let (dz, dl, ds) = work.direction(&rp, &rd, &rc);
-        let alpha = (0.99 * work.step(&s, &ds, &lam, &dl)).min(1.0);
+        let alpha = (set.step_fraction * work.step(&s, &ds, &lam, &dl)).min(1.0);
         if !(alpha > 1e-12) {
             return stop(z, lam, near);
         }

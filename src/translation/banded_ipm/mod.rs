@@ -54,10 +54,25 @@ pub struct IpmAnswer {
     pub iterations: usize,
 }
 
+/// Largest relative distance of the cost from the dual bound in the rescue
+/// ([`solve_rescue`]): Clarabel's own acceptance tolerance.
+pub const RESCUE_GAP_TOL: f64 = 1e-6;
+
 /// Solves a node program; `None` when the answer cannot be verified (see the module doc).
 pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
+    solve_set(p, ipm::Settings::FIRST, GAP_TOL)
+}
+
+/// The rescue after every Clarabel attempt failed: [`ipm::Settings::RESCUE`] (400
+/// iterations, no stall exit, centring at least 0.05, 0.9 of the step to the boundary),
+/// verified as [`solve`] with the gap tolerance [`RESCUE_GAP_TOL`].
+pub fn solve_rescue(p: &ConicProgram) -> Option<IpmAnswer> {
+    solve_set(p, ipm::Settings::RESCUE, RESCUE_GAP_TOL)
+}
+
+fn solve_set(p: &ConicProgram, set: ipm::Settings, gap_tol: f64) -> Option<IpmAnswer> {
     let prog = NodeProgram::new(p)?;
-    let point = ipm::solve(&prog)?;
+    let point = ipm::solve(&prog, set)?;
     let knots = prog.knot_values(&point.z);
     let coeffs: Vec<[[f64; 8]; 3]> = (0..p.durations.len())
         .map(|j| {
@@ -84,7 +99,7 @@ pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
         })
         .sum();
     let lower_bound = dual_bound(&prog, &point.lam, point.eq.as_ref())? / prog.to_cost;
-    let tol = GAP_TOL * cost.abs().max(p.cost_hint) + 1e-12;
+    let tol = gap_tol * cost.abs().max(p.cost_hint) + 1e-12;
     let ok = cost.is_finite()
         && lower_bound <= cost + tol
         && cost - lower_bound <= tol
