@@ -237,12 +237,7 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
         }
     };
     // Rounding scale of a derivative evaluated from monomials: sum of the terms' sizes.
-    let mag = |k: usize, d: usize| -> [f64; 3] {
-        let (j, tau) = if k < n {
-            (k, 0.0)
-        } else {
-            (n - 1, segs[n - 1].duration)
-        };
+    let mag_at = |j: usize, tau: f64, d: usize| -> [f64; 3] {
         std::array::from_fn(|a| {
             (d..8)
                 .map(|i| {
@@ -251,6 +246,13 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
                 })
                 .sum::<f64>()
         })
+    };
+    let mag = |k: usize, d: usize| -> [f64; 3] {
+        if k < n {
+            mag_at(k, 0.0, d)
+        } else {
+            mag_at(n - 1, segs[n - 1].duration, d)
+        }
     };
     let close = |a: [f64; 3], b: [f64; 3], m: [f64; 3], tol: f64, what: &str| {
         for i in 0..3 {
@@ -282,10 +284,14 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
             for d in 1..=4 {
                 let l = segs[k - 1].derivative(d, segs[k - 1].duration);
                 let r = segs[k].derivative(d, 0.0);
+                // Plus the rounding of the monomial evaluation at the segment's end (as
+                // `close`): steep programs have coefficients of 1e8 and more.
                 let sc = 1e-7 * (1.0 + l.iter().map(|x| x.abs()).fold(0.0, f64::max));
+                let m = mag(k, d);
+                let ml = mag_at(k - 1, segs[k - 1].duration, d);
                 for i in 0..3 {
                     assert!(
-                        (l[i] - r[i]).abs() <= sc,
+                        (l[i] - r[i]).abs() <= sc + 1e-12 * (m[i] + ml[i]),
                         "continuity of order {d} at {k}: {l:?} vs {r:?}"
                     );
                 }
@@ -1541,7 +1547,7 @@ fn stress_random_programs_have_no_solver_failures() {
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()
     );
-    assert!(errors.len() <= 4, "{} failures: {errors:#?}", errors.len());
+    assert!(errors.len() <= 2, "{} failures: {errors:#?}", errors.len());
     for e in &errors {
         assert!(e.contains("Clarabel found no verified optimum"), "{e}");
     }
@@ -1572,7 +1578,7 @@ fn stress_hard_programs_have_few_solver_failures() {
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()
     );
-    assert!(errors.len() <= 2, "{} failures: {errors:#?}", errors.len());
+    assert!(errors.len() <= 1, "{} failures: {errors:#?}", errors.len());
     for e in &errors {
         assert!(e.contains("Clarabel found no verified optimum"), "{e}");
     }

@@ -346,11 +346,7 @@ pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
 }
 
 /// The iteration: `(z, lambda, iterations)` of a converged point.
-fn run(
-    prog: &NodeProgram,
-    work: &mut Work,
-    set: Settings,
-) -> Option<(Vec<f64>, Vec<f64>, usize)> {
+fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, Vec<f64>, usize)> {
     let nz = prog.p.size();
     let nr = prog.rows;
     let h: Vec<f64> = prog
