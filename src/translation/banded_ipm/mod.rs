@@ -204,7 +204,7 @@ mod tests {
         for (n, c, boxed) in [(3, 1, false), (4, 4, true), (8, 16, false), (16, 4, true)] {
             let p = program(n, c, boxed);
             let prog = NodeProgram::new(&p).expect("knot form");
-            let point = ipm::solve(&prog).expect("converges");
+            let point = ipm::solve(&prog, ipm::Settings::FIRST).expect("converges");
             let ans = solve(&p)
                 .unwrap_or_else(|| panic!("{n}/{c}: not verified after {} its", point.iterations));
             let conic::ConicOutcome::Solved(cc) = conic::solve(&p).unwrap() else {
