@@ -54,6 +54,13 @@ impl Settings {
         sigma_min: 0.05,
         step_fraction: 0.9,
     };
+    /// The second rescue: strongly centred, short steps, many iterations.
+    pub const RESCUE_SLOW: Settings = Settings {
+        max_iter: 1500,
+        stall_exit: false,
+        sigma_min: 0.3,
+        step_fraction: 0.7,
+    };
 }
 
 /// A converged primal-dual point.

@@ -66,8 +66,11 @@ pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
 /// The rescue after every Clarabel attempt failed: [`ipm::Settings::RESCUE`] (400
 /// iterations, no stall exit, centring at least 0.05, 0.9 of the step to the boundary),
 /// verified as [`solve`] with the gap tolerance [`RESCUE_GAP_TOL`].
+/// When that fails, [`ipm::Settings::RESCUE_SLOW`] (1500 iterations, centring at least
+/// 0.3, 0.7 of the step).
 pub fn solve_rescue(p: &ConicProgram) -> Option<IpmAnswer> {
     solve_set(p, ipm::Settings::RESCUE, RESCUE_GAP_TOL)
+        .or_else(|| solve_set(p, ipm::Settings::RESCUE_SLOW, RESCUE_GAP_TOL))
 }
 
 fn solve_set(p: &ConicProgram, set: ipm::Settings, gap_tol: f64) -> Option<IpmAnswer> {
