@@ -57,10 +57,10 @@ impl Model {
             }
         }
         for i in 1..a.len() {
-            if let (Some(p), Some(q)) = (a[i - 1], a[i]) {
-                if p != q {
-                    c += self.switch[i][pi(p)]?;
-                }
+            if let (Some(p), Some(q)) = (a[i - 1], a[i])
+                && p != q
+            {
+                c += self.switch[i][pi(p)]?;
             }
         }
         Some(c)
@@ -75,7 +75,7 @@ impl Model {
             .map(|(j, &p)| (pi(p) as u64) << j)
             .sum();
         // A deterministic pseudo-random subset of the sequences is not flyable.
-        ((mask + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 59) % self.unflyable_mod != 0
+        !((mask + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 59).is_multiple_of(self.unflyable_mod)
     }
 }
 

@@ -232,13 +232,13 @@ impl SearchSpace {
             .into_iter()
             .filter(|&p| {
                 let mut s = switches;
-                if let Some(&last) = prefix.last() {
-                    if last != p {
-                        if self.no_switch[l] {
-                            return false;
-                        }
-                        s += 1;
+                if let Some(&last) = prefix.last()
+                    && last != p
+                {
+                    if self.no_switch[l] {
+                        return false;
                     }
+                    s += 1;
                 }
                 suf[l][idx(p)] < INF && s + suf[l][idx(p)] <= self.max_switches
             })
@@ -406,7 +406,7 @@ pub fn presolve(problem: &Problem, rules: &SequenceRules) -> SearchSpace {
                     apply(&mut space, i.min(n - 1), a, con.axis, con.half_angle);
                 }
             }
-            AttitudeWhen::Interval { t0, .. } if t0 == 0.0 => {
+            AttitudeWhen::Interval { t0: 0.0, .. } => {
                 if let Some(a) = accel(0) {
                     apply(&mut space, 0, a, con.axis, con.half_angle);
                 }
@@ -415,10 +415,10 @@ pub fn presolve(problem: &Problem, rules: &SequenceRules) -> SearchSpace {
         }
     }
     for i in 1..k {
-        if let Some(a) = problem.waypoints[i].acceleration {
-            if a[0] != 0.0 || a[1] != 0.0 || a[2] != -g {
-                space.no_switch[i] = true;
-            }
+        if let Some(a) = problem.waypoints[i].acceleration
+            && (a[0] != 0.0 || a[1] != 0.0 || a[2] != -g)
+        {
+            space.no_switch[i] = true;
         }
     }
     space

@@ -340,16 +340,16 @@ impl TranslationProgram {
         let mut eqs = self.file.clone();
         let ff = [0.0, 0.0, -self.gravity];
         for i in 1..n {
-            if let (Some(a), Some(b)) = (postures[i - 1], postures[i]) {
-                if a != b {
-                    // Free fall at a posture change (reset constraints).
-                    if let Some(acc) = eqs[i][2] {
-                        if (0..3).any(|c| (acc[c] - ff[c]).abs() > TOL * (1.0 + self.gravity)) {
-                            return None;
-                        }
-                    }
-                    eqs[i][2] = Some(ff);
+            if let (Some(a), Some(b)) = (postures[i - 1], postures[i])
+                && a != b
+            {
+                // Free fall at a posture change (reset constraints).
+                if let Some(acc) = eqs[i][2]
+                    && (0..3).any(|c| (acc[c] - ff[c]).abs() > TOL * (1.0 + self.gravity))
+                {
+                    return None;
                 }
+                eqs[i][2] = Some(ff);
             }
         }
         Some(eqs)

@@ -4,11 +4,11 @@
 //! three axes are coupled only through the cones and window planes), factorised in
 //! O(segments) per iteration.
 //!
-//! - [`problem`]: the knot form (equalities eliminated exactly by a per-knot null space).
-//! - [`kkt`]: block-tridiagonal matrices and their block Cholesky factor.
-//! - [`cones`]: Nesterov-Todd scalings and the Jordan algebra of the cones.
-//! - [`ipm`]: the Mehrotra predictor-corrector iteration.
-//! - [`dual`]: its Newton systems by the Woodbury identity around the equality KKT matrix
+//! - `problem`: the knot form (equalities eliminated exactly by a per-knot null space).
+//! - `kkt`: block-tridiagonal matrices and their block Cholesky factor.
+//! - `cones`: Nesterov-Todd scalings and the Jordan algebra of the cones.
+//! - `ipm`: the Mehrotra predictor-corrector iteration.
+//! - `dual`: its Newton systems by the Woodbury identity around the equality KKT matrix
 //!   (factorised once per node, split by axis), when the cones have few rows.
 //!
 //! [`solve`] accepts an answer only after verification: every constraint of the program by
@@ -63,10 +63,10 @@ pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
     solve_set(p, ipm::Settings::FIRST, GAP_TOL)
 }
 
-/// The rescue after every Clarabel attempt failed: [`ipm::Settings::RESCUE`] (400
+/// The rescue after every Clarabel attempt failed: `ipm::Settings::RESCUE` (400
 /// iterations, no stall exit, centring at least 0.05, 0.9 of the step to the boundary),
 /// verified as [`solve`] with the gap tolerance [`RESCUE_GAP_TOL`].
-/// When that fails, [`ipm::Settings::RESCUE_SLOW`] (1500 iterations, centring at least
+/// When that fails, `ipm::Settings::RESCUE_SLOW` (1500 iterations, centring at least
 /// 0.3, 0.7 of the step).
 pub fn solve_rescue(p: &ConicProgram) -> Option<IpmAnswer> {
     solve_set(p, ipm::Settings::RESCUE, RESCUE_GAP_TOL)
