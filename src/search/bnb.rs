@@ -969,19 +969,16 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
     }
 }
 
-/// Builds and solves the incumbent program from the root relaxation `c0`, single-posture
-/// solves and single-switch solves; solves and checks the proposed leaf.
-fn milp_seed<P: Clone + Send + Sync, R: Send>(
+/// Single-posture estimates: the cost increase over `c0` of fixing one segment's posture.
+#[allow(clippy::type_complexity)]
+fn posture_costs<P: Clone + Send + Sync, R: Send>(
     eng: &mut Engine<'_, P, R>,
     space: &SearchSpace,
     root: &[Option<Posture>],
+    dom: &[[bool; 2]],
     c0: f64,
-) -> Result<(), PlanError> {
+) -> Result<Vec<[Option<f64>; 2]>, PlanError> {
     let n = space.n;
-    let Some(dom) = space.completion_domains(root) else {
-        return Ok(());
-    };
-    let before = eng.stats.qp_solves;
     const PS: [Posture; 2] = [Posture::Plus, Posture::Minus];
     // Single-posture estimates.
     let mut posture_assign: Vec<(usize, usize, Vec<Option<Posture>>)> = Vec::new();
@@ -1012,6 +1009,18 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
             Relaxed::Failed(_) => Some(0.0),
         };
     }
+    Ok(posture_cost)
+}
+
+/// Single-switch estimates: the cost increase of one switch beyond its two postures'.
+fn switch_costs<P: Clone + Send + Sync, R: Send>(
+    eng: &mut Engine<'_, P, R>,
+    space: &SearchSpace,
+    root: &[Option<Posture>],
+    posture_cost: &[[Option<f64>; 2]],
+    c0: f64,
+) -> Result<Vec<[Option<f64>; 2]>, PlanError> {
+    let n = space.n;
     // Single-switch estimates.
     let mut switch_assign: Vec<(usize, usize, Vec<Option<Posture>>)> = Vec::new();
     let mut switch_cost = vec![[None; 2]; n + 1];
@@ -1056,6 +1065,23 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
             Relaxed::Failed(_) => Some(0.0),
         };
     }
+    Ok(switch_cost)
+}
+
+/// Builds and solves the incumbent program from the root relaxation `c0`, single-posture
+/// solves and single-switch solves; solves and checks the proposed leaf.
+fn milp_seed<P: Clone + Send + Sync, R: Send>(
+    eng: &mut Engine<'_, P, R>,
+    space: &SearchSpace,
+    root: &[Option<Posture>],
+    c0: f64,
+) -> Result<(), PlanError> {
+    let Some(dom) = space.completion_domains(root) else {
+        return Ok(());
+    };
+    let before = eng.stats.qp_solves;
+    let posture_cost = posture_costs(eng, space, root, &dom, c0)?;
+    let switch_cost = switch_costs(eng, space, root, &posture_cost, c0)?;
     let model = MilpModel {
         posture_cost,
         switch_cost,

@@ -135,6 +135,143 @@ fn cone_cos(half_angle: f64, key: &str) -> Result<f64, PlanError> {
     Ok(if c < 1e-12 { 0.0 } else { c })
 }
 
+/// Fixed derivatives from the file per waypoint, hover defaults at the ends applied.
+fn file_equalities(problem: &Problem, n: usize) -> Vec<[Option<[f64; 3]>; 4]> {
+    problem
+        .waypoints
+        .iter()
+        .enumerate()
+        .map(|(k, w)| {
+            let hover = if k == 0 || k == n {
+                Some([0.0; 3])
+            } else {
+                None
+            };
+            [
+                Some(w.position),
+                w.velocity.or(hover),
+                w.acceleration.or(hover),
+                w.jerk.or(hover),
+            ]
+        })
+        .collect()
+}
+
+/// Attitude and window cone instants, and the window velocity planes.
+#[allow(clippy::type_complexity)]
+fn cone_specs(
+    problem: &Problem,
+    knots: &[f64],
+    durations: &[f64],
+) -> Result<(Vec<ConeSpec>, Vec<(usize, [f64; 3])>), PlanError> {
+    let n = durations.len();
+    let end = knots[n];
+    let instant = |t: f64| -> Result<(usize, f64), PlanError> {
+        if !(t.is_finite()
+            && t >= -crate::numerics::time_tolerance(end)
+            && t <= end * (1.0 + 1e-12) + 1e-12)
+        {
+            return Err(bad("attitude", "instants inside [0, end]"));
+        }
+        let (j, tau) = crate::numerics::poly::locate(knots, t);
+        Ok((j, tau.clamp(0.0, durations[j])))
+    };
+    let mut cones = Vec::new();
+    for a in &problem.attitude {
+        let axis = unit_axis(a.axis, "attitude.axis")?;
+        let times: Vec<f64> = match a.when {
+            AttitudeWhen::Waypoint(i) => {
+                if i > n {
+                    return Err(bad("attitude.waypoint", "an existing waypoint"));
+                }
+                vec![knots[i]]
+            }
+            AttitudeWhen::Interval { t0, t1, samples } => {
+                if samples < 2 {
+                    vec![t0]
+                } else {
+                    (0..samples)
+                        .map(|m| t0 + (t1 - t0) * m as f64 / (samples - 1) as f64)
+                        .collect()
+                }
+            }
+        };
+        for t in times {
+            let (segment, tau) = instant(t)?;
+            cones.push(ConeSpec {
+                segment,
+                tau,
+                axis,
+                cos: cone_cos(a.half_angle, "attitude.half_angle_deg")?,
+            });
+        }
+    }
+    let mut planes = Vec::new();
+    for w in &problem.windows {
+        if w.waypoint > n {
+            return Err(bad("window.waypoint", "an existing waypoint"));
+        }
+        let axis = unit_axis(w.narrow_axis, "window.narrow_axis")?;
+        planes.push((w.waypoint, axis));
+        let tw = knots[w.waypoint];
+        let s = w.samples.max(1);
+        let sf = s as f64;
+        let mut times: Vec<f64> = (0..s)
+            .map(|m| tw - w.before * (sf - m as f64) / sf)
+            .collect();
+        times.extend((1..=s).map(|m| tw + w.after * m as f64 / sf));
+        for t in times {
+            let (segment, tau) = instant(t)?;
+            cones.push(ConeSpec {
+                segment,
+                tau,
+                axis,
+                cos: cone_cos(w.half_angle, "window.half_angle_deg")?,
+            });
+        }
+    }
+    Ok((cones, planes))
+}
+
+/// Corridor samples strictly inside segments, and whether a corridor excludes a waypoint.
+fn corridor_samples(
+    problem: &Problem,
+    durations: &[f64],
+) -> Result<(Vec<BoxSample>, bool), PlanError> {
+    let n = durations.len();
+    let mut boxes = Vec::new();
+    let mut boxes_infeasible = false;
+    for c in &problem.corridors {
+        let s = c.samples.max(2);
+        for &j in &c.segments {
+            if j >= n {
+                return Err(bad("corridor.segments", "existing segment indices"));
+            }
+            for m in 0..s {
+                if m == 0 || m == s - 1 {
+                    // A waypoint position: a constant.
+                    let p = problem.waypoints[if m == 0 { j } else { j + 1 }].position;
+                    for a in 0..3 {
+                        let sc = TOL * (1.0 + c.min[a].abs().max(c.max[a].abs()));
+                        if p[a] > c.max[a] + sc || p[a] < c.min[a] - sc {
+                            boxes_infeasible = true;
+                        }
+                    }
+                } else {
+                    let tau = durations[j] * m as f64 / (s - 1) as f64;
+                    boxes.push(BoxSample {
+                        segment: j,
+                        tau,
+                        min: c.min,
+                        max: c.max,
+                    });
+                }
+            }
+        }
+    }
+    Ok((boxes, boxes_infeasible))
+}
+
 impl TranslationProgram {
     /// Precomputes the posture-independent parts. `problem` must be valid.
     pub fn new(problem: &Problem) -> Result<TranslationProgram, PlanError> {
@@ -147,127 +284,17 @@ impl TranslationProgram {
             return Err(bad("timing", "one positive finite duration per segment"));
         }
         let knots = problem.knot_times();
-        let end = knots[n];
         let g = problem.gravity;
         if !(g > 0.0 && g.is_finite()) {
             return Err(bad("gravity", "a positive number"));
         }
-        let file: Vec<[Option<[f64; 3]>; 4]> = problem
-            .waypoints
-            .iter()
-            .enumerate()
-            .map(|(k, w)| {
-                let hover = if k == 0 || k == n {
-                    Some([0.0; 3])
-                } else {
-                    None
-                };
-                [
-                    Some(w.position),
-                    w.velocity.or(hover),
-                    w.acceleration.or(hover),
-                    w.jerk.or(hover),
-                ]
-            })
-            .collect();
+        let file = file_equalities(problem, n);
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if file.iter().flatten().flatten().any(|v| !finite(v)) {
             return Err(bad("waypoints", "finite positions and derivatives"));
         }
-        let instant = |t: f64| -> Result<(usize, f64), PlanError> {
-            if !(t.is_finite()
-                && t >= -crate::numerics::time_tolerance(end)
-                && t <= end * (1.0 + 1e-12) + 1e-12)
-            {
-                return Err(bad("attitude", "instants inside [0, end]"));
-            }
-            let (j, tau) = crate::numerics::poly::locate(&knots, t);
-            Ok((j, tau.clamp(0.0, durations[j])))
-        };
-        let mut cones = Vec::new();
-        for a in &problem.attitude {
-            let axis = unit_axis(a.axis, "attitude.axis")?;
-            let times: Vec<f64> = match a.when {
-                AttitudeWhen::Waypoint(i) => {
-                    if i > n {
-                        return Err(bad("attitude.waypoint", "an existing waypoint"));
-                    }
-                    vec![knots[i]]
-                }
-                AttitudeWhen::Interval { t0, t1, samples } => {
-                    if samples < 2 {
-                        vec![t0]
-                    } else {
-                        (0..samples)
-                            .map(|m| t0 + (t1 - t0) * m as f64 / (samples - 1) as f64)
-                            .collect()
-                    }
-                }
-            };
-            for t in times {
-                let (segment, tau) = instant(t)?;
-                cones.push(ConeSpec {
-                    segment,
-                    tau,
-                    axis,
-                    cos: cone_cos(a.half_angle, "attitude.half_angle_deg")?,
-                });
-            }
-        }
-        let mut planes = Vec::new();
-        for w in &problem.windows {
-            if w.waypoint > n {
-                return Err(bad("window.waypoint", "an existing waypoint"));
-            }
-            let axis = unit_axis(w.narrow_axis, "window.narrow_axis")?;
-            planes.push((w.waypoint, axis));
-            let tw = knots[w.waypoint];
-            let s = w.samples.max(1);
-            let sf = s as f64;
-            let mut times: Vec<f64> = (0..s)
-                .map(|m| tw - w.before * (sf - m as f64) / sf)
-                .collect();
-            times.extend((1..=s).map(|m| tw + w.after * m as f64 / sf));
-            for t in times {
-                let (segment, tau) = instant(t)?;
-                cones.push(ConeSpec {
-                    segment,
-                    tau,
-                    axis,
-                    cos: cone_cos(w.half_angle, "window.half_angle_deg")?,
-                });
-            }
-        }
-        let mut boxes = Vec::new();
-        let mut boxes_infeasible = false;
-        for c in &problem.corridors {
-            let s = c.samples.max(2);
-            for &j in &c.segments {
-                if j >= n {
-                    return Err(bad("corridor.segments", "existing segment indices"));
-                }
-                for m in 0..s {
-                    if m == 0 || m == s - 1 {
-                        // A waypoint position: a constant.
-                        let p = problem.waypoints[if m == 0 { j } else { j + 1 }].position;
-                        for a in 0..3 {
-                            let sc = TOL * (1.0 + c.min[a].abs().max(c.max[a].abs()));
-                            if p[a] > c.max[a] + sc || p[a] < c.min[a] - sc {
-                                boxes_infeasible = true;
-                            }
-                        }
-                    } else {
-                        let tau = durations[j] * m as f64 / (s - 1) as f64;
-                        boxes.push(BoxSample {
-                            segment: j,
-                            tau,
-                            min: c.min,
-                            max: c.max,
-                        });
-                    }
-                }
-            }
-        }
+        let (cones, planes) = cone_specs(problem, &knots, &durations)?;
+        let (boxes, boxes_infeasible) = corridor_samples(problem, &durations)?;
         Ok(TranslationProgram {
             durations,
             knots,
@@ -375,50 +402,12 @@ impl TranslationProgram {
         let Some(eqs) = self.equalities(postures) else {
             return Ok(Outcome::Infeasible);
         };
-        // Window velocity planes: constant where the velocity is fixed.
-        let mut planes = Vec::new();
-        for &(k, u) in &self.planes {
-            match eqs[k][1] {
-                Some(v) => {
-                    let sc = TOL * (1.0 + v.iter().map(|x| x.abs()).sum::<f64>());
-                    if crate::numerics::vec3::dot(&u, &v).abs() > sc {
-                        return Ok(Outcome::Infeasible);
-                    }
-                }
-                None => planes.push((k, u)),
-            }
-        }
-        // Cones of fixed segments; constant where the acceleration is fixed.
-        let mut cones = Vec::new();
-        for c in &self.cones {
-            let Some(p) = postures[c.segment] else {
-                continue;
-            };
-            let sample = ConeSample {
-                segment: c.segment,
-                tau: c.tau,
-                axis: c.axis,
-                eta: p.eta(),
-                cos_half_angle: c.cos,
-            };
-            let knot = if c.tau == 0.0 {
-                Some(c.segment)
-            } else if c.tau >= self.durations[c.segment] {
-                Some(c.segment + 1)
-            } else {
-                None
-            };
-            match knot.and_then(|k| eqs[k][2]) {
-                Some(a) => {
-                    let w = [a[0], a[1], a[2] + self.gravity];
-                    let wn = crate::numerics::vec3::norm(&w);
-                    if conic::cone_value(&sample, w) < -TOL * (self.gravity + wn) {
-                        return Ok(Outcome::Infeasible);
-                    }
-                }
-                None => cones.push(sample),
-            }
-        }
+        let Some(planes) = self.free_planes(&eqs) else {
+            return Ok(Outcome::Infeasible);
+        };
+        let Some(cones) = self.free_cones(postures, &eqs) else {
+            return Ok(Outcome::Infeasible);
+        };
         let mut program = ConicProgram {
             durations: self.durations.clone(),
             gravity: self.gravity,
@@ -470,9 +459,81 @@ impl TranslationProgram {
             program.boxes.clear();
             program.cones.clear();
         }
+        self.clarabel_stage(&program, postures, &fast, force, formulation)
+    }
+
+    /// Window velocity planes left free by the equalities, `None` when a fixed velocity
+    /// crosses its plane.
+    fn free_planes(&self, eqs: &[[Option<[f64; 3]>; 4]]) -> Option<Vec<(usize, [f64; 3])>> {
+        // Window velocity planes: constant where the velocity is fixed.
+        let mut planes = Vec::new();
+        for &(k, u) in &self.planes {
+            match eqs[k][1] {
+                Some(v) => {
+                    let sc = TOL * (1.0 + v.iter().map(|x| x.abs()).sum::<f64>());
+                    if crate::numerics::vec3::dot(&u, &v).abs() > sc {
+                        return None;
+                    }
+                }
+                None => planes.push((k, u)),
+            }
+        }
+        Some(planes)
+    }
+
+    /// Cone samples of fixed segments left free by the equalities, `None` when a fixed
+    /// acceleration leaves its cone.
+    fn free_cones(
+        &self,
+        postures: &[Option<Posture>],
+        eqs: &[[Option<[f64; 3]>; 4]],
+    ) -> Option<Vec<ConeSample>> {
+        // Cones of fixed segments; constant where the acceleration is fixed.
+        let mut cones = Vec::new();
+        for c in &self.cones {
+            let Some(p) = postures[c.segment] else {
+                continue;
+            };
+            let sample = ConeSample {
+                segment: c.segment,
+                tau: c.tau,
+                axis: c.axis,
+                eta: p.eta(),
+                cos_half_angle: c.cos,
+            };
+            let knot = if c.tau == 0.0 {
+                Some(c.segment)
+            } else if c.tau >= self.durations[c.segment] {
+                Some(c.segment + 1)
+            } else {
+                None
+            };
+            match knot.and_then(|k| eqs[k][2]) {
+                Some(a) => {
+                    let w = [a[0], a[1], a[2] + self.gravity];
+                    let wn = crate::numerics::vec3::norm(&w);
+                    if conic::cone_value(&sample, w) < -TOL * (self.gravity + wn) {
+                        return None;
+                    }
+                }
+                None => cones.push(sample),
+            }
+        }
+        Some(cones)
+    }
+
+    /// Clarabel on what the fast path and the banded method left, with the banded rescue.
+    fn clarabel_stage(
+        &self,
+        program: &ConicProgram,
+        postures: &[Option<Posture>],
+        fast: &Fast,
+        force: Option<Solver>,
+        formulation: conic::Formulation,
+    ) -> Result<Outcome, PlanError> {
         // A strictly convex program: a singular knot system is a numerical failure of the
         // fast path, and an inconsistency found by it is confirmed (or refuted) by Clarabel.
-        match conic::solve_as(&program, formulation) {
+        match conic::solve_as(program, formulation) {
             Ok(ConicOutcome::Solved(coeffs)) => Ok(Outcome::Solved(self.translation(
                 &coeffs,
                 postures,
@@ -484,7 +545,7 @@ impl TranslationProgram {
             // Every Clarabel attempt failed: the banded method once more, patiently (a
             // verified answer only; it never claims infeasibility).
             Err(e) if matches!(fast, Fast::Solved(_)) && force.is_none() && self.banded_ipm => {
-                match banded_ipm::solve_rescue(&program) {
+                match banded_ipm::solve_rescue(program) {
                     Some(ans) => Ok(Outcome::Solved(self.translation(
                         &ans.coeffs,
                         postures,

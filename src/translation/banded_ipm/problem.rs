@@ -149,6 +149,83 @@ fn derivative_row(a: usize, order: usize, s: f64, t: f64) -> Seg24 {
     r
 }
 
+/// Adds segment `j`'s cost `sigma z^T E^T H E z` to `pm` and `q`; returns its constant.
+fn add_segment_cost(
+    pm: &mut BlockTri,
+    q: &mut [f64],
+    knots: &[KnotParam],
+    m: &[usize],
+    hess: &[[[f64; 8]; 8]],
+    j: usize,
+    sigma: f64,
+) -> f64 {
+    let (k0, k1) = (&knots[j], &knots[j + 1]);
+    let w = m[j] + m[j + 1];
+    // Columns of E = blockdiag(N_j, N_{j+1}) as 24-vectors, and the constant part.
+    let mut e: Vec<Seg24> = Vec::with_capacity(w);
+    for col in &k0.cols {
+        let mut x = [0.0; 24];
+        x[..12].copy_from_slice(col);
+        e.push(x);
+    }
+    for col in &k1.cols {
+        let mut x = [0.0; 24];
+        x[12..].copy_from_slice(col);
+        e.push(x);
+    }
+    let mut yc = [0.0; 24];
+    yc[..12].copy_from_slice(&k0.c);
+    yc[12..].copy_from_slice(&k1.c);
+    let hmul = |x: &Seg24| -> Seg24 {
+        let mut y = [0.0; 24];
+        for a in 0..3 {
+            for r in 0..8 {
+                let ir = 12 * (r / 4) + 4 * a + r % 4;
+                y[ir] = (0..8)
+                    .map(|c| hess[j][r][c] * x[12 * (c / 4) + 4 * a + c % 4])
+                    .sum();
+            }
+        }
+        y
+    };
+    let dot = |x: &Seg24, y: &Seg24| (0..24).map(|i| x[i] * y[i]).sum::<f64>();
+    // E^T H E by the nonzeros of E's columns (one each, three for a plane velocity).
+    let nzs: Vec<Vec<(usize, f64)>> = e
+        .iter()
+        .map(|x| {
+            (0..24)
+                .filter(|&i| x[i] != 0.0)
+                .map(|i| (i, x[i]))
+                .collect()
+        })
+        .collect();
+    let h24 = |i: usize, k: usize| -> f64 {
+        let (ai, ak) = ((i % 12) / 4, (k % 12) / 4);
+        if ai != ak {
+            return 0.0;
+        }
+        hess[j][4 * (i / 12) + i % 4][4 * (k / 12) + k % 4]
+    };
+    let hc = hmul(&yc);
+    let mut s = vec![0.0; w * w];
+    for r in 0..w {
+        for c in 0..w {
+            let mut v = 0.0;
+            for &(i, x) in &nzs[r] {
+                for &(k, y) in &nzs[c] {
+                    v += x * h24(i, k) * y;
+                }
+            }
+            s[r * w + c] = 2.0 * sigma * v;
+        }
+    }
+    pm.add_segment(j, &s);
+    for r in 0..w {
+        q[pm.seg_index(j, r)] += 2.0 * sigma * dot(&e[r], &hc);
+    }
+    sigma * dot(&yc, &hc)
+}
+
 impl NodeProgram {
     /// The knot form of `p`; `None` when it does not fit (malformed, a plane on a fixed
     /// velocity) or a constant row is violated: the caller then uses Clarabel.
@@ -182,71 +259,7 @@ impl NodeProgram {
         let sigma = 1.0;
         let hess = segment_hessians(&tau);
         for j in 0..n {
-            let (k0, k1) = (&knots[j], &knots[j + 1]);
-            let w = m[j] + m[j + 1];
-            // Columns of E = blockdiag(N_j, N_{j+1}) as 24-vectors, and the constant part.
-            let mut e: Vec<Seg24> = Vec::with_capacity(w);
-            for col in &k0.cols {
-                let mut x = [0.0; 24];
-                x[..12].copy_from_slice(col);
-                e.push(x);
-            }
-            for col in &k1.cols {
-                let mut x = [0.0; 24];
-                x[12..].copy_from_slice(col);
-                e.push(x);
-            }
-            let mut yc = [0.0; 24];
-            yc[..12].copy_from_slice(&k0.c);
-            yc[12..].copy_from_slice(&k1.c);
-            let hmul = |x: &Seg24| -> Seg24 {
-                let mut y = [0.0; 24];
-                for a in 0..3 {
-                    for r in 0..8 {
-                        let ir = 12 * (r / 4) + 4 * a + r % 4;
-                        y[ir] = (0..8)
-                            .map(|c| hess[j][r][c] * x[12 * (c / 4) + 4 * a + c % 4])
-                            .sum();
-                    }
-                }
-                y
-            };
-            let dot = |x: &Seg24, y: &Seg24| (0..24).map(|i| x[i] * y[i]).sum::<f64>();
-            // E^T H E by the nonzeros of E's columns (one each, three for a plane velocity).
-            let nzs: Vec<Vec<(usize, f64)>> = e
-                .iter()
-                .map(|x| {
-                    (0..24)
-                        .filter(|&i| x[i] != 0.0)
-                        .map(|i| (i, x[i]))
-                        .collect()
-                })
-                .collect();
-            let h24 = |i: usize, k: usize| -> f64 {
-                let (ai, ak) = ((i % 12) / 4, (k % 12) / 4);
-                if ai != ak {
-                    return 0.0;
-                }
-                hess[j][4 * (i / 12) + i % 4][4 * (k / 12) + k % 4]
-            };
-            let hc = hmul(&yc);
-            let mut s = vec![0.0; w * w];
-            for r in 0..w {
-                for c in 0..w {
-                    let mut v = 0.0;
-                    for &(i, x) in &nzs[r] {
-                        for &(k, y) in &nzs[c] {
-                            v += x * h24(i, k) * y;
-                        }
-                    }
-                    s[r * w + c] = 2.0 * sigma * v;
-                }
-            }
-            pm.add_segment(j, &s);
-            for r in 0..w {
-                q[pm.seg_index(j, r)] += 2.0 * sigma * dot(&e[r], &hc);
-            }
-            c0 += sigma * dot(&yc, &hc);
+            c0 += add_segment_cost(&mut pm, &mut q, &knots, &m, &hess, j, sigma);
         }
         let mut prog = NodeProgram {
             unit,
