@@ -970,7 +970,6 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
 }
 
 /// Single-posture estimates: the cost increase over `c0` of fixing one segment's posture.
-#[allow(clippy::type_complexity)]
 fn posture_costs<P: Clone + Send + Sync, R: Send>(
     eng: &mut Engine<'_, P, R>,
     space: &SearchSpace,

@@ -80,6 +80,9 @@ struct ConeSpec {
 /// SI monomial coefficients `[segment][axis]`.
 type Coeffs = Vec<[[f64; 8]; 3]>;
 
+/// Window velocity planes `(waypoint, narrow_axis)`.
+type Planes = Vec<(usize, [f64; 3])>;
+
 /// What the fast path found.
 enum Fast {
     /// The equality-only optimum.
@@ -158,12 +161,11 @@ fn file_equalities(problem: &Problem, n: usize) -> Vec<[Option<[f64; 3]>; 4]> {
 }
 
 /// Attitude and window cone instants, and the window velocity planes.
-#[allow(clippy::type_complexity)]
 fn cone_specs(
     problem: &Problem,
     knots: &[f64],
     durations: &[f64],
-) -> Result<(Vec<ConeSpec>, Vec<(usize, [f64; 3])>), PlanError> {
+) -> Result<(Vec<ConeSpec>, Planes), PlanError> {
     let n = durations.len();
     let end = knots[n];
     let instant = |t: f64| -> Result<(usize, f64), PlanError> {
@@ -464,7 +466,7 @@ impl TranslationProgram {
 
     /// Window velocity planes left free by the equalities, `None` when a fixed velocity
     /// crosses its plane.
-    fn free_planes(&self, eqs: &[[Option<[f64; 3]>; 4]]) -> Option<Vec<(usize, [f64; 3])>> {
+    fn free_planes(&self, eqs: &[[Option<[f64; 3]>; 4]]) -> Option<Planes> {
         // Window velocity planes: constant where the velocity is fixed.
         let mut planes = Vec::new();
         for &(k, u) in &self.planes {
