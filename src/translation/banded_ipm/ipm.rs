@@ -353,7 +353,7 @@ pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
 }
 
 /// The iteration: `(z, lambda, iterations)` of a converged point.
-// Kept whole: termination, predictor, corrector and step all exit through `stop` on shared loop state.
+// Kept whole: termination, predictor, corrector and step all exit via `stop` on loop state.
 fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, Vec<f64>, usize)> {
     let nz = prog.p.size();
     let nr = prog.rows;
