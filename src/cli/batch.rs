@@ -356,7 +356,7 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
     );
     if args.plots {
         eprintln!(
-            "Figures (path from above and side, acceleration with the free-fall point, b3 with posture and chart zones): {dir}/NAME.svg"
+            "Figures (rotor speeds against the motor limit, path from above and side, acceleration with the free-fall point, b3 with posture and chart zones, yaw and body rates): {dir}/NAME.svg"
         );
     }
     Ok(code)
