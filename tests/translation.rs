@@ -12,7 +12,7 @@ use flipsnap::translation::{Outcome, Solver, Translation, TranslationProgram};
 use flipsnap::{Posture, Problem};
 use nalgebra::{DMatrix, DVector};
 
-use crate::util::Rng;
+use crate::util::{Dd, Rng};
 
 fn solved(o: Outcome) -> Translation {
     match o {
@@ -994,49 +994,6 @@ fn bad_programs_are_errors_not_panics() {
             .solve(&[Some(Plus), None])
             .is_err()
     );
-}
-
-/// Double-double number (`hi + lo`, about 32 significant digits) for the test-side reference
-/// solve: error-free sums and products (Knuth two-sum, fused multiply-add).
-#[derive(Clone, Copy, Debug)]
-struct Dd(f64, f64);
-impl Dd {
-    fn from(x: f64) -> Dd {
-        Dd(x, 0.0)
-    }
-    fn two_sum(a: f64, b: f64) -> Dd {
-        let s = a + b;
-        let bb = s - a;
-        Dd(s, (a - (s - bb)) + (b - bb))
-    }
-    fn add(self, o: Dd) -> Dd {
-        let s = Dd::two_sum(self.0, o.0);
-        let t = Dd::two_sum(self.1, o.1);
-        let r = Dd::two_sum(s.0, s.1 + t.0);
-        Dd::two_sum(r.0, r.1 + t.1)
-    }
-    fn neg(self) -> Dd {
-        Dd(-self.0, -self.1)
-    }
-    fn sub(self, o: Dd) -> Dd {
-        self.add(o.neg())
-    }
-    fn mul(self, o: Dd) -> Dd {
-        let p = self.0 * o.0;
-        let e = self.0.mul_add(o.0, -p);
-        Dd::two_sum(p, e + (self.0 * o.1 + self.1 * o.0))
-    }
-    fn div(self, o: Dd) -> Dd {
-        let q1 = self.0 / o.0;
-        let r = self.sub(o.mul(Dd::from(q1)));
-        let q2 = r.0 / o.0;
-        let r = r.sub(o.mul(Dd::from(q2)));
-        let q3 = r.0 / o.0;
-        Dd::two_sum(q1, q2).add(Dd::from(q3))
-    }
-    fn abs(self) -> f64 {
-        self.0.abs()
-    }
 }
 
 /// Solves the square system `a x = b` in double-double by Gaussian elimination with

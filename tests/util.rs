@@ -110,3 +110,55 @@ pub fn shipped_problems() -> Vec<(String, flipsnap::Problem)> {
         })
         .collect()
 }
+
+/// Double-double number (`hi + lo`, about 32 significant digits) for the test-side dense
+/// reference solves: error-free sums and products (Knuth two-sum, fused multiply-add).
+/// Deliberately independent of the library's `numerics::dd`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Dd(pub f64, pub f64);
+
+impl Dd {
+    pub fn from(x: f64) -> Dd {
+        Dd(x, 0.0)
+    }
+    pub fn two_sum(a: f64, b: f64) -> Dd {
+        let s = a + b;
+        let v = s - a;
+        Dd(s, (a - (s - v)) + (b - v))
+    }
+    pub fn add(self, o: Dd) -> Dd {
+        let s = Dd::two_sum(self.0, o.0);
+        let t = Dd::two_sum(self.1, o.1);
+        let r = Dd::two_sum(s.0, s.1 + t.0);
+        Dd::two_sum(r.0, r.1 + t.1)
+    }
+    pub fn neg(self) -> Dd {
+        Dd(-self.0, -self.1)
+    }
+    pub fn sub(self, o: Dd) -> Dd {
+        self.add(o.neg())
+    }
+    pub fn mul(self, o: Dd) -> Dd {
+        let p = self.0 * o.0;
+        let e = self.0.mul_add(o.0, -p);
+        Dd::two_sum(p, e + (self.0 * o.1 + self.1 * o.0))
+    }
+    pub fn div(self, o: Dd) -> Dd {
+        let q1 = self.0 / o.0;
+        let r = self.sub(o.mul(Dd::from(q1)));
+        let q2 = r.0 / o.0;
+        let r = r.sub(o.mul(Dd::from(q2)));
+        let q3 = r.0 / o.0;
+        Dd::two_sum(q1, q2).add(Dd::from(q3))
+    }
+    pub fn powi(self, e: i32) -> Dd {
+        let mut r = Dd::from(1.0);
+        for _ in 0..e.unsigned_abs() {
+            r = r.mul(self);
+        }
+        if e < 0 { Dd::from(1.0).div(r) } else { r }
+    }
+    pub fn abs(self) -> f64 {
+        self.0.abs()
+    }
+}

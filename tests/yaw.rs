@@ -5,6 +5,7 @@
 //! `cargo test --test integration yaw -- --nocapture` prints the measured numbers.
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
+use crate::util::Dd;
 use flipsnap::flatness::HybridTrajectory;
 use flipsnap::flatness::yaw_program::{YawProgram, solve};
 use flipsnap::model::mode::Posture;
@@ -22,57 +23,6 @@ fn lcg(seed: &mut u64) -> f64 {
 
 // ---------------------------------------------------------------------------------------
 // Independent dense reference
-
-/// Double-double arithmetic (about 32 significant digits) for the reference solve.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Dd(f64, f64);
-
-impl Dd {
-    fn from(x: f64) -> Dd {
-        Dd(x, 0.0)
-    }
-    fn two_sum(a: f64, b: f64) -> Dd {
-        let s = a + b;
-        let v = s - a;
-        Dd(s, (a - (s - v)) + (b - v))
-    }
-    fn norm(hi: f64, lo: f64) -> Dd {
-        let s = hi + lo;
-        Dd(s, lo - (s - hi))
-    }
-    fn add(self, o: Dd) -> Dd {
-        let s = Dd::two_sum(self.0, o.0);
-        let t = Dd::two_sum(self.1, o.1);
-        let r = Dd::norm(s.0, s.1 + t.0);
-        Dd::norm(r.0, r.1 + t.1)
-    }
-    fn neg(self) -> Dd {
-        Dd(-self.0, -self.1)
-    }
-    fn sub(self, o: Dd) -> Dd {
-        self.add(o.neg())
-    }
-    fn mul(self, o: Dd) -> Dd {
-        let p = self.0 * o.0;
-        let e = self.0.mul_add(o.0, -p);
-        Dd::norm(p, e + (self.0 * o.1 + self.1 * o.0))
-    }
-    fn div(self, o: Dd) -> Dd {
-        let q1 = self.0 / o.0;
-        let r = self.sub(o.mul(Dd::from(q1)));
-        let q2 = r.0 / o.0;
-        let r = r.sub(o.mul(Dd::from(q2)));
-        let q3 = r.0 / o.0;
-        Dd::norm(q1, q2).add(Dd::from(q3))
-    }
-    fn powi(self, e: i32) -> Dd {
-        let mut r = Dd::from(1.0);
-        for _ in 0..e.unsigned_abs() {
-            r = r.mul(self);
-        }
-        if e < 0 { Dd::from(1.0).div(r) } else { r }
-    }
-}
 
 /// The yaw program as the problem format states it, solved densely in double-double
 /// precision: unknowns the monomial coefficients `a_{j,i}` of every piece in its local time
