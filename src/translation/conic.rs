@@ -1172,16 +1172,10 @@ fn polish(x: &[f64], rows: &[(usize, usize, f64)], b: &[f64], m: usize) -> Optio
     out.iter().all(|v| v.is_finite()).then_some(out)
 }
 
-/// Whether a polished point is an answer: every constraint holds to `feas` (at most
-/// [`VERIFY_TOL`]) and its
-/// cost agrees with Clarabel's primal and dual objectives (SI) and is not below the cost
-/// hint when that is the optimum of a relaxation (the equalities alone).
-fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64, feas: f64) -> bool {
-    if !satisfies(p, c, feas) {
-        return false;
-    }
-    let cost: f64 = c
-        .iter()
+/// The objective J of coefficients `c` of program `p` (SI): the sum of the segments' snap
+/// costs.
+pub(crate) fn program_cost(p: &ConicProgram, c: &[[[f64; 8]; 3]]) -> f64 {
+    c.iter()
         .zip(&p.durations)
         .map(|(cj, &t)| {
             crate::numerics::poly::Segment {
@@ -1192,7 +1186,18 @@ fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64, feas:
             }
             .snap_cost()
         })
-        .sum();
+        .sum()
+}
+
+/// Whether a polished point is an answer: every constraint holds to `feas` (at most
+/// [`VERIFY_TOL`]) and its
+/// cost agrees with Clarabel's primal and dual objectives (SI) and is not below the cost
+/// hint when that is the optimum of a relaxation (the equalities alone).
+fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64, feas: f64) -> bool {
+    if !satisfies(p, c, feas) {
+        return false;
+    }
+    let cost = program_cost(p, c);
     let tol = VERIFY_TOL * cost.abs().max(p.cost_hint) + 1e-12;
     cost.is_finite()
         && (cost - primal).abs() <= tol

@@ -30,8 +30,7 @@ mod ipm;
 mod kkt;
 mod problem;
 
-use crate::numerics::poly::Segment;
-use crate::translation::conic::{ConicProgram, satisfies};
+use crate::translation::conic::{self, ConicProgram, satisfies};
 use crate::translation::minsnap::hermite_segment;
 use problem::NodeProgram;
 
@@ -88,19 +87,7 @@ fn solve_set(p: &ConicProgram, set: ipm::Settings, gap_tol: f64) -> Option<IpmAn
     if !satisfies(p, &coeffs, VERIFY_TOL) {
         return None;
     }
-    let cost: f64 = coeffs
-        .iter()
-        .zip(&p.durations)
-        .map(|(c, &t)| {
-            Segment {
-                start: 0.0,
-                duration: t,
-                posture: crate::Posture::Plus,
-                coeffs: *c,
-            }
-            .snap_cost()
-        })
-        .sum();
+    let cost = conic::program_cost(p, &coeffs);
     let lower_bound = dual_bound(&prog, &point.lam, point.eq.as_ref())? / prog.to_cost;
     let tol = gap_tol * cost.abs().max(p.cost_hint) + 1e-12;
     let ok = cost.is_finite()
@@ -213,19 +200,7 @@ mod tests {
             let conic::ConicOutcome::Solved(cc) = conic::solve(&p).unwrap() else {
                 panic!("clarabel infeasible")
             };
-            let cost: f64 = cc
-                .iter()
-                .zip(&p.durations)
-                .map(|(c, &t)| {
-                    Segment {
-                        start: 0.0,
-                        duration: t,
-                        posture: crate::Posture::Plus,
-                        coeffs: *c,
-                    }
-                    .snap_cost()
-                })
-                .sum();
+            let cost = conic::program_cost(&p, &cc);
             assert!(
                 (ans.cost - cost).abs() <= 1e-7 * cost,
                 "{n}/{c}: {} vs {cost}",
