@@ -28,6 +28,7 @@
 pub mod banded_ipm;
 pub mod conic;
 pub mod minsnap;
+mod polish;
 
 use crate::model::error::{InputError, PlanError};
 use crate::model::mode::Posture;
