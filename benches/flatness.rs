@@ -8,10 +8,10 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use flipsnap::flatness::HybridTrajectory;
-use flipsnap::flatness::yaw_program::{YawProgram, solve};
-use flipsnap::model::mode::Posture::{Minus as M, Plus as P};
-use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint, YawObjective};
-use flipsnap::numerics::poly::sample_times;
+use flipsnap::flatness::{YawProgram, solve_yaw};
+use flipsnap::model::Posture::{Minus as M, Plus as P};
+use flipsnap::model::{Modes, Problem, Timing, Waypoint, YawObjective};
+use flipsnap::numerics::sample_times;
 use flipsnap::translation::{Outcome, Translation, TranslationProgram};
 use std::hint::black_box;
 
@@ -63,7 +63,7 @@ fn bench(c: &mut Criterion) {
         .collect();
     g.bench_function("yaw_pass", |b| {
         b.iter(|| {
-            flipsnap::flatness::yaw::yaw_pass(
+            flipsnap::flatness::yaw_pass(
                 black_box(&p),
                 black_box(&traj.knots),
                 black_box(&traj.charts),
@@ -116,7 +116,7 @@ fn bench_yaw(c: &mut Criterion) {
                 let p = program(knots, short, obj);
                 let tag = if short { "short" } else { "plain" };
                 let name = format!("{knots}_knots_{tag}_{}", obj.name());
-                g.bench_function(&name, |b| b.iter(|| solve(black_box(&p)).unwrap()));
+                g.bench_function(&name, |b| b.iter(|| solve_yaw(black_box(&p)).unwrap()));
             }
         }
     }

@@ -5,7 +5,7 @@
 //! `cargo bench --bench search`
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use flipsnap::model::problem::{
+use flipsnap::model::{
     AttitudeConstraint, AttitudeWhen, Problem, SearchMethod, SequenceRules, Timing, Waypoint,
 };
 use flipsnap::search::{PlanOptions, SearchResult, search};

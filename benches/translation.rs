@@ -7,7 +7,7 @@
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use flipsnap::Posture::{Minus, Plus};
-use flipsnap::model::problem::{
+use flipsnap::model::{
     AttitudeConstraint, AttitudeWhen, SearchMethod, SequenceRules, Timing, Waypoint,
 };
 use flipsnap::search::{PlanOptions, search};

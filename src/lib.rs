@@ -39,15 +39,16 @@ pub mod files;
 pub mod flatness;
 pub mod model;
 pub mod numerics;
-pub mod plan;
+mod plan;
 pub mod search;
 pub mod tools;
 pub mod translation;
+#[cfg(test)]
+mod test_util;
 
-pub use model::error::{InputError, PlanError};
-pub use model::mode::{Chart, Mode, Posture};
-pub use model::problem::Problem;
-pub use plan::{Plan, PlanOptions, Status, plan};
+pub use model::{Chart, InputError, Mode, PlanError, Posture, Problem};
+pub use plan::{Plan, PlanOptions, Status, plan, plan_validated};
+pub use search::{Found, Method, SearchStats};
 
 /// The README's library example, compiled with the doc tests.
 #[cfg(doctest)]

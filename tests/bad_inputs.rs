@@ -2,7 +2,7 @@
 //! `manifest.toml`): every one is refused with the file, the exact key, the line and what was
 //! expected; a few through the CLI (exit 2, no output file).
 
-use flipsnap::files::problem_toml::parse_problem_bytes;
+use flipsnap::files::parse_problem_bytes;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -2,7 +2,7 @@
 //! every subcommand that observes the flag's effect (so that dropping a flag's handling fails
 //! a test). The figures' and the simulator's own checks live in `plot.rs` and `sim.rs`.
 
-use crate::plot::check_xml;
+use crate::util::check_xml;
 use crate::util::{flipsnap, json, stderr, stdout, write};
 use std::path::{Path, PathBuf};
 

@@ -5,10 +5,10 @@
 //! `cargo test --test experiments -- --nocapture --test-threads 1` to see them.
 
 use flipsnap::flatness::HybridTrajectory;
-use flipsnap::model::mode::Posture::{self, Minus as M, Plus as P};
-use flipsnap::model::mode::sequence_string;
-use flipsnap::model::problem::{Modes, Problem, SearchMethod};
-use flipsnap::plan::{Plan, PlanOptions, Status, plan_validated};
+use flipsnap::model::Posture::{self, Minus as M, Plus as P};
+use flipsnap::model::sequence_string;
+use flipsnap::model::{Modes, Problem, SearchMethod};
+use flipsnap::{Plan, PlanOptions, Status, plan_validated};
 
 use crate::util::shipped;
 

@@ -2,10 +2,10 @@
 //! test that nothing panics. The bad-input cases are files: `tests/data/bad/` (see
 //! `bad_inputs.rs`).
 
-use flipsnap::files::problem_toml::parse_problem;
-use flipsnap::model::mode::Posture::{Minus as M, Plus as P};
-use flipsnap::model::problem::*;
-use flipsnap::model::validation::{DEFAULT_CHART_HYSTERESIS, validate};
+use flipsnap::files::parse_problem;
+use flipsnap::model::Posture::{Minus as M, Plus as P};
+use flipsnap::model::*;
+use flipsnap::model::DEFAULT_CHART_HYSTERESIS;
 use proptest::prelude::*;
 
 /// The spec's example block (comments included), completed with four more waypoints so that
@@ -419,36 +419,36 @@ fn validate_checks_problems_built_in_code() {
         when: AttitudeWhen::Waypoint(0),
     });
     assert_eq!(
-        validate(&p, "<memory>").unwrap_err().key,
+        p.validate("<memory>").unwrap_err().key,
         "attitude[0].axis",
         "axes must be unit vectors"
     );
     p.attitude[0].axis = [0.0, 0.0, 1.0];
-    assert_eq!(validate(&p, "<memory>"), Ok(()));
+    assert_eq!(p.validate("<memory>"), Ok(()));
     p.attitude[0].half_angle = 1.6;
     assert_eq!(
-        validate(&p, "<memory>").unwrap_err().key,
+        p.validate("<memory>").unwrap_err().key,
         "attitude[0].half_angle_deg"
     );
     p.attitude[0].half_angle = std::f64::consts::FRAC_PI_2;
-    assert_eq!(validate(&p, "<memory>"), Ok(()));
+    assert_eq!(p.validate("<memory>"), Ok(()));
     p.attitude[0].when = AttitudeWhen::Interval {
         t0: 0.0,
         t1: 1.0,
         samples: 1,
     };
     assert_eq!(
-        validate(&p, "<memory>").unwrap_err().key,
+        p.validate("<memory>").unwrap_err().key,
         "attitude[0].samples"
     );
 
     let mut p = good.clone();
     p.modes = Modes::Fixed(vec![]);
-    assert_eq!(validate(&p, "<memory>").unwrap_err().key, "modes.postures");
+    assert_eq!(p.validate("<memory>").unwrap_err().key, "modes.postures");
     let mut p = good.clone();
     p.bench.sequences = vec![vec![P, M]];
     assert_eq!(
-        validate(&p, "<memory>").unwrap_err().key,
+        p.validate("<memory>").unwrap_err().key,
         "bench.sequences[0]"
     );
     let mut p = good.clone();
@@ -461,14 +461,14 @@ fn validate_checks_problems_built_in_code() {
         samples: 1,
     });
     assert_eq!(
-        validate(&p, "<memory>").unwrap_err().key,
+        p.validate("<memory>").unwrap_err().key,
         "window[0].waypoint",
         "2 waypoints have no interior one"
     );
     let mut p = good;
     p.timing = Timing::Durations(vec![f64::NAN]);
     assert_eq!(
-        validate(&p, "<memory>").unwrap_err().key,
+        p.validate("<memory>").unwrap_err().key,
         "timing.durations[0]"
     );
 }
@@ -522,7 +522,7 @@ fn check_outcome(text: &str) -> Result<(), TestCaseError> {
     match parse_problem(text, "fuzz/p.toml") {
         Ok(p) => {
             // whatever parses satisfies the semantic rules, with usable timing
-            prop_assert_eq!(validate(&p, "x"), Ok(()));
+            prop_assert_eq!(p.validate("x"), Ok(()));
             let d = p.durations();
             prop_assert_eq!(d.len(), p.waypoints.len() - 1);
             prop_assert!(d.iter().all(|t| t.is_finite() && *t > 0.0));

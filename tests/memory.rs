@@ -2,7 +2,7 @@
 //! memory). A separate test binary: it installs a counting global allocator, which would
 //! count every other test's allocations too in the shared binary.
 
-use flipsnap::model::problem::{Modes, Timing, Waypoint};
+use flipsnap::model::{Modes, Timing, Waypoint};
 use flipsnap::{PlanOptions, Posture, Problem, Status, plan};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::Mutex;

@@ -2,11 +2,11 @@
 //! read-back errors naming keys, and the write -> read round trip on trajectories of the real
 //! pipeline (translation -> hybrid trajectory).
 
-use flipsnap::files::trajectory_json::{cost_of, read_trajectory, trajectory_json};
-use flipsnap::model::mode::Posture;
-use flipsnap::model::problem::{Modes, Problem, Timing, Vehicle, Waypoint};
-use flipsnap::numerics::poly::sample_times;
-use flipsnap::plan::{Plan, Status};
+use flipsnap::files::{cost_of, read_trajectory, trajectory_json};
+use flipsnap::model::Posture;
+use flipsnap::model::{Modes, Problem, Timing, Vehicle, Waypoint};
+use flipsnap::numerics::sample_times;
+use flipsnap::{Plan, Status};
 use flipsnap::search::{Found, SearchStats};
 use flipsnap::translation::{Outcome, TranslationProgram};
 use serde_json::{Value, json};
@@ -599,13 +599,13 @@ fn accepted_files_never_panic_downstream() {
             for k in 0..=20 {
                 let _ = traj.state(end * k as f64 / 20.0);
             }
-            let opts = flipsnap::tools::sim::SimOptions {
+            let opts = flipsnap::tools::SimOptions {
                 duration: Some(0.05),
                 ..Default::default()
             };
-            let _ = flipsnap::tools::sim::simulate(&traj, &opts);
+            let _ = flipsnap::tools::simulate(&traj, &opts);
             if plot {
-                let _ = flipsnap::tools::plot::figure_svg(&traj, "fuzz");
+                let _ = flipsnap::tools::figure_svg(&traj, "fuzz");
             }
             true
         });
@@ -626,7 +626,7 @@ fn accepted_files_never_panic_downstream() {
 /// samples), where both turn the file into status `error` naming the same key.
 #[test]
 fn streamed_bytes_equal_the_pretty_printed_value() {
-    use flipsnap::files::trajectory_json::trajectory_json_bytes;
+    use flipsnap::files::trajectory_json_bytes;
     let same = |plan: &flipsnap::Plan, rate: f64| {
         let value = trajectory_json(plan, rate);
         let bytes = trajectory_json_bytes(plan, rate);

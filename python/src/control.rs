@@ -1,10 +1,10 @@
 //! `RawController`: flipsnap's posture-aware SE(3) tracking law
-//! (`flipsnap::tools::sim::se3_command`) for simulators driven from Python, RotorPy's
+//! (`flipsnap::tools::se3_command`) for simulators driven from Python, RotorPy's
 //! controller interface in `flipsnap/rotorpy.py`.
 
 use crate::raw_plan::RawPlan;
 use flipsnap::flatness::HybridTrajectory;
-use flipsnap::tools::sim::{Gains, Measured, motor_command, se3_command};
+use flipsnap::tools::{Gains, Measured, motor_command, se3_command};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 

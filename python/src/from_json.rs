@@ -6,9 +6,9 @@
 //! `read_trajectory`. Keys the JSON does not carry (the translation's solver, the search's
 //! internal counters) are not part of any output.
 
-use flipsnap::files::trajectory_json::{read_trajectory, read_vehicle};
-use flipsnap::flatness::checks::Checks;
-use flipsnap::model::mode::Posture;
+use flipsnap::files::{read_trajectory, read_vehicle};
+use flipsnap::flatness::Checks;
+use flipsnap::model::Posture;
 use flipsnap::search::{Found, Method, SearchStats};
 use flipsnap::translation::{Solver, Translation};
 use flipsnap::{Plan, Status};

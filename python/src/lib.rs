@@ -13,7 +13,7 @@ mod control;
 mod from_json;
 mod raw_plan;
 
-use flipsnap::model::problem::SearchMethod;
+use flipsnap::model::SearchMethod;
 use flipsnap::{InputError as CoreInputError, PlanOptions, Status};
 use raw_plan::RawPlan;
 use rayon::prelude::*;
@@ -124,8 +124,8 @@ pub(crate) fn plan_text(
     options: &PlanOptions,
 ) -> Result<RawPlan, Failure> {
     let run = || -> Result<flipsnap::Plan, Failure> {
-        let problem = flipsnap::files::problem_toml::parse_problem_bytes(text, file)?;
-        Ok(flipsnap::plan::plan_validated(&problem, options)?)
+        let problem = flipsnap::files::parse_problem_bytes(text, file)?;
+        Ok(flipsnap::plan_validated(&problem, options)?)
     };
     let plan = std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)).map_err(|panic| {
         let what = panic

@@ -5,7 +5,7 @@ use crate::Failure;
 use crate::from_json::plan_from_value;
 use flipsnap::Plan;
 use flipsnap::flatness::HybridTrajectory;
-use flipsnap::flatness::state::State;
+use flipsnap::flatness::State;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use serde_json::Value;
@@ -64,7 +64,7 @@ impl RawPlan {
 
     /// The JSON value of the CLI (`flipsnap solve --rate RATE`).
     fn json_value(&self, rate: f64) -> Value {
-        flipsnap::files::trajectory_json::trajectory_json(&self.plan, rate)
+        flipsnap::files::trajectory_json(&self.plan, rate)
     }
 }
 
@@ -112,7 +112,7 @@ impl RawPlan {
     fn postures(&self) -> Option<String> {
         self.plan
             .postures()
-            .map(flipsnap::model::mode::sequence_string)
+            .map(flipsnap::model::sequence_string)
     }
 
     /// Snap cost J, None without trajectory.
@@ -161,7 +161,7 @@ impl RawPlan {
     fn to_json(&self, py: Python<'_>, rate: f64) -> PyResult<String> {
         let rate = check_rate(rate).map_err(|f| f.into_py(py))?;
         if let Some(end) = self.trajectory().map(|t| t.end_time()) {
-            flipsnap::model::validation::output_budget(&self.plan.problem, "rate", end, rate)
+            flipsnap::model::output_budget(&self.plan.problem, "rate", end, rate)
                 .map_err(|e| Failure::from(e).into_py(py))?;
         }
         py.detach(|| {

@@ -2,8 +2,8 @@
 
 use super::solve::{Limits, parse_search, render_json, solve_file};
 use super::{Failure, io};
-use flipsnap::model::problem::SearchMethod;
-use flipsnap::plan::{PlanOptions, Status};
+use flipsnap::model::SearchMethod;
+use flipsnap::{PlanOptions, Status};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -191,7 +191,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
     row.status = plan.status.name().into();
     row.postures = plan
         .postures()
-        .map(flipsnap::model::mode::sequence_string)
+        .map(flipsnap::model::sequence_string)
         .unwrap_or_default();
     row.cost = plan.cost().map(|c| format!("{c:.9e}")).unwrap_or_default();
     row.sequences = plan.stats.sequences.to_string();
@@ -202,7 +202,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
         .and_then(|json| io::write_atomic(&out_dir(args).join(format!("{stem}.json")), &json))
         .and_then(|_| match (&plan.found, args.plots) {
             (Some(found), true) => {
-                let svg = flipsnap::tools::plot::figure_svg(&found.trajectory, &plan.problem)
+                let svg = flipsnap::tools::figure_svg(&found.trajectory, &plan.problem)
                     .map_err(|e| Failure {
                         code: 1,
                         message: format!("plot: {e}"),

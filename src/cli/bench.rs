@@ -3,9 +3,9 @@
 
 use super::batch::collect;
 use super::{Failure, io};
-use flipsnap::model::mode::{Posture, sequence_string};
-use flipsnap::model::problem::{Modes, Problem, SearchMethod, SequenceRules};
-use flipsnap::plan::{self, Plan, PlanOptions};
+use flipsnap::model::{Posture, sequence_string};
+use flipsnap::model::{Modes, Problem, SearchMethod, SequenceRules};
+use flipsnap::{Plan, PlanOptions};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -45,7 +45,7 @@ fn timed(problem: &Problem, options: &PlanOptions, repeats: u32) -> Result<Run, 
     let mut first = None;
     for _ in 0..repeats {
         let t = Instant::now();
-        let p = plan::plan_validated(problem, options)?;
+        let p = flipsnap::plan_validated(problem, options)?;
         times.push(t.elapsed().as_secs_f64());
         first.get_or_insert(p);
     }
@@ -90,7 +90,7 @@ pub fn compare(problem: &Problem, repeats: u32, threads: usize) -> Result<Vec<Ru
         }
     }
     let mut runs = Vec::new();
-    let allowed = flipsnap::search::sequences::count_sequences(problem.segment_count(), &rules);
+    let allowed = flipsnap::search::count_sequences(problem.segment_count(), &rules);
     for method in [SearchMethod::BranchAndBound, SearchMethod::Exhaustive] {
         if method == SearchMethod::Exhaustive && allowed > EXHAUSTIVE_MAX_SEQUENCES {
             continue; // out of reach (the 32-segment gallery problem): no reference row

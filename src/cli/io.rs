@@ -15,7 +15,7 @@ pub fn read_text(path: &Path) -> Result<String, Failure> {
 pub fn read_problem(path: &Path) -> Result<flipsnap::Problem, Failure> {
     let bytes = std::fs::read(path)
         .map_err(|e| Failure::input(format!("{}: cannot read: {e}", path.display())))?;
-    Ok(flipsnap::files::problem_toml::parse_problem_bytes(
+    Ok(flipsnap::files::parse_problem_bytes(
         &bytes,
         &path.display().to_string(),
     )?)

@@ -25,7 +25,7 @@ pub fn read_trajectory_file(path: &Path) -> Result<(HybridTrajectory, String), F
     let text = super::io::read_text(path)?;
     let json: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| Failure::input(format!("{file}: not valid JSON: {e}")))?;
-    let traj = flipsnap::files::trajectory_json::read_trajectory(&json)
+    let traj = flipsnap::files::read_trajectory(&json)
         .map_err(|e| Failure::input(format!("{file}: {e}")))?;
     let name = json
         .get("problem")
@@ -42,7 +42,7 @@ pub fn read_trajectory_file(path: &Path) -> Result<(HybridTrajectory, String), F
 /// Runs the subcommand.
 pub fn run(args: PlotArgs) -> Result<i32, Failure> {
     let (traj, name) = read_trajectory_file(&args.trajectory)?;
-    let svg = flipsnap::tools::plot::figure_svg(&traj, &name)
+    let svg = flipsnap::tools::figure_svg(&traj, &name)
         .map_err(|e| Failure::input(format!("{}: {e}", args.trajectory.display())))?;
     super::io::write_atomic(&args.output, svg.as_bytes())?;
     Ok(0)

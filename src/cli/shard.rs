@@ -16,7 +16,7 @@
 
 use super::batch::{BatchArgs, Row, solve_caught, stems};
 use super::{Failure, io};
-use flipsnap::plan::PlanOptions;
+use flipsnap::PlanOptions;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};

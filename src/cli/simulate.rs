@@ -1,7 +1,7 @@
 //! `flipsnap simulate`.
 
 use super::Failure;
-use flipsnap::tools::sim::{Controller, SimOptions, SimReport, simulate};
+use flipsnap::tools::{Controller, SimOptions, SimReport, simulate};
 use std::path::PathBuf;
 
 /// Arguments of `flipsnap simulate`: integrates the rigid-body model (paper eqs. 1-2,

@@ -1,8 +1,8 @@
 //! `flipsnap solve`: one problem file to one trajectory JSON.
 
 use super::{Failure, io};
-use flipsnap::model::problem::SearchMethod;
-use flipsnap::plan::{self, Plan, PlanOptions};
+use flipsnap::model::SearchMethod;
+use flipsnap::{Plan, PlanOptions};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `flipsnap solve`.
@@ -64,12 +64,12 @@ pub fn parse_seconds(s: &str) -> Result<f64, String> {
 }
 
 /// clap value parser for `--threads` and `--jobs`: at most
-/// [`flipsnap::model::validation::MAX_THREADS`] (more would fail to start, slowly).
+/// [`flipsnap::model::MAX_THREADS`] (more would fail to start, slowly).
 pub fn parse_threads(s: &str) -> Result<usize, String> {
     let n = s
         .parse::<usize>()
         .map_err(|_| format!("expected a number of threads (0: one per core), got `{s}`"))?;
-    flipsnap::model::validation::thread_budget("<command line>", "threads", n)
+    flipsnap::model::thread_budget("<command line>", "threads", n)
         .map(|()| n)
         .map_err(|e| e.expected)
 }
@@ -95,8 +95,8 @@ pub fn parse_rate(s: &str) -> Result<f64, String> {
 pub fn solve_file(path: &Path, options: &PlanOptions, rate: f64) -> Result<Plan, Failure> {
     let problem = io::read_problem(path)?;
     let file = path.display().to_string();
-    flipsnap::model::validation::output_budget(&file, "--rate", problem.end_time(), rate)?;
-    let plan = plan::plan_validated(&problem, options)?;
+    flipsnap::model::output_budget(&file, "--rate", problem.end_time(), rate)?;
+    let plan = flipsnap::plan_validated(&problem, options)?;
     Ok(plan)
 }
 
@@ -104,7 +104,7 @@ pub fn solve_file(path: &Path, options: &PlanOptions, rate: f64) -> Result<Plan,
 pub fn summary_line(plan: &Plan) -> String {
     let postures = plan
         .postures()
-        .map(flipsnap::model::mode::sequence_string)
+        .map(flipsnap::model::sequence_string)
         .unwrap_or_else(|| "-".into());
     let cost = plan
         .cost()
@@ -137,7 +137,7 @@ pub fn summary_line(plan: &Plan) -> String {
 
 /// Renders the trajectory JSON of a plan; a non-finite value is an internal error.
 pub fn render_json(plan: &Plan, rate: f64) -> Result<Vec<u8>, Failure> {
-    let mut bytes = flipsnap::files::trajectory_json::trajectory_json_bytes(plan, rate);
+    let mut bytes = flipsnap::files::trajectory_json_bytes(plan, rate);
     bytes.push(b'\n');
     Ok(bytes)
 }
@@ -150,7 +150,7 @@ pub fn run(args: SolveArgs) -> Result<i32, Failure> {
     // Render the figure before writing anything, so a failure leaves no partial output.
     let figure = match (&args.plot, &plan.found) {
         (Some(_), Some(found)) => Some(
-            flipsnap::tools::plot::figure_svg(&found.trajectory, &plan.problem).map_err(|e| {
+            flipsnap::tools::figure_svg(&found.trajectory, &plan.problem).map_err(|e| {
                 Failure {
                     code: 1,
                     message: format!("plot: {e}"),

@@ -3,18 +3,27 @@
 //! point; its parts live in [`crate::flatness::thrust`], [`crate::flatness::charts`], [`crate::flatness::yaw`],
 //! [`crate::flatness::state`] and [`crate::flatness::checks`]. Method notes: `docs/flatness.md`.
 
-pub mod charts;
-pub mod checks;
-pub mod state;
-pub mod thrust;
-pub mod yaw;
-pub mod yaw_program;
+pub(crate) mod charts;
+pub(crate) mod checks;
+pub(crate) mod state;
+pub(crate) mod thrust;
+pub(crate) mod yaw;
+pub(crate) mod yaw_program;
+#[cfg(test)]
+mod flatness_tests;
+#[cfg(test)]
+mod yaw_tests;
 
-use crate::flatness::charts::{ChartInterval, chart_intervals};
-use crate::flatness::checks::Checks;
-use crate::flatness::state::{Rotational, State, full_state, rotational};
-use crate::flatness::thrust::ThrustAxis;
-use crate::flatness::yaw::{YawPiece, yaw_jet, yaw_pass};
+pub use charts::ChartInterval;
+pub use checks::Checks;
+pub use state::{Rotational, State};
+pub use thrust::ThrustAxis;
+pub use yaw::{YawPiece, yaw_pass};
+pub use yaw_program::{YawProgram, YawSolution, solve as solve_yaw};
+
+use crate::flatness::charts::chart_intervals;
+use crate::flatness::state::{full_state, rotational};
+use crate::flatness::yaw::yaw_jet;
 use crate::model::error::{InputError, PlanError};
 use crate::model::mode::{Chart, Mode, Posture};
 use crate::model::problem::{Problem, Vehicle};

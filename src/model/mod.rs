@@ -3,8 +3,18 @@
 //!
 //! Uses only [`crate::numerics`]; every other stage uses this one.
 
-pub mod error;
-pub mod graph;
-pub mod mode;
-pub mod problem;
-pub mod validation;
+pub(crate) mod error;
+pub(crate) mod graph;
+pub(crate) mod mode;
+pub(crate) mod problem;
+pub(crate) mod validation;
+
+pub use error::{InputError, PlanError};
+pub use mode::{Chart, Mode, Posture, sequence_string};
+pub use problem::{
+    AttitudeConstraint, AttitudeWhen, BenchSpec, Corridor, Modes, Problem, SearchMethod,
+    SequenceRules, Timing, Vehicle, Waypoint, Window, YawObjective,
+};
+pub use validation::{
+    DEFAULT_CHART_HYSTERESIS, DEFAULT_GRAVITY, MAX_THREADS, output_budget, thread_budget,
+};

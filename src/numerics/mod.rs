@@ -3,11 +3,13 @@
 //! knowledge of quadrotors here. Every formula lives once: evaluate a polynomial with
 //! [`poly::horner`] or [`poly::eval_derivative`], rotate with [`quat::rotate`].
 
-pub mod dd;
-pub mod jet;
-pub mod poly;
-pub mod quat;
-pub mod vec3;
+pub(crate) mod dd;
+pub(crate) mod jet;
+pub(crate) mod poly;
+pub(crate) mod quat;
+pub(crate) mod vec3;
+
+pub use poly::{NCOEF, Segment, eval_derivative, locate, sample_times};
 
 /// The tolerance of comparisons of instants on a trajectory that ends at `end` seconds:
 /// `1e-9 max(end, 1)` s (relative to the duration, absolute below one second).

@@ -13,9 +13,14 @@
 //! ([`SearchStats`]) defined here are shared with [`crate::plan`](mod@crate::plan). Method notes:
 //! `docs/search.md`.
 
-pub mod bnb;
-pub mod incumbent;
-pub mod sequences;
+pub(crate) mod bnb;
+pub(crate) mod incumbent;
+pub(crate) mod sequences;
+#[cfg(test)]
+mod search_tests;
+
+pub use bnb::LeafFailure;
+pub use sequences::count_sequences;
 
 use crate::flatness::HybridTrajectory;
 use crate::flatness::checks::Checks;

@@ -1,5 +1,15 @@
 //! Tools around a finished plan: the rigid-body simulator with its tracking controllers
 //! ([`sim`]) and the figures ([`plot`]).
 
-pub mod plot;
-pub mod sim;
+pub(crate) mod plot;
+pub(crate) mod sim;
+#[cfg(test)]
+mod plot_tests;
+#[cfg(test)]
+mod sim_tests;
+
+pub use plot::figure_svg;
+pub use sim::{
+    Command, Controller, Gains, Measured, SimOptions, SimReport, motor_command, se3_command,
+    simulate,
+};

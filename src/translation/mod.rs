@@ -25,10 +25,12 @@
 //! Snap continuity: the fast path imposes it at every interior knot as soon as one interior
 //! jerk is fixed (see [`crate::translation::minsnap::KnotSystem`]); otherwise it is the natural condition.
 
-pub mod banded_ipm;
-pub mod conic;
-pub mod minsnap;
+pub(crate) mod banded_ipm;
+pub(crate) mod conic;
+pub(crate) mod minsnap;
 mod polish;
+#[cfg(test)]
+mod translation_tests;
 
 use crate::model::error::{InputError, PlanError};
 use crate::model::mode::Posture;

@@ -16,10 +16,10 @@
 
 mod mutate;
 
-use flipsnap::files::problem_toml::parse_problem_bytes;
-use flipsnap::files::trajectory_json::trajectory_json;
-use flipsnap::model::validation::output_budget;
-use flipsnap::plan::{PlanOptions, plan_validated};
+use flipsnap::files::parse_problem_bytes;
+use flipsnap::files::trajectory_json;
+use flipsnap::model::output_budget;
+use flipsnap::{PlanOptions, plan_validated};
 use proptest::test_runner::{RngAlgorithm, TestRng};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -43,7 +43,7 @@ const PLAN_SAMPLES: usize = 1_000;
 
 /// Sample instants of a problem's constraints (as the budget of `model::validation` counts).
 fn sample_instants(p: &flipsnap::Problem) -> usize {
-    use flipsnap::model::problem::AttitudeWhen;
+    use flipsnap::model::AttitudeWhen;
     let cones: usize = p
         .attitude
         .iter()

@@ -1,12 +1,12 @@
 //! Tests of the posture-sequence search: the core on synthetic oracles (against a brute-force
 //! reference written here), and the real pipeline (TranslationProgram + flatness chain).
 
-use flipsnap::model::mode::Posture;
-use flipsnap::model::problem::SequenceRules;
-use flipsnap::search::PlanOptions;
-use flipsnap::search::bnb::{self, CoreResult};
-use flipsnap::search::sequences::{SearchSpace, count_sequences, enumerate_sequences, rules_allow};
-use flipsnap::search::{SearchStats, Status};
+use crate::model::mode::Posture;
+use crate::model::problem::SequenceRules;
+use crate::search::PlanOptions;
+use crate::search::bnb::{self, CoreResult};
+use crate::search::sequences::{SearchSpace, count_sequences, enumerate_sequences, rules_allow};
+use crate::search::{SearchStats, Status};
 use proptest::prelude::*;
 
 use Posture::{Minus as M, Plus as P};
@@ -85,10 +85,10 @@ fn run(
     exhaustive: bool,
     opts: &PlanOptions,
 ) -> CoreResult<f64, ()> {
-    let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, flipsnap::PlanError> {
+    let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, crate::PlanError> {
         Ok(model.relax(a).map(|c| (c, c)))
     };
-    let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, flipsnap::PlanError> {
+    let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, crate::PlanError> {
         Ok(model.flyable(s).then_some(()))
     };
     if exhaustive {
@@ -228,7 +228,7 @@ fn stats_without_time(s: &SearchStats) -> SearchStats {
 /// A 14-segment synthetic problem with continuous costs (no ties) and a few non-flyable
 /// sequences.
 fn big_model(n: usize, seed: u64) -> Model {
-    let mut rng = crate::util::Rng(seed | 1);
+    let mut rng = crate::test_util::Rng(seed | 1);
     let mut next = move || rng.next();
     let seg = (0..n)
         .map(|_| [Some(next() * 3.0), Some(next() * 3.0)])
@@ -482,15 +482,15 @@ fn run_failing(
     fail_relax: FailRelax<'_>,
     fail_accept: FailAccept<'_>,
 ) -> CoreResult<f64, ()> {
-    let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, flipsnap::PlanError> {
+    let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, crate::PlanError> {
         if fail_relax(a) {
-            return Err(flipsnap::PlanError::Solver("synthetic failure".into()));
+            return Err(crate::PlanError::Solver("synthetic failure".into()));
         }
         Ok(model.relax(a).map(|c| (c, c)))
     };
-    let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, flipsnap::PlanError> {
+    let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, crate::PlanError> {
         if fail_accept(s) {
-            return Err(flipsnap::PlanError::Solver(
+            return Err(crate::PlanError::Solver(
                 "synthetic acceptance failure".into(),
             ));
         }
@@ -709,7 +709,7 @@ fn failed_sequence_with_an_infeasible_relaxation_is_infeasible() {
 /// The status message names the failures and says the answer is not certified.
 #[test]
 fn uncertified_message_names_the_failure() {
-    use flipsnap::search::SearchResult;
+    use crate::search::SearchResult;
     let failure = bnb::LeafFailure {
         sequence: seq("+-"),
         bound: 3.0,
@@ -851,20 +851,20 @@ proptest! {
 
 mod real {
     use super::*;
-    use flipsnap::PlanError;
-    use flipsnap::model::graph::{ModeGraph, validate_trajectory, validate_walk};
-    use flipsnap::model::problem::{
+    use crate::PlanError;
+    use crate::model::graph::{ModeGraph, validate_trajectory, validate_walk};
+    use crate::model::problem::{
         AttitudeConstraint, AttitudeWhen, Problem, SearchMethod, Timing, Waypoint,
     };
-    use flipsnap::search::{PlanOptions, search};
-    use flipsnap::translation::{Outcome, TranslationProgram};
+    use crate::search::{PlanOptions, search};
+    use crate::translation::{Outcome, TranslationProgram};
     use std::collections::HashMap;
     use std::sync::Mutex;
 
     /// A random planar-ish problem: `n` segments, waypoints in a 2 m box, durations 0.7-1.2 s,
     /// random attitude cones at waypoints and on intervals.
     pub fn random_problem(n: usize, seed: u64) -> Problem {
-        let mut rng = crate::util::Rng(seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(1));
+        let mut rng = crate::test_util::Rng(seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(1));
         let mut next = move || rng.next();
         let waypoints: Vec<Waypoint> = (0..=n)
             .map(|j| {
@@ -1014,7 +1014,7 @@ mod real {
             let opts = core();
             let allowed = SearchSpace::from_rules(n, &rules);
             let ex = bnb::exhaustive(&allowed, &relax, &accept, &opts).unwrap();
-            let space = flipsnap::search::sequences::presolve(&problem, &rules);
+            let space = crate::search::sequences::presolve(&problem, &rules);
             let bb = bnb::branch_and_bound(&space, &relax, &accept, &opts).unwrap();
             agree(&ex, &bb, &rules)?;
             // Never more work than exhaustive beyond the slack (the incumbent program's
@@ -1063,7 +1063,7 @@ mod real {
         rules: &SequenceRules,
         method: SearchMethod,
         threads: usize,
-    ) -> flipsnap::search::SearchResult {
+    ) -> crate::search::SearchResult {
         let program = TranslationProgram::new(problem).unwrap();
         search(
             problem,
@@ -1102,7 +1102,7 @@ mod real {
             let bb = search(&problem, &program, &rules, &PlanOptions::default()).unwrap();
             // Uncertified (a solver failure might hide a better sequence): nothing to compare.
             let uncertified =
-                |r: &flipsnap::search::SearchResult| matches!(r.status, Status::LimitReached);
+                |r: &crate::search::SearchResult| matches!(r.status, Status::LimitReached);
             if uncertified(&ex) || uncertified(&bb) {
                 assert!(ex.stats.failed + bb.stats.failed > 0);
                 continue;
@@ -1177,7 +1177,7 @@ mod real {
             stats_without_time(&two.stats)
         );
         // Presolve: hover ends with upright cones fix the first and last segments to '+'.
-        let space = flipsnap::search::sequences::presolve(&problem, &rules);
+        let space = crate::search::sequences::presolve(&problem, &rules);
         assert!(space.allows(0, P) && !space.allows(0, M));
         assert!(space.allows(4, P) && !space.allows(4, M));
         if let Some(b) = &one.best {
@@ -1214,7 +1214,7 @@ mod real {
         let table: Table = Mutex::new(HashMap::new());
         let relax = memo_relax(&program, &table);
         let accept = |_: &[Posture], _: &f64| -> Result<Option<()>, PlanError> { Ok(Some(())) };
-        let space = flipsnap::search::sequences::presolve(&problem, &rules);
+        let space = crate::search::sequences::presolve(&problem, &rules);
         let bb = bnb::branch_and_bound(&space, &relax, &accept, &core()).unwrap();
         let exhaustive_solves = count_sequences(n, &rules);
         eprintln!(
@@ -1275,14 +1275,14 @@ mod real {
 
 mod shipped {
     use super::*;
-    use flipsnap::flatness::HybridTrajectory;
-    use flipsnap::model::graph::{ModeGraph, mode_changes, validate_trajectory};
-    use flipsnap::model::problem::{Modes, Problem, SearchMethod};
-    use flipsnap::search::{PlanOptions, search};
-    use flipsnap::translation::{Outcome, TranslationProgram};
+    use crate::flatness::HybridTrajectory;
+    use crate::model::graph::{ModeGraph, mode_changes, validate_trajectory};
+    use crate::model::problem::{Modes, Problem, SearchMethod};
+    use crate::search::{PlanOptions, search};
+    use crate::translation::{Outcome, TranslationProgram};
 
     fn problems() -> Vec<(String, Problem)> {
-        crate::util::shipped_problems()
+        crate::test_util::shipped_problems()
     }
 
     /// The trajectory's mode changes and its densely sampled mode column are walks of the mode
@@ -1392,22 +1392,22 @@ mod shipped {
         problem: &Problem,
         program: &TranslationProgram,
         rules: &SequenceRules,
-        bb: &flipsnap::search::SearchResult,
+        bb: &crate::search::SearchResult,
     ) {
-        let space = flipsnap::search::sequences::presolve(problem, rules);
+        let space = crate::search::sequences::presolve(problem, rules);
         assert!(
             space.count() <= 5_000,
             "{name}: {} presolved sequences",
             space.count()
         );
-        let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, flipsnap::PlanError> {
+        let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, crate::PlanError> {
             Ok(match program.solve(a)? {
                 Outcome::Solved(t) => Some((t.cost, t.cost)),
                 Outcome::Infeasible => None,
             })
         };
         // Flyability by the dense check (the search uses the fast one).
-        let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, flipsnap::PlanError> {
+        let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, crate::PlanError> {
             let Outcome::Solved(t) = program.solve_fixed(s)? else {
                 return Ok(None);
             };
@@ -1460,7 +1460,7 @@ mod shipped {
     /// with its own limit and with the limit moved around its dense maximum (so both
     /// verdicts occur, including a limit exactly at the maximum).
     fn fast_matches_dense(name: &str, traj: &HybridTrajectory, verdicts: &mut [usize; 2]) {
-        use flipsnap::flatness::checks::{evaluate, evaluate_if_flyable};
+        use crate::flatness::checks::{evaluate, evaluate_if_flyable};
         let dense = evaluate(traj);
         let max = dense.max_abs_rotor_speed;
         let mut limits = vec![traj.vehicle.max_rotor_speed];

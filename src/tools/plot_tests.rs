@@ -1,132 +1,9 @@
 //! Plot tests: the SVG is well-formed XML with the expected series and labels.
 
-use flipsnap::flatness::charts::ChartInterval;
-use flipsnap::model::mode::{Chart, Posture};
-use flipsnap::tools::plot::{FigureData, render};
-
-/// A minimal XML well-formedness checker: tags nest and close, attributes are quoted,
-/// entities are known, one root element. Returns the element names in document order.
-pub(crate) fn check_xml(s: &str) -> Result<Vec<String>, String> {
-    let b = s.as_bytes();
-    let mut i = 0;
-    let mut stack: Vec<String> = Vec::new();
-    let mut names = Vec::new();
-    let mut roots = 0;
-    let check_text = |t: &str| -> Result<(), String> {
-        let mut rest = t;
-        while let Some(p) = rest.find('&') {
-            let e = rest[p..].find(';').ok_or("unterminated entity")?;
-            let ent = &rest[p + 1..p + e];
-            let ok = matches!(ent, "lt" | "gt" | "amp" | "quot" | "apos")
-                || (ent.starts_with('#') && ent.len() > 1);
-            if !ok {
-                return Err(format!("unknown entity &{ent};"));
-            }
-            rest = &rest[p + e + 1..];
-        }
-        if t.contains('<') {
-            return Err("'<' in text".into());
-        }
-        Ok(())
-    };
-    while i < b.len() {
-        if b[i] != b'<' {
-            let j = s[i..].find('<').map(|j| i + j).unwrap_or(b.len());
-            let text = &s[i..j];
-            if stack.is_empty() && !text.trim().is_empty() {
-                return Err(format!("text outside the root: {text:?}"));
-            }
-            check_text(text)?;
-            i = j;
-            continue;
-        }
-        if s[i..].starts_with("<?") {
-            i += s[i..].find("?>").ok_or("unterminated <?")? + 2;
-            continue;
-        }
-        if s[i..].starts_with("<!--") {
-            i += s[i..].find("-->").ok_or("unterminated comment")? + 3;
-            continue;
-        }
-        if s[i..].starts_with("<!") {
-            i += s[i..].find('>').ok_or("unterminated <!")? + 1;
-            continue;
-        }
-        // A tag: find its end outside quotes.
-        let mut j = i + 1;
-        let mut quote: Option<u8> = None;
-        while j < b.len() {
-            match (quote, b[j]) {
-                (None, b'"') | (None, b'\'') => quote = Some(b[j]),
-                (Some(q), c) if c == q => quote = None,
-                (None, b'>') => break,
-                (None, b'<') => return Err(format!("'<' inside a tag at {j}")),
-                _ => {}
-            }
-            j += 1;
-        }
-        if j >= b.len() {
-            return Err("unterminated tag".into());
-        }
-        let tag = &s[i + 1..j];
-        i = j + 1;
-        if let Some(name) = tag.strip_prefix('/') {
-            let open = stack
-                .pop()
-                .ok_or_else(|| format!("</{name}> without opening tag"))?;
-            if open != name.trim() {
-                return Err(format!("<{open}> closed by </{name}>"));
-            }
-            continue;
-        }
-        let self_closing = tag.ends_with('/');
-        let body = tag.trim_end_matches('/');
-        let name_end = body.find(|c: char| c.is_whitespace()).unwrap_or(body.len());
-        let name = &body[..name_end];
-        if name.is_empty()
-            || !name
-                .chars()
-                .all(|c| c.is_alphanumeric() || c == '-' || c == ':' || c == '_')
-        {
-            return Err(format!("bad element name {name:?}"));
-        }
-        // Attributes: name="value" pairs.
-        let mut rest = body[name_end..].trim();
-        let mut seen = Vec::new();
-        while !rest.is_empty() {
-            let eq = rest
-                .find('=')
-                .ok_or_else(|| format!("attribute without value in <{name}>: {rest:?}"))?;
-            let an = rest[..eq].trim();
-            if an.is_empty() || seen.contains(&an) {
-                return Err(format!("bad or duplicate attribute {an:?} in <{name}>"));
-            }
-            seen.push(an);
-            let after = rest[eq + 1..].trim_start();
-            let q = after.chars().next().ok_or("missing attribute value")?;
-            if q != '"' && q != '\'' {
-                return Err(format!("unquoted attribute {an} in <{name}>"));
-            }
-            let close = after[1..].find(q).ok_or("unterminated attribute value")?;
-            check_text(&after[1..1 + close])?;
-            rest = after[close + 2..].trim_start();
-        }
-        if stack.is_empty() {
-            roots += 1;
-        }
-        names.push(name.to_string());
-        if !self_closing {
-            stack.push(name.to_string());
-        }
-    }
-    if !stack.is_empty() {
-        return Err(format!("unclosed elements {stack:?}"));
-    }
-    if roots != 1 {
-        return Err(format!("{roots} root elements"));
-    }
-    Ok(names)
-}
+use crate::flatness::charts::ChartInterval;
+use crate::model::mode::{Chart, Posture};
+use crate::test_util::check_xml;
+use crate::tools::plot::{FigureData, render};
 
 #[test]
 fn checker_rejects_malformed_xml() {
@@ -329,10 +206,10 @@ fn bad_data_is_an_error() {
 
 #[test]
 fn figure_of_a_planned_flip() {
-    use flipsnap::model::mode::Posture::{Minus, Plus};
-    use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint};
-    use flipsnap::plan::{PlanOptions, Status, plan};
-    use flipsnap::tools::plot::figure_svg;
+    use crate::model::mode::Posture::{Minus, Plus};
+    use crate::model::problem::{Modes, Problem, Timing, Waypoint};
+    use crate::plan::{PlanOptions, Status, plan};
+    use crate::tools::plot::figure_svg;
     let wps = [
         [0.0, 0.0, 0.0],
         [0.0, 2.5, 1.0],

@@ -2,22 +2,22 @@
 //! built by hand from chosen polynomials, and on real problems solved by the translation pass.
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
-use flipsnap::flatness::HybridTrajectory;
-use flipsnap::flatness::charts::{ChartInterval, chart_intervals};
-use flipsnap::flatness::state::{allocate, rotate};
-use flipsnap::flatness::thrust::ThrustAxis;
-use flipsnap::flatness::yaw_program::YawProgram;
-use flipsnap::model::mode::{Chart, Posture};
-use flipsnap::model::problem::{Modes, Problem, Timing, Waypoint, YawObjective};
-use flipsnap::numerics::jet::{Jet, poly_jet};
-use flipsnap::numerics::poly::{NCOEF, Segment};
-use flipsnap::translation::{Outcome, Solver, Translation, TranslationProgram};
+use crate::flatness::HybridTrajectory;
+use crate::flatness::charts::{ChartInterval, chart_intervals};
+use crate::flatness::state::{allocate, rotate};
+use crate::flatness::thrust::ThrustAxis;
+use crate::flatness::yaw_program::YawProgram;
+use crate::model::mode::{Chart, Posture};
+use crate::model::problem::{Modes, Problem, Timing, Waypoint, YawObjective};
+use crate::numerics::jet::{Jet, poly_jet};
+use crate::numerics::poly::{NCOEF, Segment};
+use crate::translation::{Outcome, Solver, Translation, TranslationProgram};
 
 const G: f64 = 9.81;
 
 /// Uniform in [0, 1) from the shared generator, advancing `seed`.
 fn lcg(seed: &mut u64) -> f64 {
-    let mut rng = crate::util::Rng(*seed | 1);
+    let mut rng = crate::test_util::Rng(*seed | 1);
     let x = rng.next();
     *seed = rng.0;
     x
@@ -89,7 +89,7 @@ impl Hand {
         let tr = self.translation(&vec![Posture::Plus; self.knots.len() - 1]);
         let mut wps: Vec<Waypoint> = Vec::new();
         for (i, &t) in self.knots.iter().enumerate() {
-            let (j, tau) = flipsnap::numerics::poly::locate(&self.knots, t);
+            let (j, tau) = crate::numerics::poly::locate(&self.knots, t);
             let mut w = Waypoint::at(tr.segments[j].derivative(0, tau));
             w.yaw = yaws.get(i).copied().flatten();
             wps.push(w);
@@ -284,7 +284,7 @@ fn chart_switches_follow_the_hysteresis_exactly() {
     a1.g[1][0] = 0.6;
     let axes = vec![a0, a1];
     let knots = vec![0.0, 2.0, 5.0];
-    let c = |t: f64| flipsnap::flatness::charts::vertical_component(&axes, &knots, t);
+    let c = |t: f64| crate::flatness::charts::vertical_component(&axes, &knots, t);
     let charts = chart_intervals(&axes, &knots, alpha).unwrap();
     let reference = reference_switches(&c, 5.0, alpha);
     assert!(
@@ -329,7 +329,7 @@ fn chart_hysteresis_ignores_returns_into_the_band() {
     };
     let axes = vec![axis];
     let knots = vec![0.0, 4.0];
-    let c = |t: f64| flipsnap::flatness::charts::vertical_component(&axes, &knots, t);
+    let c = |t: f64| crate::flatness::charts::vertical_component(&axes, &knots, t);
     let charts = chart_intervals(&axes, &knots, alpha).unwrap();
     let reference = reference_switches(&c, 4.0, alpha);
     assert_eq!(reference.len(), 1);
@@ -401,7 +401,7 @@ fn first_chart_and_inverted_hover() {
 // ---------------------------------------------------------------------------------------
 // States: continuity, exact rates, dynamics
 
-fn all_finite(s: &flipsnap::flatness::state::State) -> bool {
+fn all_finite(s: &crate::flatness::state::State) -> bool {
     s.quaternion
         .iter()
         .chain(&s.angular_velocity)
@@ -835,15 +835,15 @@ fn check_yaw_pass(name: &str, p: &Problem, traj: &HybridTrajectory) {
         offsets,
         switch,
     };
-    let reference = crate::yaw::dense_reference(&program);
+    let reference = crate::flatness::yaw_tests::dense_reference(&program);
     let coeffs: Vec<[f64; 8]> = pieces.iter().map(|y| y.coeffs).collect();
     let micro = program.durations.iter().any(|&h| h < 1e-5);
-    let diff = crate::yaw::max_difference(&program, &coeffs, &reference);
+    let diff = crate::flatness::yaw_tests::max_difference(&program, &coeffs, &reference);
     assert!(
         diff < if micro { 1e-3 } else { 1e-6 },
         "{name}: differs from the reference by {diff:e}"
     );
-    let eq = crate::yaw::equality_residual(&program, &coeffs);
+    let eq = crate::flatness::yaw_tests::equality_residual(&program, &coeffs);
     assert!(eq < 1e-9, "{name}: equalities to {eq:e}");
     // waypoint yaw values in the chart active there; ends hover
     for (i, w) in p.waypoints.iter().enumerate() {
@@ -866,7 +866,7 @@ fn check_yaw_pass(name: &str, p: &Problem, traj: &HybridTrajectory) {
         );
     }
     let last = pieces.last().unwrap();
-    assert!(flipsnap::numerics::poly::eval_derivative(&last.coeffs, 3, last.duration).abs() < 1e-9);
+    assert!(crate::numerics::poly::eval_derivative(&last.coeffs, 3, last.duration).abs() < 1e-9);
     // (continuity inside a chart and the resets: `equality_residual` above)
 }
 
@@ -877,7 +877,7 @@ fn check_yaw_pass(name: &str, p: &Problem, traj: &HybridTrajectory) {
 fn checks_are_consistent_with_dense_states() {
     for (name, p, traj) in all_cases() {
         let c = traj.checks();
-        let times = flipsnap::numerics::poly::sample_times(traj.end_time(), 1000.0);
+        let times = crate::numerics::poly::sample_times(traj.end_time(), 1000.0);
         let states = traj.states(&times);
         let max_s = states
             .iter()
@@ -1124,14 +1124,14 @@ fn every_posture_sequence_of_a_real_problem() {
             Ok(t) => t,
             Err(e) => {
                 assert!(
-                    matches!(e, flipsnap::PlanError::Flatness(_)),
+                    matches!(e, crate::PlanError::Flatness(_)),
                     "{seq:?}: {e}"
                 );
                 continue;
             }
         };
         built += 1;
-        let times = flipsnap::numerics::poly::sample_times(traj.end_time(), 100.0);
+        let times = crate::numerics::poly::sample_times(traj.end_time(), 100.0);
         for s in traj.states(&times) {
             assert!(all_finite(&s), "{seq:?} at {}", s.t);
         }
@@ -1196,7 +1196,7 @@ fn random_flips_are_robust() {
             Ok(t) => t,
             Err(e) => {
                 assert!(
-                    matches!(e, flipsnap::PlanError::Flatness(_)),
+                    matches!(e, crate::PlanError::Flatness(_)),
                     "case {case}: {e}"
                 );
                 continue;
@@ -1222,7 +1222,7 @@ fn random_flips_are_robust() {
                 "case {case} w at {t}"
             );
         }
-        let times = flipsnap::numerics::poly::sample_times(5.0, 50.0);
+        let times = crate::numerics::poly::sample_times(5.0, 50.0);
         assert!(traj.states(&times).iter().all(all_finite), "case {case}");
     }
 }
@@ -1248,7 +1248,7 @@ fn chart_switch_at_a_free_fall_instant() {
     assert_eq!(sw.len(), 1);
     let d = (sw[0] - 2.5).abs();
     assert!((1e-8 * (1.0 - 1e-6)..1e-7).contains(&d), "{d:e}");
-    flipsnap::model::graph::mode_changes(&traj).expect("a walk of the mode graph");
+    crate::model::graph::mode_changes(&traj).expect("a walk of the mode graph");
     assert_spec_knots("free fall", &traj);
     for t in [sw[0], 2.5] {
         let l = traj.state(t - 1e-7);
@@ -1295,7 +1295,7 @@ fn chart_switch_just_before_the_end_is_kept() {
 /// dynamics (eq. 1) hold, and the paper's observations on b3 at the switches hold.
 #[test]
 fn example_problems_with_fixed_postures() {
-    let dir = crate::util::problems_dir();
+    let dir = crate::test_util::problems_dir();
     let mut seen = 0;
     for name in [
         "exp1a-mid-switch",
@@ -1308,12 +1308,12 @@ fn example_problems_with_fixed_postures() {
             continue;
         };
         seen += 1;
-        let p = flipsnap::files::problem_toml::parse_problem(&text, name).unwrap();
+        let p = crate::files::problem_toml::parse_problem(&text, name).unwrap();
         let Modes::Fixed(postures) = p.modes.clone() else {
             panic!("{name}: fixed postures expected");
         };
         let traj = solve(&p, &postures);
-        let times = flipsnap::numerics::poly::sample_times(traj.end_time(), 200.0);
+        let times = crate::numerics::poly::sample_times(traj.end_time(), 200.0);
         for s in traj.states(&times) {
             assert!(all_finite(&s), "{name} at {}", s.t);
             let b3 = rotate(s.quaternion, [0.0, 0.0, 1.0]);
@@ -1359,7 +1359,7 @@ fn example_problems_with_fixed_postures() {
                 iv.start
             );
         }
-        flipsnap::model::graph::mode_changes(&traj).expect("mode-graph walk");
+        crate::model::graph::mode_changes(&traj).expect("mode-graph walk");
         let c = traj.checks();
         assert!(c.max_abs_rotor_speed.is_finite(), "{name}");
         if name == "exp1a-mid-switch" {

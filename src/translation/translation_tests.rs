@@ -1,18 +1,18 @@
 //! Translational pass: fast path vs Clarabel, analytic optimum, constraint satisfaction,
 //! relaxation monotonicity and infeasibility.
 
-use flipsnap::Posture::{Minus, Plus};
-use flipsnap::model::problem::{
+use crate::Posture::{Minus, Plus};
+use crate::model::problem::{
     AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window,
 };
-use flipsnap::numerics::poly::{Segment, eval_derivative, locate};
-use flipsnap::translation::conic::Formulation;
-use flipsnap::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
-use flipsnap::translation::{Outcome, Solver, Translation, TranslationProgram};
-use flipsnap::{Posture, Problem};
+use crate::numerics::poly::{Segment, eval_derivative, locate};
+use crate::translation::conic::Formulation;
+use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
+use crate::translation::{Outcome, Solver, Translation, TranslationProgram};
+use crate::{Posture, Problem};
 use nalgebra::{DMatrix, DVector};
 
-use crate::util::{Dd, Rng};
+use crate::test_util::{Dd, Rng};
 
 fn solved(o: Outcome) -> Translation {
     match o {

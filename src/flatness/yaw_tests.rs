@@ -5,14 +5,14 @@
 //! `cargo test --test integration yaw -- --nocapture` prints the measured numbers.
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
-use crate::util::Dd;
-use flipsnap::flatness::HybridTrajectory;
-use flipsnap::flatness::yaw_program::{YawProgram, solve};
-use flipsnap::model::mode::Posture;
-use flipsnap::model::problem::{Modes, Problem, YawObjective};
-use flipsnap::numerics::poly::{eval_derivative, falling};
-use flipsnap::plan::{PlanOptions, Status, plan_validated};
-use flipsnap::translation::{Outcome, TranslationProgram};
+use crate::test_util::Dd;
+use crate::flatness::HybridTrajectory;
+use crate::flatness::yaw_program::{YawProgram, solve};
+use crate::model::mode::Posture;
+use crate::model::problem::{Modes, Problem, YawObjective};
+use crate::numerics::poly::{eval_derivative, falling};
+use crate::plan::{PlanOptions, Status, plan_validated};
+use crate::translation::{Outcome, TranslationProgram};
 
 fn lcg(seed: &mut u64) -> f64 {
     *seed = seed
@@ -454,7 +454,7 @@ fn problems_dir() -> std::path::PathBuf {
 fn shipped(stem: &str) -> Problem {
     let path = problems_dir().join(format!("{stem}.toml"));
     let text = std::fs::read_to_string(&path).unwrap();
-    flipsnap::files::problem_toml::parse_problem(&text, &path.display().to_string()).unwrap()
+    crate::files::problem_toml::parse_problem(&text, &path.display().to_string()).unwrap()
 }
 
 /// Every shipped problem with a flyable answer, planned with the default objective.
@@ -515,9 +515,9 @@ fn shipped_problems_keep_every_knot_and_a_continuous_attitude_for_every_objectiv
     let mut switches = 0;
     for (name, p, traj) in shipped_plans() {
         for obj in YawObjective::ALL {
-            let (_, t) = crate::flatness::with_objective(&p, &traj, obj);
+            let (_, t) = crate::flatness::flatness_tests::with_objective(&p, &traj, obj);
             let label = format!("{name} ({})", obj.name());
-            crate::flatness::assert_spec_knots(&label, &t);
+            crate::flatness::flatness_tests::assert_spec_knots(&label, &t);
             for ts in t.chart_switch_times() {
                 assert_continuous_at(&label, &t, ts);
                 switches += 1;
@@ -535,9 +535,9 @@ fn random_problems_keep_every_knot() {
     let (mut built, mut with_switch) = (0, 0);
     for case in 0..30 {
         let n = 4 + (lcg(&mut seed) * 6.0) as usize;
-        let wps: Vec<flipsnap::model::problem::Waypoint> = (0..=n)
+        let wps: Vec<crate::model::problem::Waypoint> = (0..=n)
             .map(|j| {
-                let mut w = flipsnap::model::problem::Waypoint::at([
+                let mut w = crate::model::problem::Waypoint::at([
                     0.3 * (lcg(&mut seed) - 0.5),
                     2.0 * j as f64,
                     if j % 2 == 1 {
@@ -555,7 +555,7 @@ fn random_problems_keep_every_knot() {
         let mut p = Problem::new(
             "random",
             wps,
-            flipsnap::model::problem::Timing::NominalSpeed(1.5 + 2.0 * lcg(&mut seed)),
+            crate::model::problem::Timing::NominalSpeed(1.5 + 2.0 * lcg(&mut seed)),
         );
         let postures: Vec<Posture> = (0..n)
             .map(|j| {
@@ -578,7 +578,7 @@ fn random_problems_keep_every_knot() {
             };
             built += 1;
             with_switch += usize::from(!traj.chart_switch_times().is_empty());
-            crate::flatness::assert_spec_knots(&format!("case {case} {obj:?}"), &traj);
+            crate::flatness::flatness_tests::assert_spec_knots(&format!("case {case} {obj:?}"), &traj);
         }
     }
     assert!(
@@ -590,9 +590,9 @@ fn random_problems_keep_every_knot() {
 /// Yaw turns (the total variation of the chart-local yaw, resets excluded, over 2 pi), max
 /// |psi'| and max |omega_z| on a 1 kHz grid.
 fn spin(traj: &HybridTrajectory) -> (f64, f64, f64) {
-    let times = flipsnap::numerics::poly::sample_times(traj.end_time(), 1000.0);
+    let times = crate::numerics::poly::sample_times(traj.end_time(), 1000.0);
     let (mut turns, mut rate, mut wz) = (0.0, 0.0f64, 0.0f64);
-    let mut prev: Option<(f64, flipsnap::model::mode::Chart)> = None;
+    let mut prev: Option<(f64, crate::model::mode::Chart)> = None;
     for &t in &times {
         let y = traj.yaw_at(t);
         let c = traj.chart_at(t);
@@ -638,7 +638,7 @@ fn the_long_tour_does_not_spin_by_default() {
     assert!(switches >= 1);
     let mut rows = Vec::new();
     for obj in YawObjective::ALL {
-        let (_, t) = crate::flatness::with_objective(&q, &traj, obj);
+        let (_, t) = crate::flatness::flatness_tests::with_objective(&q, &traj, obj);
         let (turns, rate, wz) = spin(&t);
         println!(
             "long tour out of plane ({switches} chart switches), minimum {}: {turns:.2} turns, \
@@ -716,7 +716,7 @@ fn yaw_spin_survey() {
             };
             let mut out = format!("| {amp} | {f} | {} |", traj.chart_switch_times().len());
             for obj in YawObjective::ALL {
-                let (_, t) = crate::flatness::with_objective(&q, &traj, obj);
+                let (_, t) = crate::flatness::flatness_tests::with_objective(&q, &traj, obj);
                 let (turns, rate, wz) = spin(&t);
                 out += &format!(
                     " {turns:.1} / {rate:.2} / {wz:.2} / {:.0} |",
