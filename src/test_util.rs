@@ -6,6 +6,15 @@
 mod shared;
 pub(crate) use shared::{Rng, check_xml, problems_dir, shipped_problem_files};
 
+/// Uniform in [0, 1) from the shared generator [`Rng`], advancing the bare state `seed` (for
+/// tests that thread a `u64` through their helpers).
+pub(crate) fn uniform(seed: &mut u64) -> f64 {
+    let mut rng = Rng(*seed | 1);
+    let x = rng.next();
+    *seed = rng.0;
+    x
+}
+
 /// Every shipped problem (`problems/*.toml`, read and validated) with its file name, sorted by
 /// file.
 pub(crate) fn shipped_problems() -> Vec<(String, crate::Problem)> {

@@ -40,12 +40,8 @@ pub const CHECK_RATE_HZ: f64 = 1000.0;
 pub const SWITCH_EXCLUSION: f64 = 0.05;
 
 /// The check grid: 1 kHz samples, the end time, the waypoint knots, and the instants where
-/// the thrust vector comes closest to zero inside a segment ([`thrust_minima`]), sorted.
-pub fn check_grid(traj: &HybridTrajectory) -> Vec<f64> {
-    grid_with(traj, &thrust_axes(traj))
-}
-
-/// [`check_grid`] with the segments' thrust axes already built.
+/// the thrust vector comes closest to zero inside a segment ([`thrust_minima`]), sorted;
+/// `axes` are the segments' thrust axes.
 fn grid_with(traj: &HybridTrajectory, axes: &[ThrustAxis]) -> Vec<f64> {
     let mut t = sample_times(traj.end_time(), CHECK_RATE_HZ);
     t.extend(traj.knots.iter().copied());
@@ -198,7 +194,7 @@ fn thrust_axes(traj: &HybridTrajectory) -> Vec<ThrustAxis> {
         .collect()
 }
 
-/// Evaluates the checks of `traj` on [`check_grid`], every instant in time order (the dense
+/// Evaluates the checks of `traj` on the check grid ([`grid_with`]), every instant in time order (the dense
 /// reference of [`evaluate_if_flyable`]).
 pub fn evaluate(traj: &HybridTrajectory) -> Checks {
     let axes = thrust_axes(traj);

@@ -4,7 +4,8 @@
 
 use crate::flatness::HybridTrajectory;
 use crate::flatness::charts::{ChartInterval, chart_intervals};
-use crate::flatness::state::{allocate, rotate};
+use crate::flatness::state::allocate;
+use crate::numerics::quat::rotate;
 use crate::flatness::thrust::ThrustAxis;
 use crate::flatness::yaw_program::YawProgram;
 use crate::model::mode::{Chart, Posture};
@@ -15,13 +16,7 @@ use crate::translation::{Outcome, Solver, Translation, TranslationProgram};
 
 const G: f64 = 9.81;
 
-/// Uniform in [0, 1) from the shared generator, advancing `seed`.
-fn lcg(seed: &mut u64) -> f64 {
-    let mut rng = crate::test_util::Rng(*seed | 1);
-    let x = rng.next();
-    *seed = rng.0;
-    x
-}
+use crate::test_util::uniform as lcg;
 
 fn norm(v: [f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()

@@ -76,14 +76,6 @@ pub fn q_abc<const N: usize>(b3: &Vec3J<N>, chart: Chart) -> QuatJ<N> {
     }
 }
 
-/// `q_psi = [cos(psi/2), 0, 0, sin(psi/2)]` (eq. 12) on jets.
-#[inline]
-pub fn q_psi<const N: usize>(psi: Jet<N>) -> QuatJ<N> {
-    let (s, c) = (psi * 0.5).sin_cos();
-    let zero = Jet::constant(0.0);
-    [c, zero, zero, s]
-}
-
 /// `q = q_abc,chart(b3) (x) q_psi(psi)` (eqs. 8-9) on jets.
 #[inline]
 pub fn attitude<const N: usize>(b3: &Vec3J<N>, psi: Jet<N>, chart: Chart) -> QuatJ<N> {
@@ -257,26 +249,16 @@ pub fn full_state(
     }
 }
 
-pub use crate::numerics::quat::rotate;
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::numerics::quat::rotate;
+    use crate::test_util::Rng;
 
-    fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
-    }
-
-    fn unit(seed: &mut u64) -> [f64; 3] {
+    fn unit(rng: &mut Rng) -> [f64; 3] {
         loop {
-            let v = [
-                2.0 * lcg(seed) - 1.0,
-                2.0 * lcg(seed) - 1.0,
-                2.0 * lcg(seed) - 1.0,
-            ];
+            let v = rng.vec3(1.0);
             let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             if n > 0.1 && n < 1.0 {
                 return [v[0] / n, v[1] / n, v[2] / n];
@@ -290,10 +272,10 @@ mod tests {
 
     #[test]
     fn charts_map_e3_to_b3_and_differ_by_the_yaw_reset() {
-        let mut seed = 7u64;
+        let mut rng = Rng(7);
         for _ in 0..200 {
-            let b3 = unit(&mut seed);
-            let psi = 6.0 * lcg(&mut seed) - 3.0;
+            let b3 = unit(&mut rng);
+            let psi = 6.0 * rng.next() - 3.0;
             let jet = consts(b3);
             let qn = crate::numerics::jet::values(&attitude(&jet, Jet::constant(psi), Chart::N));
             let reset = 2.0 * b3[0].atan2(b3[1]);
@@ -334,13 +316,13 @@ mod tests {
     #[test]
     fn allocation_inverse_reproduces_thrust_and_moments() {
         let v = Vehicle::crazyflie2();
-        let mut seed = 3u64;
+        let mut rng = Rng(3);
         for _ in 0..100 {
-            let f = 0.6 * lcg(&mut seed) - 0.3;
+            let f = 0.6 * rng.next() - 0.3;
             let m = [
-                1e-3 * (lcg(&mut seed) - 0.5),
-                1e-3 * (lcg(&mut seed) - 0.5),
-                1e-4 * (lcg(&mut seed) - 0.5),
+                1e-3 * (rng.next() - 0.5),
+                1e-3 * (rng.next() - 0.5),
+                1e-4 * (rng.next() - 0.5),
             ];
             let s = rotor_speeds(&v, f, m);
             let (m2, f2) = allocate(&v, s);

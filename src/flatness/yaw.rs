@@ -187,13 +187,8 @@ mod tests {
     fn reset_on_jets_makes_the_attitude_agree_to_third_order() {
         use crate::flatness::state::attitude;
         use crate::numerics::jet::{Jet, Vec3J};
-        let mut seed = 99u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rng = crate::test_util::Rng(99);
+        let mut rnd = || rng.range(-1.0, 1.0);
         let mut ran = 0;
         for _ in 0..100 {
             let v: Vec3J<4> = std::array::from_fn(|_| Jet {

@@ -64,8 +64,7 @@ pub struct YawProgram {
 pub struct YawSolution {
     /// Per piece, coefficient of `tau^i` in local time, SI.
     pub coeffs: Vec<[f64; 8]>,
-    /// Largest equality residual, relative to the size of that derivative order
-    /// ([`verify_coefficients`]).
+    /// Largest equality residual, relative to the size of that derivative order.
     pub max_relative_residual: f64,
     /// Normwise backward error of the solution of the equilibrated KKT system.
     pub kkt_residual: f64,
@@ -357,7 +356,8 @@ const MAX_CHAIN: usize = 4;
 /// How the program is written for the solve.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Formulation {
-    /// Every coefficient an unknown, every equality a row.
+    /// Every coefficient an unknown, every equality a row (the unit tests' dense reference).
+    #[cfg_attr(not(test), allow(dead_code))]
     Explicit,
     /// As `Explicit`, except at a knot next to a short piece (shorter than [`SHORT_RATIO`]
     /// times its neighbour): there the right piece's coefficients of orders 0..3 (0..4
@@ -788,17 +788,6 @@ fn solve_extended(a: &Band, b: &[f64]) -> Option<(Vec<f64>, usize, Vec<f64>)> {
     Some((y, 0, r))
 }
 
-/// Largest residual of the program's equalities on monomial coefficients, relative to the
-/// larger of the size of the equality's terms (the sum of their absolute values: what the
-/// evaluation of a derivative at a piece end can resolve) and the size of that derivative
-/// order (the largest `|psi^(d)|` at either side of any knot, the largest given value or
-/// offset of that order, and at least 1, SI).
-pub fn verify_coefficients(p: &YawProgram, coeffs: &[[f64; 8]]) -> f64 {
-    let n = p.durations.len();
-    let rows: Vec<Row> = (0..=n).flat_map(|k| knot_rows(p, k)).collect();
-    verify(p, &rows, coeffs)
-}
-
 fn verify(p: &YawProgram, rows: &[Row], coeffs: &[[f64; 8]]) -> f64 {
     let mut size = [1.0f64; 5];
     for (c, &h) in coeffs.iter().zip(&p.durations) {
@@ -832,6 +821,7 @@ fn verify(p: &YawProgram, rows: &[Row], coeffs: &[[f64; 8]]) -> f64 {
 /// monomial coefficients in physical local time with unscaled rows; scaled coefficients,
 /// scaled rows, equilibrated ([`Formulation::Explicit`]); the solve's form
 /// ([`Formulation::Chained`], equilibrated). Row-major, square.
+#[cfg(test)]
 pub fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
     let dense = |a: &Band| -> Vec<Vec<f64>> {
         (0..a.n)

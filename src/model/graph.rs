@@ -69,11 +69,13 @@ impl ModeGraph {
     }
 
     /// Number of directed edges.
+    #[cfg(test)]
     pub fn edge_count(&self) -> usize {
         self.graph.edge_count()
     }
 
     /// Successors of `m` (modes reachable through one guard), in the order +N, -N, +S, -S.
+    #[cfg(test)]
     pub fn successors(&self, m: Mode) -> Vec<Mode> {
         let mut v: Vec<Mode> = self
             .graph

@@ -7,11 +7,12 @@
 //! differentiation (Griewank & Walther, ch. 13), all `O(N^2)` and fully unrolled for the
 //! small `N` used here (3 for states, 4 for the yaw-reset derivatives).
 //!
-//! Vectors and quaternions of jets are plain arrays, with the helpers [`dot`], [`cross`],
-//! [`norm`], [`qmul`] and [`qconj`].
+//! Vectors and quaternions of jets are plain arrays, with the generic helpers of
+//! [`crate::numerics::vec3`] and [`crate::numerics::quat`], and [`norm`].
 
-pub use super::quat::{conj as qconj, mul as qmul};
-pub use super::vec3::{cross, dot};
+#[cfg(test)]
+use super::quat::mul as qmul;
+pub(crate) use super::vec3::dot;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
 /// Truncated Taylor series with `N` normalised coefficients, `c[k] = f^(k) / k!`.
@@ -347,20 +348,11 @@ pub fn norm<const N: usize>(u: &Vec3J<N>) -> Jet<N> {
 
 /// Values of a vector of jets.
 #[inline]
+#[cfg(test)]
 pub fn values<const N: usize, const M: usize>(v: &[Jet<N>; M]) -> [f64; M] {
     let mut out = [0.0; M];
     for (o, j) in out.iter_mut().zip(v.iter()) {
         *o = j.c[0];
-    }
-    out
-}
-
-/// Derivatives of order `k` of a vector of jets.
-#[inline]
-pub fn derivatives_of<const N: usize, const M: usize>(v: &[Jet<N>; M], k: usize) -> [f64; M] {
-    let mut out = [0.0; M];
-    for (o, j) in out.iter_mut().zip(v.iter()) {
-        *o = j.derivative(k);
     }
     out
 }

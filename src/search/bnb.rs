@@ -71,7 +71,8 @@ pub fn prunable(bound: f64, incumbent: f64) -> bool {
 pub struct CoreBest<P, R> {
     /// Posture per segment.
     pub postures: Vec<Posture>,
-    /// Its cost.
+    /// Its cost (read by the unit tests).
+    #[cfg_attr(not(test), allow(dead_code))]
     pub cost: f64,
     /// Its relaxation payload.
     pub payload: P,
@@ -681,7 +682,7 @@ impl<P> Ord for Node<P> {
 /// forces, [`SearchSpace::propagate`]); its bound is `relax` of that partial sequence. Nodes
 /// are expanded best-first (bound, then assignment) in batches of [`BATCH`]; a child takes
 /// its next posture from the mode graph's posture successors
-/// ([`SearchSpace::extensions`]). A child with at most [`DIRECT_LEAVES`] completions, or
+/// ([`ModeGraph::posture_successors`](crate::model::graph::ModeGraph::posture_successors)). A child with at most [`DIRECT_LEAVES`] completions, or
 /// any child once the work budget of [`bnb_slack`] is spent, is not relaxed: its complete
 /// sequences are solved directly. Nodes whose bound is [`prunable`] against the least
 /// accepted cost are pruned; infeasible nodes are dropped; leaves are checked for

@@ -322,16 +322,6 @@ impl SearchSpace {
         )
     }
 
-    /// Branching: the postures that can extend the fixed prefix `prefix` (its switches
-    /// counted), in order `+`, `-`, taken from the mode graph's posture successors.
-    pub fn extensions(&self, prefix: &[Posture]) -> Vec<Posture> {
-        if prefix.len() >= self.n {
-            return Vec::new();
-        }
-        let suf = self.suffix_min();
-        let switches = prefix.windows(2).filter(|w| w[0] != w[1]).count();
-        self.children(prefix, switches, &suf)
-    }
 }
 
 /// Number of posture sequences of `n` segments allowed by `rules` (exact).
@@ -340,11 +330,13 @@ pub fn count_sequences(n: usize, rules: &SequenceRules) -> u128 {
 }
 
 /// The posture sequences of `n` segments allowed by `rules`, in lexicographic order.
+#[cfg(test)]
 pub fn enumerate_sequences(n: usize, rules: &SequenceRules) -> Vec<Vec<Posture>> {
     SearchSpace::from_rules(n, rules).enumerate()
 }
 
 /// Whether `seq` satisfies `rules`.
+#[cfg(test)]
 pub fn rules_allow(seq: &[Posture], rules: &SequenceRules) -> bool {
     !seq.is_empty()
         && rules.start.is_none_or(|s| seq[0] == s)

@@ -136,22 +136,9 @@ fn var(j: usize, axis: usize, i: usize) -> usize {
 
 /// Solves the program with Clarabel. Infeasibility is an outcome; anything else that stops
 /// the solver without a verified answer is [`PlanError::Solver`].
+#[cfg(test)]
 pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     solve_as(p, Formulation::Monomial)
-}
-
-/// Solves the program by its reduced formulation ([`Formulation::Reduced`]: the null space
-/// of the single-axis equalities) and, when that does not verify, by [`solve`]: the same
-/// answers (every one verified), usually faster.
-pub fn solve_auto(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
-    solve_as(p, Formulation::Auto)
-}
-
-/// The reduced formulation alone, at any size: a verified optimum, or
-/// [`PlanError::Solver`] (also when the program is infeasible). For cross-checks against
-/// [`solve`]; [`solve_auto`] uses it only up to 4 segments.
-pub fn solve_reduced(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
-    solve_as(p, Formulation::Reduced)
 }
 
 /// Which formulation(s) [`solve_as`] tries.
@@ -159,7 +146,7 @@ pub fn solve_reduced(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
 pub enum Formulation {
     /// Monomial coefficients of every segment, all equalities as rows ([`solve`]).
     Monomial,
-    /// Only the null space of the single-axis equalities ([`solve_reduced`]).
+    /// Only the null space of the single-axis equalities.
     Reduced,
     /// The reduced formulation, then the monomial one when it does not verify.
     Auto,

@@ -553,12 +553,6 @@ impl KnotSystem {
         lu
     }
 
-    /// Whether snap continuity is imposed at every interior knot
-    /// ([`KnotSystem::with_snap_continuity`]).
-    pub fn has_snap_continuity(&self) -> bool {
-        self.snap.is_some()
-    }
-
     /// Free knot values solving the (masked) optimality system for scaled fixed values `v`
     /// and offsets `o`; checks the constant snap rows when `check`.
     fn base_solve(
@@ -720,21 +714,6 @@ impl KnotSystem {
         self.l = l;
         self.w = w;
         Some(())
-    }
-
-    /// Number of segments.
-    pub fn segment_count(&self) -> usize {
-        self.tau.len()
-    }
-
-    /// The internal time unit (mean segment duration), s.
-    pub fn time_unit(&self) -> f64 {
-        self.unit
-    }
-
-    /// Whether order `d` at knot `k` is fixed.
-    pub fn is_fixed(&self, k: usize, d: usize) -> bool {
-        self.fixed[k][d]
     }
 
     /// Solves the masked banded system in place (b: free rhs, zero at fixed entries).
@@ -923,6 +902,7 @@ impl KnotSystem {
     /// Solves for one axis. `values[k][d]` gives the fixed values (ignored where free),
     /// `offsets[k][d]` the right-minus-left jumps. Returns the left-side derivatives of every
     /// knot (orders 0..3, SI) and the snap cost.
+    #[cfg(test)]
     pub fn solve(&self, values: &[[f64; 4]], offsets: &[[f64; 4]]) -> (Vec<[f64; 4]>, f64) {
         let (mut v, o) = self.scaled_inputs(values, offsets);
         let z = self
@@ -969,6 +949,7 @@ impl KnotSystem {
     /// (SI, on the left-side knot values; rows may couple axes). `values[a]`, `offsets[a]` as
     /// in [`KnotSystem::solve`] for axis `a`. Returns the knot values per axis and the total
     /// snap cost, or [`Inconsistent`] when the rows contradict each other or the fixed values.
+    #[cfg(test)]
     pub fn solve_constrained(
         &self,
         values: &[&[[f64; 4]]],
@@ -1366,13 +1347,8 @@ mod tests {
     #[test]
     fn banded_snap_kkt_matches_schur_rows() {
         // Two independent ways of imposing snap continuity at every interior knot.
-        let mut seed = 0x2545f4914f6cdd1du64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::test_util::Rng(0x2545f4914f6cdd1d);
+        let mut rnd = move || rng.next();
         let mut kkt_used = 0;
         let mut compared = 0;
         for case in 0..40 {
