@@ -27,7 +27,7 @@
 //! passed unchanged from the command line to the search core), one answer, [`Plan`], with one
 //! [`Status`]. The library does no I/O and knows no exit codes (that is the `flipsnap`
 //! binary's job, behind the default `cli` feature).
-#![warn(missing_docs)]
+#![warn(missing_docs, unreachable_pub)]
 // Two crate-wide lint decisions (instead of the same line in every numerical module):
 // - index loops mirror the paper's component formulas (x, y, z and the four rotors written
 //   with their indices), which iterator chains would hide;

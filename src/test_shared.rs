@@ -2,8 +2,9 @@
 //! (`tests/util.rs` includes this file with `#[path]`): the repository's folders, the seeded
 //! random generator, an XML well-formedness checker. Standard library only, so the file
 //! compiles in both crates.
-// Each crate uses a different subset of these helpers.
-#![allow(dead_code)]
+// Each crate uses a different subset of these helpers, and `pub` is what the integration
+// tests re-export (in the library it is crate-visible only).
+#![allow(dead_code, unreachable_pub)]
 
 use std::path::PathBuf;
 

@@ -35,7 +35,7 @@ use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 
 /// The only version of the format this crate reads.
-pub const FORMAT_VERSION: i64 = 1;
+pub(crate) const FORMAT_VERSION: i64 = 1;
 
 /// Top-level keys that the format defines as tables (`[vehicle]`); serde would also accept
 /// an array there and read it positionally, so step 2 refuses that.
@@ -337,7 +337,7 @@ fn integer_in_range(v: &Spanned<DeValue<'_>>, key: &str) -> Result<(), Located> 
 /// is written in the document `doc` parsed from `text`. When the full path is absent (a key
 /// left to its default), the line of its deepest present parent is given; `None` when not even
 /// the first component is present.
-pub fn line_of_key(text: &str, doc: &DeTable<'_>, key: &str) -> Option<usize> {
+pub(crate) fn line_of_key(text: &str, doc: &DeTable<'_>, key: &str) -> Option<usize> {
     let mut span: Option<Range<usize>> = None;
     let mut table: Option<&DeTable<'_>> = Some(doc);
     let mut value: Option<&DeValue<'_>> = None;

@@ -34,10 +34,10 @@ use serde_json::Value;
 use std::cell::RefCell;
 
 /// Version of the output format written by [`trajectory_json`].
-pub const FORMAT_VERSION: u64 = 1;
+pub(crate) const FORMAT_VERSION: u64 = 1;
 
 /// The `status` string of a plan status (`Status::name`).
-pub fn status_name(status: Status) -> &'static str {
+pub(crate) fn status_name(status: Status) -> &'static str {
     status.name()
 }
 
@@ -93,7 +93,7 @@ impl<T: Serialize, F: Fn(usize) -> T> Serialize for Seq<F> {
 
 /// Largest integer JSON readers hold exactly in a double: `search.sequences` above it is
 /// written as a decimal string.
-pub const EXACT_JSON_INTEGER: u128 = 1 << 53;
+pub(crate) const EXACT_JSON_INTEGER: u128 = 1 << 53;
 
 struct VehicleJ<'c>(&'c Ctx, &'c Vehicle);
 

@@ -46,23 +46,23 @@ pub struct ChartInterval {
 
 /// Chart switches closer than this to the start, the end or each other are not resolved, s
 /// (the yaw pass's [`crate::flatness::yaw::KNOT_MERGE`]).
-pub const KNOT_SNAP: f64 = crate::flatness::yaw::KNOT_MERGE;
+pub(crate) const KNOT_SNAP: f64 = crate::flatness::yaw::KNOT_MERGE;
 
 /// A chart switch is kept at least this far from a posture-switch instant, s.
-pub const POSTURE_SEPARATION: f64 = 1e-8;
+pub(crate) const POSTURE_SEPARATION: f64 = 1e-8;
 
 /// Accuracy of the switching instants, s.
-pub const SWITCH_TIME_TOL: f64 = 1e-12;
+pub(crate) const SWITCH_TIME_TOL: f64 = 1e-12;
 
 /// `c(t) = b3(t) . e3` at global time `t` (segment owning `t` by [`locate`]).
-pub fn vertical_component(axes: &[ThrustAxis], knots: &[f64], t: f64) -> f64 {
+pub(crate) fn vertical_component(axes: &[ThrustAxis], knots: &[f64], t: f64) -> f64 {
     let (j, tau) = locate(knots, t);
     axes[j].b3(tau)[2]
 }
 
 /// The squared guard polynomial `P(u)` of one segment in scaled time `u = tau / T`
 /// (ascending powers, normalised to max |coefficient| = 1 when not identically zero).
-pub fn guard_polynomial(axis: &ThrustAxis, alpha: f64) -> Vec<f64> {
+pub(crate) fn guard_polynomial(axis: &ThrustAxis, alpha: f64) -> Vec<f64> {
     let n = axis.len;
     let t = axis.duration;
     // G in scaled time.
@@ -93,7 +93,7 @@ pub fn guard_polynomial(axis: &ThrustAxis, alpha: f64) -> Vec<f64> {
 
 /// Chart intervals covering `[0, knots.last()]` for the segments' thrust axes.
 /// `alpha` in (0, 1) is the hysteresis of guards (13)-(14).
-pub fn chart_intervals(
+pub(crate) fn chart_intervals(
     axes: &[ThrustAxis],
     knots: &[f64],
     alpha: f64,
@@ -242,14 +242,14 @@ fn off_posture_switches(axes: &[ThrustAxis], knots: &[f64], ts: f64) -> f64 {
 
 /// Index of the chart interval owning `t` (at a switch instant: the interval that starts
 /// there; the end time belongs to the last interval).
-pub fn interval_index(charts: &[ChartInterval], t: f64) -> usize {
+pub(crate) fn interval_index(charts: &[ChartInterval], t: f64) -> usize {
     // Largest i with charts[i].start <= t.
     let i = charts.partition_point(|c| c.start <= t);
     i.saturating_sub(1).min(charts.len() - 1)
 }
 
 /// The chart active at `t` (see [`interval_index`]).
-pub fn chart_at(charts: &[ChartInterval], t: f64) -> Chart {
+pub(crate) fn chart_at(charts: &[ChartInterval], t: f64) -> Chart {
     charts[interval_index(charts, t)].chart
 }
 
@@ -287,7 +287,7 @@ use crate::numerics::poly::horner as eval;
 /// recursive derivative-root isolation. Roots of even multiplicity are found only when the
 /// polynomial's computed value is exactly zero or changes sign there; an identically zero
 /// polynomial has no roots reported.
-pub fn real_roots(p: &[f64], a: f64, b: f64) -> Vec<f64> {
+pub(crate) fn real_roots(p: &[f64], a: f64, b: f64) -> Vec<f64> {
     let mut n = p.len();
     while n > 0 && p[n - 1] == 0.0 {
         n -= 1;

@@ -33,11 +33,11 @@ pub struct Checks {
 }
 
 /// Rate of the check grid, Hz.
-pub const CHECK_RATE_HZ: f64 = 1000.0;
+pub(crate) const CHECK_RATE_HZ: f64 = 1000.0;
 
 /// Grid instants closer than this to a posture-switch instant are left out of
 /// `min_thrust_norm_off_switch`, s.
-pub const SWITCH_EXCLUSION: f64 = 0.05;
+pub(crate) const SWITCH_EXCLUSION: f64 = 0.05;
 
 /// The check grid: 1 kHz samples, the end time, the waypoint knots, and the instants where
 /// the thrust vector comes closest to zero inside a segment ([`thrust_minima`]), sorted;
@@ -62,7 +62,7 @@ fn grid_with(traj: &HybridTrajectory, axes: &[ThrustAxis]) -> Vec<f64> {
 /// which a fixed grid can miss entirely (at an exact zero `b3` even flips by 180 degrees).
 /// Adding these instants makes the rotor-speed check see the peak; at an exact zero the
 /// state is not finite and the trajectory is not flyable.
-pub fn thrust_minima(axis: &ThrustAxis) -> Vec<f64> {
+pub(crate) fn thrust_minima(axis: &ThrustAxis) -> Vec<f64> {
     let n = axis.len;
     // |G|^2 as a polynomial, then its critical points.
     let mut g2 = vec![0.0; 2 * n - 1];
@@ -196,7 +196,7 @@ fn thrust_axes(traj: &HybridTrajectory) -> Vec<ThrustAxis> {
 
 /// Evaluates the checks of `traj` on the check grid ([`grid_with`]), every instant in time order (the dense
 /// reference of [`evaluate_if_flyable`]).
-pub fn evaluate(traj: &HybridTrajectory) -> Checks {
+pub(crate) fn evaluate(traj: &HybridTrajectory) -> Checks {
     let axes = thrust_axes(traj);
     let mut ext = Extrema::new(traj, &axes);
     for t in grid_with(traj, &axes) {
@@ -206,7 +206,7 @@ pub fn evaluate(traj: &HybridTrajectory) -> Checks {
 }
 
 /// Grid instants visited first by [`evaluate_if_flyable`]: one in this many.
-pub const COARSE_STRIDE: usize = 16;
+pub(crate) const COARSE_STRIDE: usize = 16;
 
 /// The checks of `traj` when it is flyable, `None` when it is not, with the verdict and
 /// every value of [`evaluate`] (the same grid, the same evaluation of each instant), but
@@ -215,7 +215,7 @@ pub const COARSE_STRIDE: usize = 16;
 /// inside segments (where `|F|` comes near zero and the body rate peaks), then every
 /// [`COARSE_STRIDE`]-th grid instant, then the rest. A flyable trajectory is evaluated at
 /// every instant (its values are reported); a rejected one usually after a few.
-pub fn evaluate_if_flyable(traj: &HybridTrajectory) -> Option<Checks> {
+pub(crate) fn evaluate_if_flyable(traj: &HybridTrajectory) -> Option<Checks> {
     let axes = thrust_axes(traj);
     let mut ext = Extrema::new(traj, &axes);
     for (j, axis) in axes.iter().enumerate() {

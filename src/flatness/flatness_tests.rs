@@ -719,7 +719,7 @@ fn integrating_the_dynamics_with_the_rotor_speeds_reproduces_the_plan() {
 // Yaw
 
 /// `traj` rebuilt with another yaw objective (same translation).
-pub fn with_objective(
+pub(super) fn with_objective(
     p: &Problem,
     traj: &HybridTrajectory,
     obj: YawObjective,
@@ -1024,7 +1024,7 @@ fn real_problems_with_yaw_and_two_switches() {
 
 /// The yaw pieces' boundaries are exactly the waypoint instants and the chart switches
 /// (two within 1e-9 s are one knot).
-pub fn assert_spec_knots(name: &str, traj: &HybridTrajectory) {
+pub(super) fn assert_spec_knots(name: &str, traj: &HybridTrajectory) {
     let mut want: Vec<f64> = traj.knots.clone();
     for t in traj.chart_switch_times() {
         if want.iter().all(|&k| (k - t).abs() > 1e-9) {

@@ -59,7 +59,7 @@ pub struct State {
 /// The Hopf-chart map `q_abc` (eq. 10 corrected by errata 1, eq. 11) on jets.
 /// N: `[1+c, -b, a, 0] / sqrt(2(1+c))`; S: `[-b, 1-c, 0, a] / sqrt(2(1-c))`.
 #[inline]
-pub fn q_abc<const N: usize>(b3: &Vec3J<N>, chart: Chart) -> QuatJ<N> {
+pub(crate) fn q_abc<const N: usize>(b3: &Vec3J<N>, chart: Chart) -> QuatJ<N> {
     let [a, b, c] = *b3;
     let zero = Jet::constant(0.0);
     match chart {
@@ -78,7 +78,7 @@ pub fn q_abc<const N: usize>(b3: &Vec3J<N>, chart: Chart) -> QuatJ<N> {
 
 /// `q = q_abc,chart(b3) (x) q_psi(psi)` (eqs. 8-9) on jets.
 #[inline]
-pub fn attitude<const N: usize>(b3: &Vec3J<N>, psi: Jet<N>, chart: Chart) -> QuatJ<N> {
+pub(crate) fn attitude<const N: usize>(b3: &Vec3J<N>, psi: Jet<N>, chart: Chart) -> QuatJ<N> {
     // q_psi has only w and z parts: the product simplifies.
     let p = q_abc(b3, chart);
     let (s, c) = (psi * 0.5).sin_cos();
@@ -93,7 +93,7 @@ pub fn attitude<const N: usize>(b3: &Vec3J<N>, psi: Jet<N>, chart: Chart) -> Qua
 /// Body angular velocity and acceleration from a second-order jet of the attitude:
 /// `w = 2 vec(conj(q) q')`, `w' = 2 vec(conj(q) q'')`.
 #[inline]
-pub fn body_rates(q: &QuatJ<3>) -> ([f64; 3], [f64; 3]) {
+pub(crate) fn body_rates(q: &QuatJ<3>) -> ([f64; 3], [f64; 3]) {
     // q' = c[1], q'' = 2 c[2] (normalised Taylor coefficients).
     let q0 = [q[0].c[0], q[1].c[0], q[2].c[0], q[3].c[0]];
     let q1 = [q[0].c[1], q[1].c[1], q[2].c[1], q[3].c[1]];
@@ -126,7 +126,7 @@ fn qvec_conj_mul(p: [f64; 4], r: [f64; 4]) -> [f64; 3] {
 
 /// Moments `m = I w' + w x I w` (eq. 2), body frame, N m.
 #[inline]
-pub fn moments(inertia: [f64; 3], w: [f64; 3], dw: [f64; 3]) -> [f64; 3] {
+pub(crate) fn moments(inertia: [f64; 3], w: [f64; 3], dw: [f64; 3]) -> [f64; 3] {
     let iw = [inertia[0] * w[0], inertia[1] * w[1], inertia[2] * w[2]];
     [
         inertia[0] * dw[0] + w[1] * iw[2] - w[2] * iw[1],
@@ -137,7 +137,7 @@ pub fn moments(inertia: [f64; 3], w: [f64; 3], dw: [f64; 3]) -> [f64; 3] {
 
 /// Signed rotor speeds from the net thrust and moments (inverse of the spec's allocation).
 #[inline]
-pub fn rotor_speeds(vehicle: &Vehicle, f: f64, m: [f64; 3]) -> [f64; 4] {
+pub(crate) fn rotor_speeds(vehicle: &Vehicle, f: f64, m: [f64; 3]) -> [f64; 4] {
     let ikf = 1.0 / vehicle.k_f;
     let ikfl = ikf / vehicle.arm_length;
     let f_kf = f * ikf;
@@ -155,7 +155,7 @@ pub fn rotor_speeds(vehicle: &Vehicle, f: f64, m: [f64; 3]) -> [f64; 4] {
 }
 
 /// The allocation of the spec, `[m1, m2, m3, f] = A [sgn(s_i) s_i^2]`.
-pub fn allocate(vehicle: &Vehicle, s: [f64; 4]) -> ([f64; 3], f64) {
+pub(crate) fn allocate(vehicle: &Vehicle, s: [f64; 4]) -> ([f64; 3], f64) {
     let kf = vehicle.k_f;
     let kfl = kf * vehicle.arm_length;
     let km = vehicle.k_m;
@@ -190,7 +190,7 @@ pub struct Rotational {
 /// Attitude, rates, thrust, moments and rotor speeds at local time `tau` of a segment with
 /// thrust axis `axis`, given the second-order yaw jet and its chart.
 #[inline]
-pub fn rotational(
+pub(crate) fn rotational(
     axis: &ThrustAxis,
     tau: f64,
     psi: Jet<3>,
@@ -214,7 +214,7 @@ pub fn rotational(
 }
 
 /// The full state at global time `t` on `segment` (local time `tau`), chart and yaw jet given.
-pub fn full_state(
+pub(crate) fn full_state(
     t: f64,
     segment: &Segment,
     axis: &ThrustAxis,

@@ -26,7 +26,7 @@ const FCOEF: usize = NCOEF - 2;
 /// Relative size below which the thrust at a switch knot counts as zero (the translation's
 /// free-fall constraint residual must be below it), and below which `|G|` at a switch knot
 /// counts as vanishing (jerk zero: not a transversal crossing).
-pub const SWITCH_TOLERANCE: f64 = 1e-6;
+pub(crate) const SWITCH_TOLERANCE: f64 = 1e-6;
 
 /// `F = D(tau) G(tau)` on one segment, with the factor `D` of the free-fall roots at its
 /// switch knots, and the resulting b3 map.
@@ -251,7 +251,7 @@ impl ThrustAxis {
 
 /// `|v|`.
 #[inline]
-pub fn norm3(v: [f64; 3]) -> f64 {
+pub(crate) fn norm3(v: [f64; 3]) -> f64 {
     crate::numerics::vec3::norm(&v)
 }
 

@@ -42,11 +42,11 @@ pub struct YawPiece {
 }
 
 /// Two yaw knots closer than this are one knot, s.
-pub const KNOT_MERGE: f64 = 1e-9;
+pub(crate) const KNOT_MERGE: f64 = 1e-9;
 
 /// Derivatives 0..3 of `2 atan2(a(t), b(t))` at global time `t` (segment owning `t`), the
 /// jump `psi_S - psi_N` of the reset (16).
-pub fn reset_jump(axes: &[ThrustAxis], knots: &[f64], t: f64) -> [f64; 4] {
+pub(crate) fn reset_jump(axes: &[ThrustAxis], knots: &[f64], t: f64) -> [f64; 4] {
     let (j, tau) = locate(knots, t);
     let mut b3 = axes[j].b3_jet::<4>(tau);
     // Branch: atan2 jumps by 2 pi where a = 0 and b < 0 (e.g. every planar flip in the y-z
@@ -60,7 +60,7 @@ pub fn reset_jump(axes: &[ThrustAxis], knots: &[f64], t: f64) -> [f64; 4] {
 }
 
 /// Offsets `right - left` of yaw derivatives 0..3 for a chart switch `from -> to` at `t`.
-pub fn reset_offsets(
+pub(crate) fn reset_offsets(
     axes: &[ThrustAxis],
     knots: &[f64],
     t: f64,
@@ -165,14 +165,14 @@ pub fn yaw_pass(
 
 /// Index of the yaw piece owning `t` (a piece boundary belongs to the piece that starts
 /// there; the end time to the last piece).
-pub fn piece_index(pieces: &[YawPiece], t: f64) -> usize {
+pub(crate) fn piece_index(pieces: &[YawPiece], t: f64) -> usize {
     let i = pieces.partition_point(|p| p.start <= t);
     i.saturating_sub(1).min(pieces.len() - 1)
 }
 
 /// Jet of the chart-local yaw at global time `t`, and the chart of its piece.
 #[inline]
-pub fn yaw_jet<const N: usize>(pieces: &[YawPiece], t: f64) -> (Jet<N>, Chart) {
+pub(crate) fn yaw_jet<const N: usize>(pieces: &[YawPiece], t: f64) -> (Jet<N>, Chart) {
     let p = &pieces[piece_index(pieces, t)];
     (poly_jet(&p.coeffs, t - p.start), p.chart)
 }

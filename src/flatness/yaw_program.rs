@@ -30,11 +30,11 @@ use crate::numerics::dd::Dd;
 use crate::numerics::poly::{eval_derivative, falling};
 
 /// Relative tolerance of every equality of the yaw program after a solve.
-pub const EQUALITY_TOL: f64 = 1e-9;
+pub(crate) const EQUALITY_TOL: f64 = 1e-9;
 
 /// Largest accepted normwise backward error of the KKT solve (the optimality part of
 /// the verification; rounding gives about 1e-16).
-pub const KKT_TOL: f64 = 1e-12;
+pub(crate) const KKT_TOL: f64 = 1e-12;
 
 /// At most this many iterative-refinement steps per solve.
 const MAX_REFINEMENTS: usize = 8;
@@ -347,7 +347,7 @@ fn band_solve<T: Scalar>(lu: &Band<T>, piv: &[usize], b: &mut [T]) {
 
 /// Pieces whose duration is below this fraction of a neighbour's are chained to it (see
 /// [`Formulation::Chained`]).
-pub const SHORT_RATIO: f64 = 0.1;
+pub(crate) const SHORT_RATIO: f64 = 0.1;
 
 /// At most this many consecutive chained knots (longer chains keep explicit rows, so that
 /// the bandwidth stays bounded).
@@ -355,7 +355,7 @@ const MAX_CHAIN: usize = 4;
 
 /// How the program is written for the solve.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Formulation {
+pub(crate) enum Formulation {
     /// Every coefficient an unknown, every equality a row (the unit tests' dense reference).
     #[cfg_attr(not(test), allow(dead_code))]
     Explicit,
@@ -822,7 +822,7 @@ fn verify(p: &YawProgram, rows: &[Row], coeffs: &[[f64; 8]]) -> f64 {
 /// scaled rows, equilibrated ([`Formulation::Explicit`]); the solve's form
 /// ([`Formulation::Chained`], equilibrated). Row-major, square.
 #[cfg(test)]
-pub fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
+pub(crate) fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
     let dense = |a: &Band| -> Vec<Vec<f64>> {
         (0..a.n)
             .map(|r| {

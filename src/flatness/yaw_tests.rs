@@ -32,7 +32,7 @@ fn lcg(seed: &mut u64) -> f64 {
 /// by Gaussian elimination with partial pivoting and with complete pivoting after an
 /// equilibration, keeping the feasible one of lower cost (neither alone resolves every
 /// program with 1e-6 s pieces).
-pub fn dense_reference(p: &YawProgram) -> Vec<[f64; 8]> {
+pub(super) fn dense_reference(p: &YawProgram) -> Vec<[f64; 8]> {
     let a = dense_solve(p, false);
     let b = dense_solve(p, true);
     let ok = |c: &[[f64; 8]]| equality_residual(p, c) < 1e-9;
@@ -272,7 +272,7 @@ fn random_program(seed: &mut u64, order: usize) -> YawProgram {
 /// 1e-5 s only orders 0 and 1 are compared, and at its ends orders 0..3: its internal shape
 /// moves the cost by about `h^3` of its share and is not determined to more digits by
 /// either solve.
-pub fn max_difference(p: &YawProgram, a: &[[f64; 8]], b: &[[f64; 8]]) -> f64 {
+pub(super) fn max_difference(p: &YawProgram, a: &[[f64; 8]], b: &[[f64; 8]]) -> f64 {
     let mut worst = 0.0f64;
     for q in 0..5 {
         let mut scale = 1.0f64;
@@ -310,7 +310,7 @@ fn term_size(a: &[f64; 8], d: usize, tau: f64) -> f64 {
 /// planner's own check): largest |residual| relative to the larger of the size of its terms
 /// (evaluated term by term) and the largest |derivative| of that order at the knots (at
 /// least 1, SI).
-pub fn equality_residual(p: &YawProgram, c: &[[f64; 8]]) -> f64 {
+pub(super) fn equality_residual(p: &YawProgram, c: &[[f64; 8]]) -> f64 {
     let n = p.durations.len();
     let h = &p.durations;
     let mut scale = [1.0f64; 5];

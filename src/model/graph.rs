@@ -18,7 +18,7 @@ use std::fmt;
 
 /// A guard of the mode graph, with the reset it triggers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Guard {
+pub(crate) enum Guard {
     /// Posture flip: guard F = 0 (free fall, `r'' = -g e3`); identity reset.
     FreeFall,
     /// Chart switch N -> S: guard (13), `e3 . F/|F| = -eta alpha`; yaw reset (16).
@@ -29,7 +29,7 @@ pub enum Guard {
 
 /// The directed mode graph (petgraph `DiGraphMap`).
 #[derive(Clone, Debug)]
-pub struct ModeGraph {
+pub(crate) struct ModeGraph {
     graph: DiGraphMap<Mode, Guard>,
 }
 
@@ -41,7 +41,7 @@ impl Default for ModeGraph {
 
 impl ModeGraph {
     /// Builds the graph of section IV-D: 4 nodes, 8 directed edges.
-    pub fn new() -> ModeGraph {
+    pub(crate) fn new() -> ModeGraph {
         let mut graph = DiGraphMap::new();
         for m in Mode::ALL {
             graph.add_node(m);
@@ -64,19 +64,19 @@ impl ModeGraph {
     }
 
     /// The guard of the edge `a -> b`, if any.
-    pub fn guard(&self, a: Mode, b: Mode) -> Option<Guard> {
+    pub(crate) fn guard(&self, a: Mode, b: Mode) -> Option<Guard> {
         self.graph.edge_weight(a, b).copied()
     }
 
     /// Number of directed edges.
     #[cfg(test)]
-    pub fn edge_count(&self) -> usize {
+    pub(crate) fn edge_count(&self) -> usize {
         self.graph.edge_count()
     }
 
     /// Successors of `m` (modes reachable through one guard), in the order +N, -N, +S, -S.
     #[cfg(test)]
-    pub fn successors(&self, m: Mode) -> Vec<Mode> {
+    pub(crate) fn successors(&self, m: Mode) -> Vec<Mode> {
         let mut v: Vec<Mode> = self
             .graph
             .neighbors_directed(m, Direction::Outgoing)
@@ -89,7 +89,7 @@ impl ModeGraph {
     /// branching order (`+` before `-`): `p` itself (no guard) and every posture reachable
     /// from `p` through a [`Guard::FreeFall`] edge (in either chart; the chart is assigned
     /// after the translation, section V).
-    pub fn posture_successors(&self, p: Posture) -> Vec<Posture> {
+    pub(crate) fn posture_successors(&self, p: Posture) -> Vec<Posture> {
         let mut v = vec![p];
         for chart in [Chart::N, Chart::S] {
             let m = Mode { posture: p, chart };
@@ -106,7 +106,7 @@ impl ModeGraph {
 
 /// Why a mode sequence is not a walk of the mode graph.
 #[derive(Clone, Debug, PartialEq)]
-pub enum WalkError {
+pub(crate) enum WalkError {
     /// Consecutive modes `from` and `to` (at position `index` of the sequence) are not joined
     /// by an edge.
     NoEdge {
@@ -151,7 +151,7 @@ impl std::error::Error for WalkError {}
 
 /// Checks that `modes` (e.g. the sampled modes of a trajectory) is a walk of `graph`: every
 /// pair of consecutive *distinct* modes is joined by an edge (repeats are dwelling in a mode).
-pub fn validate_walk(graph: &ModeGraph, modes: &[Mode]) -> Result<(), WalkError> {
+pub(crate) fn validate_walk(graph: &ModeGraph, modes: &[Mode]) -> Result<(), WalkError> {
     for (i, w) in modes.windows(2).enumerate() {
         if w[0] != w[1] && graph.guard(w[0], w[1]).is_none() {
             return Err(WalkError::NoEdge {
@@ -165,14 +165,14 @@ pub fn validate_walk(graph: &ModeGraph, modes: &[Mode]) -> Result<(), WalkError>
 }
 
 /// Two event instants closer than this (s) count as the same instant.
-pub const SAME_INSTANT: f64 = 1e-9;
+pub(crate) const SAME_INSTANT: f64 = 1e-9;
 
 /// The ordered mode changes of a hybrid trajectory: `(t, mode entered at t)`, starting with
 /// `(0, initial mode)`. Posture flips happen at the knots of `switch_waypoints`, chart switches
 /// at the starts of the chart intervals after the first. Fails with
 /// [`WalkError::Simultaneous`] when a flip and a chart switch fall within [`SAME_INSTANT`],
 /// and with [`WalkError::Inconsistent`] when the records disagree with each other.
-pub fn mode_changes(traj: &HybridTrajectory) -> Result<Vec<(f64, Mode)>, WalkError> {
+pub(crate) fn mode_changes(traj: &HybridTrajectory) -> Result<Vec<(f64, Mode)>, WalkError> {
     let first_seg = traj
         .segments
         .first()
@@ -238,7 +238,7 @@ pub fn mode_changes(traj: &HybridTrajectory) -> Result<Vec<(f64, Mode)>, WalkErr
 }
 
 /// Checks that the mode changes of `traj` form a walk of `graph` (see [`mode_changes`]).
-pub fn validate_trajectory(graph: &ModeGraph, traj: &HybridTrajectory) -> Result<(), WalkError> {
+pub(crate) fn validate_trajectory(graph: &ModeGraph, traj: &HybridTrajectory) -> Result<(), WalkError> {
     let modes: Vec<Mode> = mode_changes(traj)?.into_iter().map(|(_, m)| m).collect();
     validate_walk(graph, &modes)
 }

@@ -21,34 +21,34 @@ pub const DEFAULT_GRAVITY: f64 = 9.81;
 pub const DEFAULT_CHART_HYSTERESIS: f64 = 0.5;
 
 /// Largest `samples` of one constraint.
-pub const MAX_SAMPLES: usize = 10_000;
+pub(crate) const MAX_SAMPLES: usize = 10_000;
 
 /// Largest number of sample instants of all constraints together (corridor samples count
 /// once per listed segment, window samples twice): each is a row block of the conic program
 /// (1e6 inactive corridor samples: 1.0 s and 190 MB on exp1-sized problems).
-pub const MAX_TOTAL_SAMPLES: usize = 1_000_000;
+pub(crate) const MAX_TOTAL_SAMPLES: usize = 1_000_000;
 
 /// Largest number of cone instants (attitude and window samples) of all constraints together:
 /// each is a second-order cone of every node program (4,000 take 1.5 s and 15,000 take 8.8 s
 /// for one fixed-posture solve of exp3-window, release build).
-pub const MAX_CONE_SAMPLES: usize = 10_000;
+pub(crate) const MAX_CONE_SAMPLES: usize = 10_000;
 
 /// Largest number of waypoints.
-pub const MAX_WAYPOINTS: usize = 100_000;
+pub(crate) const MAX_WAYPOINTS: usize = 100_000;
 
 /// Largest number of instants of the 1 kHz flyability grid (8 bytes each): a trajectory of
 /// at most 10,000 s (2.8 h).
-pub const MAX_GRID_INSTANTS: f64 = 1e7;
+pub(crate) const MAX_GRID_INSTANTS: f64 = 1e7;
 
 /// Largest number of rows of the output's `samples` block (duration x rate_hz + 1).
-pub const MAX_OUTPUT_SAMPLES: f64 = 1e6;
+pub(crate) const MAX_OUTPUT_SAMPLES: f64 = 1e6;
 
 /// Largest number of worker threads of a search.
 pub const MAX_THREADS: usize = 256;
 
 /// Checks every semantic rule of the problem format and the resource budgets, in the order
 /// of the file's tables (the first broken rule is reported).
-pub fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
+pub(crate) fn validate(problem: &Problem, file: &str) -> Result<(), InputError> {
     positive(file, "gravity", problem.gravity)?;
     vehicle_rules(file, &problem.vehicle)?;
     waypoint_rules(file, problem)?;
@@ -109,7 +109,7 @@ fn waypoint_rules(file: &str, problem: &Problem) -> Result<(), InputError> {
 }
 
 /// At most [`MAX_WAYPOINTS`] waypoints (checked by the reader before converting them).
-pub fn waypoint_budget(file: &str, count: usize) -> Result<(), InputError> {
+pub(crate) fn waypoint_budget(file: &str, count: usize) -> Result<(), InputError> {
     if count > MAX_WAYPOINTS {
         return Err(InputError::new(
             file,
@@ -579,7 +579,7 @@ fn sample_count(file: &str, key: &str, n: usize, at_least: usize) -> Result<(), 
 
 /// A number as messages show it: plain when of ordinary size, in exponent form when huge or
 /// tiny (`1e300`, not a 301-digit number; `5e-324`, not 0.000...).
-pub fn show_num(x: f64) -> String {
+pub(crate) fn show_num(x: f64) -> String {
     let a = x.abs();
     if x.is_finite() && x != 0.0 && !(1e-5..1e15).contains(&a) {
         format!("{x:e}")
@@ -600,7 +600,7 @@ fn show_short(x: f64) -> String {
 }
 
 /// A vector as messages show it.
-pub fn show_vec(v: &[f64; 3]) -> String {
+pub(crate) fn show_vec(v: &[f64; 3]) -> String {
     format!(
         "[{}, {}, {}]",
         show_num(v[0]),

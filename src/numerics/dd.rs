@@ -5,7 +5,7 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// `hi + lo` with `|lo| <= ulp(hi) / 2`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Dd {
+pub(crate) struct Dd {
     /// Leading part.
     pub hi: f64,
     /// Trailing part.
@@ -14,7 +14,7 @@ pub struct Dd {
 
 impl Dd {
     /// The double `x`.
-    pub fn new(x: f64) -> Dd {
+    pub(crate) fn new(x: f64) -> Dd {
         Dd { hi: x, lo: 0.0 }
     }
     fn quick(hi: f64, lo: f64) -> Dd {
@@ -27,7 +27,7 @@ impl Dd {
     /// `a * b = p + e` exactly (Dekker's product with Veltkamp's split: no fused multiply-add,
     /// which is a slow library call on targets built without FMA). Inputs with
     /// `|a|, |b| < 2^996` (far beyond the numbers this crate multiplies).
-    pub fn two_prod(a: f64, b: f64) -> (f64, f64) {
+    pub(crate) fn two_prod(a: f64, b: f64) -> (f64, f64) {
         const SPLIT: f64 = 134_217_729.0; // 2^27 + 1
         let p = a * b;
         let split = |x: f64| {

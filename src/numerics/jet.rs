@@ -23,9 +23,9 @@ pub struct Jet<const N: usize> {
 }
 
 /// A 3-vector of jets.
-pub type Vec3J<const N: usize> = [Jet<N>; 3];
+pub(crate) type Vec3J<const N: usize> = [Jet<N>; 3];
 /// A quaternion `[w, x, y, z]` of jets.
-pub type QuatJ<const N: usize> = [Jet<N>; 4];
+pub(crate) type QuatJ<const N: usize> = [Jet<N>; 4];
 
 impl<const N: usize> Default for Jet<N> {
     fn default() -> Self {
@@ -311,7 +311,7 @@ impl<const N: usize> Div<f64> for Jet<N> {
 /// `h`), by the truncated Horner Taylor shift: pass `k` runs `a[i] += tau a[i+1]` for
 /// `i = n-2 down to k`, after which `a[k]` is the `k`-th Taylor coefficient.
 #[inline]
-pub fn poly_jet<const N: usize>(coeffs: &[f64], tau: f64) -> Jet<N> {
+pub(crate) fn poly_jet<const N: usize>(coeffs: &[f64], tau: f64) -> Jet<N> {
     let n = coeffs.len();
     if n > 16 {
         let mut a = coeffs.to_vec();
@@ -342,14 +342,14 @@ fn taylor_shift<const N: usize>(a: &mut [f64], tau: f64) -> Jet<N> {
 
 /// `|u|` (requires `u != 0`).
 #[inline]
-pub fn norm<const N: usize>(u: &Vec3J<N>) -> Jet<N> {
+pub(crate) fn norm<const N: usize>(u: &Vec3J<N>) -> Jet<N> {
     dot(u, u).sqrt()
 }
 
 /// Values of a vector of jets.
 #[inline]
 #[cfg(test)]
-pub fn values<const N: usize, const M: usize>(v: &[Jet<N>; M]) -> [f64; M] {
+pub(crate) fn values<const N: usize, const M: usize>(v: &[Jet<N>; M]) -> [f64; M] {
     let mut out = [0.0; M];
     for (o, j) in out.iter_mut().zip(v.iter()) {
         *o = j.c[0];

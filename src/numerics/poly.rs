@@ -9,7 +9,7 @@ pub const NCOEF: usize = 8;
 
 /// Value of `sum c_i x^i` (Horner).
 #[inline]
-pub fn horner(c: &[f64], x: f64) -> f64 {
+pub(crate) fn horner(c: &[f64], x: f64) -> f64 {
     c.iter().rev().fold(0.0, |acc, &ci| acc * x + ci)
 }
 
@@ -28,7 +28,7 @@ pub fn eval_derivative(c: &[f64], k: usize, tau: f64) -> f64 {
 }
 
 /// `i (i-1) ... (i-k+1)`, the factor d^k/dtau^k tau^i = falling(i,k) tau^(i-k).
-pub fn falling(i: usize, k: usize) -> f64 {
+pub(crate) fn falling(i: usize, k: usize) -> f64 {
     if k > i {
         return 0.0;
     }
@@ -36,7 +36,7 @@ pub fn falling(i: usize, k: usize) -> f64 {
 }
 
 /// Coefficients of the `k`-th derivative.
-pub fn derivative_coefficients(c: &[f64], k: usize) -> Vec<f64> {
+pub(crate) fn derivative_coefficients(c: &[f64], k: usize) -> Vec<f64> {
     (k..c.len()).map(|i| c[i] * falling(i, k)).collect()
 }
 

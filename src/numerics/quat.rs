@@ -6,7 +6,7 @@ use std::ops::Neg;
 
 /// Hamilton product `p (x) q`.
 #[inline]
-pub fn mul<T: Ring>(p: &[T; 4], q: &[T; 4]) -> [T; 4] {
+pub(crate) fn mul<T: Ring>(p: &[T; 4], q: &[T; 4]) -> [T; 4] {
     let [pw, px, py, pz] = *p;
     let [qw, qx, qy, qz] = *q;
     [
@@ -19,18 +19,18 @@ pub fn mul<T: Ring>(p: &[T; 4], q: &[T; 4]) -> [T; 4] {
 
 /// Conjugate `[w, -x, -y, -z]` (the inverse of a unit quaternion).
 #[inline]
-pub fn conj<T: Copy + Neg<Output = T>>(q: &[T; 4]) -> [T; 4] {
+pub(crate) fn conj<T: Copy + Neg<Output = T>>(q: &[T; 4]) -> [T; 4] {
     [q[0], -q[1], -q[2], -q[3]]
 }
 
 /// `q / |q|`.
-pub fn normalize(q: [f64; 4]) -> [f64; 4] {
+pub(crate) fn normalize(q: [f64; 4]) -> [f64; 4] {
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
 }
 
 /// `R(q) v` for a unit quaternion (body to world), by the rotation matrix of `q`.
-pub fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+pub(crate) fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
     let [w, x, y, z] = q;
     [
         (1.0 - 2.0 * (y * y + z * z)) * v[0]
@@ -46,7 +46,7 @@ pub fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
 }
 
 /// `R(q)^T v` (world to body).
-pub fn rotate_t(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+pub(crate) fn rotate_t(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
     rotate(conj(&q), v)
 }
 

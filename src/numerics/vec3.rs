@@ -4,19 +4,19 @@
 use std::ops::{Add, Mul, Sub};
 
 /// The arithmetic the vector formulas need: `f64` and [`super::jet::Jet`].
-pub trait Ring: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> {}
+pub(crate) trait Ring: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> {}
 
 impl<T: Copy + Add<Output = T> + Sub<Output = T> + Mul<Output = T>> Ring for T {}
 
 /// `u . v`.
 #[inline]
-pub fn dot<T: Ring>(u: &[T; 3], v: &[T; 3]) -> T {
+pub(crate) fn dot<T: Ring>(u: &[T; 3], v: &[T; 3]) -> T {
     u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 }
 
 /// `u x v`.
 #[inline]
-pub fn cross<T: Ring>(u: &[T; 3], v: &[T; 3]) -> [T; 3] {
+pub(crate) fn cross<T: Ring>(u: &[T; 3], v: &[T; 3]) -> [T; 3] {
     [
         u[1] * v[2] - u[2] * v[1],
         u[2] * v[0] - u[0] * v[2],
@@ -26,7 +26,7 @@ pub fn cross<T: Ring>(u: &[T; 3], v: &[T; 3]) -> [T; 3] {
 
 /// `|v|`.
 #[inline]
-pub fn norm(v: &[f64; 3]) -> f64 {
+pub(crate) fn norm(v: &[f64; 3]) -> f64 {
     dot(v, v).sqrt()
 }
 

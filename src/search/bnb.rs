@@ -15,40 +15,40 @@ use std::collections::{BinaryHeap, HashMap};
 use std::time::Instant;
 
 /// Two costs are equal when they differ by at most this, relative (the lead's tie rule).
-pub const TIE_REL: f64 = 1e-9;
+pub(crate) const TIE_REL: f64 = 1e-9;
 /// Relative slack of bound pruning: a node is pruned only when its bound exceeds the
 /// incumbent by more than this (covers the convex solver's accuracy and the tie band).
-pub const BOUND_REL: f64 = 1e-6;
+pub(crate) const BOUND_REL: f64 = 1e-6;
 /// Absolute slack of bound pruning (costs near zero).
-pub const BOUND_ABS: f64 = 1e-9;
+pub(crate) const BOUND_ABS: f64 = 1e-9;
 /// Open nodes expanded together (their children's relaxations are solved in parallel). Fixed,
 /// so the search does not depend on the thread count.
-pub const BATCH: usize = 4;
+pub(crate) const BATCH: usize = 4;
 /// Most leaves checked for acceptance together.
-pub const LEAF_BATCH: usize = 8;
+pub(crate) const LEAF_BATCH: usize = 8;
 /// Sequences solved together by [`exhaustive`] (and between two looks at the clock).
-pub const EXHAUSTIVE_CHUNK: usize = 256;
+pub(crate) const EXHAUSTIVE_CHUNK: usize = 256;
 /// Payloads kept by [`exhaustive`] for the acceptance checks (the cheapest ones); others are
 /// solved again when needed (counted in `qp_solves`).
-pub const EXHAUSTIVE_KEEP: usize = 1024;
+pub(crate) const EXHAUSTIVE_KEEP: usize = 1024;
 
 /// The relaxation oracle: lower bound and payload for the completions of a partial sequence,
 /// `None` when none is feasible.
-pub type Relax<'a, P> =
+pub(crate) type Relax<'a, P> =
     dyn Fn(&[Option<Posture>]) -> Result<Option<(f64, P)>, PlanError> + Sync + 'a;
 /// The acceptance oracle (flyability) of a feasible complete sequence: `Some(r)` when
 /// accepted.
-pub type Accept<'a, P, R> = dyn Fn(&[Posture], &P) -> Result<Option<R>, PlanError> + Sync + 'a;
+pub(crate) type Accept<'a, P, R> = dyn Fn(&[Posture], &P) -> Result<Option<R>, PlanError> + Sync + 'a;
 
 /// `|a - b| <= TIE_REL max(|a|, |b|)`.
-pub fn costs_equal(a: f64, b: f64) -> bool {
+pub(crate) fn costs_equal(a: f64, b: f64) -> bool {
     (a - b).abs() <= TIE_REL * a.abs().max(b.abs())
 }
 
 /// The tie rule shared by both methods: among `candidates` (sequence, cost), with `c*` the
 /// least cost, the lexicographically smallest sequence whose cost equals `c*` (see
 /// [`costs_equal`]). Returns its index.
-pub fn pick_winner(candidates: &[(&[Posture], f64)]) -> Option<usize> {
+pub(crate) fn pick_winner(candidates: &[(&[Posture], f64)]) -> Option<usize> {
     let cstar = candidates
         .iter()
         .map(|c| c.1)
@@ -62,13 +62,13 @@ pub fn pick_winner(candidates: &[(&[Posture], f64)]) -> Option<usize> {
 }
 
 /// `bound` cannot hold a sequence that ties with or beats `incumbent`.
-pub fn prunable(bound: f64, incumbent: f64) -> bool {
+pub(crate) fn prunable(bound: f64, incumbent: f64) -> bool {
     bound > (incumbent + BOUND_ABS) * (1.0 + BOUND_REL)
 }
 
 /// The winner of a core search.
 #[derive(Clone, Debug)]
-pub struct CoreBest<P, R> {
+pub(crate) struct CoreBest<P, R> {
     /// Posture per segment.
     pub postures: Vec<Posture>,
     /// Its cost (read by the unit tests).
@@ -82,7 +82,7 @@ pub struct CoreBest<P, R> {
 
 /// Result of a core search.
 #[derive(Clone, Debug)]
-pub struct CoreResult<P, R> {
+pub(crate) struct CoreResult<P, R> {
     /// Status.
     pub status: Status,
     /// Best accepted sequence.
@@ -406,7 +406,7 @@ fn as_complete(a: &[Option<Posture>]) -> Option<Vec<Posture>> {
 /// and every sequence tying with it has been checked; the tie rule [`pick_winner`] decides.
 /// `node_limit` is ignored; a time limit stops the enumeration between chunks
 /// (`LimitReached` with an infinite gap: unsolved sequences have no bound).
-pub fn exhaustive<P: Clone + Send + Sync, R: Send>(
+pub(crate) fn exhaustive<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
     accept: &Accept<'_, P, R>,
@@ -611,11 +611,11 @@ fn finish<P, R>(
 
 /// Relaxations branch-and-bound may solve beyond the sequences of its space, per segment
 /// (see [`bnb_slack`]).
-pub const BNB_SLACK_PER_SEGMENT: u128 = 4;
+pub(crate) const BNB_SLACK_PER_SEGMENT: u128 = 4;
 /// The least slack of [`bnb_slack`].
-pub const BNB_SLACK_MIN: u128 = 16;
+pub(crate) const BNB_SLACK_MIN: u128 = 16;
 /// The slack of [`bnb_slack`] grows with the sequences of the space: one in this many.
-pub const BNB_SLACK_FRACTION: u128 = 8;
+pub(crate) const BNB_SLACK_FRACTION: u128 = 8;
 
 /// The work budget of branch-and-bound on `n` segments and `sequences` sequences beyond the
 /// sequences themselves: the node loop solves an internal node's relaxation only while
@@ -627,7 +627,7 @@ pub const BNB_SLACK_FRACTION: u128 = 8;
 /// two children per level and more where the relaxations are weak; a constant slack made
 /// the 16-segment zig-zag of `benches/search.rs` enumerate whole subtrees (1536 solves
 /// instead of 119, `docs/search.md`).
-pub fn bnb_slack(n: usize, sequences: u128) -> u128 {
+pub(crate) fn bnb_slack(n: usize, sequences: u128) -> u128 {
     (BNB_SLACK_PER_SEGMENT * n as u128)
         .max(BNB_SLACK_MIN)
         .max(sequences / BNB_SLACK_FRACTION)
@@ -635,7 +635,7 @@ pub fn bnb_slack(n: usize, sequences: u128) -> u128 {
 
 /// A child whose subtree holds at most this many sequences is not relaxed: its sequences are
 /// solved directly (a relaxation costs one solve and cannot save more than it costs).
-pub const DIRECT_LEAVES: u128 = 2;
+pub(crate) const DIRECT_LEAVES: u128 = 2;
 
 /// An open node: a partial sequence with its bound, its number of completions in the space,
 /// and (for a leaf) the payload of its solve.
@@ -689,7 +689,7 @@ impl<P> Ord for Node<P> {
 /// acceptance when they reach the head of the queue and only accepted leaves become
 /// incumbents. With `milp_incumbent`, the program of [`incumbent`] proposes a first leaf
 /// (its solves are `heuristic_solves`, outside the budget).
-pub fn branch_and_bound<P: Clone + Send + Sync, R: Send>(
+pub(crate) fn branch_and_bound<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
     accept: &Accept<'_, P, R>,

@@ -15,7 +15,7 @@ use good_lp::{Expression, ProblemVariables, Solution, SolverModel, constraint, m
 
 /// The estimates of the incumbent program.
 #[derive(Clone, Debug, PartialEq)]
-pub struct MilpModel {
+pub(crate) struct MilpModel {
     /// `posture_cost[j][p]` (p: 0 `+`, 1 `-`); `None` when the posture is not allowed.
     pub posture_cost: Vec<[Option<f64>; 2]>,
     /// `switch_cost[i]` for waypoints `0..=n`: `[+ -> -, - -> +]`; `None` when forbidden
@@ -26,7 +26,7 @@ pub struct MilpModel {
 }
 
 /// Solves the incumbent program; `None` when it is infeasible or the solver fails.
-pub fn solve(model: &MilpModel) -> Option<Vec<Posture>> {
+pub(crate) fn solve(model: &MilpModel) -> Option<Vec<Posture>> {
     let n = model.posture_cost.len();
     if n == 0 || model.switch_cost.len() != n + 1 {
         return None;

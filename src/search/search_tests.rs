@@ -863,7 +863,7 @@ mod real {
 
     /// A random planar-ish problem: `n` segments, waypoints in a 2 m box, durations 0.7-1.2 s,
     /// random attitude cones at waypoints and on intervals.
-    pub fn random_problem(n: usize, seed: u64) -> Problem {
+    pub(super) fn random_problem(n: usize, seed: u64) -> Problem {
         let mut rng = crate::test_util::Rng(seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(1));
         let mut next = move || rng.next();
         let waypoints: Vec<Waypoint> = (0..=n)

@@ -21,7 +21,7 @@ fn idx(p: Posture) -> usize {
 /// The set of posture sequences a search ranges over: `n` segments, an allowed posture set per
 /// segment, waypoints where no posture switch is possible, and a switch budget.
 #[derive(Clone, Debug, PartialEq)]
-pub struct SearchSpace {
+pub(crate) struct SearchSpace {
     /// Number of segments.
     pub n: usize,
     /// `domains[j][0]`: `+` allowed on segment j; `domains[j][1]`: `-` allowed.
@@ -35,7 +35,7 @@ pub struct SearchSpace {
 
 impl SearchSpace {
     /// The sequences of `n` segments allowed by `rules` alone.
-    pub fn from_rules(n: usize, rules: &SequenceRules) -> SearchSpace {
+    pub(crate) fn from_rules(n: usize, rules: &SequenceRules) -> SearchSpace {
         let mut domains = vec![[true, true]; n];
         if n > 0 {
             if let Some(s) = rules.start {
@@ -63,17 +63,17 @@ impl SearchSpace {
     }
 
     /// Removes posture `p` from segment `j`'s domain.
-    pub fn forbid(&mut self, j: usize, p: Posture) {
+    pub(crate) fn forbid(&mut self, j: usize, p: Posture) {
         self.domains[j][idx(p)] = false;
     }
 
     /// Whether segment `j` may take posture `p` (ignoring the other segments).
-    pub fn allows(&self, j: usize, p: Posture) -> bool {
+    pub(crate) fn allows(&self, j: usize, p: Posture) -> bool {
         self.domains[j][idx(p)]
     }
 
     /// Whether `seq` (length `n`) belongs to the space.
-    pub fn contains(&self, seq: &[Posture]) -> bool {
+    pub(crate) fn contains(&self, seq: &[Posture]) -> bool {
         if seq.len() != self.n {
             return false;
         }
@@ -129,7 +129,7 @@ impl SearchSpace {
 
     /// Number of sequences in the space, exact (saturating at `u128::MAX`, i.e. past 127
     /// segments with no switch budget). O(n min(m, n)) for the switch budget `m`.
-    pub fn count(&self) -> u128 {
+    pub(crate) fn count(&self) -> u128 {
         let n = self.n;
         if n == 0 {
             return 0;
@@ -172,7 +172,7 @@ impl SearchSpace {
 
     /// The members of the space that agree with the fixed segments of `partial` (`None` =
     /// unfixed), as a space of their own.
-    pub fn restricted(&self, partial: &[Option<Posture>]) -> SearchSpace {
+    pub(crate) fn restricted(&self, partial: &[Option<Posture>]) -> SearchSpace {
         let mut out = self.clone();
         for (d, f) in out.domains.iter_mut().zip(partial) {
             if let Some(p) = *f {
@@ -186,12 +186,12 @@ impl SearchSpace {
 
     /// Number of members of the space that agree with `partial` ([`SearchSpace::count`] of
     /// [`SearchSpace::restricted`]).
-    pub fn completion_count(&self, partial: &[Option<Posture>]) -> u128 {
+    pub(crate) fn completion_count(&self, partial: &[Option<Posture>]) -> u128 {
         self.restricted(partial).count()
     }
 
     /// Every sequence of the space, in lexicographic order (`+` < `-`).
-    pub fn enumerate(&self) -> Vec<Vec<Posture>> {
+    pub(crate) fn enumerate(&self) -> Vec<Vec<Posture>> {
         let suf = self.suffix_min();
         let mut out = Vec::new();
         let mut cur = Vec::with_capacity(self.n);
@@ -248,7 +248,7 @@ impl SearchSpace {
     /// For a partial sequence (`None` = unfixed), the postures each segment takes in at least
     /// one member of the space that agrees with the fixed ones; `None` when there is no such
     /// member.
-    pub fn completion_domains(&self, partial: &[Option<Posture>]) -> Option<Vec<[bool; 2]>> {
+    pub(crate) fn completion_domains(&self, partial: &[Option<Posture>]) -> Option<Vec<[bool; 2]>> {
         let n = self.n;
         if partial.len() != n || n == 0 {
             return None;
@@ -309,7 +309,7 @@ impl SearchSpace {
 
     /// The partial sequence with every segment whose completion domain is a single posture
     /// fixed to it (`None` when `partial` has no completion in the space).
-    pub fn propagate(&self, partial: &[Option<Posture>]) -> Option<Vec<Option<Posture>>> {
+    pub(crate) fn propagate(&self, partial: &[Option<Posture>]) -> Option<Vec<Option<Posture>>> {
         let dom = self.completion_domains(partial)?;
         Some(
             dom.iter()
@@ -331,13 +331,13 @@ pub fn count_sequences(n: usize, rules: &SequenceRules) -> u128 {
 
 /// The posture sequences of `n` segments allowed by `rules`, in lexicographic order.
 #[cfg(test)]
-pub fn enumerate_sequences(n: usize, rules: &SequenceRules) -> Vec<Vec<Posture>> {
+pub(crate) fn enumerate_sequences(n: usize, rules: &SequenceRules) -> Vec<Vec<Posture>> {
     SearchSpace::from_rules(n, rules).enumerate()
 }
 
 /// Whether `seq` satisfies `rules`.
 #[cfg(test)]
-pub fn rules_allow(seq: &[Posture], rules: &SequenceRules) -> bool {
+pub(crate) fn rules_allow(seq: &[Posture], rules: &SequenceRules) -> bool {
     !seq.is_empty()
         && rules.start.is_none_or(|s| seq[0] == s)
         && rules.end.is_none_or(|e| seq[seq.len() - 1] == e)
@@ -348,7 +348,7 @@ pub fn rules_allow(seq: &[Posture], rules: &SequenceRules) -> bool {
 
 /// Relative slack of the presolve's cone test: a posture is excluded only when it violates the
 /// cone by more than this (times |F|), so presolve never removes a feasible posture.
-pub const PRESOLVE_SLACK: f64 = 1e-9;
+pub(crate) const PRESOLVE_SLACK: f64 = 1e-9;
 
 /// Presolve of posture-only constraints: the space of `rules`, restricted by
 /// - attitude cones at instants whose acceleration the problem fixes (a waypoint with a given
@@ -360,7 +360,7 @@ pub const PRESOLVE_SLACK: f64 = 1e-9;
 ///   impossible there, so the posture cannot switch.
 ///
 /// Returns the space; an empty domain means the problem is infeasible.
-pub fn presolve(problem: &Problem, rules: &SequenceRules) -> SearchSpace {
+pub(crate) fn presolve(problem: &Problem, rules: &SequenceRules) -> SearchSpace {
     let n = problem.segment_count();
     let mut space = SearchSpace::from_rules(n, rules);
     if n == 0 {

@@ -24,11 +24,11 @@ use crate::numerics::poly::locate;
 use plotters::prelude::*;
 
 /// Number of samples of the curves.
-pub const SAMPLES: usize = 1200;
+pub(crate) const SAMPLES: usize = 1200;
 
 /// Everything the figure shows, sampled.
 #[derive(Clone, Debug, PartialEq)]
-pub struct FigureData {
+pub(crate) struct FigureData {
     /// Problem name (the title).
     pub name: String,
     /// m/s^2.
@@ -62,7 +62,7 @@ pub struct FigureData {
 impl FigureData {
     /// Samples `traj` at [`SAMPLES`] instants plus every knot (positions and accelerations
     /// from the segments, b3 from the full state).
-    pub fn from_trajectory(traj: &HybridTrajectory, name: &str) -> FigureData {
+    pub(crate) fn from_trajectory(traj: &HybridTrajectory, name: &str) -> FigureData {
         let end = traj.end_time();
         // The grid, without the points that (nearly) coincide with a knot, plus the knots
         // themselves (exactly: the free-fall switches are at knots).
@@ -127,7 +127,7 @@ impl FigureData {
 }
 
 /// `R(q) e3` of `[w, x, y, z]` (normalised first: read from a file).
-pub fn b3_of(q: [f64; 4]) -> [f64; 3] {
+pub(crate) fn b3_of(q: [f64; 4]) -> [f64; 3] {
     crate::numerics::quat::rotate(crate::numerics::quat::normalize(q), [0.0, 0.0, 1.0])
 }
 
@@ -137,7 +137,7 @@ pub fn figure_svg(traj: &HybridTrajectory, problem_name: &str) -> Result<String,
 }
 
 /// Width and height of the SVG, px.
-pub const SIZE: (u32, u32) = (1500, 1500);
+pub(crate) const SIZE: (u32, u32) = (1500, 1500);
 
 const MINUS_ZONE: RGBColor = RGBColor(220, 60, 60);
 const PLUS_ZONE: RGBColor = RGBColor(60, 110, 220);
@@ -260,7 +260,7 @@ fn emptiest_corner(
 }
 
 /// Draws the figure (see the module doc).
-pub fn render(data: &FigureData) -> Result<String, String> {
+pub(crate) fn render(data: &FigureData) -> Result<String, String> {
     validate(data)?;
     let mut svg = String::new();
     {

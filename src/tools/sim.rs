@@ -178,7 +178,7 @@ fn qaxis(axis: V3, angle: f64) -> Q {
     [c, axis[0] * s, axis[1] * s, axis[2] * s]
 }
 /// Angle of the rotation between two attitudes, in [0, pi].
-pub fn attitude_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
+pub(crate) fn attitude_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
     let d = qmul(&conj(&a), &b);
     2.0 * (norm(&[d[1], d[2], d[3]])).atan2(d[0].abs())
 }
@@ -188,10 +188,10 @@ pub fn attitude_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
 
 /// Body moments and net thrust of signed rotor speeds (the planner's allocation, eq. 3 with
 /// errata 2): `A [sgn(s) s^2]`.
-pub use crate::flatness::state::allocate as wrench;
+pub(crate) use crate::flatness::state::allocate as wrench;
 
 /// Signed rotor speeds producing `moments` and `thrust` (the planner's inverse allocation).
-pub fn allocate(vehicle: &Vehicle, moments: [f64; 3], thrust: f64) -> [f64; 4] {
+pub(crate) fn allocate(vehicle: &Vehicle, moments: [f64; 3], thrust: f64) -> [f64; 4] {
     crate::flatness::state::rotor_speeds(vehicle, thrust, moments)
 }
 
@@ -407,7 +407,7 @@ pub fn simulate(traj: &HybridTrajectory, options: &SimOptions) -> Result<SimRepo
 /// waypoints: at a free-fall switch the angular acceleration, hence the moments, is
 /// discontinuous): the steps are aligned with them, so RK4 keeps its order, and the stage at
 /// a break uses the left limit. [`simulate`] is this with `HybridTrajectory::state`.
-pub fn simulate_reference<F: Fn(f64) -> State>(
+pub(crate) fn simulate_reference<F: Fn(f64) -> State>(
     reference: F,
     end: f64,
     breaks: &[f64],

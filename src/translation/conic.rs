@@ -22,7 +22,7 @@ use clarabel::solver::{
 
 /// A corridor sample: `min <= position(segment, tau) <= max` (SI).
 #[derive(Clone, Debug, PartialEq)]
-pub struct BoxSample {
+pub(crate) struct BoxSample {
     /// Segment index.
     pub segment: usize,
     /// Local time, s.
@@ -35,7 +35,7 @@ pub struct BoxSample {
 
 /// An attitude cone sample: `eta (w . axis) >= cos_half_angle |w|`, `w = a + g e3` (SI).
 #[derive(Clone, Debug, PartialEq)]
-pub struct ConeSample {
+pub(crate) struct ConeSample {
     /// Segment index.
     pub segment: usize,
     /// Local time, s.
@@ -50,7 +50,7 @@ pub struct ConeSample {
 
 /// One translational program in solver-independent form (SI).
 #[derive(Clone, Debug, PartialEq)]
-pub struct ConicProgram {
+pub(crate) struct ConicProgram {
     /// T_j > 0.
     pub durations: Vec<f64>,
     /// m/s^2.
@@ -71,7 +71,7 @@ pub struct ConicProgram {
 
 /// Result of a conic solve.
 #[derive(Clone, Debug, PartialEq)]
-pub enum ConicOutcome {
+pub(crate) enum ConicOutcome {
     /// SI monomial coefficients `coeffs[segment][axis]`.
     Solved(Vec<[[f64; 8]; 3]>),
     /// Clarabel returned a primal infeasibility certificate.
@@ -137,7 +137,7 @@ fn var(j: usize, axis: usize, i: usize) -> usize {
 /// Solves the program with Clarabel. Infeasibility is an outcome; anything else that stops
 /// the solver without a verified answer is [`PlanError::Solver`].
 #[cfg(test)]
-pub fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
+pub(crate) fn solve(p: &ConicProgram) -> Result<ConicOutcome, PlanError> {
     solve_as(p, Formulation::Monomial)
 }
 
@@ -160,7 +160,7 @@ const REDUCED_MAX_VARS: usize = 24 * 4;
 
 /// Solves the program in the given formulation(s); see [`solve`] and the attempt table in
 /// `docs/solver.md`.
-pub fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutcome, PlanError> {
+pub(crate) fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutcome, PlanError> {
     let n = p.durations.len();
     if n == 0 || p.knots.len() != n + 1 || p.durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
     {
@@ -1114,7 +1114,7 @@ fn verified(p: &ConicProgram, c: &[[[f64; 8]; 3]], primal: f64, dual: f64, feas:
 
 /// Whether SI coefficients meet every constraint of `p` within `tol` (relative to the scale
 /// of the quantity: positions to 1 m plus the box, accelerations to g).
-pub fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
+pub(crate) fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) -> bool {
     use crate::numerics::poly::eval_derivative as ev;
     let n = p.durations.len();
     if coeffs.len() != n {
@@ -1199,7 +1199,7 @@ fn rounding_scale(c: &[f64; 8], d: usize, t: f64) -> f64 {
 }
 
 /// Whether one attitude cone holds within `tol * (g + |w|)`.
-pub fn cone_holds(c: &ConeSample, coeffs: &[[[f64; 8]; 3]], gravity: f64, tol: f64) -> bool {
+pub(crate) fn cone_holds(c: &ConeSample, coeffs: &[[[f64; 8]; 3]], gravity: f64, tol: f64) -> bool {
     let w: Vec<f64> = (0..3)
         .map(|a| {
             crate::numerics::poly::eval_derivative(&coeffs[c.segment][a], 2, c.tau)
@@ -1210,7 +1210,7 @@ pub fn cone_holds(c: &ConeSample, coeffs: &[[[f64; 8]; 3]], gravity: f64, tol: f
 }
 
 /// `eta (u . w) - cos |w|`, nonnegative when the cone holds at thrust direction `w`.
-pub fn cone_value(c: &ConeSample, w: [f64; 3]) -> f64 {
+pub(crate) fn cone_value(c: &ConeSample, w: [f64; 3]) -> f64 {
     let dot = c.axis[0] * w[0] + c.axis[1] * w[1] + c.axis[2] * w[2];
     c.eta * dot - c.cos_half_angle * norm(&w)
 }

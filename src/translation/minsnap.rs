@@ -84,7 +84,7 @@ fn basis() -> &'static Basis {
 
 /// Monomial coefficients (SI, local time) of the degree-7 polynomial on `[0, duration]` with
 /// derivatives `d0` (orders 0..3) at tau = 0 and `d1` at tau = duration.
-pub fn hermite_segment(d0: [f64; 4], d1: [f64; 4], duration: f64) -> [f64; 8] {
+pub(crate) fn hermite_segment(d0: [f64; 4], d1: [f64; 4], duration: f64) -> [f64; 8] {
     // In normalised time, [a; b] = [a; Phi a] + [0; e] (e the cubic-Taylor defect): the
     // first part is the cubic with Taylor coefficients a_d / d!, the second has monomial
     // coefficients M^-1 [0; e]. On a short segment the coefficients of orders 4..7 are small
@@ -123,7 +123,7 @@ pub(crate) fn hermite_row(order: usize, s: f64) -> [f64; 8] {
 /// A linear equality on the left-side knot derivatives of a [`KnotSystem`] (SI):
 /// `sum coeff * x_axis^(order)(t_knot-) = rhs`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct KnotEquality {
+pub(crate) struct KnotEquality {
     /// `(axis, knot, order, coeff)`.
     pub terms: Vec<(usize, usize, usize, f64)>,
     /// Right-hand side.
@@ -131,11 +131,11 @@ pub struct KnotEquality {
 }
 
 /// Knot values per axis: `[axis][knot][d]`, the left-side derivative of order `d` (0..3, SI).
-pub type AxesKnots = Vec<Vec<[f64; 4]>>;
+pub(crate) type AxesKnots = Vec<Vec<[f64; 4]>>;
 
 /// The fixed equalities together with the extra rows of a constrained solve admit no solution.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Inconsistent;
+pub(crate) struct Inconsistent;
 
 /// Piecewise degree-7 minimum-snap in knot-derivative (Hermite) form.
 ///
@@ -154,7 +154,7 @@ pub struct Inconsistent;
 /// and k+1, so it also breaks the natural condition at a free-jerk neighbour: impose the rows
 /// at every interior knot as soon as one is needed.
 #[derive(Clone, Debug)]
-pub struct KnotSystem {
+pub(crate) struct KnotSystem {
     /// Time unit (mean duration), s.
     unit: f64,
     /// Scaled durations.
@@ -398,7 +398,7 @@ impl KnotSystem {
     /// `durations[j]` > 0 for each segment; `fixed[k][d]` tells whether order `d` at knot `k`
     /// is fixed (`durations.len() + 1` knots). Returns `None` when the free unknowns do not
     /// determine a unique optimum (singular reduced Hessian), or on malformed input.
-    pub fn new(durations: &[f64], fixed: &[[bool; 4]]) -> Option<KnotSystem> {
+    pub(crate) fn new(durations: &[f64], fixed: &[[bool; 4]]) -> Option<KnotSystem> {
         let n = durations.len();
         if n == 0 || fixed.len() != n + 1 || durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
         {
@@ -429,7 +429,7 @@ impl KnotSystem {
     /// checked by [`KnotSystem::solve_constrained`] ([`KnotSystem::solve`] ignores it).
     /// Returns `None` when the KKT system is singular (e.g. dependent rows); the caller may
     /// then use [`KnotSystem::snap_continuity`] rows with a plain system instead.
-    pub fn with_snap_continuity(durations: &[f64], fixed: &[[bool; 4]]) -> Option<KnotSystem> {
+    pub(crate) fn with_snap_continuity(durations: &[f64], fixed: &[[bool; 4]]) -> Option<KnotSystem> {
         let n = durations.len();
         if n == 0 || fixed.len() != n + 1 || durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
         {
@@ -903,7 +903,7 @@ impl KnotSystem {
     /// `offsets[k][d]` the right-minus-left jumps. Returns the left-side derivatives of every
     /// knot (orders 0..3, SI) and the snap cost.
     #[cfg(test)]
-    pub fn solve(&self, values: &[[f64; 4]], offsets: &[[f64; 4]]) -> (Vec<[f64; 4]>, f64) {
+    pub(crate) fn solve(&self, values: &[[f64; 4]], offsets: &[[f64; 4]]) -> (Vec<[f64; 4]>, f64) {
         let (mut v, o) = self.scaled_inputs(values, offsets);
         let z = self
             .base_solve(&v, &o, false)
@@ -920,7 +920,7 @@ impl KnotSystem {
     /// The snap-continuity row at interior knot `k` for `axis`: snap at the end of segment
     /// k-1 minus snap at the start of segment k equals zero, with `offsets` (SI, this axis)
     /// moved to the right-hand side.
-    pub fn snap_continuity(&self, axis: usize, k: usize, offsets: &[[f64; 4]]) -> KnotEquality {
+    pub(crate) fn snap_continuity(&self, axis: usize, k: usize, offsets: &[[f64; 4]]) -> KnotEquality {
         let b = basis();
         let up = self.powers();
         let mut terms = Vec::with_capacity(16);
@@ -950,7 +950,7 @@ impl KnotSystem {
     /// in [`KnotSystem::solve`] for axis `a`. Returns the knot values per axis and the total
     /// snap cost, or [`Inconsistent`] when the rows contradict each other or the fixed values.
     #[cfg(test)]
-    pub fn solve_constrained(
+    pub(crate) fn solve_constrained(
         &self,
         values: &[&[[f64; 4]]],
         offsets: &[&[[f64; 4]]],
@@ -960,7 +960,7 @@ impl KnotSystem {
     }
 
     /// [`KnotSystem::solve_constrained`] without the cost (the knot values only).
-    pub fn solve_constrained_knots(
+    pub(crate) fn solve_constrained_knots(
         &self,
         values: &[&[[f64; 4]]],
         offsets: &[&[[f64; 4]]],

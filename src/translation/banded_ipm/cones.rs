@@ -54,7 +54,7 @@ pub(crate) fn nt_scaling(s: &[f64], z: &[f64]) -> Option<Scaling> {
 
 impl Scaling {
     /// `x <- W x`.
-    pub fn apply(&self, x: &mut [f64]) {
+    pub(super) fn apply(&self, x: &mut [f64]) {
         match *self {
             Scaling::Lin(d) => x[0] *= d,
             Scaling::Soc { beta, v } => {
@@ -68,7 +68,7 @@ impl Scaling {
     }
 
     /// `x <- W^-1 x`.
-    pub fn apply_inv(&self, x: &mut [f64]) {
+    pub(super) fn apply_inv(&self, x: &mut [f64]) {
         match *self {
             Scaling::Lin(d) => x[0] /= d,
             Scaling::Soc { beta, v } => {

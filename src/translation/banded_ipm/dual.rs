@@ -35,7 +35,7 @@ fn axis_of(prog: &NodeProgram, k: usize, i: usize) -> usize {
 
 impl EqSolver {
     /// Factorises `K_eq` (split by axis when no entry couples two axes); `None` when singular.
-    pub fn new(prog: &NodeProgram) -> Option<EqSolver> {
+    pub(super) fn new(prog: &NodeProgram) -> Option<EqSolver> {
         let p = &prog.p;
         let n = p.size();
         let split = prog.knots.iter().all(|k| {
@@ -107,7 +107,7 @@ impl EqSolver {
     }
 
     /// `x <- K_eq^-1 x`.
-    pub fn solve(&self, x: &mut [f64]) {
+    pub(super) fn solve(&self, x: &mut [f64]) {
         let mut buf = Vec::new();
         for ch in &self.chains {
             buf.clear();
@@ -141,7 +141,7 @@ pub(crate) const DUAL_MAX_ROWS: usize = 96;
 
 impl Dual {
     /// Precomputes `Y` and `G Y`; `None` when `K_eq` is singular.
-    pub fn new(prog: &NodeProgram) -> Option<Dual> {
+    pub(super) fn new(prog: &NodeProgram) -> Option<Dual> {
         let eq = EqSolver::new(prog)?;
         let (nz, m) = (prog.p.size(), prog.rows);
         let mut y = Vec::with_capacity(m);
@@ -179,12 +179,12 @@ impl Dual {
     }
 
     /// The equality KKT factor.
-    pub fn into_eq(self) -> EqSolver {
+    pub(super) fn into_eq(self) -> EqSolver {
         self.eq
     }
 
     /// Factorises `W^2 + G Y` (`W = I` when `w` is `None`).
-    pub fn factor(&mut self, prog: &NodeProgram, w: Option<&[Scaling]>) -> bool {
+    pub(super) fn factor(&mut self, prog: &NodeProgram, w: Option<&[Scaling]>) -> bool {
         let m = prog.rows;
         self.l.copy_from_slice(&self.gram);
         for (ci, c) in prog.cons.iter().enumerate() {
@@ -205,7 +205,7 @@ impl Dual {
     }
 
     /// `x <- (K_eq + G^T W^-2 G)^-1 x`.
-    pub fn solve(&self, prog: &NodeProgram, x: &mut [f64]) {
+    pub(super) fn solve(&self, prog: &NodeProgram, x: &mut [f64]) {
         let m = prog.rows;
         self.eq.solve(x);
         let mut t = vec![0.0; m];
@@ -224,7 +224,7 @@ impl Dual {
 impl Dual {
     /// Solves `[[K_eq, G^T], [G, -W^2]] [x; l] = [b; -c]` (with the current factor):
     /// on entry `x = b`, on exit `x`, `l`; `c(i)` gives the second right-hand side.
-    pub fn solve_augmented(
+    pub(super) fn solve_augmented(
         &self,
         prog: &NodeProgram,
         x: &mut [f64],

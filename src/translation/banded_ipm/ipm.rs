@@ -41,21 +41,21 @@ pub(crate) struct Settings {
 
 impl Settings {
     /// The first attempt: fast, gives up early.
-    pub const FIRST: Settings = Settings {
+    pub(super) const FIRST: Settings = Settings {
         max_iter: MAX_ITER,
         stall_exit: true,
         sigma_min: 0.0,
         step_fraction: 0.99,
     };
     /// The rescue: more iterations, no stall exit, more centring, shorter steps.
-    pub const RESCUE: Settings = Settings {
+    pub(super) const RESCUE: Settings = Settings {
         max_iter: 400,
         stall_exit: false,
         sigma_min: 0.05,
         step_fraction: 0.9,
     };
     /// The second rescue: strongly centred, short steps, many iterations.
-    pub const RESCUE_SLOW: Settings = Settings {
+    pub(super) const RESCUE_SLOW: Settings = Settings {
         max_iter: 1500,
         stall_exit: false,
         sigma_min: 0.3,

@@ -20,7 +20,7 @@ pub(crate) struct BlockTri {
 
 impl BlockTri {
     /// The zero matrix with blocks of sizes `nb`, the first `m[k]` of block `k` variables.
-    pub fn zeros(nb: &[usize], m: &[usize]) -> BlockTri {
+    pub(super) fn zeros(nb: &[usize], m: &[usize]) -> BlockTri {
         let mut off = Vec::with_capacity(nb.len() + 1);
         let mut o = 0;
         for &nk in nb {
@@ -38,7 +38,7 @@ impl BlockTri {
     }
 
     /// Position in the full vector of entry `i` of `[z_j; z_{j+1}]`.
-    pub fn seg_index(&self, j: usize, i: usize) -> usize {
+    pub(super) fn seg_index(&self, j: usize, i: usize) -> usize {
         if i < self.m[j] {
             self.off[j] + i
         } else {
@@ -48,7 +48,7 @@ impl BlockTri {
 
     /// Adds `v` at entry (global row `r` in block `kr`, global column `c` in block `kc`),
     /// `kc` in `kr - 1 ..= kr + 1`, and its mirror.
-    pub fn add_sym(&mut self, kr: usize, lr: usize, kc: usize, lc: usize, v: f64) {
+    pub(super) fn add_sym(&mut self, kr: usize, lr: usize, kc: usize, lc: usize, v: f64) {
         if kr == kc {
             let n = self.nb[kr];
             self.d[kr][lr * n + lc] += v;
@@ -65,12 +65,12 @@ impl BlockTri {
     }
 
     /// Total number of variables.
-    pub fn size(&self) -> usize {
+    pub(super) fn size(&self) -> usize {
         *self.off.last().unwrap_or(&0)
     }
 
     /// Copies the values of `other` (same block sizes) into `self`.
-    pub fn copy_from(&mut self, other: &BlockTri) {
+    pub(super) fn copy_from(&mut self, other: &BlockTri) {
         for (a, b) in self.d.iter_mut().zip(&other.d) {
             a.copy_from_slice(b);
         }
@@ -81,7 +81,7 @@ impl BlockTri {
 
     /// Adds a symmetric `w x w` matrix `s` (row-major) over the variables of knots `j` and
     /// `j + 1` (`w = m_j + m_{j+1}`, in that order): a segment's contribution.
-    pub fn add_segment(&mut self, j: usize, s: &[f64]) {
+    pub(super) fn add_segment(&mut self, j: usize, s: &[f64]) {
         let (m0, m1) = (self.m[j], self.m[j + 1]);
         let (n0, n1) = (self.nb[j], self.nb[j + 1]);
         let w = m0 + m1;
@@ -101,7 +101,7 @@ impl BlockTri {
     }
 
     /// `y = A x`.
-    pub fn mul(&self, x: &[f64], y: &mut [f64]) {
+    pub(super) fn mul(&self, x: &[f64], y: &mut [f64]) {
         y.iter_mut().for_each(|v| *v = 0.0);
         let n = self.nb.len();
         for k in 0..n {
@@ -148,7 +148,7 @@ const PIVOT_TOL: f64 = 1e-300;
 
 impl BlockLu {
     /// Storage for factors of matrices with the block sizes of `a`.
-    pub fn new(a: &BlockTri) -> BlockLu {
+    pub(super) fn new(a: &BlockTri) -> BlockLu {
         BlockLu {
             nb: a.nb.clone(),
             off: a.off.clone(),
@@ -159,7 +159,7 @@ impl BlockLu {
     }
 
     /// Factorises `a`; `false` when a pivot block is (numerically) singular.
-    pub fn factor(&mut self, a: &BlockTri) -> bool {
+    pub(super) fn factor(&mut self, a: &BlockTri) -> bool {
         let n = self.nb.len();
         for k in 0..n {
             let nk = self.nb[k];
@@ -202,7 +202,7 @@ impl BlockLu {
     }
 
     /// Solves `A x = b` in place.
-    pub fn solve(&self, x: &mut [f64]) {
+    pub(super) fn solve(&self, x: &mut [f64]) {
         let n = self.nb.len();
         // Forward: y_k = r_k - F_{k-1}^T y_{k-1}.
         for k in 1..n {

@@ -35,14 +35,14 @@ use crate::translation::minsnap::hermite_segment;
 use problem::NodeProgram;
 
 /// Feasibility tolerance of an accepted answer (relative, as in `conic::satisfies`).
-pub const VERIFY_TOL: f64 = 1e-8;
+pub(crate) const VERIFY_TOL: f64 = 1e-8;
 
 /// Largest relative distance of the accepted cost from the dual bound.
-pub const GAP_TOL: f64 = 5e-8;
+pub(crate) const GAP_TOL: f64 = 5e-8;
 
 /// A verified optimum.
 #[derive(Clone, Debug, PartialEq)]
-pub struct IpmAnswer {
+pub(crate) struct IpmAnswer {
     /// SI monomial coefficients `[segment][axis]`.
     pub coeffs: Vec<[[f64; 8]; 3]>,
     /// Snap cost J (SI) of `coeffs`.
@@ -55,10 +55,10 @@ pub struct IpmAnswer {
 
 /// Largest relative distance of the cost from the dual bound in the rescue
 /// ([`solve_rescue`]): Clarabel's own acceptance tolerance.
-pub const RESCUE_GAP_TOL: f64 = 1e-6;
+pub(crate) const RESCUE_GAP_TOL: f64 = 1e-6;
 
 /// Solves a node program; `None` when the answer cannot be verified (see the module doc).
-pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
+pub(crate) fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
     solve_set(p, ipm::Settings::FIRST, GAP_TOL)
 }
 
@@ -67,7 +67,7 @@ pub fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
 /// verified as [`solve`] with the gap tolerance [`RESCUE_GAP_TOL`].
 /// When that fails, `ipm::Settings::RESCUE_SLOW` (1500 iterations, centring at least
 /// 0.3, 0.7 of the step).
-pub fn solve_rescue(p: &ConicProgram) -> Option<IpmAnswer> {
+pub(crate) fn solve_rescue(p: &ConicProgram) -> Option<IpmAnswer> {
     solve_set(p, ipm::Settings::RESCUE, RESCUE_GAP_TOL)
         .or_else(|| solve_set(p, ipm::Settings::RESCUE_SLOW, RESCUE_GAP_TOL))
 }
