@@ -41,10 +41,10 @@ pub mod model;
 pub mod numerics;
 mod plan;
 pub mod search;
-pub mod tools;
-pub mod translation;
 #[cfg(test)]
 mod test_util;
+pub mod tools;
+pub mod translation;
 
 pub use model::{Chart, InputError, Mode, PlanError, Posture, Problem};
 pub use plan::{Plan, PlanOptions, Status, plan, plan_validated};

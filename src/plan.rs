@@ -52,8 +52,8 @@ impl Plan {
 /// # Example: automatic mode assignment for a problem built in code
 ///
 /// ```
-/// use flipsnap::plan::{plan, PlanOptions, Status};
-/// use flipsnap::model::problem::{Modes, Problem, SearchMethod, SequenceRules, Timing, Waypoint};
+/// use flipsnap::{plan, PlanOptions, Status};
+/// use flipsnap::model::{Modes, Problem, SearchMethod, SequenceRules, Timing, Waypoint};
 /// use flipsnap::Posture;
 ///
 /// // Climb and arrive in an inverted hover: the planner picks where to flip.

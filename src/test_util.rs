@@ -21,7 +21,8 @@ pub(crate) fn shipped_problems() -> Vec<(String, crate::Problem)> {
     shipped_problem_files()
         .into_iter()
         .map(|f| {
-            let text = std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            let text =
+                std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
             let name = f.display().to_string();
             let p = crate::files::parse_problem(&text, &name).unwrap_or_else(|e| panic!("{e}"));
             (name, p)

@@ -3,9 +3,9 @@
 //! `bad_inputs.rs`).
 
 use flipsnap::files::parse_problem;
+use flipsnap::model::DEFAULT_CHART_HYSTERESIS;
 use flipsnap::model::Posture::{Minus as M, Plus as P};
 use flipsnap::model::*;
-use flipsnap::model::DEFAULT_CHART_HYSTERESIS;
 use proptest::prelude::*;
 
 /// The spec's example block (comments included), completed with four more waypoints so that

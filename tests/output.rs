@@ -6,9 +6,9 @@ use flipsnap::files::{cost_of, read_trajectory, trajectory_json};
 use flipsnap::model::Posture;
 use flipsnap::model::{Modes, Problem, Timing, Vehicle, Waypoint};
 use flipsnap::numerics::sample_times;
-use flipsnap::{Plan, Status};
 use flipsnap::search::{Found, SearchStats};
 use flipsnap::translation::{Outcome, TranslationProgram};
+use flipsnap::{Plan, Status};
 use serde_json::{Value, json};
 use std::collections::BTreeSet;
 

@@ -10,8 +10,8 @@ mod pipeline {
     use flipsnap::flatness::HybridTrajectory;
     use flipsnap::model::Posture::{self, Minus, Plus};
     use flipsnap::model::{Modes, Problem, Timing, Waypoint};
-    use flipsnap::{PlanOptions, Status, plan};
     use flipsnap::tools::{Controller, SimOptions, simulate};
+    use flipsnap::{PlanOptions, Status, plan};
 
     pub fn planned(
         name: &str,
@@ -126,8 +126,8 @@ mod pipeline {
 #[test]
 fn shipped_fixed_posture_problems_are_tracked() {
     use flipsnap::model::Modes;
-    use flipsnap::{PlanOptions, Status, plan_validated};
     use flipsnap::tools::{Controller, SimOptions, simulate};
+    use flipsnap::{PlanOptions, Status, plan_validated};
     let files = crate::util::shipped_problem_files();
     let mut simulated = Vec::new();
     for path in &files {

@@ -198,19 +198,20 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
     row.qp_solves = plan.stats.qp_solves.to_string();
     row.message = plan.message.clone();
     row.code = super::exit_code(plan.status);
-    let written = render_json(&plan, args.rate)
-        .and_then(|json| io::write_atomic(&out_dir(args).join(format!("{stem}.json")), &json))
-        .and_then(|_| match (&plan.found, args.plots) {
-            (Some(found), true) => {
-                let svg = flipsnap::tools::figure_svg(&found.trajectory, &plan.problem)
-                    .map_err(|e| Failure {
-                        code: 1,
-                        message: format!("plot: {e}"),
-                    })?;
-                io::write_atomic(&out_dir(args).join(format!("{stem}.svg")), svg.as_bytes())
-            }
-            _ => Ok(()),
-        });
+    let written =
+        render_json(&plan, args.rate)
+            .and_then(|json| io::write_atomic(&out_dir(args).join(format!("{stem}.json")), &json))
+            .and_then(|_| match (&plan.found, args.plots) {
+                (Some(found), true) => {
+                    let svg = flipsnap::tools::figure_svg(&found.trajectory, &plan.problem)
+                        .map_err(|e| Failure {
+                            code: 1,
+                            message: format!("plot: {e}"),
+                        })?;
+                    io::write_atomic(&out_dir(args).join(format!("{stem}.svg")), svg.as_bytes())
+                }
+                _ => Ok(()),
+            });
     if let Err(f) = written {
         row.status = "error".into();
         row.message = f.message;

@@ -3,8 +3,8 @@
 
 use super::batch::collect;
 use super::{Failure, io};
-use flipsnap::model::{Posture, sequence_string};
 use flipsnap::model::{Modes, Problem, SearchMethod, SequenceRules};
+use flipsnap::model::{Posture, sequence_string};
 use flipsnap::{Plan, PlanOptions};
 use std::path::PathBuf;
 use std::time::Instant;

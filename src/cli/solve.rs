@@ -150,11 +150,9 @@ pub fn run(args: SolveArgs) -> Result<i32, Failure> {
     // Render the figure before writing anything, so a failure leaves no partial output.
     let figure = match (&args.plot, &plan.found) {
         (Some(_), Some(found)) => Some(
-            flipsnap::tools::figure_svg(&found.trajectory, &plan.problem).map_err(|e| {
-                Failure {
-                    code: 1,
-                    message: format!("plot: {e}"),
-                }
+            flipsnap::tools::figure_svg(&found.trajectory, &plan.problem).map_err(|e| Failure {
+                code: 1,
+                message: format!("plot: {e}"),
             })?,
         ),
         _ => None,

@@ -1,4 +1,4 @@
-//! File formats: reading problem TOML files ([`problem_toml`]) and writing/reading trajectory
+//! File formats: reading problem TOML files (`problem_toml`) and writing/reading trajectory
 //! JSON ([`trajectory_json`]). Strings in, strings out: no file-system access in the library.
 
 pub(crate) mod problem_toml;

@@ -5,13 +5,13 @@
 use crate::flatness::HybridTrajectory;
 use crate::flatness::charts::{ChartInterval, chart_intervals};
 use crate::flatness::state::allocate;
-use crate::numerics::quat::rotate;
 use crate::flatness::thrust::ThrustAxis;
 use crate::flatness::yaw_program::YawProgram;
 use crate::model::mode::{Chart, Posture};
 use crate::model::problem::{Modes, Problem, Timing, Waypoint, YawObjective};
 use crate::numerics::jet::{Jet, poly_jet};
 use crate::numerics::poly::{NCOEF, Segment};
+use crate::numerics::quat::rotate;
 use crate::translation::{Outcome, Solver, Translation, TranslationProgram};
 
 const G: f64 = 9.81;
@@ -1118,10 +1118,7 @@ fn every_posture_sequence_of_a_real_problem() {
         let traj = match HybridTrajectory::build(&p, &tr) {
             Ok(t) => t,
             Err(e) => {
-                assert!(
-                    matches!(e, crate::PlanError::Flatness(_)),
-                    "{seq:?}: {e}"
-                );
+                assert!(matches!(e, crate::PlanError::Flatness(_)), "{seq:?}: {e}");
                 continue;
             }
         };

@@ -1,16 +1,16 @@
 //! The hybrid trajectory: translation + chart intervals + yaw pieces, and the full state of
 //! any instant (paper sections III-IV with the errata). This is the flatness chain's entry
-//! point; its parts live in [`crate::flatness::thrust`], [`crate::flatness::charts`], [`crate::flatness::yaw`],
-//! [`crate::flatness::state`] and [`crate::flatness::checks`]. Method notes: `docs/flatness.md`.
+//! point; its parts live in `crate::flatness::thrust`, `crate::flatness::charts`, `crate::flatness::yaw`,
+//! `crate::flatness::state` and `crate::flatness::checks`. Method notes: `docs/flatness.md`.
 
 pub(crate) mod charts;
 pub(crate) mod checks;
+#[cfg(test)]
+mod flatness_tests;
 pub(crate) mod state;
 pub(crate) mod thrust;
 pub(crate) mod yaw;
 pub(crate) mod yaw_program;
-#[cfg(test)]
-mod flatness_tests;
 #[cfg(test)]
 mod yaw_tests;
 
@@ -249,7 +249,7 @@ impl HybridTrajectory {
             .collect()
     }
 
-    /// Flyability and other checks on a grid of at least 1 kHz ([`crate::flatness::checks`]).
+    /// Flyability and other checks on a grid of at least 1 kHz (`crate::flatness::checks`).
     pub fn checks(&self) -> Checks {
         crate::flatness::checks::evaluate(self)
     }

@@ -249,7 +249,6 @@ pub(crate) fn full_state(
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

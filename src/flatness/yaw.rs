@@ -105,14 +105,14 @@ fn yaw_knots(knots: &[f64], charts: &[ChartInterval]) -> Vec<YawKnot> {
 /// Runs the yaw pass. `knots` are the waypoint instants, `charts` the chart intervals and
 /// `axes` the segments' thrust axes.
 ///
-/// Knots at every waypoint and every chart switch (two instants within [`KNOT_MERGE`] are
+/// Knots at every waypoint and every chart switch (two instants within `KNOT_MERGE` are
 /// one knot; nothing else is merged, moved or dropped, however short a piece). The program
-/// ([`crate::flatness::yaw_program`]) minimises `integral (psi^(K))^2` with `K` from
+/// (`crate::flatness::yaw_program`) minimises `integral (psi^(K))^2` with `K` from
 /// `problem.yaw_objective`, subject to: `psi(0)` = the first waypoint's yaw or 0, derivatives
 /// 1..3 zero at both ends, waypoint yaw values in the chart active at the waypoint (the new
 /// chart at a knot shared with a switch), derivatives 0..4 continuous at knots inside a chart
 /// and the reset (16) on derivatives 0..3 at a chart switch. The banded solve is verified
-/// (equalities to [`crate::flatness::yaw_program::EQUALITY_TOL`] relative); a failure is a
+/// (equalities to `crate::flatness::yaw_program::EQUALITY_TOL` relative); a failure is a
 /// [`PlanError::Flatness`].
 pub fn yaw_pass(
     problem: &Problem,

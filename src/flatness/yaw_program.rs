@@ -665,8 +665,8 @@ fn equilibrate(a: &mut Band) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// Solves the program. Errors (a sentence): a malformed program, a singular KKT system, or a
-/// solution that fails the verification (equalities to [`EQUALITY_TOL`], equilibrated KKT
-/// residual to [`KKT_TOL`]) in double and in double-double precision.
+/// solution that fails the verification (equalities to `EQUALITY_TOL`, equilibrated KKT
+/// residual to `KKT_TOL`) in double and in double-double precision.
 pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
     let n = p.durations.len();
     if n == 0 || !(2..=4).contains(&p.order) || p.durations.iter().any(|h| !(*h > 0.0)) {

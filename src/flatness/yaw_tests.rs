@@ -5,13 +5,13 @@
 //! `cargo test --test integration yaw -- --nocapture` prints the measured numbers.
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
-use crate::test_util::Dd;
 use crate::flatness::HybridTrajectory;
 use crate::flatness::yaw_program::{YawProgram, solve};
 use crate::model::mode::Posture;
 use crate::model::problem::{Modes, Problem, YawObjective};
 use crate::numerics::poly::{eval_derivative, falling};
 use crate::plan::{PlanOptions, Status, plan_validated};
+use crate::test_util::Dd;
 use crate::translation::{Outcome, TranslationProgram};
 
 fn lcg(seed: &mut u64) -> f64 {
@@ -578,7 +578,10 @@ fn random_problems_keep_every_knot() {
             };
             built += 1;
             with_switch += usize::from(!traj.chart_switch_times().is_empty());
-            crate::flatness::flatness_tests::assert_spec_knots(&format!("case {case} {obj:?}"), &traj);
+            crate::flatness::flatness_tests::assert_spec_knots(
+                &format!("case {case} {obj:?}"),
+                &traj,
+            );
         }
     }
     assert!(

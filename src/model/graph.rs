@@ -238,7 +238,10 @@ pub(crate) fn mode_changes(traj: &HybridTrajectory) -> Result<Vec<(f64, Mode)>, 
 }
 
 /// Checks that the mode changes of `traj` form a walk of `graph` (see [`mode_changes`]).
-pub(crate) fn validate_trajectory(graph: &ModeGraph, traj: &HybridTrajectory) -> Result<(), WalkError> {
+pub(crate) fn validate_trajectory(
+    graph: &ModeGraph,
+    traj: &HybridTrajectory,
+) -> Result<(), WalkError> {
     let modes: Vec<Mode> = mode_changes(traj)?.into_iter().map(|(_, m)| m).collect();
     validate_walk(graph, &modes)
 }

@@ -207,7 +207,7 @@ fn grid_budget(file: &str, end: f64) -> Result<(), InputError> {
 }
 
 /// The output `samples` block of a trajectory lasting `end` s at `rate_hz` fits
-/// [`MAX_OUTPUT_SAMPLES`]. `file` and `key` name where the rate comes from (e.g.
+/// `MAX_OUTPUT_SAMPLES`. `file` and `key` name where the rate comes from (e.g.
 /// `"<command line>"`, `"--rate"`).
 pub fn output_budget(file: &str, key: &str, end: f64, rate_hz: f64) -> Result<(), InputError> {
     let rows = (end * rate_hz).floor() + 1.0;

@@ -1,7 +1,7 @@
 //! Numerical building blocks shared by every stage: polynomial segments (evaluation,
 //! derivatives), truncated Taylor jets, 3-vectors and quaternions, the time tolerance. No
 //! knowledge of quadrotors here. Every formula lives once: evaluate a polynomial with
-//! [`poly::horner`] or [`poly::eval_derivative`], rotate with [`quat::rotate`].
+//! `poly::horner` or [`poly::eval_derivative`], rotate with `quat::rotate`.
 
 pub(crate) mod dd;
 pub(crate) mod jet;

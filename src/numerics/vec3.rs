@@ -4,7 +4,10 @@
 use std::ops::{Add, Mul, Sub};
 
 /// The arithmetic the vector formulas need: `f64` and [`super::jet::Jet`].
-pub(crate) trait Ring: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> {}
+pub(crate) trait Ring:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self>
+{
+}
 
 impl<T: Copy + Add<Output = T> + Sub<Output = T> + Mul<Output = T>> Ring for T {}
 

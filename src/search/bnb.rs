@@ -38,7 +38,8 @@ pub(crate) type Relax<'a, P> =
     dyn Fn(&[Option<Posture>]) -> Result<Option<(f64, P)>, PlanError> + Sync + 'a;
 /// The acceptance oracle (flyability) of a feasible complete sequence: `Some(r)` when
 /// accepted.
-pub(crate) type Accept<'a, P, R> = dyn Fn(&[Posture], &P) -> Result<Option<R>, PlanError> + Sync + 'a;
+pub(crate) type Accept<'a, P, R> =
+    dyn Fn(&[Posture], &P) -> Result<Option<R>, PlanError> + Sync + 'a;
 
 /// `|a - b| <= TIE_REL max(|a|, |b|)`.
 pub(crate) fn costs_equal(a: f64, b: f64) -> bool {
@@ -96,7 +97,7 @@ pub(crate) struct CoreResult<P, R> {
 
 /// A complete sequence the search could not evaluate: its relaxation (or the re-solve or
 /// acceptance check of a feasible leaf) ended in [`PlanError::Solver`]. The answer stays
-/// certified when `bound` is [`prunable`] against the incumbent (the sequence can neither
+/// certified when `bound` is `prunable` against the incumbent (the sequence can neither
 /// beat nor tie it); otherwise the search reports `LimitReached` with the gap.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LeafFailure {

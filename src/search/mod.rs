@@ -2,22 +2,22 @@
 //! reference) and certified branch-and-bound (the project's extension of the paper's
 //! footnote 1).
 //!
-//! - [`sequences`]: sequence rules, counting, enumeration order, presolve;
-//! - [`bnb`]: the search core, generic over a leaf oracle (relaxation + acceptance);
-//! - [`incumbent`]: the mixed-integer program that proposes a first incumbent.
+//! - `sequences`: sequence rules, counting, enumeration order, presolve;
+//! - `bnb`: the search core, generic over a leaf oracle (relaxation + acceptance);
+//! - `incumbent`: the mixed-integer program that proposes a first incumbent.
 //!
 //! [`search`] wires the core to the [`TranslationProgram`] (relaxation: unfixed segments are
 //! `None`) and to the flatness chain (acceptance: [`HybridTrajectory::build`] then
 //! `checks().flyable`). The mode graph it walks (guards and resets, section IV-D) is
-//! [`crate::model::graph`]. The options ([`PlanOptions`]), status ([`Status`]) and statistics
-//! ([`SearchStats`]) defined here are shared with [`crate::plan`](mod@crate::plan). Method notes:
+//! `crate::model::graph`. The options ([`PlanOptions`]), status ([`Status`]) and statistics
+//! ([`SearchStats`]) defined here are shared with `crate::plan`. Method notes:
 //! `docs/search.md`.
 
 pub(crate) mod bnb;
 pub(crate) mod incumbent;
-pub(crate) mod sequences;
 #[cfg(test)]
 mod search_tests;
+pub(crate) mod sequences;
 
 pub use bnb::LeafFailure;
 pub use sequences::count_sequences;
@@ -47,7 +47,7 @@ pub struct PlanOptions {
     pub node_limit: Option<usize>,
     /// Stop the search after this many seconds (as `node_limit`). Default `None`: no limit.
     pub time_limit: Option<f64>,
-    /// Seed branch-and-bound with the incumbent program ([`incumbent`]): `Some(on)`, or
+    /// Seed branch-and-bound with the incumbent program (`incumbent`): `Some(on)`, or
     /// `None` (default) for "on exactly when a node or time limit is set". Without a limit
     /// best-first search expands every node whose bound is below the optimum anyway, and the
     /// program's estimate solves cost more than the batch expansions they save (measured in
@@ -267,9 +267,9 @@ impl SearchResult {
 /// # Example
 ///
 /// ```
-/// use flipsnap::model::problem::{AttitudeConstraint, AttitudeWhen, Problem, SequenceRules, Timing, Waypoint};
+/// use flipsnap::model::{AttitudeConstraint, AttitudeWhen, Problem, SequenceRules, Timing, Waypoint};
 /// use flipsnap::search::{search, PlanOptions, Status};
-/// use flipsnap::model::problem::SearchMethod;
+/// use flipsnap::model::SearchMethod;
 /// use flipsnap::translation::TranslationProgram;
 ///
 /// // Up, over and down, with b3 pointing down (inverted) at the top waypoint.

@@ -1,5 +1,7 @@
 //! Tests of the posture-sequence search: the core on synthetic oracles (against a brute-force
 //! reference written here), and the real pipeline (TranslationProgram + flatness chain).
+// A test's oracle is a closure whose type is spelled once, where it is built.
+#![allow(clippy::type_complexity)]
 
 use crate::model::mode::Posture;
 use crate::model::problem::SequenceRules;
@@ -864,7 +866,8 @@ mod real {
     /// A random planar-ish problem: `n` segments, waypoints in a 2 m box, durations 0.7-1.2 s,
     /// random attitude cones at waypoints and on intervals.
     pub(super) fn random_problem(n: usize, seed: u64) -> Problem {
-        let mut rng = crate::test_util::Rng(seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(1));
+        let mut rng =
+            crate::test_util::Rng(seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(1));
         let mut next = move || rng.next();
         let waypoints: Vec<Waypoint> = (0..=n)
             .map(|j| {

@@ -321,7 +321,6 @@ impl SearchSpace {
                 .collect(),
         )
     }
-
 }
 
 /// Number of posture sequences of `n` segments allowed by `rules` (exact).

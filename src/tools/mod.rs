@@ -1,10 +1,10 @@
 //! Tools around a finished plan: the rigid-body simulator with its tracking controllers
-//! ([`sim`]) and the figures ([`plot`]).
+//! (`sim`) and the figures (`plot`).
 
 pub(crate) mod plot;
-pub(crate) mod sim;
 #[cfg(test)]
 mod plot_tests;
+pub(crate) mod sim;
 #[cfg(test)]
 mod sim_tests;
 

@@ -388,7 +388,7 @@ pub fn motor_command(
 }
 
 /// Simulates `traj` with `options` (no I/O). Errors only for invalid options. The step grid
-/// is aligned with the waypoints and chart switches (see [`simulate_reference`]).
+/// is aligned with the waypoints and chart switches (see `simulate_reference`).
 pub fn simulate(traj: &HybridTrajectory, options: &SimOptions) -> Result<SimReport, String> {
     let mut breaks = traj.knots.clone();
     breaks.extend(traj.charts.iter().map(|c| c.start));

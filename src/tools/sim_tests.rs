@@ -2,6 +2,8 @@
 //! (b3 from a closed form, the North chart, rates by finite differences, moments from eq. 2),
 //! so these tests check the simulator, the allocation and the controller on their own; the
 //! tests at the end run the real pipeline's trajectories.
+// A test's oracle is a closure whose type is spelled once, where it is built.
+#![allow(clippy::type_complexity)]
 
 use crate::flatness::state::State;
 use crate::model::mode::{Chart, Mode, Posture};

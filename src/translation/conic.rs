@@ -160,7 +160,10 @@ const REDUCED_MAX_VARS: usize = 24 * 4;
 
 /// Solves the program in the given formulation(s); see [`solve`] and the attempt table in
 /// `docs/solver.md`.
-pub(crate) fn solve_as(p: &ConicProgram, formulation: Formulation) -> Result<ConicOutcome, PlanError> {
+pub(crate) fn solve_as(
+    p: &ConicProgram,
+    formulation: Formulation,
+) -> Result<ConicOutcome, PlanError> {
     let n = p.durations.len();
     if n == 0 || p.knots.len() != n + 1 || p.durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
     {

@@ -429,7 +429,10 @@ impl KnotSystem {
     /// checked by [`KnotSystem::solve_constrained`] ([`KnotSystem::solve`] ignores it).
     /// Returns `None` when the KKT system is singular (e.g. dependent rows); the caller may
     /// then use [`KnotSystem::snap_continuity`] rows with a plain system instead.
-    pub(crate) fn with_snap_continuity(durations: &[f64], fixed: &[[bool; 4]]) -> Option<KnotSystem> {
+    pub(crate) fn with_snap_continuity(
+        durations: &[f64],
+        fixed: &[[bool; 4]],
+    ) -> Option<KnotSystem> {
         let n = durations.len();
         if n == 0 || fixed.len() != n + 1 || durations.iter().any(|&t| !(t > 0.0 && t.is_finite()))
         {
@@ -920,7 +923,12 @@ impl KnotSystem {
     /// The snap-continuity row at interior knot `k` for `axis`: snap at the end of segment
     /// k-1 minus snap at the start of segment k equals zero, with `offsets` (SI, this axis)
     /// moved to the right-hand side.
-    pub(crate) fn snap_continuity(&self, axis: usize, k: usize, offsets: &[[f64; 4]]) -> KnotEquality {
+    pub(crate) fn snap_continuity(
+        &self,
+        axis: usize,
+        k: usize,
+        offsets: &[[f64; 4]],
+    ) -> KnotEquality {
         let b = basis();
         let up = self.powers();
         let mut terms = Vec::with_capacity(16);

@@ -4,10 +4,10 @@
 //! [`TranslationProgram::new`] precomputes everything that does not depend on the postures;
 //! [`TranslationProgram::solve`] then solves one program:
 //! - equality-only programs (and programs whose equality-only optimum already meets every
-//!   inequality) with the fast path of [`crate::translation::minsnap`];
+//!   inequality) with the fast path of `crate::translation::minsnap`;
 //! - programs with active cones or inequalities with the banded interior-point method of
-//!   [`crate::translation::banded_ipm`] (verified answers only), and with Clarabel
-//!   ([`crate::translation::conic`]) whenever that does not verify (infeasible programs
+//!   `crate::translation::banded_ipm` (verified answers only), and with Clarabel
+//!   (`crate::translation::conic`) whenever that does not verify (infeasible programs
 //!   included) or is turned off ([`TranslationProgram::set_banded_ipm`]).
 //!
 //! `postures[j] == None` leaves segment `j` unfixed: the *relaxation* of the search keeps every
@@ -23,7 +23,7 @@
 //! contradicting fully fixed segments), is [`Outcome::Infeasible`].
 //!
 //! Snap continuity: the fast path imposes it at every interior knot as soon as one interior
-//! jerk is fixed (see [`crate::translation::minsnap::KnotSystem`]); otherwise it is the natural condition.
+//! jerk is fixed (see `crate::translation::minsnap::KnotSystem`); otherwise it is the natural condition.
 
 pub(crate) mod banded_ipm;
 pub(crate) mod conic;
@@ -46,7 +46,7 @@ pub enum Solver {
     FastPath,
     /// Clarabel interior-point solve.
     Clarabel,
-    /// Banded interior-point solve in knot form ([`crate::translation::banded_ipm`]).
+    /// Banded interior-point solve in knot form (`crate::translation::banded_ipm`).
     BandedIpm,
 }
 

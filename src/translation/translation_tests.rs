@@ -1,10 +1,10 @@
 //! Translational pass: fast path vs Clarabel, analytic optimum, constraint satisfaction,
 //! relaxation monotonicity and infeasibility.
+// A test's oracle is a closure whose type is spelled once, where it is built.
+#![allow(clippy::type_complexity)]
 
 use crate::Posture::{Minus, Plus};
-use crate::model::problem::{
-    AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window,
-};
+use crate::model::problem::{AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window};
 use crate::numerics::poly::{Segment, eval_derivative, locate};
 use crate::translation::conic::Formulation;
 use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
