@@ -3,7 +3,8 @@
 
 use crate::flatness::HybridTrajectory;
 use crate::model::error::{InputError, PlanError};
-use crate::model::graph::{ModeGraph, validate_trajectory};
+use crate::flatness::walk::validate_trajectory;
+use crate::model::graph::ModeGraph;
 use crate::model::mode::Posture;
 use crate::model::problem::{Modes, Problem, SequenceRules, Vehicle};
 use crate::search::{self, Found, Method, SearchStats};

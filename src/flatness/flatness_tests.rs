@@ -1240,7 +1240,7 @@ fn chart_switch_at_a_free_fall_instant() {
     assert_eq!(sw.len(), 1);
     let d = (sw[0] - 2.5).abs();
     assert!((1e-8 * (1.0 - 1e-6)..1e-7).contains(&d), "{d:e}");
-    crate::model::graph::mode_changes(&traj).expect("a walk of the mode graph");
+    crate::flatness::walk::mode_changes(&traj).expect("a walk of the mode graph");
     assert_spec_knots("free fall", &traj);
     for t in [sw[0], 2.5] {
         let l = traj.state(t - 1e-7);
@@ -1351,7 +1351,7 @@ fn example_problems_with_fixed_postures() {
                 iv.start
             );
         }
-        crate::model::graph::mode_changes(&traj).expect("mode-graph walk");
+        crate::flatness::walk::mode_changes(&traj).expect("mode-graph walk");
         let c = traj.checks();
         assert!(c.max_abs_rotor_speed.is_finite(), "{name}");
         if name == "exp1a-mid-switch" {

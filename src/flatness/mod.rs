@@ -9,6 +9,7 @@ pub(crate) mod checks;
 mod flatness_tests;
 pub(crate) mod state;
 pub(crate) mod thrust;
+pub(crate) mod walk;
 pub(crate) mod yaw;
 pub(crate) mod yaw_program;
 #[cfg(test)]

@@ -854,7 +854,8 @@ proptest! {
 mod real {
     use super::*;
     use crate::PlanError;
-    use crate::model::graph::{ModeGraph, validate_trajectory, validate_walk};
+    use crate::flatness::walk::validate_trajectory;
+    use crate::model::graph::{ModeGraph, validate_walk};
     use crate::model::problem::{
         AttitudeConstraint, AttitudeWhen, Problem, SearchMethod, Timing, Waypoint,
     };
@@ -1279,7 +1280,8 @@ mod real {
 mod shipped {
     use super::*;
     use crate::flatness::HybridTrajectory;
-    use crate::model::graph::{ModeGraph, mode_changes, validate_trajectory};
+    use crate::flatness::walk::{mode_changes, validate_trajectory};
+    use crate::model::graph::ModeGraph;
     use crate::model::problem::{Modes, Problem, SearchMethod};
     use crate::search::{PlanOptions, search};
     use crate::translation::{Outcome, TranslationProgram};
