@@ -2,8 +2,8 @@
 //! trajectory -> checks. This is the library's main entry point: [`plan`].
 
 use crate::flatness::HybridTrajectory;
-use crate::model::error::{InputError, PlanError};
 use crate::flatness::walk::validate_trajectory;
+use crate::model::error::{InputError, PlanError};
 use crate::model::graph::ModeGraph;
 use crate::model::mode::Posture;
 use crate::model::problem::{Modes, Problem, SequenceRules, Vehicle};

@@ -53,13 +53,33 @@ pub struct BatchArgs {
     pub resume: bool,
 }
 
+/// The status column of a summary row: a plan's status, or `invalid` for a file that could
+/// not be read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RowStatus {
+    /// The problem was read and planned (or failed with [`Status::Error`]).
+    Plan(Status),
+    /// Invalid input (exit status 2).
+    Invalid,
+}
+
+impl RowStatus {
+    /// The spelling in `summary.csv` and the table: the status's name, or `invalid`.
+    pub fn name(self) -> &'static str {
+        match self {
+            RowStatus::Plan(s) => s.name(),
+            RowStatus::Invalid => "invalid",
+        }
+    }
+}
+
 /// One row of `summary.csv`.
 #[derive(Clone, Debug)]
 pub struct Row {
     /// Problem name (file stem for unreadable files).
     pub name: String,
-    /// Status name (`invalid` for input errors).
-    pub status: String,
+    /// Status (`invalid` for input errors).
+    pub status: RowStatus,
     /// Posture string.
     pub postures: String,
     /// Cost, or empty.
@@ -124,7 +144,7 @@ pub fn csv(rows: &[Row]) -> String {
     for r in rows {
         let fields = [
             csv_field(&r.name),
-            csv_field(&r.status),
+            csv_field(r.status.name()),
             csv_field(&r.postures),
             r.cost.clone(),
             r.sequences.clone(),
@@ -164,7 +184,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
     let start = Instant::now();
     let mut row = Row {
         name: stem.to_string(),
-        status: String::new(),
+        status: RowStatus::Plan(Status::Error),
         postures: String::new(),
         cost: String::new(),
         sequences: String::new(),
@@ -177,9 +197,9 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
         Ok(p) => p,
         Err(f) => {
             row.status = if f.code == 2 {
-                "invalid".into()
+                RowStatus::Invalid
             } else {
-                "error".into()
+                RowStatus::Plan(Status::Error)
             };
             row.message = f.message;
             row.code = f.code;
@@ -188,7 +208,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
         }
     };
     row.name = plan.problem.clone();
-    row.status = plan.status.name().into();
+    row.status = RowStatus::Plan(plan.status);
     row.postures = plan
         .postures()
         .map(flipsnap::model::sequence_string)
@@ -213,7 +233,7 @@ fn solve_one(file: &Path, stem: &str, args: &BatchArgs, options: &PlanOptions) -
                 _ => Ok(()),
             });
     if let Err(f) = written {
-        row.status = "error".into();
+        row.status = RowStatus::Plan(Status::Error);
         row.message = f.message;
         row.code = 1;
     }
@@ -242,7 +262,7 @@ pub(super) fn solve_caught(
             .unwrap_or_else(|| "unknown panic".into());
         Row {
             name: stem.to_string(),
-            status: "error".into(),
+            status: RowStatus::Plan(Status::Error),
             postures: String::new(),
             cost: String::new(),
             sequences: String::new(),
@@ -268,9 +288,14 @@ pub fn table(rows: &[Row]) -> String {
         };
         s.push_str(&format!(
             "{:<28} {:<13} {:<18} {:>14} {:>9} {:>9.3}\n",
-            r.name, r.status, postures, r.cost, r.qp_solves, r.seconds
+            r.name,
+            r.status.name(),
+            postures,
+            r.cost,
+            r.qp_solves,
+            r.seconds
         ));
-        if r.code == 2 || r.status == "error" {
+        if r.code == 2 || r.status == RowStatus::Plan(Status::Error) {
             s.push_str(&format!("    {}\n", r.message));
         }
     }
@@ -337,12 +362,15 @@ pub fn run(args: BatchArgs) -> Result<i32, Failure> {
     let code = rows
         .iter()
         .map(|r| match r.code {
-            1 if !args.strict && r.status != "error" => 0,
+            1 if !args.strict && r.status != RowStatus::Plan(Status::Error) => 0,
             c => c,
         })
         .max()
         .unwrap_or(0);
-    let optimal = rows.iter().filter(|r| r.status == "optimal").count();
+    let optimal = rows
+        .iter()
+        .filter(|r| r.status == RowStatus::Plan(Status::Optimal))
+        .count();
     let dir = dir.display();
     eprintln!(
         "{} problems ({} at once): {} optimal, {} without trajectory, {} invalid.",

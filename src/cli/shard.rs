@@ -14,9 +14,9 @@
 //!   back from the JSON. The hashes are written by runs with `--resume` or `--shard` (a plain
 //!   batch leaves only its JSON files and `summary.csv`).
 
-use super::batch::{BatchArgs, Row, solve_caught, stems};
+use super::batch::{BatchArgs, Row, RowStatus, solve_caught, stems};
 use super::{Failure, io};
-use flipsnap::PlanOptions;
+use flipsnap::{PlanOptions, Status};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -78,7 +78,7 @@ fn input_hash(file: &Path, args: &BatchArgs) -> Option<String> {
 fn row_from_json(dir: &Path, stem: &str) -> Option<Row> {
     let text = std::fs::read_to_string(dir.join(format!("{stem}.json"))).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    let status = v.get("status")?.as_str()?.to_string();
+    let status = Status::from_name(v.get("status")?.as_str()?)?;
     let postures: String = v
         .get("postures")?
         .as_array()?
@@ -90,13 +90,13 @@ fn row_from_json(dir: &Path, stem: &str) -> Option<Row> {
         c => format!("{:.9e}", c.as_f64()?),
     };
     let search = v.get("search")?;
-    let code = match status.as_str() {
-        "optimal" | "limit_reached" => 0,
+    let code = match status {
+        Status::Optimal | Status::LimitReached => 0,
         _ => 1,
     };
     Some(Row {
         name: v.get("problem")?.as_str()?.to_string(),
-        status,
+        status: RowStatus::Plan(status),
         postures,
         cost,
         sequences: search.get("sequences")?.as_u64()?.to_string(),
@@ -158,10 +158,9 @@ pub fn solve(
                     let row = solve_caught(file, stem, args, options);
                     // The hash goes last: a run stopped before it re-plans the problem.
                     let record = args.resume || args.shard.is_some();
-                    if let Some(h) = hash
-                        .as_ref()
-                        .filter(|_| record && row.code != 2 && row.status != "error")
-                    {
+                    if let Some(h) = hash.as_ref().filter(|_| {
+                        record && row.code != 2 && row.status != RowStatus::Plan(Status::Error)
+                    }) {
                         let _ = io::write_atomic(&hash_path, h.as_bytes());
                     }
                     (row, false)

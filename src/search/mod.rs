@@ -152,6 +152,20 @@ pub enum Status {
 }
 
 impl Status {
+    /// Every status, in the order of the output format's documentation.
+    pub const ALL: [Status; 5] = [
+        Status::Optimal,
+        Status::Infeasible,
+        Status::NotFlyable,
+        Status::LimitReached,
+        Status::Error,
+    ];
+
+    /// The status spelled `name` in the output format ([`Status::name`]), if any.
+    pub fn from_name(name: &str) -> Option<Status> {
+        Status::ALL.into_iter().find(|s| s.name() == name)
+    }
+
     /// The output format's spelling.
     pub fn name(self) -> &'static str {
         match self {

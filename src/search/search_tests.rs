@@ -1532,3 +1532,16 @@ mod shipped {
         );
     }
 }
+
+/// `Status::from_name` inverts `Status::name` (the batch's `--resume` reads statuses back).
+#[test]
+fn status_names_round_trip() {
+    let mut names: Vec<&str> = Status::ALL.iter().map(|s| s.name()).collect();
+    for s in Status::ALL {
+        assert_eq!(Status::from_name(s.name()), Some(s));
+    }
+    names.sort();
+    names.dedup();
+    assert_eq!(names.len(), Status::ALL.len());
+    assert_eq!(Status::from_name("invalid"), None);
+}
