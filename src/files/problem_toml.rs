@@ -29,6 +29,7 @@ use crate::model::validation::{
     DEFAULT_CHART_HYSTERESIS, DEFAULT_GRAVITY, finite, finite_vec, show_num, validate,
     waypoint_budget,
 };
+use crate::numerics::vec3;
 use serde::Deserialize;
 use std::ops::Range;
 use toml::Spanned;
@@ -924,7 +925,7 @@ fn unit_from_file(file: &str, key: &str, v: Option<Vec<f64>>) -> Result<[f64; 3]
         ));
     }
     let s = [v[0] / scale, v[1] / scale, v[2] / scale];
-    let n = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+    let n = vec3::norm(&s);
     Ok([s[0] / n, s[1] / n, s[2] / n])
 }
 

@@ -18,6 +18,7 @@ use crate::flatness::state::rotational;
 use crate::flatness::thrust::ThrustAxis;
 use crate::flatness::yaw::yaw_jet;
 use crate::numerics::poly::sample_times;
+use crate::numerics::vec3;
 
 /// The output format's `checks` block.
 #[derive(Clone, Debug, PartialEq)]
@@ -74,10 +75,7 @@ pub(crate) fn thrust_minima(axis: &ThrustAxis) -> Vec<f64> {
         }
     }
     let dg2: Vec<f64> = (1..g2.len()).map(|i| g2[i] * i as f64).collect();
-    let norm = |tau: f64| {
-        let g = axis.g_at(tau);
-        (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()
-    };
+    let norm = |tau: f64| vec3::norm(&axis.g_at(tau));
     let mut out = Vec::new();
     for tc in crate::flatness::charts::real_roots(&dg2, 0.0, axis.duration) {
         if tc <= 0.0 || tc >= axis.duration {
@@ -90,7 +88,7 @@ pub(crate) fn thrust_minima(axis: &ThrustAxis) -> Vec<f64> {
         // |G'| at the minimum, by the polynomial derivative.
         let dg: [f64; 3] =
             std::array::from_fn(|i| crate::numerics::poly::eval_derivative(&axis.g[i][..n], 1, tc));
-        let slope = (dg[0] * dg[0] + dg[1] * dg[1] + dg[2] * dg[2]).sqrt();
+        let slope = vec3::norm(&dg);
         let h = if slope > 0.0 {
             (here / slope).clamp(1e-7, 1e-3)
         } else {
@@ -151,7 +149,7 @@ impl<'a> Extrema<'a> {
             self.max_s = self.max_s.max(s.abs());
         }
         let w = r.angular_velocity;
-        let wn = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        let wn = vec3::norm(&w);
         self.all_finite &= wn.is_finite();
         self.max_w = self.max_w.max(wn);
         let thrust_norm = self.axes[j].thrust_norm(tau);

@@ -258,7 +258,7 @@ mod tests {
     fn unit(rng: &mut Rng) -> [f64; 3] {
         loop {
             let v = rng.vec3(1.0);
-            let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            let n = crate::numerics::vec3::norm(&v);
             if n > 0.1 && n < 1.0 {
                 return [v[0] / n, v[1] / n, v[2] / n];
             }

@@ -527,7 +527,7 @@ pub(crate) fn finite_vec(file: &str, key: &str, v: &[f64; 3]) -> Result<(), Inpu
 
 fn unit_axis(file: &str, key: &str, v: &[f64; 3]) -> Result<(), InputError> {
     finite_vec(file, key, v)?;
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let n = crate::numerics::vec3::norm(v);
     if (n - 1.0).abs() <= 1e-9 {
         Ok(())
     } else {

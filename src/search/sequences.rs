@@ -7,6 +7,7 @@
 
 use crate::model::mode::Posture;
 use crate::model::problem::{AttitudeWhen, Problem, SequenceRules};
+use crate::numerics::vec3;
 
 const POSTURES: [Posture; 2] = [Posture::Plus, Posture::Minus];
 const INF: usize = usize::MAX / 4;
@@ -377,12 +378,12 @@ pub(crate) fn presolve(problem: &Problem, rules: &SequenceRules) -> SearchSpace 
     };
     let apply = |space: &mut SearchSpace, seg: usize, a: [f64; 3], axis: [f64; 3], half: f64| {
         let f = [a[0], a[1], a[2] + g];
-        let norm = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
-        let norm_u = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+        let norm = vec3::norm(&f);
+        let norm_u = vec3::norm(&axis);
         if !(norm > 0.0) || !(norm_u > 0.0) || !norm.is_finite() {
             return;
         }
-        let dot = (f[0] * axis[0] + f[1] * axis[1] + f[2] * axis[2]) / norm_u;
+        let dot = vec3::dot(&f, &axis) / norm_u;
         let c = half.cos();
         for p in POSTURES {
             if p.eta() * dot < norm * (c - PRESOLVE_SLACK) {

@@ -14,6 +14,7 @@
 
 use crate::model::error::PlanError;
 use crate::numerics::poly::falling;
+use crate::numerics::vec3;
 use crate::translation::polish::polish;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -1167,8 +1168,8 @@ pub(crate) fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) ->
     }
     for &(k, u) in &p.velocity_planes {
         let (j, s) = at(k);
-        let v: Vec<f64> = (0..3).map(|a| ev(&coeffs[j][a], 1, s)).collect();
-        let dot = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        let v: [f64; 3] = std::array::from_fn(|a| ev(&coeffs[j][a], 1, s));
+        let dot = vec3::dot(&u, &v);
         let mag = v.iter().map(|x| x.abs()).sum::<f64>();
         if dot.abs() > tol * (1.0 + mag) {
             return false;
@@ -1203,21 +1204,14 @@ fn rounding_scale(c: &[f64; 8], d: usize, t: f64) -> f64 {
 
 /// Whether one attitude cone holds within `tol * (g + |w|)`.
 pub(crate) fn cone_holds(c: &ConeSample, coeffs: &[[[f64; 8]; 3]], gravity: f64, tol: f64) -> bool {
-    let w: Vec<f64> = (0..3)
-        .map(|a| {
-            crate::numerics::poly::eval_derivative(&coeffs[c.segment][a], 2, c.tau)
-                + if a == 2 { gravity } else { 0.0 }
-        })
-        .collect();
-    cone_value(c, [w[0], w[1], w[2]]) >= -tol * (gravity + norm(&w))
+    let w: [f64; 3] = std::array::from_fn(|a| {
+        crate::numerics::poly::eval_derivative(&coeffs[c.segment][a], 2, c.tau)
+            + if a == 2 { gravity } else { 0.0 }
+    });
+    cone_value(c, w) >= -tol * (gravity + vec3::norm(&w))
 }
 
 /// `eta (u . w) - cos |w|`, nonnegative when the cone holds at thrust direction `w`.
 pub(crate) fn cone_value(c: &ConeSample, w: [f64; 3]) -> f64 {
-    let dot = c.axis[0] * w[0] + c.axis[1] * w[1] + c.axis[2] * w[2];
-    c.eta * dot - c.cos_half_angle * norm(&w)
-}
-
-fn norm(w: &[f64]) -> f64 {
-    w.iter().map(|x| x * x).sum::<f64>().sqrt()
+    c.eta * vec3::dot(&c.axis, &w) - c.cos_half_angle * vec3::norm(&w)
 }
