@@ -737,7 +737,7 @@ pub(super) fn with_objective(
 
 /// The yaw pass on hand-made and real trajectories, for every objective: the resets match
 /// finite differences of `2 atan2(a, b)` along `b3(t)`, the pieces equal the dense
-/// reference of `tests/yaw.rs` for the program read off the trajectory (knots, waypoint
+/// reference of `yaw_tests.rs` for the program read off the trajectory (knots, waypoint
 /// values, offsets), and the constraints hold.
 #[test]
 fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {

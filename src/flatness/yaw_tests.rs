@@ -2,7 +2,7 @@
 //! (random knot sets with chart switches and short pieces), its knots, and its yaw on the
 //! shipped problems (rates on the long tour, continuity across chart switches).
 //!
-//! `cargo test --test integration yaw -- --nocapture` prints the measured numbers.
+//! `cargo test --lib yaw_tests -- --nocapture` prints the measured numbers.
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
 use crate::flatness::HybridTrajectory;
@@ -696,7 +696,7 @@ fn the_papers_experiments_with_minimum_snap_yaw() {
 /// The survey behind docs/experiments.md's table: the long tour moved out of its plane by
 /// `x_j = amp sin(f j)`, the gallery answer's postures, every objective (turns, max |psi'|,
 /// max |omega_z|, max |rotor speed|). Run it with
-/// `cargo test --release --test integration yaw_spin_survey -- --ignored --nocapture`.
+/// `cargo test --release --lib yaw_spin_survey -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn yaw_spin_survey() {
