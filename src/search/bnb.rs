@@ -610,46 +610,44 @@ fn finish<P, R>(
     }
 }
 
-/// Relaxations branch-and-bound may solve beyond the sequences of its space, per segment
-/// (see [`bnb_slack`]).
-pub(crate) const BNB_SLACK_PER_SEGMENT: u128 = 4;
-/// The least slack of [`bnb_slack`].
-pub(crate) const BNB_SLACK_MIN: u128 = 16;
-/// The slack of [`bnb_slack`] grows with the sequences of the space: one in this many.
-pub(crate) const BNB_SLACK_FRACTION: u128 = 8;
-
-/// The work budget of branch-and-bound on `n` segments and `sequences` sequences beyond the
-/// sequences themselves: the node loop solves an internal node's relaxation only while
-/// (solves so far) + (sequences below the open internal nodes) + 1 stays within
-/// `sequences + bnb_slack(n, sequences)`, so a search never solves more than exhaustive
-/// enumeration plus this (pruned and infeasible subtrees give their sequences back to the
-/// budget; the incumbent program's solves are outside it). `max(16, 4 n, sequences / 8)`:
-/// before the first incumbent nothing can be pruned, and best-first search relaxes about
-/// two children per level and more where the relaxations are weak; a constant slack made
-/// the 16-segment zig-zag of `benches/search.rs` enumerate whole subtrees (1536 solves
-/// instead of 119, `docs/search.md`).
-pub(crate) fn bnb_slack(n: usize, sequences: u128) -> u128 {
-    (BNB_SLACK_PER_SEGMENT * n as u128)
-        .max(BNB_SLACK_MIN)
-        .max(sequences / BNB_SLACK_FRACTION)
-}
+/// The overhead allowance of branch-and-bound: how many relaxations of internal nodes it may
+/// have solved beyond the sequences their pruning saved (see [`Tree::may_relax`]). Leaf
+/// solves are work exhaustive enumeration does too; only internal relaxations are overhead,
+/// and an internal (or deferred) node dropped as pruned or infeasible saves every sequence
+/// below it. A relaxation is solved only while (relaxations so far) - (sequences saved) stays
+/// within this constant, so the tree never solves more than exhaustive plus `BNB_OVERHEAD`
+/// QPs (the fallback relaxations of failed leaves and the incumbent program's solves aside,
+/// `docs/search.md`).
+pub(crate) const BNB_OVERHEAD: u128 = 16;
 
 /// A child whose subtree holds at most this many sequences is not relaxed: its sequences are
 /// solved directly (a relaxation costs one solve and cannot save more than it costs).
 pub(crate) const DIRECT_LEAVES: u128 = 2;
 
+/// What an open node knows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    /// A complete sequence, solved: the bound is its exact cost.
+    Leaf,
+    /// An internal node whose relaxation was solved (or failed: the parent's bound).
+    Relaxed,
+    /// Not solved (a dive's sibling, see [`Tree::dive`]): the bound is the parent's.
+    Deferred,
+}
+
 /// An open node: a partial sequence with its bound, its number of completions in the space,
-/// and (for a leaf) the payload of its solve.
+/// what it knows, and (for a leaf) the payload of its solve.
 struct Node<P> {
     bound: f64,
     assign: Vec<Option<Posture>>,
     count: u128,
+    kind: Kind,
     payload: Option<P>,
 }
 
 impl<P> Node<P> {
     fn is_leaf(&self) -> bool {
-        self.count == 1
+        self.kind == Kind::Leaf
     }
     fn branch_position(&self) -> Option<usize> {
         self.assign.iter().position(|a| a.is_none())
@@ -683,13 +681,15 @@ impl<P> Ord for Node<P> {
 /// forces, [`SearchSpace::propagate`]); its bound is `relax` of that partial sequence. Nodes
 /// are expanded best-first (bound, then assignment) in batches of [`BATCH`]; a child takes
 /// its next posture from the mode graph's posture successors
-/// ([`ModeGraph::posture_successors`](crate::model::graph::ModeGraph::posture_successors)). A child with at most [`DIRECT_LEAVES`] completions, or
-/// any child once the work budget of [`bnb_slack`] is spent, is not relaxed: its complete
-/// sequences are solved directly. Nodes whose bound is [`prunable`] against the least
-/// accepted cost are pruned; infeasible nodes are dropped; leaves are checked for
-/// acceptance when they reach the head of the queue and only accepted leaves become
-/// incumbents. With `milp_incumbent`, the program of [`incumbent`] proposes a first leaf
-/// (its solves are `heuristic_solves`, outside the budget).
+/// ([`ModeGraph::posture_successors`](crate::model::graph::ModeGraph::posture_successors)).
+/// A child with at most [`DIRECT_LEAVES`] completions is not
+/// relaxed: its complete sequences are solved directly; nor is a child when the overhead
+/// allowance [`BNB_OVERHEAD`] is spent: the search dives to one of its leaves instead
+/// ([`Tree::dive`]). Nodes whose bound is [`prunable`] against the least accepted cost are
+/// pruned; infeasible nodes are dropped; leaves are checked for acceptance when they reach
+/// the head of the queue (at once while there is no incumbent) and only accepted leaves
+/// become incumbents. With `milp_incumbent`, the program of [`incumbent`] proposes a first
+/// leaf (its solves are `heuristic_solves`, outside the allowance).
 pub(crate) fn branch_and_bound<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     relax: &Relax<'_, P>,
@@ -717,10 +717,11 @@ struct Tree<'s, 'a, P, R> {
     space: &'s SearchSpace,
     graph: crate::model::graph::ModeGraph,
     heap: BinaryHeap<Node<P>>,
-    /// Completions below the open internal nodes (leaves in the heap are solved already).
-    outstanding: u128,
-    /// Sequences of the space plus [`bnb_slack`].
-    budget: u128,
+    /// Relaxations of internal nodes solved so far (the root's included).
+    relaxed: u128,
+    /// Sequences that will never be solved: the completions of the internal and deferred
+    /// nodes dropped as pruned or infeasible.
+    saved: u128,
 }
 
 fn bnb_inner<P: Clone + Send + Sync, R: Send>(
@@ -735,21 +736,22 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
         space,
         graph: crate::model::graph::ModeGraph::new(),
         heap: BinaryHeap::new(),
-        outstanding: 0,
-        budget: 0,
+        relaxed: 0,
+        saved: 0,
     };
-    let total = space.count();
-    tree.eng.stats.sequences = total;
-    tree.budget = total.saturating_add(bnb_slack(space.n, total));
+    tree.eng.stats.sequences = space.count();
     tree.root(options.milp_incumbent_on())?;
     let limited = tree.run(options, start)?;
     Ok(tree.result(limited))
 }
 
 impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
-    /// Solves beyond the heuristic ones (what the budget counts).
-    fn spent(&self) -> u128 {
-        u128::from(self.eng.stats.qp_solves - self.eng.stats.heuristic_solves)
+    /// The online work account: one more relaxation (beyond `extra` already planned in this
+    /// batch) keeps `relaxed - saved` within [`BNB_OVERHEAD`]. Every sequence is solved at
+    /// most once as a leaf, and the saved ones never, so the tree's solves are at most
+    /// `leaves + relaxed <= (N - saved) + relaxed <= N + BNB_OVERHEAD`.
+    fn may_relax(&self, extra: u128) -> bool {
+        self.relaxed + extra < self.saved.saturating_add(BNB_OVERHEAD)
     }
 
     /// The root: relaxed (and the incumbent program run from it) unless it holds at most
@@ -774,52 +776,122 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
         Ok(())
     }
 
-    /// Plans the solve of one child: relaxed when it is a leaf, or when it holds more than
-    /// [`DIRECT_LEAVES`] sequences and one more relaxation fits the budget (`extra`: the
-    /// relaxations planned so far in this batch); else its sequences are listed as leaves.
+    /// Plans the solve of one child: solved when it is a leaf; its sequences listed as
+    /// leaves when it holds at most [`DIRECT_LEAVES`]; relaxed when one more relaxation fits
+    /// the account ([`Tree::may_relax`]; `extra`: the relaxations planned so far in this
+    /// batch); else split by a [`Tree::dive`].
     fn plan_child(
-        &self,
+        &mut self,
         parent_bound: f64,
         assign: Vec<Option<Posture>>,
         count: u128,
         extra: &mut u128,
         out: &mut Vec<Child>,
     ) {
-        let committed = self.spent() + self.outstanding + *extra;
-        if count == 1 || (count > DIRECT_LEAVES && committed < self.budget) {
-            *extra += u128::from(count > 1);
+        let relaxed = count > DIRECT_LEAVES && self.may_relax(*extra);
+        if count == 1 || relaxed {
+            *extra += u128::from(relaxed);
             out.push(Child {
                 parent_bound,
                 assign,
                 count,
             });
-            return;
+        } else if count <= DIRECT_LEAVES {
+            for seq in self.space.restricted(&assign).enumerate() {
+                out.push(Child {
+                    parent_bound,
+                    assign: full(&seq),
+                    count: 1,
+                });
+            }
+        } else {
+            self.dive(parent_bound, assign, out);
         }
-        for seq in self.space.restricted(&assign).enumerate() {
-            out.push(Child {
-                parent_bound,
-                assign: full(&seq),
-                count: 1,
+    }
+
+    /// A subtree the account cannot relax, split along one path to a leaf: from the first
+    /// unfixed segment on, each segment takes the posture of the previous one when the space
+    /// allows it (the fewest switches; `+` on segment 0). The path's leaf is planned as a
+    /// solve (a leaf solve is work exhaustive does too, and it is checked at once while there
+    /// is no incumbent, so that pruning can start); the sibling of every step on the path is
+    /// left open *deferred*, unsolved, with `bound` (valid for it: it is a completion set of
+    /// the same parent). A deferred node reaching the head of the queue is planned again like
+    /// a child. The path's own nodes are never relaxed.
+    fn dive(&mut self, bound: f64, mut assign: Vec<Option<Posture>>, out: &mut Vec<Child>) {
+        while let Some(l) = assign.iter().position(Option::is_none) {
+            let mut succ = match l {
+                0 => vec![Posture::Plus, Posture::Minus],
+                _ => self.graph.posture_successors(assign[l - 1].unwrap()),
+            };
+            if l > 0 {
+                let prev = assign[l - 1];
+                succ.sort_by_key(|&p| Some(p) != prev);
+            }
+            let mut exts = succ.into_iter().filter_map(|p| {
+                let mut a = assign.clone();
+                a[l] = Some(p);
+                self.space.propagate(&a)
             });
+            let Some(next) = exts.next() else {
+                return; // unreachable: `assign` has a completion
+            };
+            let siblings: Vec<_> = exts.collect();
+            for a in siblings {
+                let count = self.space.completion_count(&a);
+                self.open(Node {
+                    bound,
+                    assign: a,
+                    count,
+                    kind: Kind::Deferred,
+                    payload: None,
+                });
+            }
+            assign = next;
+        }
+        out.push(Child {
+            parent_bound: bound,
+            assign,
+            count: 1,
+        });
+    }
+
+    /// Files an open node: pruned against the incumbent (its sequences saved when it is not
+    /// a solved leaf), else pushed.
+    fn open(&mut self, node: Node<P>) {
+        if self
+            .eng
+            .incumbent()
+            .is_some_and(|i| prunable(node.bound, i))
+        {
+            self.eng.stats.pruned += 1;
+            if !node.is_leaf() {
+                self.saved += node.count;
+            }
+        } else {
+            self.heap.push(node);
         }
     }
 
     /// Solves `children` (in parallel, in order) and files each: dropped when infeasible,
-    /// pruned against the incumbent, else pushed (a leaf with its exact cost and payload,
-    /// an internal node with the larger of its bound and its parent's). Returns the bound
-    /// of the first internal child pushed with a solved relaxation (the root's, when called
-    /// from [`Tree::root`]).
+    /// pruned against the incumbent, else opened (a leaf with its exact cost and payload,
+    /// checked at once while there is no incumbent; an internal node with the larger of its
+    /// bound and its parent's). Returns the bound of the first internal child with a solved
+    /// relaxation (the root's, when called from [`Tree::root`]).
     fn solve_children(&mut self, children: Vec<Child>) -> Result<Option<f64>, PlanError> {
         let assigns: Vec<Vec<Option<Posture>>> =
             children.iter().map(|c| c.assign.clone()).collect();
         let solved = self.eng.solve_batch(&assigns)?;
         let mut first_internal = None;
+        let mut fresh = Vec::new();
+        let no_incumbent = self.eng.incumbent().is_none();
         for (child, s) in children.into_iter().zip(solved) {
             self.eng.stats.nodes += 1;
             let leaf = child.count == 1;
+            self.relaxed += u128::from(!leaf);
             let (bound, payload, own) = match s {
                 Relaxed::Infeasible => {
                     self.eng.stats.infeasible += 1;
+                    self.saved += if leaf { 0 } else { child.count };
                     continue;
                 }
                 // A leaf keeps its exact cost; a child's bound is at least its parent's
@@ -834,24 +906,60 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
                 }
                 Relaxed::Failed(_) => (child.parent_bound, None, false),
             };
-            if self.eng.incumbent().is_some_and(|i| prunable(bound, i)) {
-                self.eng.stats.pruned += 1;
-                continue;
-            }
-            if !leaf {
-                self.outstanding += child.count;
-                if own {
-                    first_internal.get_or_insert(bound);
+            if leaf {
+                let seq = as_complete(&child.assign).unwrap();
+                if self.eng.checked.contains_key(&seq) {
+                    continue; // judged already (the incumbent program's leaf)
                 }
+                if no_incumbent {
+                    fresh.push((seq, bound, payload));
+                    continue;
+                }
+            } else if own {
+                first_internal.get_or_insert(bound);
             }
-            self.heap.push(Node {
+            self.open(Node {
                 bound,
                 assign: child.assign,
                 count: child.count,
+                kind: if leaf { Kind::Leaf } else { Kind::Relaxed },
                 payload,
             });
         }
+        self.check(fresh)?;
         Ok(first_internal)
+    }
+
+    /// Acceptance checks of solved leaves (sequence, cost, payload if kept).
+    fn check(&mut self, leaves: Vec<(Vec<Posture>, f64, Option<P>)>) -> Result<(), PlanError> {
+        let mut ready = Vec::with_capacity(leaves.len());
+        for (seq, cost, have) in leaves {
+            if let Some(p) = self.eng.leaf_payload(&seq, cost, have)? {
+                ready.push((seq, cost, p));
+            }
+        }
+        let before = self.eng.incumbent();
+        self.eng.accept_batch(ready)?;
+        if let Some(inc) = self.eng.incumbent().filter(|&i| before != Some(i)) {
+            self.prune_open(inc);
+        }
+        Ok(())
+    }
+
+    /// A new incumbent `inc`: drops every open node it prunes, at once, so that the
+    /// sequences below them count as saved for the account ([`Tree::may_relax`]).
+    fn prune_open(&mut self, inc: f64) {
+        let (mut pruned, mut saved) = (0, 0);
+        self.heap.retain(|n| {
+            let drop = prunable(n.bound, inc);
+            if drop {
+                pruned += 1;
+                saved += if n.is_leaf() { 0 } else { n.count };
+            }
+            !drop
+        });
+        self.eng.stats.pruned += pruned;
+        self.saved += saved;
     }
 
     /// The node loop; returns whether a node or time limit stopped it.
@@ -871,7 +979,6 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
                 // The heap is ordered by bound: every open node is prunable.
                 self.eng.stats.pruned += self.heap.len() as u64;
                 self.heap.clear();
-                self.outstanding = 0;
                 break;
             }
             if head.is_leaf() {
@@ -897,18 +1004,15 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
                 _ => break,
             }
         }
-        let mut leaves = Vec::with_capacity(batch.len());
-        for node in batch {
-            let seq = as_complete(&node.assign).unwrap();
-            if let Some(p) = self.eng.leaf_payload(&seq, node.bound, node.payload)? {
-                leaves.push((seq, node.bound, p));
-            }
-        }
-        self.eng.accept_batch(leaves)
+        let leaves = batch
+            .into_iter()
+            .map(|node| (as_complete(&node.assign).unwrap(), node.bound, node.payload))
+            .collect();
+        self.check(leaves)
     }
 
-    /// Pops up to [`BATCH`] internal nodes that the incumbent `inc` cannot prune and solves
-    /// their children.
+    /// Pops up to [`BATCH`] open internal or deferred nodes that the incumbent `inc` cannot
+    /// prune and solves their children (a deferred node is planned again as a child).
     fn expand(&mut self, inc: Option<f64>) -> Result<(), PlanError> {
         let mut batch = vec![self.heap.pop().unwrap()];
         while batch.len() < BATCH {
@@ -921,7 +1025,17 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
         }
         let mut children = Vec::new();
         let mut extra = 0;
-        for node in &batch {
+        for node in batch {
+            if node.kind == Kind::Deferred {
+                self.plan_child(
+                    node.bound,
+                    node.assign,
+                    node.count,
+                    &mut extra,
+                    &mut children,
+                );
+                continue;
+            }
             let l = node.branch_position().unwrap();
             let succ = match l {
                 0 => vec![Posture::Plus, Posture::Minus],
@@ -936,8 +1050,6 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
                 }
             }
         }
-        // The batch's completions are now the children's (planned above).
-        self.outstanding -= batch.iter().map(|n| n.count).sum::<u128>();
         self.solve_children(children)?;
         Ok(())
     }

@@ -206,7 +206,7 @@ proptest! {
         prop_assert_eq!(u128::from(ex.stats.qp_solves), ex.stats.sequences);
         // Never more work than exhaustive (beyond the slack), with or without the incumbent
         // program (whose own solves are not search work).
-        let slack = bnb::bnb_slack(n, count_sequences(n, &rules)) as u64;
+        let slack = bnb::BNB_OVERHEAD as u64;
         prop_assert!(bb_plain.stats.qp_solves <= ex.stats.qp_solves + slack, "{} > {} + {}", bb_plain.stats.qp_solves, ex.stats.qp_solves, slack);
         prop_assert!(bb.stats.qp_solves - bb.stats.heuristic_solves <= ex.stats.qp_solves + slack);
         if let Some(b) = &bb.best {
@@ -1023,7 +1023,7 @@ mod real {
             agree(&ex, &bb, &rules)?;
             // Never more work than exhaustive beyond the slack (the incumbent program's
             // solves are not search work).
-            let slack = bnb::bnb_slack(n, space.count()) as u64;
+            let slack = bnb::BNB_OVERHEAD as u64;
             prop_assert!(bb.stats.qp_solves - bb.stats.heuristic_solves <= ex.stats.qp_solves + slack, "{}: {} > {} + {} ({:?} / {:?})", problem.name, bb.stats.qp_solves, ex.stats.qp_solves, slack, bb.stats, ex.stats);
             if ex.stats.failed + bb.stats.failed > 0 {
                 eprintln!("{}: {} / {} solver failures ({:?} / {:?})", problem.name, ex.stats.failed, bb.stats.failed, ex.status, bb.status);
@@ -1433,7 +1433,7 @@ mod shipped {
         let (a, b) = (bb.best.as_ref().unwrap(), ex.best.as_ref().unwrap());
         assert_eq!(a.postures, b.postures, "{name}");
         assert!(bnb::costs_equal(a.translation.cost, b.cost), "{name}");
-        let slack = bnb::bnb_slack(problem.segment_count(), space.count()) as u64;
+        let slack = bnb::BNB_OVERHEAD as u64;
         assert!(bb.stats.qp_solves <= ex.stats.qp_solves + slack, "{name}");
         assert_walk(name, &a.trajectory, &a.postures);
     }
