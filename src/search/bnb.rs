@@ -617,8 +617,10 @@ fn finish<P, R>(
 /// below it. A relaxation is solved only while (relaxations so far) - (sequences saved) stays
 /// within this constant, so the tree never solves more than exhaustive plus `BNB_OVERHEAD`
 /// QPs (the fallback relaxations of failed leaves and the incumbent program's solves aside,
-/// `docs/search.md`).
-pub(crate) const BNB_OVERHEAD: u128 = 16;
+/// `docs/search.md`). 32, measured: with 16 the long tour's dives first meet non-flyable
+/// leaves and it takes 86 solves instead of 67; with 64 the 16-segment zig-zag of
+/// `benches/search.rs` takes 78 instead of 50.
+pub(crate) const BNB_OVERHEAD: u128 = 32;
 
 /// A child whose subtree holds at most this many sequences is not relaxed: its sequences are
 /// solved directly (a relaxation costs one solve and cannot save more than it costs).
@@ -709,6 +711,8 @@ struct Child {
     parent_bound: f64,
     assign: Vec<Option<Posture>>,
     count: u128,
+    /// The leaf of a [`Tree::dive`] (checked at once while there is no incumbent).
+    dive: bool,
 }
 
 /// The state of a branch-and-bound run.
@@ -795,6 +799,7 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
                 parent_bound,
                 assign,
                 count,
+                dive: false,
             });
         } else if count <= DIRECT_LEAVES {
             for seq in self.space.restricted(&assign).enumerate() {
@@ -802,6 +807,7 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
                     parent_bound,
                     assign: full(&seq),
                     count: 1,
+                    dive: false,
                 });
             }
         } else {
@@ -852,6 +858,7 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
             parent_bound: bound,
             assign,
             count: 1,
+            dive: true,
         });
     }
 
@@ -911,7 +918,8 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
                 if self.eng.checked.contains_key(&seq) {
                     continue; // judged already (the incumbent program's leaf)
                 }
-                if no_incumbent {
+                if no_incumbent && child.dive {
+                    // A dive's leaf: judged now so that pruning can start.
                     fresh.push((seq, bound, payload));
                     continue;
                 }
