@@ -200,7 +200,11 @@ pub fn run(args: BenchArgs) -> Result<i32, Failure> {
     for file in &files {
         let problem = io::read_problem(file)?;
         let runs = compare(&problem, args.repeats, args.threads)?;
-        if runs[1].label == "exhaustive" && !same_optimum(&runs[0].plan, &runs[1].plan) {
+        // Exhaustive is skipped above 100,000 sequences: then there is no second run.
+        if runs
+            .get(1)
+            .is_some_and(|r| r.label == "exhaustive" && !same_optimum(&runs[0].plan, &r.plan))
+        {
             disagree = true;
         }
         report.push_str(&markdown(&problem.name, &runs));
