@@ -1077,6 +1077,14 @@ fn dense_csc(m: &DMatrixF, upper: bool) -> CscMatrix<f64> {
     CscMatrix::new_from_triplets(m.nrows(), m.ncols(), r, c, v)
 }
 
+/// The equality rows of `p` in Clarabel's variables (triplets, unit-scaled), their
+/// right-hand sides and the variable count: for the tests of [`polish`].
+#[cfg(test)]
+pub(crate) fn equality_system(p: &ConicProgram) -> (Vec<(usize, usize, f64)>, Vec<f64>, usize) {
+    let s = Scaled::new(p, false).unwrap().unwrap();
+    (s.eq_rows(), s.b[..s.n_eq].to_vec(), s.nv)
+}
+
 /// Feasibility tolerance of a verified answer (relative, see [`satisfies`]).
 const VERIFY_TOL: f64 = 1e-6;
 
