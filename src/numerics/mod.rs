@@ -4,6 +4,7 @@
 //! `poly::horner` or [`poly::eval_derivative`], rotate with `quat::rotate`.
 
 pub(crate) mod dd;
+pub(crate) mod deadline;
 pub(crate) mod jet;
 pub(crate) mod poly;
 pub(crate) mod quat;

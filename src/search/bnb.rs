@@ -1098,7 +1098,7 @@ fn posture_costs<P: Clone + Send + Sync, R: Send>(
     root: &[Option<Posture>],
     dom: &[[bool; 2]],
     c0: f64,
-) -> Result<Vec<[Option<f64>; 2]>, PlanError> {
+) -> Result<Option<Vec<[Option<f64>; 2]>>, PlanError> {
     let n = space.n;
     const PS: [Posture; 2] = [Posture::Plus, Posture::Minus];
     // Single-posture estimates.
@@ -1121,7 +1121,9 @@ fn posture_costs<P: Clone + Send + Sync, R: Send>(
         }
     }
     let assigns: Vec<_> = posture_assign.iter().map(|x| x.2.clone()).collect();
-    let solved = eng.solve_batch(&assigns)?;
+    let Some(solved) = estimate_bounds(eng, &assigns)? else {
+        return Ok(None);
+    };
     for ((j, k, _), s) in posture_assign.iter().zip(solved) {
         posture_cost[*j][*k] = match s {
             Relaxed::Solved(c, _) => Some((c - c0).max(0.0)),
@@ -1130,7 +1132,7 @@ fn posture_costs<P: Clone + Send + Sync, R: Send>(
             Relaxed::Failed(_) => Some(0.0),
         };
     }
-    Ok(posture_cost)
+    Ok(Some(posture_cost))
 }
 
 /// Single-switch estimates: the cost increase of one switch beyond its two postures'.
@@ -1140,7 +1142,7 @@ fn switch_costs<P: Clone + Send + Sync, R: Send>(
     root: &[Option<Posture>],
     posture_cost: &[[Option<f64>; 2]],
     c0: f64,
-) -> Result<Vec<[Option<f64>; 2]>, PlanError> {
+) -> Result<Option<Vec<[Option<f64>; 2]>>, PlanError> {
     let n = space.n;
     // Single-switch estimates.
     let mut switch_assign: Vec<(usize, usize, Vec<Option<Posture>>)> = Vec::new();
@@ -1172,7 +1174,9 @@ fn switch_costs<P: Clone + Send + Sync, R: Send>(
         }
     }
     let assigns: Vec<_> = switch_assign.iter().map(|x| x.2.clone()).collect();
-    let solved = eng.solve_batch(&assigns)?;
+    let Some(solved) = estimate_bounds(eng, &assigns)? else {
+        return Ok(None);
+    };
     for ((i, dir, _), s) in switch_assign.iter().zip(solved) {
         let (kp, kq) = (*dir, 1 - *dir);
         switch_cost[*i][*dir] = match s {
@@ -1186,7 +1190,29 @@ fn switch_costs<P: Clone + Send + Sync, R: Send>(
             Relaxed::Failed(_) => Some(0.0),
         };
     }
-    Ok(switch_cost)
+    Ok(Some(switch_cost))
+}
+
+/// Estimates solved per batch: their payloads (whole trajectories) are dropped after each
+/// batch, so memory does not grow with the number of estimates (2 per segment).
+const ESTIMATE_CHUNK: usize = 32;
+
+/// The bounds of the estimate relaxations `assigns`, solved [`ESTIMATE_CHUNK`] at a time;
+/// `None` as soon as one was interrupted by the time limit (`numerics::deadline`).
+fn estimate_bounds<P: Clone + Send + Sync, R: Send>(
+    eng: &mut Engine<'_, P, R>,
+    assigns: &[Vec<Option<Posture>>],
+) -> Result<Option<Vec<Relaxed<()>>>, PlanError> {
+    let mut out = Vec::with_capacity(assigns.len());
+    for chunk in assigns.chunks(ESTIMATE_CHUNK) {
+        for r in eng.solve_batch(chunk)? {
+            if matches!(&r, Relaxed::Failed(m) if m == crate::numerics::deadline::INTERRUPTED) {
+                return Ok(None);
+            }
+            out.push(r.bound_only());
+        }
+    }
+    Ok(Some(out))
 }
 
 /// Builds and solves the incumbent program from the root relaxation `c0`, single-posture
@@ -1201,8 +1227,15 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
         return Ok(());
     };
     let before = eng.stats.qp_solves;
-    let posture_cost = posture_costs(eng, space, root, &dom, c0)?;
-    let switch_cost = switch_costs(eng, space, root, &posture_cost, c0)?;
+    let estimates = match posture_costs(eng, space, root, &dom, c0)? {
+        Some(p) => switch_costs(eng, space, root, &p, c0)?.map(|s| (p, s)),
+        None => None,
+    };
+    let Some((posture_cost, switch_cost)) = estimates else {
+        // The time limit interrupted the estimates: no incumbent program.
+        eng.stats.heuristic_solves = eng.stats.qp_solves - before;
+        return Ok(());
+    };
     let model = MilpModel {
         posture_cost,
         switch_cost,

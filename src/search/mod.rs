@@ -27,9 +27,11 @@ use crate::flatness::checks::Checks;
 use crate::model::error::PlanError;
 use crate::model::mode::Posture;
 use crate::model::problem::{Problem, SearchMethod, SequenceRules};
+use crate::numerics::deadline;
 use crate::translation::{Outcome, Translation, TranslationProgram};
 use bnb::CoreResult;
 use sequences::SearchSpace;
+use std::time::Instant;
 
 /// Settings of a plan, from the command line down to the search core (one struct with
 /// documented defaults, in the style of Clarabel's `DefaultSettings`). `PlanOptions::default()`
@@ -325,8 +327,12 @@ pub fn search(
 ) -> Result<SearchResult, PlanError> {
     let n = problem.segment_count();
     let method = options.search.unwrap_or(SearchMethod::BranchAndBound);
-    let relax = translation_relaxation(program);
-    let accept = flyability(problem);
+    // The time limit, also inside the node solves and leaf checks (numerics::deadline).
+    let deadline = options.time_limit.and_then(|t| {
+        std::time::Instant::now().checked_add(std::time::Duration::try_from_secs_f64(t).ok()?)
+    });
+    let relax = translation_relaxation(program, deadline);
+    let accept = flyability(problem, deadline);
     let allowed = SearchSpace::from_rules(n, rules);
     let result: CoreResult<Translation, (HybridTrajectory, Checks)> = match method {
         SearchMethod::Exhaustive => bnb::exhaustive(&allowed, &relax, &accept, options)?,
@@ -361,24 +367,112 @@ type Relaxation = Result<Option<(f64, Translation)>, PlanError>;
 /// An acceptance check's answer: the flyable trajectory with its checks, or `None`.
 type Acceptance = Result<Option<(HybridTrajectory, Checks)>, PlanError>;
 
-/// The relaxation oracle of the real problem: [`TranslationProgram::solve`].
+/// Whether `deadline` has passed.
+fn late(deadline: Option<Instant>) -> bool {
+    deadline.is_some_and(|d| Instant::now() >= d)
+}
+
+/// The relaxation oracle of the real problem: [`TranslationProgram::solve`], stopped by
+/// `deadline` (a solver failure, [`deadline::interrupted`]).
 fn translation_relaxation(
     program: &TranslationProgram,
+    deadline: Option<Instant>,
 ) -> impl Fn(&[Option<Posture>]) -> Relaxation + Sync + '_ {
-    move |a: &[Option<Posture>]| match program.solve(a)? {
-        Outcome::Solved(t) => Ok(Some((t.cost, t))),
-        Outcome::Infeasible => Ok(None),
+    move |a: &[Option<Posture>]| {
+        if late(deadline) {
+            return Err(deadline::interrupted());
+        }
+        match deadline::within(deadline, || program.solve(a))? {
+            Outcome::Solved(t) => Ok(Some((t.cost, t))),
+            Outcome::Infeasible => Ok(None),
+        }
     }
 }
 
 /// The flyability oracle of the real problem: the flatness chain and its checks; a
-/// [`PlanError::Flatness`] failure counts as not flyable.
-fn flyability(problem: &Problem) -> impl Fn(&[Posture], &Translation) -> Acceptance + Sync + '_ {
-    move |_: &[Posture], t: &Translation| match HybridTrajectory::build(problem, t) {
-        // The fast leaf check: the dense check's verdict and values, stopping at the first
-        // instant over the rotor-speed limit.
-        Ok(traj) => Ok(crate::flatness::checks::evaluate_if_flyable(&traj).map(|c| (traj, c))),
-        Err(PlanError::Flatness(_)) => Ok(None),
-        Err(e) => Err(e),
+/// [`PlanError::Flatness`] failure counts as not flyable. Past `deadline` (looked at before
+/// the chain and before the checks) a solver failure: the leaf stays unchecked.
+fn flyability(
+    problem: &Problem,
+    deadline: Option<Instant>,
+) -> impl Fn(&[Posture], &Translation) -> Acceptance + Sync + '_ {
+    move |_: &[Posture], t: &Translation| {
+        if late(deadline) {
+            return Err(deadline::interrupted());
+        }
+        match HybridTrajectory::build(problem, t) {
+            Ok(_) if late(deadline) => Err(deadline::interrupted()),
+            // The fast leaf check: the dense check's verdict and values, stopping at the
+            // first instant over the rotor-speed limit.
+            Ok(traj) => Ok(crate::flatness::checks::evaluate_if_flyable(&traj).map(|c| (traj, c))),
+            Err(PlanError::Flatness(_)) => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::problem::{Corridor, Timing, Waypoint};
+
+    /// A zig-zag of `n` segments in a corridor that cuts its overshoot (active on every
+    /// segment): even the root relaxation needs a conic solve.
+    fn corridor_zigzag(n: usize) -> Problem {
+        let waypoints = (0..=n)
+            .map(|j| Waypoint::at([0.0, 0.8 * j as f64, if j % 2 == 1 { 0.4 } else { 0.0 }]))
+            .collect();
+        let mut p = Problem::new("corridor", waypoints, Timing::Durations(vec![0.9; n]));
+        p.corridors.push(Corridor {
+            segments: (0..n).collect(),
+            min: [-0.05, -1.0, -0.02],
+            max: [0.05, 0.8 * n as f64 + 1.0, 0.42],
+            samples: 8,
+        });
+        p.validate("<test>").expect("valid");
+        p
+    }
+
+    /// A solve whose deadline has passed is a solver failure saying so, never a bound.
+    #[test]
+    fn a_passed_deadline_interrupts_the_node_solve() {
+        let p = corridor_zigzag(12);
+        let program = TranslationProgram::new(&p).unwrap();
+        let root = vec![None; 12];
+        assert!(matches!(program.solve(&root), Ok(Outcome::Solved(_))));
+        let past = Some(Instant::now());
+        match deadline::within(past, || program.solve(&root)) {
+            Err(PlanError::Solver(m)) => assert_eq!(m, deadline::INTERRUPTED),
+            other => panic!("not interrupted: {other:?}"),
+        }
+    }
+
+    /// A time limit far below the root relaxation's solve time stops the search inside that
+    /// solve: it returns `limit_reached` with no answer (an interrupted node is no bound),
+    /// in a fraction of the root's time (loosely: under half).
+    #[test]
+    fn a_time_limit_stops_the_search_inside_the_root_solve() {
+        let n = 120;
+        let p = corridor_zigzag(n);
+        let program = TranslationProgram::new(&p).unwrap();
+        let t = Instant::now();
+        assert!(matches!(
+            program.solve(&vec![None; n]),
+            Ok(Outcome::Solved(_))
+        ));
+        let root_seconds = t.elapsed().as_secs_f64();
+        let options = PlanOptions {
+            threads: 1,
+            time_limit: Some(root_seconds * 0.05),
+            ..PlanOptions::default()
+        };
+        let r = search(&p, &program, &SequenceRules::default(), &options).unwrap();
+        assert_eq!(r.status, Status::LimitReached);
+        assert!(r.best.is_none() && r.stats.failed >= 1, "{:?}", r.stats);
+        assert!(
+            r.stats.seconds < 0.5 * root_seconds,
+            "{} s against a root solve of {root_seconds} s",
+            r.stats.seconds
+        );
     }
 }

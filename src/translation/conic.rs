@@ -13,6 +13,7 @@
 //! at 90 degrees).
 
 use crate::model::error::PlanError;
+use crate::numerics::deadline;
 use crate::numerics::poly::falling;
 use crate::numerics::vec3;
 use crate::translation::polish::polish;
@@ -334,6 +335,7 @@ impl Attempt {
             .tol_feas(self.tol)
             .max_iter(self.max_iter)
             .static_regularization_constant(self.regularization)
+            .time_limit(deadline::remaining_secs())
             .build()
             .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))
     }
@@ -624,6 +626,9 @@ impl Scaled {
         // Objective of the scaled problem = scale * u^7 * J (J the SI snap cost).
         let to_cost = scale * self.unit.powi(7);
         for a in attempts {
+            if deadline::passed() {
+                return Err(deadline::interrupted());
+            }
             let mut solver = DefaultSolver::new(&pm, &q, &am, &self.b, &cones, a.settings()?)
                 .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
             solver.solve();
@@ -663,6 +668,9 @@ impl Scaled {
 
     /// The feasibility problem (zero objective); whether it certified infeasibility.
     fn feasibility(&self, log: &mut AttemptLog) -> Result<bool, PlanError> {
+        if deadline::passed() {
+            return Err(deadline::interrupted());
+        }
         let zero =
             CscMatrix::new_from_triplets(self.nv, self.nv, Vec::new(), Vec::new(), Vec::new());
         let settings = DefaultSettingsBuilder::default()
@@ -670,6 +678,7 @@ impl Scaled {
             .max_iter(400)
             .tol_infeas_abs(1e-13)
             .tol_infeas_rel(1e-13)
+            .time_limit(deadline::remaining_secs())
             .build()
             .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
         let (q, cones) = (vec![0.0; self.nv], self.cones());
@@ -692,6 +701,9 @@ impl Scaled {
     /// exactly when the program is infeasible; its `z` is then checked by
     /// [`Scaled::certifies`] like any other.
     fn farkas(&self, log: &mut AttemptLog) -> Result<bool, PlanError> {
+        if deadline::passed() {
+            return Err(deadline::interrupted());
+        }
         let (m, nv) = (self.b.len(), self.nv);
         let t = m; // the variable t after z
         let mut rows = Builder::new();
@@ -726,6 +738,7 @@ impl Scaled {
             .tol_gap_abs(1e-14)
             .tol_gap_rel(1e-12)
             .tol_feas(1e-12)
+            .time_limit(deadline::remaining_secs())
             .build()
             .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
         let mut solver = DefaultSolver::new(&zero, &q, &a, &rows.b, &cones, settings)
@@ -859,6 +872,7 @@ fn reduced(s: &Scaled, p_trip: &[(usize, usize, f64)]) -> Option<(Vec<f64>, f64,
         .tol_gap_rel(1e-9)
         .tol_feas(1e-9)
         .max_iter(200)
+        .time_limit(deadline::remaining_secs())
         .build()
         .ok()?;
     let (pm, am) = (dense_csc(&pz, true), dense_csc(&az, false));

@@ -411,4 +411,44 @@ mod tests {
         assert!(polish(&x, &empty, &[1.0, 0.0], 2).is_none());
         assert!(polish(&x, &twice[..3], &[1.0, 2.0], 2).is_some());
     }
+
+    /// `cargo test --release --lib polish::tests::print_timings -- --ignored --nocapture`:
+    /// the projection of a point onto the equalities of hover-to-hover tours of 50 to 10,000
+    /// segments (one window plane every 10 segments), envelope vs dense factorisation.
+    #[test]
+    #[ignore]
+    fn print_timings() {
+        let mut rng = Rng(3);
+        for n in [50usize, 100, 200, 400, 1000, 10_000] {
+            let knots = (0..=n)
+                .map(|k| {
+                    let end = (k == 0 || k == n).then_some([0.0; 3]);
+                    [Some(rng.vec3(5.0)), end, end, end]
+                })
+                .collect();
+            let p = ConicProgram {
+                durations: vec![0.9; n],
+                gravity: 9.81,
+                knots,
+                velocity_planes: (1..n).step_by(10).map(|k| (k, [0.6, 0.8, 0.0])).collect(),
+                boxes: Vec::new(),
+                cones: Vec::new(),
+                cost_hint: 0.0,
+            };
+            let (rows, b, nv) = conic::equality_system(&p);
+            let x: Vec<f64> = (0..nv).map(|_| rng.range(-1.0, 1.0)).collect();
+            let t = std::time::Instant::now();
+            let e = polish(&x, &rows, &b, b.len()).unwrap();
+            let banded = t.elapsed().as_secs_f64();
+            let dense = (n <= 200).then(|| {
+                let t = std::time::Instant::now();
+                let d = polish_dense(&x, &rows, &b, b.len()).unwrap();
+                (t.elapsed().as_secs_f64(), relative_gap(&d, &e, &x))
+            });
+            println!(
+                "segments {n} rows {}: envelope {banded:.2e} s, dense {dense:?}",
+                b.len()
+            );
+        }
+    }
 }

@@ -383,6 +383,9 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
     let mut pz = vec![0.0; nz];
     let mut history = Vec::with_capacity(set.max_iter);
     for it in 0..set.max_iter {
+        if crate::numerics::deadline::passed() {
+            return None; // the search's time limit (see numerics::deadline)
+        }
         prog.g_mul(&z, &mut gz);
         let rp: Vec<f64> = (0..nr).map(|i| gz[i] + s[i] - h[i]).collect();
         prog.p.mul(&z, &mut pz);
