@@ -444,11 +444,17 @@ fn solve_node_limit_stops_the_search() {
 #[test]
 fn solve_time_limit_stops_the_search() {
     let p = exp1_search();
-    // A nanosecond has passed by the first check: the search stops at its first node.
+    // A nanosecond has passed by the first node solve, which the deadline interrupts: the
+    // search stops with no flyable sequence, which the plan reports as `error` (exit 1).
     let o = flipsnap(&["solve", &p, "--rate", "1", "--time-limit", "1e-9"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["status"], "limit_reached", "{}", v["message"]);
+    assert_eq!(v["status"], "error", "{}", v["message"]);
+    let m = v["message"].as_str().unwrap();
+    assert!(
+        m.contains("search limit reached before any flyable sequence"),
+        "{m}"
+    );
     for bad in ["0", "-1", "inf", "soon"] {
         let o = flipsnap(&["solve", &p, &format!("--time-limit={bad}")]);
         assert_eq!(o.status.code(), Some(2), "{bad}");
@@ -554,17 +560,27 @@ fn batch_node_and_time_limits_stop_every_search() {
     let p = exp1_search();
     let status = |extra: &[&str]| {
         let (out, o) = batch(dir.path(), &[&p], &[&["--rate", "1"], extra].concat());
-        assert_eq!(o.status.code(), Some(0), "{extra:?}: {}", stderr(&o));
+        let code = if extra.contains(&"--time-limit") {
+            1
+        } else {
+            0
+        };
+        assert_eq!(o.status.code(), Some(code), "{extra:?}: {}", stderr(&o));
         let v = json(&out.join("exp1-search.json"));
         let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
         let row = csv.lines().nth(1).unwrap().to_string();
         (v["status"].as_str().unwrap().to_string(), row)
     };
     assert_eq!(status(&[]).0, "optimal");
-    for extra in [["--node-limit", "1"], ["--time-limit", "1e-9"]] {
+    // The node limit stops after the root with the incumbent program's flyable sequence;
+    // a nanosecond interrupts the first node solve: no trajectory (`error`, exit 1).
+    for (extra, want) in [
+        (["--node-limit", "1"], "limit_reached"),
+        (["--time-limit", "1e-9"], "error"),
+    ] {
         let (s, row) = status(&extra);
-        assert_eq!(s, "limit_reached", "{extra:?}");
-        assert!(row.contains(",limit_reached,"), "{extra:?}: {row}");
+        assert_eq!(s, want, "{extra:?}");
+        assert!(row.contains(&format!(",{want},")), "{extra:?}: {row}");
     }
 }
 
