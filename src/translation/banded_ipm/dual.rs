@@ -24,6 +24,8 @@ struct Chain {
 pub(crate) struct EqSolver {
     chains: Vec<Chain>,
     n: usize,
+    /// Scratch of one chain's entries.
+    buf: std::cell::RefCell<Vec<f64>>,
 }
 
 /// Axis of entry `i` of knot block `k` (variables are ordered by order then axis, the snap
@@ -54,7 +56,11 @@ impl EqSolver {
                 lu,
                 index: (0..n).collect(),
             });
-            return Some(EqSolver { chains, n });
+            return Some(EqSolver {
+                chains,
+                n,
+                buf: Default::default(),
+            });
         }
         for a in 0..3 {
             // Local indices of axis a in each block.
@@ -103,12 +109,16 @@ impl EqSolver {
         if coupled {
             return None;
         }
-        Some(EqSolver { chains, n })
+        Some(EqSolver {
+            chains,
+            n,
+            buf: Default::default(),
+        })
     }
 
     /// `x <- K_eq^-1 x`.
     pub(super) fn solve(&self, x: &mut [f64]) {
-        let mut buf = Vec::new();
+        let mut buf = self.buf.borrow_mut();
         for ch in &self.chains {
             buf.clear();
             buf.extend(ch.index.iter().map(|&i| x[i]));
@@ -116,7 +126,7 @@ impl EqSolver {
                 continue;
             }
             ch.lu.solve(&mut buf);
-            for (&i, v) in ch.index.iter().zip(&buf) {
+            for (&i, v) in ch.index.iter().zip(buf.iter()) {
                 x[i] = *v;
             }
         }
@@ -145,14 +155,17 @@ impl Dual {
         let eq = EqSolver::new(prog)?;
         let (nz, m) = (prog.p.size(), prog.rows);
         let mut y = Vec::with_capacity(m);
-        let mut e = vec![0.0; m];
-        for r in 0..m {
-            e[r] = 1.0;
-            let mut col = vec![0.0; nz];
-            prog.add_gt(&e, &mut col);
-            e[r] = 0.0;
-            eq.solve(&mut col);
-            y.push(col);
+        for c in &prog.cons {
+            let w = c.g.len() / c.dim;
+            for r in 0..c.dim {
+                // Column of G^T for this row: its coefficients on the segment's knots.
+                let mut col = vec![0.0; nz];
+                for (i, g) in c.g[r * w..(r + 1) * w].iter().enumerate() {
+                    col[prog.p.seg_index(c.seg, i)] += g;
+                }
+                eq.solve(&mut col);
+                y.push(col);
+            }
         }
         let mut gram = vec![0.0; m * m];
         let mut gy = vec![0.0; m];
@@ -251,10 +264,7 @@ impl Dual {
     fn dense_solve(&self, t: &mut [f64]) {
         let m = t.len();
         for i in 0..m {
-            let mut s = t[i];
-            for k in 0..i {
-                s -= self.l[i * m + k] * t[k];
-            }
+            let s = t[i] - dot4(&self.l[i * m..i * m + i], &t[..i]);
             t[i] = s / self.l[i * m + i];
         }
         for i in (0..m).rev() {
@@ -267,24 +277,38 @@ impl Dual {
     }
 }
 
+/// `x . y` in four lanes (the dense kernels' inner loop).
+fn dot4(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
+    let tail: f64 = xc
+        .remainder()
+        .iter()
+        .zip(yc.remainder())
+        .map(|(a, b)| a * b)
+        .sum();
+    for (a, b) in xc.zip(yc) {
+        for l in 0..4 {
+            acc[l] += a[l] * b[l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 /// Dense Cholesky (lower, in place, row-major `m x m`); `false` unless positive definite.
 fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
     for j in 0..m {
-        let mut s = a[j * m + j];
-        for k in 0..j {
-            s -= a[j * m + k] * a[j * m + k];
-        }
+        let (head, tail) = a.split_at_mut((j + 1) * m);
+        let rj = &mut head[j * m..];
+        let s = rj[j] - dot4(&rj[..j], &rj[..j]);
         if !(s > 0.0 && s.is_finite()) {
             return false;
         }
         let d = s.sqrt();
-        a[j * m + j] = d;
-        for i in (j + 1)..m {
-            let mut s = a[i * m + j];
-            for k in 0..j {
-                s -= a[i * m + k] * a[j * m + k];
-            }
-            a[i * m + j] = s / d;
+        rj[j] = d;
+        let rj = &rj[..j];
+        for ri in tail.chunks_exact_mut(m) {
+            ri[j] = (ri[j] - dot4(&ri[..j], rj)) / d;
         }
     }
     true
@@ -324,7 +348,7 @@ mod tests {
         let mut z = b.clone();
         d.solve(&prog, &mut z);
         let mut kz = vec![0.0; n];
-        prog.p.mul(&z, &mut kz);
+        prog.p_mul(&z, &mut kz);
         let mut gz = vec![0.0; prog.rows];
         prog.g_mul(&z, &mut gz);
         prog.add_gt(&gz, &mut kz);

@@ -96,6 +96,27 @@ struct Work<'a> {
     dual: Option<Dual>,
     /// Whether the current factor includes `W` (else `W = I`).
     scaled: bool,
+    /// Scratch of [`Work::direction`] over the rows (`t`, `W t` or `u`, `G dz`).
+    t: Vec<f64>,
+    u: Vec<f64>,
+    gdz: Vec<f64>,
+}
+
+/// A Newton direction.
+struct Dir {
+    dz: Vec<f64>,
+    dl: Vec<f64>,
+    ds: Vec<f64>,
+}
+
+impl Dir {
+    fn new(nz: usize, nr: usize) -> Dir {
+        Dir {
+            dz: vec![0.0; nz],
+            dl: vec![0.0; nr],
+            ds: vec![0.0; nr],
+        }
+    }
 }
 
 impl Work<'_> {
@@ -143,15 +164,13 @@ impl Work<'_> {
 
     /// Newton direction for residuals `rp = G z + s - h`, `rd = P z + q + G^T lambda` and the
     /// scaled complementarity right-hand side `rc` (`lambda~ o (W^-1 ds + W dlambda) = rc`).
-    fn direction(&self, rp: &[f64], rd: &[f64], rc: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-        if let Some(d) = &self.dual {
-            return self.direction_dual(d, rp, rd, rc);
+    fn direction(&mut self, rp: &[f64], rd: &[f64], rc: &[f64], out: &mut Dir) {
+        if self.dual.is_some() {
+            return self.direction_dual(rp, rd, rc, out);
         }
         let prog = self.prog;
-        let nr = prog.rows;
         // t_c = lambda~ \ rc ; u_c = W^-1 (W^-1 rp_c + t_c)
-        let mut t = vec![0.0; nr];
-        let mut u = vec![0.0; nr];
+        let (t, u) = (&mut self.t, &mut self.u);
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
             jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut t[r.clone()]);
@@ -164,18 +183,16 @@ impl Work<'_> {
             self.w[ci].apply_inv(&mut v[..c.dim]);
             u[r].copy_from_slice(&v[..c.dim]);
         }
-        let mut dz: Vec<f64> = rd.iter().map(|v| -v).collect();
-        let mut gu = vec![0.0; dz.len()];
-        prog.add_gt(&u, &mut gu);
-        for (a, b) in dz.iter_mut().zip(&gu) {
-            *a -= b;
+        let dz = &mut out.dz;
+        for (a, b) in dz.iter_mut().zip(rd) {
+            *a = -b;
         }
-        self.solve_refined(&mut dz);
+        u.iter_mut().for_each(|v| *v = -*v);
+        prog.add_gt(u, dz);
+        self.solve_refined(&mut out.dz);
         // dlambda_c = W^-1 (W^-1 (G dz + rp) + t), ds_c = W (t - W dlambda).
-        let mut gdz = vec![0.0; nr];
-        prog.g_mul(&dz, &mut gdz);
-        let mut dl = vec![0.0; nr];
-        let mut ds = vec![0.0; nr];
+        let gdz = &mut self.gdz;
+        prog.g_mul(&out.dz, gdz);
         for (ci, c) in prog.cons.iter().enumerate() {
             let mut v = [0.0; 4];
             for i in 0..c.dim {
@@ -184,19 +201,18 @@ impl Work<'_> {
             let w = &self.w[ci];
             w.apply_inv(&mut v[..c.dim]);
             for i in 0..c.dim {
-                v[i] += t[c.row + i];
+                v[i] += self.t[c.row + i];
             }
             w.apply_inv(&mut v[..c.dim]);
-            dl[c.row..c.row + c.dim].copy_from_slice(&v[..c.dim]);
+            out.dl[c.row..c.row + c.dim].copy_from_slice(&v[..c.dim]);
             let mut x = v;
             w.apply(&mut x[..c.dim]);
             for i in 0..c.dim {
-                x[i] = t[c.row + i] - x[i];
+                x[i] = self.t[c.row + i] - x[i];
             }
             w.apply(&mut x[..c.dim]);
-            ds[c.row..c.row + c.dim].copy_from_slice(&x[..c.dim]);
+            out.ds[c.row..c.row + c.dim].copy_from_slice(&x[..c.dim]);
         }
-        (dz, dl, ds)
     }
 
     /// [`Work::direction`] in the augmented form `[[K_eq, G^T], [G, -W^2]] [dz; dl] =
@@ -204,38 +220,29 @@ impl Work<'_> {
     /// `(W^2 + G Y) dl = G K_eq^-1 (-rd) + rp + W t`, `dz = K_eq^-1 (-rd) - Y dl`,
     /// `ds = W t - W^2 dl`. The multipliers come from the dense solve, not from `W^-2 G dz`
     /// (which amplifies the rounding of `dz` on the active cones).
-    fn direction_dual(
-        &self,
-        d: &Dual,
-        rp: &[f64],
-        rd: &[f64],
-        rc: &[f64],
-    ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    fn direction_dual(&mut self, rp: &[f64], rd: &[f64], rc: &[f64], out: &mut Dir) {
         let prog = self.prog;
-        let nr = prog.rows;
-        let mut t = vec![0.0; nr];
-        let mut wt = vec![0.0; nr];
+        let Some(d) = &self.dual else { return };
+        let wt = &mut self.u;
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
-            jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut t[r.clone()]);
-            wt[r.clone()].copy_from_slice(&t[r.clone()]);
+            jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut wt[r.clone()]);
             self.w[ci].apply(&mut wt[r]);
         }
-        let mut y0: Vec<f64> = rd.iter().map(|v| -v).collect();
-        let mut dl = vec![0.0; nr];
-        d.solve_augmented(prog, &mut y0, &mut dl, |i| rp[i] + wt[i]);
-        let mut ds = vec![0.0; nr];
+        for (a, b) in out.dz.iter_mut().zip(rd) {
+            *a = -b;
+        }
+        d.solve_augmented(prog, &mut out.dz, &mut out.dl, |i| rp[i] + wt[i]);
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
             let mut v = [0.0; 4];
-            v[..c.dim].copy_from_slice(&dl[r.clone()]);
+            v[..c.dim].copy_from_slice(&out.dl[r.clone()]);
             self.w[ci].apply(&mut v[..c.dim]);
             self.w[ci].apply(&mut v[..c.dim]);
             for i in 0..c.dim {
-                ds[c.row + i] = wt[c.row + i] - v[i];
+                out.ds[c.row + i] = wt[c.row + i] - v[i];
             }
         }
-        (y0, dl, ds)
     }
 
     /// `x <- K^-1 x` with up to [`REFINE_STEPS`] steps of iterative refinement on `K` (the
@@ -285,7 +292,7 @@ impl Work<'_> {
             return;
         }
         let prog = self.prog;
-        prog.p.mul(x, out);
+        prog.p_mul(x, out);
         let mut gx = vec![0.0; prog.rows];
         prog.g_mul(x, &mut gx);
         if self.scaled {
@@ -339,8 +346,12 @@ pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
         scratch: Vec::new(),
         dual: None,
         scaled: false,
+        t: vec![0.0; nr],
+        u: vec![0.0; nr],
+        gdz: vec![0.0; nr],
     };
-    if nr <= DUAL_MAX_ROWS {
+    let force = std::env::var("IPM_FORM").ok();
+    if force.as_deref() != Some("banded") && (nr <= DUAL_MAX_ROWS || force.as_deref() == Some("dual")) {
         work.dual = Dual::new(prog);
     }
     let (z, lam, iterations) = run(prog, &mut work, set)?;
@@ -382,11 +393,17 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
     let (hn, qn) = (inf_norm(&h).max(1.0), inf_norm(&prog.q).max(1.0));
     let mut pz = vec![0.0; nz];
     let mut history = Vec::with_capacity(set.max_iter);
+    let (mut rp, mut rd, mut rc) = (vec![0.0; nr], vec![0.0; nz], vec![0.0; nr]);
+    let (mut pred, mut dir) = (Dir::new(nz, nr), Dir::new(nz, nr));
     for it in 0..set.max_iter {
         prog.g_mul(&z, &mut gz);
-        let rp: Vec<f64> = (0..nr).map(|i| gz[i] + s[i] - h[i]).collect();
-        prog.p.mul(&z, &mut pz);
-        let mut rd: Vec<f64> = (0..nz).map(|i| pz[i] + prog.q[i]).collect();
+        for i in 0..nr {
+            rp[i] = gz[i] + s[i] - h[i];
+        }
+        prog.p_mul(&z, &mut pz);
+        for i in 0..nz {
+            rd[i] = pz[i] + prog.q[i];
+        }
         prog.add_gt(&lam, &mut rd);
         let gap = dot(&s, &lam);
         let pobj = 0.5 * dot(&z, &pz) + dot(&prog.q, &z) + prog.c0;
@@ -426,20 +443,19 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
             return stop(z, lam, near);
         }
         // Predictor: rc = -lambda~ o lambda~.
-        let mut rc = vec![0.0; nr];
         for c in &prog.cons {
             let r = c.row..c.row + c.dim;
             jordan(&work.lt[r.clone()], &work.lt[r.clone()], &mut rc[r.clone()]);
         }
         rc.iter_mut().for_each(|v| *v = -*v);
-        let (dza, dla, dsa) = work.direction(&rp, &rd, &rc);
-        let aa = work.step(&s, &dsa, &lam, &dla).min(1.0);
+        work.direction(&rp, &rd, &rc, &mut pred);
+        let (dsa, dla) = (&pred.ds, &pred.dl);
+        let aa = work.step(&s, dsa, &lam, dla).min(1.0);
         let gap_a: f64 = (0..nr)
             .map(|i| (s[i] + aa * dsa[i]) * (lam[i] + aa * dla[i]))
             .sum();
         let sigma = (gap_a / gap).clamp(0.0, 1.0).powi(3).max(set.sigma_min);
         let mu = gap / degree;
-        drop(dza);
         // Corrector: rc -= (W^-1 ds_a) o (W dl_a) - sigma mu e.
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
@@ -455,8 +471,9 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
             }
             add_identity(&mut rc[r], sigma * mu);
         }
-        let (dz, dl, ds) = work.direction(&rp, &rd, &rc);
-        let alpha = (set.step_fraction * work.step(&s, &ds, &lam, &dl)).min(1.0);
+        work.direction(&rp, &rd, &rc, &mut dir);
+        let (dz, dl, ds) = (&dir.dz, &dir.dl, &dir.ds);
+        let alpha = (set.step_fraction * work.step(&s, ds, &lam, dl)).min(1.0);
         if !(alpha > 1e-12) {
             return stop(z, lam, near);
         }

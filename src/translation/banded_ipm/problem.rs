@@ -46,6 +46,10 @@ pub(crate) struct NodeProgram {
     pub cons: Vec<Constraint>,
     /// Total rows of `s` (and `lambda`).
     pub rows: usize,
+    /// The nonzeros of `p` by rows (`(column, value)`, row `r` in `p_at[r]..p_at[r + 1]`):
+    /// the products of the iteration skip the zero blocks between the axes.
+    p_nz: Vec<(usize, f64)>,
+    p_at: Vec<usize>,
 }
 
 /// The 24 scaled derivatives of segment `j`'s two knots (`12 side + 4 a + d`).
@@ -135,18 +139,21 @@ fn to_z(r: &Seg24, k0: &KnotParam, k1: &KnotParam) -> (Vec<f64>, f64) {
     (row, c)
 }
 
-/// The row of axis `a`'s scaled derivative of `order` at normalised time `s` of a segment of
-/// scaled duration `t` over its 24 knot derivatives.
-fn derivative_row(a: usize, order: usize, s: f64, t: f64) -> Seg24 {
+/// The rows of the three axes' scaled derivative of `order` at normalised time `s` of a
+/// segment of scaled duration `t` over its 24 knot derivatives (one Hermite row for all).
+fn derivative_rows(order: usize, s: f64, t: f64) -> [Seg24; 3] {
     let h = hermite_row(order, s);
-    let mut r = [0.0; 24];
     let f = t.powi(-(order as i32));
-    for side in 0..2 {
-        for d in 0..4 {
-            r[12 * side + 4 * a + d] = f * h[4 * side + d] * t.powi(d as i32);
+    let tp = [1.0, t, t * t, t * t * t];
+    std::array::from_fn(|a| {
+        let mut r = [0.0; 24];
+        for side in 0..2 {
+            for d in 0..4 {
+                r[12 * side + 4 * a + d] = f * h[4 * side + d] * tp[d];
+            }
         }
-    }
-    r
+        r
+    })
 }
 
 /// Adds segment `j`'s cost `sigma z^T E^T H E z` to `pm` and `q`; returns its constant.
@@ -161,44 +168,27 @@ fn add_segment_cost(
 ) -> f64 {
     let (k0, k1) = (&knots[j], &knots[j + 1]);
     let w = m[j] + m[j + 1];
-    // Columns of E = blockdiag(N_j, N_{j+1}) as 24-vectors, and the constant part.
-    let mut e: Vec<Seg24> = Vec::with_capacity(w);
-    for col in &k0.cols {
-        let mut x = [0.0; 24];
-        x[..12].copy_from_slice(col);
-        e.push(x);
-    }
-    for col in &k1.cols {
-        let mut x = [0.0; 24];
-        x[12..].copy_from_slice(col);
-        e.push(x);
+    // The nonzeros of the columns of E = blockdiag(N_j, N_{j+1}) as 24-vectors (one each,
+    // three for a plane velocity), and the constant part.
+    let mut nzs = [[(0usize, 0.0f64); 3]; 24];
+    let mut counts = [0usize; 24];
+    for (r, (side, col)) in k0
+        .cols
+        .iter()
+        .map(|c| (0, c))
+        .chain(k1.cols.iter().map(|c| (12, c)))
+        .enumerate()
+    {
+        for (i, &x) in col.iter().enumerate() {
+            if x != 0.0 && counts[r] < 3 {
+                nzs[r][counts[r]] = (side + i, x);
+                counts[r] += 1;
+            }
+        }
     }
     let mut yc = [0.0; 24];
     yc[..12].copy_from_slice(&k0.c);
     yc[12..].copy_from_slice(&k1.c);
-    let hmul = |x: &Seg24| -> Seg24 {
-        let mut y = [0.0; 24];
-        for a in 0..3 {
-            for r in 0..8 {
-                let ir = 12 * (r / 4) + 4 * a + r % 4;
-                y[ir] = (0..8)
-                    .map(|c| hess[j][r][c] * x[12 * (c / 4) + 4 * a + c % 4])
-                    .sum();
-            }
-        }
-        y
-    };
-    let dot = |x: &Seg24, y: &Seg24| (0..24).map(|i| x[i] * y[i]).sum::<f64>();
-    // E^T H E by the nonzeros of E's columns (one each, three for a plane velocity).
-    let nzs: Vec<Vec<(usize, f64)>> = e
-        .iter()
-        .map(|x| {
-            (0..24)
-                .filter(|&i| x[i] != 0.0)
-                .map(|i| (i, x[i]))
-                .collect()
-        })
-        .collect();
     let h24 = |i: usize, k: usize| -> f64 {
         let (ai, ak) = ((i % 12) / 4, (k % 12) / 4);
         if ai != ak {
@@ -206,24 +196,29 @@ fn add_segment_cost(
         }
         hess[j][4 * (i / 12) + i % 4][4 * (k / 12) + k % 4]
     };
-    let hc = hmul(&yc);
-    let mut s = vec![0.0; w * w];
+    let mut hc = [0.0; 24];
+    for (i, h) in hc.iter_mut().enumerate() {
+        *h = (0..24).map(|k| h24(i, k) * yc[k]).sum();
+    }
+    let mut s = [0.0; 24 * 24];
     for r in 0..w {
-        for c in 0..w {
+        for c in r..w {
             let mut v = 0.0;
-            for &(i, x) in &nzs[r] {
-                for &(k, y) in &nzs[c] {
+            for &(i, x) in &nzs[r][..counts[r]] {
+                for &(k, y) in &nzs[c][..counts[c]] {
                     v += x * h24(i, k) * y;
                 }
             }
             s[r * w + c] = 2.0 * sigma * v;
+            s[c * w + r] = 2.0 * sigma * v;
         }
     }
-    pm.add_segment(j, &s);
+    pm.add_segment(j, &s[..w * w]);
     for r in 0..w {
-        q[pm.seg_index(j, r)] += 2.0 * sigma * dot(&e[r], &hc);
+        let ehc: f64 = nzs[r][..counts[r]].iter().map(|&(i, x)| x * hc[i]).sum();
+        q[pm.seg_index(j, r)] += 2.0 * sigma * ehc;
     }
-    sigma * dot(&yc, &hc)
+    sigma * (0..24).map(|i| yc[i] * hc[i]).sum::<f64>()
 }
 
 impl NodeProgram {
@@ -270,11 +265,14 @@ impl NodeProgram {
             to_cost: sigma * unit.powi(7),
             cons: Vec::new(),
             rows: 0,
+            p_nz: Vec::new(),
+            p_at: Vec::new(),
         };
         prog.add_snap_rows(&tau)?;
         prog.scale_objective(p.cost_hint * unit.powi(7))?;
         prog.add_boxes(p, &tau)?;
         prog.add_cones(p, &tau)?;
+        prog.sparse_p();
         Some(prog)
     }
 
@@ -313,11 +311,11 @@ impl NodeProgram {
     fn add_snap_rows(&mut self, tau: &[f64]) -> Option<()> {
         let n = tau.len();
         for k in 1..n {
+            let ends = derivative_rows(4, 1.0, tau[k - 1]);
+            let starts = derivative_rows(4, 0.0, tau[k]);
             for a in 0..3 {
-                let end = derivative_row(a, 4, 1.0, tau[k - 1]);
-                let start = derivative_row(a, 4, 0.0, tau[k]);
-                let (r0, c0) = to_z(&end, &self.knots[k - 1], &self.knots[k]);
-                let (r1, c1) = to_z(&start, &self.knots[k], &self.knots[k + 1]);
+                let (r0, c0) = to_z(&ends[a], &self.knots[k - 1], &self.knots[k]);
+                let (r1, c1) = to_z(&starts[a], &self.knots[k], &self.knots[k + 1]);
                 let (mp, mk) = (self.p.m[k - 1], self.p.m[k]);
                 let f = r0.iter().chain(&r1).fold(0.0f64, |x, v| x.max(v.abs()));
                 if !(f > 0.0 && f.is_finite()) {
@@ -388,10 +386,9 @@ impl NodeProgram {
     fn add_boxes(&mut self, p: &ConicProgram, tau: &[f64]) -> Option<()> {
         for bx in &p.boxes {
             let j = bx.segment;
-            let s = bx.tau / p.durations[j];
-            for a in 0..3 {
-                let r = derivative_row(a, 0, s, tau[j]);
-                let (row, c) = to_z(&r, &self.knots[j], &self.knots[j + 1]);
+            let rows = derivative_rows(0, bx.tau / p.durations[j], tau[j]);
+            for (a, r) in rows.iter().enumerate() {
+                let (row, c) = to_z(r, &self.knots[j], &self.knots[j + 1]);
                 let neg: Vec<f64> = row.iter().map(|v| -v).collect();
                 // s = max - (row z + c) = h - G z with G = row.
                 self.push(j, vec![row], [bx.max[a] - c, 0.0, 0.0, 0.0])?;
@@ -407,13 +404,12 @@ impl NodeProgram {
         let gu = p.gravity * self.unit * self.unit;
         for cn in &p.cones {
             let j = cn.segment;
-            let s = cn.tau / p.durations[j];
             // w = A z + b per axis.
+            let rows = derivative_rows(2, cn.tau / p.durations[j], tau[j]);
             let mut a_rows = Vec::with_capacity(3);
             let mut b = [0.0; 3];
             for (a, ba) in b.iter_mut().enumerate() {
-                let r = derivative_row(a, 2, s, tau[j]);
-                let (row, c) = to_z(&r, &self.knots[j], &self.knots[j + 1]);
+                let (row, c) = to_z(&rows[a], &self.knots[j], &self.knots[j + 1]);
                 a_rows.push(row);
                 *ba = c + if a == 2 { gu } else { 0.0 };
             }
@@ -459,6 +455,51 @@ impl NodeProgram {
                 std::array::from_fn(|a| std::array::from_fn(|d| y[4 * a + d] / up[d]))
             })
             .collect()
+    }
+
+    /// Collects the nonzeros of `p` by rows.
+    fn sparse_p(&mut self) {
+        let pm = &self.p;
+        let n = pm.nb.len();
+        self.p_at.clear();
+        self.p_nz.clear();
+        self.p_at.push(0);
+        for k in 0..n {
+            let nk = pm.nb[k];
+            for r in 0..nk {
+                let mut push = |kc: usize, c: usize, v: f64| {
+                    if v != 0.0 {
+                        self.p_nz.push((pm.off[kc] + c, v));
+                    }
+                };
+                if k > 0 {
+                    let np = pm.nb[k - 1];
+                    for c in 0..np {
+                        push(k - 1, c, pm.b[k - 1][c * nk + r]);
+                    }
+                }
+                for c in 0..nk {
+                    push(k, c, pm.d[k][r * nk + c]);
+                }
+                if k + 1 < n {
+                    let n1 = pm.nb[k + 1];
+                    for c in 0..n1 {
+                        push(k + 1, c, pm.b[k][r * n1 + c]);
+                    }
+                }
+                self.p_at.push(self.p_nz.len());
+            }
+        }
+    }
+
+    /// `out = P x` (the matrix `p`, by its nonzeros).
+    pub fn p_mul(&self, x: &[f64], out: &mut [f64]) {
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = self.p_nz[self.p_at[r]..self.p_at[r + 1]]
+                .iter()
+                .map(|&(c, v)| v * x[c])
+                .sum();
+        }
     }
 
     /// `out += G^T lambda` (`out` over z).
