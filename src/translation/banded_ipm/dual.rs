@@ -24,6 +24,9 @@ struct Chain {
 pub(crate) struct EqSolver {
     chains: Vec<Chain>,
     n: usize,
+    /// The three axis chains have equal matrices (the usual case: every knot fixes the same
+    /// derivatives on all axes): `chains[0].lu` serves all three, solved together.
+    shared: bool,
     /// Scratch of one chain's entries.
     buf: std::cell::RefCell<Vec<f64>>,
 }
@@ -59,9 +62,12 @@ impl EqSolver {
             return Some(EqSolver {
                 chains,
                 n,
+                shared: false,
                 buf: Default::default(),
             });
         }
+        let mut first: Option<BlockTri> = None;
+        let mut shared = true;
         for a in 0..3 {
             // Local indices of axis a in each block.
             let local: Vec<Vec<usize>> = (0..p.nb.len())
@@ -84,14 +90,26 @@ impl EqSolver {
                     }
                 }
             }
+            let index: Vec<usize> = (0..nb.len())
+                .flat_map(|k| local[k].iter().map(move |&i| p.off[k] + i))
+                .collect();
+            if let Some(f) = &first
+                && f.nb == t.nb
+                && f.d == t.d
+                && f.b == t.b
+            {
+                // Same matrix as axis 0: its factor.
+                let lu = chains[0].lu.clone();
+                chains.push(Chain { lu, index });
+                continue;
+            }
+            shared &= first.is_none();
             let mut lu = BlockLu::new(&t);
             if !lu.factor(&t) {
                 return None;
             }
-            let index = (0..nb.len())
-                .flat_map(|k| local[k].iter().map(move |&i| p.off[k] + i))
-                .collect();
             chains.push(Chain { lu, index });
+            first.get_or_insert(t);
         }
         // The split is exact only if no entry couples two axes.
         let coupled = (0..p.nb.len()).any(|k| {
@@ -112,6 +130,7 @@ impl EqSolver {
         Some(EqSolver {
             chains,
             n,
+            shared,
             buf: Default::default(),
         })
     }
@@ -119,6 +138,24 @@ impl EqSolver {
     /// `x <- K_eq^-1 x`.
     pub(super) fn solve(&self, x: &mut [f64]) {
         let mut buf = self.buf.borrow_mut();
+        if self.shared {
+            // Three right-hand sides interleaved through one factor.
+            let len = self.chains[0].index.len();
+            buf.clear();
+            buf.resize(3 * len, 0.0);
+            for (a, ch) in self.chains.iter().enumerate() {
+                for (i, &g) in ch.index.iter().enumerate() {
+                    buf[3 * i + a] = x[g];
+                }
+            }
+            self.chains[0].lu.solve_n(&mut buf, 3);
+            for (a, ch) in self.chains.iter().enumerate() {
+                for (i, &g) in ch.index.iter().enumerate() {
+                    x[g] = buf[3 * i + a];
+                }
+            }
+            return;
+        }
         for ch in &self.chains {
             buf.clear();
             buf.extend(ch.index.iter().map(|&i| x[i]));
@@ -264,7 +301,7 @@ impl Dual {
     fn dense_solve(&self, t: &mut [f64]) {
         let m = t.len();
         for i in 0..m {
-            let s = t[i] - dot4(&self.l[i * m..i * m + i], &t[..i]);
+            let s = dot_from(t[i], &self.l[i * m..i * m + i], &t[..i]);
             t[i] = s / self.l[i * m + i];
         }
         for i in (0..m).rev() {
@@ -277,22 +314,12 @@ impl Dual {
     }
 }
 
-/// `x . y` in four lanes (the dense kernels' inner loop).
-fn dot4(x: &[f64], y: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
-    let tail: f64 = xc
-        .remainder()
-        .iter()
-        .zip(yc.remainder())
-        .map(|(a, b)| a * b)
-        .sum();
-    for (a, b) in xc.zip(yc) {
-        for l in 0..4 {
-            acc[l] += a[l] * b[l];
-        }
+/// `s - x . y`, subtracted term by term in order (the dense kernels' inner loop).
+fn dot_from(mut s: f64, x: &[f64], y: &[f64]) -> f64 {
+    for (a, b) in x.iter().zip(y) {
+        s -= a * b;
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    s
 }
 
 /// Dense Cholesky (lower, in place, row-major `m x m`); `false` unless positive definite.
@@ -300,7 +327,7 @@ fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
     for j in 0..m {
         let (head, tail) = a.split_at_mut((j + 1) * m);
         let rj = &mut head[j * m..];
-        let s = rj[j] - dot4(&rj[..j], &rj[..j]);
+        let s = dot_from(rj[j], &rj[..j], &rj[..j]);
         if !(s > 0.0 && s.is_finite()) {
             return false;
         }
@@ -308,7 +335,7 @@ fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
         rj[j] = d;
         let rj = &rj[..j];
         for ri in tail.chunks_exact_mut(m) {
-            ri[j] = (ri[j] - dot4(&ri[..j], rj)) / d;
+            ri[j] = dot_from(ri[j], &ri[..j], rj) / d;
         }
     }
     true
@@ -348,7 +375,7 @@ mod tests {
         let mut z = b.clone();
         d.solve(&prog, &mut z);
         let mut kz = vec![0.0; n];
-        prog.p_mul(&z, &mut kz);
+        prog.p.mul(&z, &mut kz);
         let mut gz = vec![0.0; prog.rows];
         prog.g_mul(&z, &mut gz);
         prog.add_gt(&gz, &mut kz);

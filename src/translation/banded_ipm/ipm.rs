@@ -100,6 +100,8 @@ struct Work<'a> {
     t: Vec<f64>,
     u: Vec<f64>,
     gdz: Vec<f64>,
+    /// Scratch over z (`G^T u`).
+    gu: Vec<f64>,
 }
 
 /// A Newton direction.
@@ -183,12 +185,12 @@ impl Work<'_> {
             self.w[ci].apply_inv(&mut v[..c.dim]);
             u[r].copy_from_slice(&v[..c.dim]);
         }
-        let dz = &mut out.dz;
-        for (a, b) in dz.iter_mut().zip(rd) {
-            *a = -b;
+        let gu = &mut self.gu;
+        gu.iter_mut().for_each(|v| *v = 0.0);
+        prog.add_gt(u, gu);
+        for ((a, b), g) in out.dz.iter_mut().zip(rd).zip(gu.iter()) {
+            *a = -b - g;
         }
-        u.iter_mut().for_each(|v| *v = -*v);
-        prog.add_gt(u, dz);
         self.solve_refined(&mut out.dz);
         // dlambda_c = W^-1 (W^-1 (G dz + rp) + t), ds_c = W (t - W dlambda).
         let gdz = &mut self.gdz;
@@ -292,7 +294,7 @@ impl Work<'_> {
             return;
         }
         let prog = self.prog;
-        prog.p_mul(x, out);
+        prog.p.mul(x, out);
         let mut gx = vec![0.0; prog.rows];
         prog.g_mul(x, &mut gx);
         if self.scaled {
@@ -333,6 +335,17 @@ fn shift_inside(prog: &NodeProgram, x: &mut [f64]) {
     }
 }
 
+/// Cost model of the two forms of the Newton systems: the Woodbury form factorises a dense
+/// matrix of the constraint rows (`rows^3 / 6` per iteration), the banded form one block
+/// chain of blocks up to 15 per knot. Measured at 16 cones (64 rows): the banded form is
+/// the faster one on 4 segments, the Woodbury form from 8 segments on.
+fn use_woodbury(prog: &NodeProgram) -> bool {
+    prog.rows <= DUAL_MAX_ROWS && prog.rows <= WOODBURY_ROWS_PER_KNOT * prog.p.nb.len()
+}
+
+/// See [`use_woodbury`].
+const WOODBURY_ROWS_PER_KNOT: usize = 12;
+
 /// Runs the interior-point method; `None` when it does not converge (infeasible programs
 /// included: infeasibility is left to Clarabel's certificate).
 pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
@@ -349,9 +362,9 @@ pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
         t: vec![0.0; nr],
         u: vec![0.0; nr],
         gdz: vec![0.0; nr],
+        gu: vec![0.0; prog.p.size()],
     };
-    let force = std::env::var("IPM_FORM").ok();
-    if force.as_deref() != Some("banded") && (nr <= DUAL_MAX_ROWS || force.as_deref() == Some("dual")) {
+    if use_woodbury(prog) {
         work.dual = Dual::new(prog);
     }
     let (z, lam, iterations) = run(prog, &mut work, set)?;
@@ -400,7 +413,7 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
         for i in 0..nr {
             rp[i] = gz[i] + s[i] - h[i];
         }
-        prog.p_mul(&z, &mut pz);
+        prog.p.mul(&z, &mut pz);
         for i in 0..nz {
             rd[i] = pz[i] + prog.q[i];
         }

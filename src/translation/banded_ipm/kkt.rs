@@ -141,6 +141,8 @@ pub(crate) struct BlockLu {
     lu: Vec<Vec<f64>>,
     piv: Vec<Vec<usize>>,
     f: Vec<Vec<f64>>,
+    /// `S_k^-1` (row-major), for the solves with several right-hand sides.
+    inv: Vec<Vec<f64>>,
 }
 
 /// Relative pivot tolerance of the block LU (over the largest entry of the block).
@@ -155,6 +157,7 @@ impl BlockLu {
             lu: a.d.clone(),
             piv: a.nb.iter().map(|&n| vec![0; n]).collect(),
             f: a.b.clone(),
+            inv: a.d.clone(),
         }
     }
 
@@ -181,6 +184,17 @@ impl BlockLu {
             }
             if !lu_in_place(s, &mut self.piv[k], nk) {
                 return false;
+            }
+            let inv = &mut self.inv[k];
+            let mut col = [0.0; INV_MAX];
+            let col = &mut col[..nk.min(INV_MAX)];
+            for c in 0..nk * usize::from(nk <= INV_MAX) {
+                col.iter_mut().for_each(|v| *v = 0.0);
+                col[c] = 1.0;
+                lu_solve(&self.lu[k], &self.piv[k], nk, col);
+                for r in 0..nk {
+                    inv[r * nk + c] = col[r];
+                }
             }
             if k + 1 < n {
                 let n1 = self.nb[k + 1];
@@ -230,6 +244,56 @@ impl BlockLu {
                         s += f[r * n1 + c] * x[o1 + c];
                     }
                     x[ok + r] -= s;
+                }
+            }
+        }
+    }
+
+    /// Solves `A X = B` in place for `r` right-hand sides stored interleaved (entry `i` of
+    /// right-hand side `c` at `x[r i + c]`).
+    pub fn solve_n(&self, x: &mut [f64], r: usize) {
+        let n = self.nb.len();
+        // Forward: y_k = r_k - F_{k-1}^T y_{k-1}.
+        for k in 1..n {
+            let (nk, ok) = (self.nb[k], self.off[k]);
+            let (np, op) = (self.nb[k - 1], self.off[k - 1]);
+            let f = &self.f[k - 1];
+            let (head, tail) = x.split_at_mut(r * ok);
+            let prev = &head[r * op..r * (op + np)];
+            for i in 0..nk {
+                for q in 0..np {
+                    let v = f[q * nk + i];
+                    if v != 0.0 {
+                        for c in 0..r {
+                            tail[r * i + c] -= v * prev[r * q + c];
+                        }
+                    }
+                }
+            }
+        }
+        // Backward: x_k = S_k^-1 y_k - F_k x_{k+1}.
+        for k in (0..n).rev() {
+            let (nk, ok) = (self.nb[k], self.off[k]);
+            let (head, tail) = x.split_at_mut(r * (ok + nk));
+            let xk = &mut head[r * ok..];
+            if r == 1 || nk > INV_MAX {
+                lu_solve_n(&self.lu[k], &self.piv[k], nk, xk, r);
+            } else {
+                inv_mul(&self.inv[k], nk, xk, r);
+            }
+            if k + 1 < n {
+                let n1 = self.nb[k + 1];
+                let f = &self.f[k];
+                let next = &tail[..r * n1];
+                for i in 0..nk {
+                    for q in 0..n1 {
+                        let v = f[i * n1 + q];
+                        if v != 0.0 {
+                            for c in 0..r {
+                                xk[r * i + c] -= v * next[r * q + c];
+                            }
+                        }
+                    }
                 }
             }
         }
@@ -290,6 +354,66 @@ fn lu_solve(lu: &[f64], piv: &[usize], m: usize, b: &mut [f64]) {
             s -= lu[r * m + c] * b[c];
         }
         b[r] = s / lu[r * m + r];
+    }
+}
+
+/// Largest pivot block whose inverse is stored (the axis chains' blocks are at most 5).
+const INV_MAX: usize = 8;
+
+/// `b <- S^-1 b` by the stored inverse (`m x m`), for `r` interleaved right-hand sides.
+fn inv_mul(inv: &[f64], m: usize, b: &mut [f64], r: usize) {
+    let mut buf = [0.0; 4 * INV_MAX];
+    let mut heap = Vec::new();
+    let y = if m * r <= buf.len() {
+        &mut buf[..m * r]
+    } else {
+        heap.resize(m * r, 0.0);
+        &mut heap[..]
+    };
+    for i in 0..m {
+        let row = &inv[i * m..(i + 1) * m];
+        for (k, &v) in row.iter().enumerate() {
+            for c in 0..r {
+                y[r * i + c] += v * b[r * k + c];
+            }
+        }
+    }
+    b[..m * r].copy_from_slice(y);
+}
+
+/// [`lu_solve`] for `r` interleaved right-hand sides.
+fn lu_solve_n(lu: &[f64], piv: &[usize], m: usize, b: &mut [f64], r: usize) {
+    // The factorisation swapped whole rows (multipliers included): all interchanges first.
+    for j in 0..m {
+        if piv[j] != j {
+            for c in 0..r {
+                b.swap(r * j + c, r * piv[j] + c);
+            }
+        }
+    }
+    for j in 0..m {
+        for i in (j + 1)..m {
+            let l = lu[i * m + j];
+            if l != 0.0 {
+                for c in 0..r {
+                    b[r * i + c] -= l * b[r * j + c];
+                }
+            }
+        }
+    }
+    for i in (0..m).rev() {
+        for k in (i + 1)..m {
+            let u = lu[i * m + k];
+            if u != 0.0 {
+                for c in 0..r {
+                    b[r * i + c] -= u * b[r * k + c];
+                }
+            }
+        }
+        let d = lu[i * m + i];
+        for c in 0..r {
+            b[r * i + c] /= d;
+        }
     }
 }
 

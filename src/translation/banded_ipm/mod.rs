@@ -74,11 +74,7 @@ pub(crate) fn solve_rescue(p: &ConicProgram) -> Option<IpmAnswer> {
 
 fn solve_set(p: &ConicProgram, set: ipm::Settings, gap_tol: f64) -> Option<IpmAnswer> {
     let prog = NodeProgram::new(p)?;
-    let point = ipm::solve(&prog, set);
-    if std::env::var("IPM_DEBUG").is_ok() {
-        eprintln!("ipm n {} rows {} its {:?}", p.durations.len(), prog.rows, point.as_ref().map(|p| p.iterations));
-    }
-    let point = point?;
+    let point = ipm::solve(&prog, set)?;
     let knots = prog.knot_values(&point.z);
     let coeffs: Vec<[[f64; 8]; 3]> = (0..p.durations.len())
         .map(|j| {
@@ -89,9 +85,6 @@ fn solve_set(p: &ConicProgram, set: ipm::Settings, gap_tol: f64) -> Option<IpmAn
         return None;
     }
     if !satisfies(p, &coeffs, VERIFY_TOL) {
-        if std::env::var("IPM_DEBUG").is_ok() {
-            eprintln!("verify unsatisfied");
-        }
         return None;
     }
     let cost = conic::program_cost(p, &coeffs);
@@ -101,9 +94,6 @@ fn solve_set(p: &ConicProgram, set: ipm::Settings, gap_tol: f64) -> Option<IpmAn
         && lower_bound <= cost + tol
         && cost - lower_bound <= tol
         && cost >= p.cost_hint - tol;
-    if std::env::var("IPM_DEBUG").is_ok() {
-        eprintln!("verify {ok} cost {cost} lb {lower_bound} hint {}", p.cost_hint);
-    }
     ok.then_some(IpmAnswer {
         coeffs,
         cost,
@@ -277,32 +267,30 @@ mod profile {
     #[test]
     #[ignore]
     fn profile_node() {
-        let env = |k: &str, d: usize| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+        let env = |k: &str, d: usize| {
+            std::env::var(k)
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(d)
+        };
         let mut p = super::tests::program(env("IPM_N", 16), env("IPM_C", 1), false);
         let mut q = p.clone();
         q.cones.clear();
         p.cost_hint = super::solve(&q).expect("equality-only").cost;
         let reps = env("IPM_REPS", 3000);
-        let t = std::time::Instant::now();
+        let prog = super::NodeProgram::new(&p).unwrap();
+        // IPM_WHAT: 0 the whole solve, 1 the knot form only, 2 the iteration only.
         let mut its = None;
         for _ in 0..reps {
-            its = std::hint::black_box(super::solve(&p)).map(|a| a.iterations);
+            match env("IPM_WHAT", 0) {
+                0 => its = std::hint::black_box(super::solve(&p)).map(|a| a.iterations),
+                1 => drop(std::hint::black_box(super::NodeProgram::new(&p))),
+                _ => drop(std::hint::black_box(super::ipm::solve(
+                    &prog,
+                    super::ipm::Settings::FIRST,
+                ))),
+            }
         }
-        let prog = super::NodeProgram::new(&p).unwrap();
-        let t1 = std::time::Instant::now();
-        for _ in 0..reps {
-            std::hint::black_box(super::NodeProgram::new(&p));
-        }
-        let t2 = std::time::Instant::now();
-        for _ in 0..reps {
-            std::hint::black_box(super::ipm::solve(&prog, super::ipm::Settings::FIRST));
-        }
-        let us = |d: std::time::Duration| d.as_secs_f64() * 1e6 / reps as f64;
-        println!(
-            "its {its:?}: solve {:.1} us, setup {:.1} us, ipm {:.1} us",
-            us(t1 - t),
-            us(t2 - t1),
-            us(t2.elapsed())
-        );
+        println!("its {its:?}");
     }
 }

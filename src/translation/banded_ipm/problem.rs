@@ -46,10 +46,6 @@ pub(crate) struct NodeProgram {
     pub cons: Vec<Constraint>,
     /// Total rows of `s` (and `lambda`).
     pub rows: usize,
-    /// The nonzeros of `p` by rows (`(column, value)`, row `r` in `p_at[r]..p_at[r + 1]`):
-    /// the products of the iteration skip the zero blocks between the axes.
-    p_nz: Vec<(usize, f64)>,
-    p_at: Vec<usize>,
 }
 
 /// The 24 scaled derivatives of segment `j`'s two knots (`12 side + 4 a + d`).
@@ -144,7 +140,7 @@ fn to_z(r: &Seg24, k0: &KnotParam, k1: &KnotParam) -> (Vec<f64>, f64) {
 fn derivative_rows(order: usize, s: f64, t: f64) -> [Seg24; 3] {
     let h = hermite_row(order, s);
     let f = t.powi(-(order as i32));
-    let tp = [1.0, t, t * t, t * t * t];
+    let tp: [f64; 4] = std::array::from_fn(|d| t.powi(d as i32));
     std::array::from_fn(|a| {
         let mut r = [0.0; 24];
         for side in 0..2 {
@@ -202,7 +198,7 @@ fn add_segment_cost(
     }
     let mut s = [0.0; 24 * 24];
     for r in 0..w {
-        for c in r..w {
+        for c in 0..w {
             let mut v = 0.0;
             for &(i, x) in &nzs[r][..counts[r]] {
                 for &(k, y) in &nzs[c][..counts[c]] {
@@ -210,7 +206,6 @@ fn add_segment_cost(
                 }
             }
             s[r * w + c] = 2.0 * sigma * v;
-            s[c * w + r] = 2.0 * sigma * v;
         }
     }
     pm.add_segment(j, &s[..w * w]);
@@ -265,14 +260,11 @@ impl NodeProgram {
             to_cost: sigma * unit.powi(7),
             cons: Vec::new(),
             rows: 0,
-            p_nz: Vec::new(),
-            p_at: Vec::new(),
         };
         prog.add_snap_rows(&tau)?;
         prog.scale_objective(p.cost_hint * unit.powi(7))?;
         prog.add_boxes(p, &tau)?;
         prog.add_cones(p, &tau)?;
-        prog.sparse_p();
         Some(prog)
     }
 
@@ -455,51 +447,6 @@ impl NodeProgram {
                 std::array::from_fn(|a| std::array::from_fn(|d| y[4 * a + d] / up[d]))
             })
             .collect()
-    }
-
-    /// Collects the nonzeros of `p` by rows.
-    fn sparse_p(&mut self) {
-        let pm = &self.p;
-        let n = pm.nb.len();
-        self.p_at.clear();
-        self.p_nz.clear();
-        self.p_at.push(0);
-        for k in 0..n {
-            let nk = pm.nb[k];
-            for r in 0..nk {
-                let mut push = |kc: usize, c: usize, v: f64| {
-                    if v != 0.0 {
-                        self.p_nz.push((pm.off[kc] + c, v));
-                    }
-                };
-                if k > 0 {
-                    let np = pm.nb[k - 1];
-                    for c in 0..np {
-                        push(k - 1, c, pm.b[k - 1][c * nk + r]);
-                    }
-                }
-                for c in 0..nk {
-                    push(k, c, pm.d[k][r * nk + c]);
-                }
-                if k + 1 < n {
-                    let n1 = pm.nb[k + 1];
-                    for c in 0..n1 {
-                        push(k + 1, c, pm.b[k][r * n1 + c]);
-                    }
-                }
-                self.p_at.push(self.p_nz.len());
-            }
-        }
-    }
-
-    /// `out = P x` (the matrix `p`, by its nonzeros).
-    pub fn p_mul(&self, x: &[f64], out: &mut [f64]) {
-        for (r, o) in out.iter_mut().enumerate() {
-            *o = self.p_nz[self.p_at[r]..self.p_at[r + 1]]
-                .iter()
-                .map(|&(c, v)| v * x[c])
-                .sum();
-        }
     }
 
     /// `out += G^T lambda` (`out` over z).
