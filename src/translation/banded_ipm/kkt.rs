@@ -251,7 +251,7 @@ impl BlockLu {
 
     /// Solves `A X = B` in place for `r` right-hand sides stored interleaved (entry `i` of
     /// right-hand side `c` at `x[r i + c]`).
-    pub fn solve_n(&self, x: &mut [f64], r: usize) {
+    pub(super) fn solve_n(&self, x: &mut [f64], r: usize) {
         let n = self.nb.len();
         // Forward: y_k = r_k - F_{k-1}^T y_{k-1}.
         for k in 1..n {
