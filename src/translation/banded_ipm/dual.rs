@@ -24,6 +24,11 @@ struct Chain {
 pub(crate) struct EqSolver {
     chains: Vec<Chain>,
     n: usize,
+    /// The three axis chains have equal matrices (the usual case: every knot fixes the same
+    /// derivatives on all axes): `chains[0].lu` serves all three, solved together.
+    shared: bool,
+    /// Scratch of one chain's entries.
+    buf: std::cell::RefCell<Vec<f64>>,
 }
 
 /// Axis of entry `i` of knot block `k` (variables are ordered by order then axis, the snap
@@ -54,8 +59,15 @@ impl EqSolver {
                 lu,
                 index: (0..n).collect(),
             });
-            return Some(EqSolver { chains, n });
+            return Some(EqSolver {
+                chains,
+                n,
+                shared: false,
+                buf: Default::default(),
+            });
         }
+        let mut first: Option<BlockTri> = None;
+        let mut shared = true;
         for a in 0..3 {
             // Local indices of axis a in each block.
             let local: Vec<Vec<usize>> = (0..p.nb.len())
@@ -78,14 +90,26 @@ impl EqSolver {
                     }
                 }
             }
+            let index: Vec<usize> = (0..nb.len())
+                .flat_map(|k| local[k].iter().map(move |&i| p.off[k] + i))
+                .collect();
+            if let Some(f) = &first
+                && f.nb == t.nb
+                && f.d == t.d
+                && f.b == t.b
+            {
+                // Same matrix as axis 0: its factor.
+                let lu = chains[0].lu.clone();
+                chains.push(Chain { lu, index });
+                continue;
+            }
+            shared &= first.is_none();
             let mut lu = BlockLu::new(&t);
             if !lu.factor(&t) {
                 return None;
             }
-            let index = (0..nb.len())
-                .flat_map(|k| local[k].iter().map(move |&i| p.off[k] + i))
-                .collect();
             chains.push(Chain { lu, index });
+            first.get_or_insert(t);
         }
         // The split is exact only if no entry couples two axes.
         let coupled = (0..p.nb.len()).any(|k| {
@@ -103,12 +127,35 @@ impl EqSolver {
         if coupled {
             return None;
         }
-        Some(EqSolver { chains, n })
+        Some(EqSolver {
+            chains,
+            n,
+            shared,
+            buf: Default::default(),
+        })
     }
 
     /// `x <- K_eq^-1 x`.
     pub(super) fn solve(&self, x: &mut [f64]) {
-        let mut buf = Vec::new();
+        let mut buf = self.buf.borrow_mut();
+        if self.shared {
+            // Three right-hand sides interleaved through one factor.
+            let len = self.chains[0].index.len();
+            buf.clear();
+            buf.resize(3 * len, 0.0);
+            for (a, ch) in self.chains.iter().enumerate() {
+                for (i, &g) in ch.index.iter().enumerate() {
+                    buf[3 * i + a] = x[g];
+                }
+            }
+            self.chains[0].lu.solve_n(&mut buf, 3);
+            for (a, ch) in self.chains.iter().enumerate() {
+                for (i, &g) in ch.index.iter().enumerate() {
+                    x[g] = buf[3 * i + a];
+                }
+            }
+            return;
+        }
         for ch in &self.chains {
             buf.clear();
             buf.extend(ch.index.iter().map(|&i| x[i]));
@@ -116,7 +163,7 @@ impl EqSolver {
                 continue;
             }
             ch.lu.solve(&mut buf);
-            for (&i, v) in ch.index.iter().zip(&buf) {
+            for (&i, v) in ch.index.iter().zip(buf.iter()) {
                 x[i] = *v;
             }
         }
@@ -145,14 +192,17 @@ impl Dual {
         let eq = EqSolver::new(prog)?;
         let (nz, m) = (prog.p.size(), prog.rows);
         let mut y = Vec::with_capacity(m);
-        let mut e = vec![0.0; m];
-        for r in 0..m {
-            e[r] = 1.0;
-            let mut col = vec![0.0; nz];
-            prog.add_gt(&e, &mut col);
-            e[r] = 0.0;
-            eq.solve(&mut col);
-            y.push(col);
+        for c in &prog.cons {
+            let w = c.g.len() / c.dim;
+            for r in 0..c.dim {
+                // Column of G^T for this row: its coefficients on the segment's knots.
+                let mut col = vec![0.0; nz];
+                for (i, g) in c.g[r * w..(r + 1) * w].iter().enumerate() {
+                    col[prog.p.seg_index(c.seg, i)] += g;
+                }
+                eq.solve(&mut col);
+                y.push(col);
+            }
         }
         let mut gram = vec![0.0; m * m];
         let mut gy = vec![0.0; m];
@@ -251,10 +301,7 @@ impl Dual {
     fn dense_solve(&self, t: &mut [f64]) {
         let m = t.len();
         for i in 0..m {
-            let mut s = t[i];
-            for k in 0..i {
-                s -= self.l[i * m + k] * t[k];
-            }
+            let s = dot_from(t[i], &self.l[i * m..i * m + i], &t[..i]);
             t[i] = s / self.l[i * m + i];
         }
         for i in (0..m).rev() {
@@ -267,24 +314,28 @@ impl Dual {
     }
 }
 
+/// `s - x . y`, subtracted term by term in order (the dense kernels' inner loop).
+fn dot_from(mut s: f64, x: &[f64], y: &[f64]) -> f64 {
+    for (a, b) in x.iter().zip(y) {
+        s -= a * b;
+    }
+    s
+}
+
 /// Dense Cholesky (lower, in place, row-major `m x m`); `false` unless positive definite.
 fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
     for j in 0..m {
-        let mut s = a[j * m + j];
-        for k in 0..j {
-            s -= a[j * m + k] * a[j * m + k];
-        }
+        let (head, tail) = a.split_at_mut((j + 1) * m);
+        let rj = &mut head[j * m..];
+        let s = dot_from(rj[j], &rj[..j], &rj[..j]);
         if !(s > 0.0 && s.is_finite()) {
             return false;
         }
         let d = s.sqrt();
-        a[j * m + j] = d;
-        for i in (j + 1)..m {
-            let mut s = a[i * m + j];
-            for k in 0..j {
-                s -= a[i * m + k] * a[j * m + k];
-            }
-            a[i * m + j] = s / d;
+        rj[j] = d;
+        let rj = &rj[..j];
+        for ri in tail.chunks_exact_mut(m) {
+            ri[j] = dot_from(ri[j], &ri[..j], rj) / d;
         }
     }
     true

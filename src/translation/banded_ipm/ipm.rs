@@ -96,6 +96,29 @@ struct Work<'a> {
     dual: Option<Dual>,
     /// Whether the current factor includes `W` (else `W = I`).
     scaled: bool,
+    /// Scratch of [`Work::direction`] over the rows (`t`, `W t` or `u`, `G dz`).
+    t: Vec<f64>,
+    u: Vec<f64>,
+    gdz: Vec<f64>,
+    /// Scratch over z (`G^T u`).
+    gu: Vec<f64>,
+}
+
+/// A Newton direction.
+struct Dir {
+    dz: Vec<f64>,
+    dl: Vec<f64>,
+    ds: Vec<f64>,
+}
+
+impl Dir {
+    fn new(nz: usize, nr: usize) -> Dir {
+        Dir {
+            dz: vec![0.0; nz],
+            dl: vec![0.0; nr],
+            ds: vec![0.0; nr],
+        }
+    }
 }
 
 impl Work<'_> {
@@ -143,15 +166,13 @@ impl Work<'_> {
 
     /// Newton direction for residuals `rp = G z + s - h`, `rd = P z + q + G^T lambda` and the
     /// scaled complementarity right-hand side `rc` (`lambda~ o (W^-1 ds + W dlambda) = rc`).
-    fn direction(&self, rp: &[f64], rd: &[f64], rc: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-        if let Some(d) = &self.dual {
-            return self.direction_dual(d, rp, rd, rc);
+    fn direction(&mut self, rp: &[f64], rd: &[f64], rc: &[f64], out: &mut Dir) {
+        if self.dual.is_some() {
+            return self.direction_dual(rp, rd, rc, out);
         }
         let prog = self.prog;
-        let nr = prog.rows;
         // t_c = lambda~ \ rc ; u_c = W^-1 (W^-1 rp_c + t_c)
-        let mut t = vec![0.0; nr];
-        let mut u = vec![0.0; nr];
+        let (t, u) = (&mut self.t, &mut self.u);
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
             jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut t[r.clone()]);
@@ -164,18 +185,16 @@ impl Work<'_> {
             self.w[ci].apply_inv(&mut v[..c.dim]);
             u[r].copy_from_slice(&v[..c.dim]);
         }
-        let mut dz: Vec<f64> = rd.iter().map(|v| -v).collect();
-        let mut gu = vec![0.0; dz.len()];
-        prog.add_gt(&u, &mut gu);
-        for (a, b) in dz.iter_mut().zip(&gu) {
-            *a -= b;
+        let gu = &mut self.gu;
+        gu.iter_mut().for_each(|v| *v = 0.0);
+        prog.add_gt(u, gu);
+        for ((a, b), g) in out.dz.iter_mut().zip(rd).zip(gu.iter()) {
+            *a = -b - g;
         }
-        self.solve_refined(&mut dz);
+        self.solve_refined(&mut out.dz);
         // dlambda_c = W^-1 (W^-1 (G dz + rp) + t), ds_c = W (t - W dlambda).
-        let mut gdz = vec![0.0; nr];
-        prog.g_mul(&dz, &mut gdz);
-        let mut dl = vec![0.0; nr];
-        let mut ds = vec![0.0; nr];
+        let gdz = &mut self.gdz;
+        prog.g_mul(&out.dz, gdz);
         for (ci, c) in prog.cons.iter().enumerate() {
             let mut v = [0.0; 4];
             for i in 0..c.dim {
@@ -184,19 +203,18 @@ impl Work<'_> {
             let w = &self.w[ci];
             w.apply_inv(&mut v[..c.dim]);
             for i in 0..c.dim {
-                v[i] += t[c.row + i];
+                v[i] += self.t[c.row + i];
             }
             w.apply_inv(&mut v[..c.dim]);
-            dl[c.row..c.row + c.dim].copy_from_slice(&v[..c.dim]);
+            out.dl[c.row..c.row + c.dim].copy_from_slice(&v[..c.dim]);
             let mut x = v;
             w.apply(&mut x[..c.dim]);
             for i in 0..c.dim {
-                x[i] = t[c.row + i] - x[i];
+                x[i] = self.t[c.row + i] - x[i];
             }
             w.apply(&mut x[..c.dim]);
-            ds[c.row..c.row + c.dim].copy_from_slice(&x[..c.dim]);
+            out.ds[c.row..c.row + c.dim].copy_from_slice(&x[..c.dim]);
         }
-        (dz, dl, ds)
     }
 
     /// [`Work::direction`] in the augmented form `[[K_eq, G^T], [G, -W^2]] [dz; dl] =
@@ -204,38 +222,29 @@ impl Work<'_> {
     /// `(W^2 + G Y) dl = G K_eq^-1 (-rd) + rp + W t`, `dz = K_eq^-1 (-rd) - Y dl`,
     /// `ds = W t - W^2 dl`. The multipliers come from the dense solve, not from `W^-2 G dz`
     /// (which amplifies the rounding of `dz` on the active cones).
-    fn direction_dual(
-        &self,
-        d: &Dual,
-        rp: &[f64],
-        rd: &[f64],
-        rc: &[f64],
-    ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    fn direction_dual(&mut self, rp: &[f64], rd: &[f64], rc: &[f64], out: &mut Dir) {
         let prog = self.prog;
-        let nr = prog.rows;
-        let mut t = vec![0.0; nr];
-        let mut wt = vec![0.0; nr];
+        let Some(d) = &self.dual else { return };
+        let wt = &mut self.u;
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
-            jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut t[r.clone()]);
-            wt[r.clone()].copy_from_slice(&t[r.clone()]);
+            jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut wt[r.clone()]);
             self.w[ci].apply(&mut wt[r]);
         }
-        let mut y0: Vec<f64> = rd.iter().map(|v| -v).collect();
-        let mut dl = vec![0.0; nr];
-        d.solve_augmented(prog, &mut y0, &mut dl, |i| rp[i] + wt[i]);
-        let mut ds = vec![0.0; nr];
+        for (a, b) in out.dz.iter_mut().zip(rd) {
+            *a = -b;
+        }
+        d.solve_augmented(prog, &mut out.dz, &mut out.dl, |i| rp[i] + wt[i]);
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
             let mut v = [0.0; 4];
-            v[..c.dim].copy_from_slice(&dl[r.clone()]);
+            v[..c.dim].copy_from_slice(&out.dl[r.clone()]);
             self.w[ci].apply(&mut v[..c.dim]);
             self.w[ci].apply(&mut v[..c.dim]);
             for i in 0..c.dim {
-                ds[c.row + i] = wt[c.row + i] - v[i];
+                out.ds[c.row + i] = wt[c.row + i] - v[i];
             }
         }
-        (y0, dl, ds)
     }
 
     /// `x <- K^-1 x` with up to [`REFINE_STEPS`] steps of iterative refinement on `K` (the
@@ -326,6 +335,17 @@ fn shift_inside(prog: &NodeProgram, x: &mut [f64]) {
     }
 }
 
+/// Cost model of the two forms of the Newton systems: the Woodbury form factorises a dense
+/// matrix of the constraint rows (`rows^3 / 6` per iteration), the banded form one block
+/// chain of blocks up to 15 per knot. Measured at 16 cones (64 rows): the banded form is
+/// the faster one on 4 segments, the Woodbury form from 8 segments on.
+fn use_woodbury(prog: &NodeProgram) -> bool {
+    prog.rows <= DUAL_MAX_ROWS && prog.rows <= WOODBURY_ROWS_PER_KNOT * prog.p.nb.len()
+}
+
+/// See [`use_woodbury`].
+const WOODBURY_ROWS_PER_KNOT: usize = 12;
+
 /// Runs the interior-point method; `None` when it does not converge (infeasible programs
 /// included: infeasibility is left to Clarabel's certificate).
 pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
@@ -339,8 +359,12 @@ pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
         scratch: Vec::new(),
         dual: None,
         scaled: false,
+        t: vec![0.0; nr],
+        u: vec![0.0; nr],
+        gdz: vec![0.0; nr],
+        gu: vec![0.0; prog.p.size()],
     };
-    if nr <= DUAL_MAX_ROWS {
+    if use_woodbury(prog) {
         work.dual = Dual::new(prog);
     }
     let (z, lam, iterations) = run(prog, &mut work, set)?;
@@ -382,14 +406,20 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
     let (hn, qn) = (inf_norm(&h).max(1.0), inf_norm(&prog.q).max(1.0));
     let mut pz = vec![0.0; nz];
     let mut history = Vec::with_capacity(set.max_iter);
+    let (mut rp, mut rd, mut rc) = (vec![0.0; nr], vec![0.0; nz], vec![0.0; nr]);
+    let (mut pred, mut dir) = (Dir::new(nz, nr), Dir::new(nz, nr));
     for it in 0..set.max_iter {
         if crate::numerics::deadline::passed() {
             return None; // the search's time limit (see numerics::deadline)
         }
         prog.g_mul(&z, &mut gz);
-        let rp: Vec<f64> = (0..nr).map(|i| gz[i] + s[i] - h[i]).collect();
+        for i in 0..nr {
+            rp[i] = gz[i] + s[i] - h[i];
+        }
         prog.p.mul(&z, &mut pz);
-        let mut rd: Vec<f64> = (0..nz).map(|i| pz[i] + prog.q[i]).collect();
+        for i in 0..nz {
+            rd[i] = pz[i] + prog.q[i];
+        }
         prog.add_gt(&lam, &mut rd);
         let gap = dot(&s, &lam);
         let pobj = 0.5 * dot(&z, &pz) + dot(&prog.q, &z) + prog.c0;
@@ -429,20 +459,19 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
             return stop(z, lam, near);
         }
         // Predictor: rc = -lambda~ o lambda~.
-        let mut rc = vec![0.0; nr];
         for c in &prog.cons {
             let r = c.row..c.row + c.dim;
             jordan(&work.lt[r.clone()], &work.lt[r.clone()], &mut rc[r.clone()]);
         }
         rc.iter_mut().for_each(|v| *v = -*v);
-        let (dza, dla, dsa) = work.direction(&rp, &rd, &rc);
-        let aa = work.step(&s, &dsa, &lam, &dla).min(1.0);
+        work.direction(&rp, &rd, &rc, &mut pred);
+        let (dsa, dla) = (&pred.ds, &pred.dl);
+        let aa = work.step(&s, dsa, &lam, dla).min(1.0);
         let gap_a: f64 = (0..nr)
             .map(|i| (s[i] + aa * dsa[i]) * (lam[i] + aa * dla[i]))
             .sum();
         let sigma = (gap_a / gap).clamp(0.0, 1.0).powi(3).max(set.sigma_min);
         let mu = gap / degree;
-        drop(dza);
         // Corrector: rc -= (W^-1 ds_a) o (W dl_a) - sigma mu e.
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
@@ -458,8 +487,9 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
             }
             add_identity(&mut rc[r], sigma * mu);
         }
-        let (dz, dl, ds) = work.direction(&rp, &rd, &rc);
-        let alpha = (set.step_fraction * work.step(&s, &ds, &lam, &dl)).min(1.0);
+        work.direction(&rp, &rd, &rc, &mut dir);
+        let (dz, dl, ds) = (&dir.dz, &dir.dl, &dir.ds);
+        let alpha = (set.step_fraction * work.step(&s, ds, &lam, dl)).min(1.0);
         if !(alpha > 1e-12) {
             return stop(z, lam, near);
         }

@@ -244,11 +244,53 @@ mod timing {
                 let cl = median_us(5, || {
                     std::hint::black_box(crate::translation::conic::solve(&p).ok());
                 });
+                let prog = NodeProgram::new(&p).unwrap();
+                let setup = median_us(21, || {
+                    std::hint::black_box(NodeProgram::new(&p));
+                });
+                let iter = median_us(21, || {
+                    std::hint::black_box(ipm::solve(&prog, ipm::Settings::FIRST));
+                });
                 println!(
-                    "n {n} cones {c}: its {its:?} ipm {ipm:.1} us clarabel {cl:.1} us ratio {:.1}",
+                    "n {n} cones {c}: its {its:?} ipm {ipm:.1} us (setup {setup:.1}, ipm::solve {iter:.1}) clarabel {cl:.1} us ratio {:.1}",
                     cl / ipm
                 );
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod profile {
+    /// `perf record -g` target: `IPM_N=16 IPM_C=1 cargo test --release --lib
+    /// banded_ipm::profile -- --ignored` (one node program solved repeatedly).
+    #[test]
+    #[ignore]
+    fn profile_node() {
+        let env = |k: &str, d: usize| {
+            std::env::var(k)
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(d)
+        };
+        let mut p = super::tests::program(env("IPM_N", 16), env("IPM_C", 1), false);
+        let mut q = p.clone();
+        q.cones.clear();
+        p.cost_hint = super::solve(&q).expect("equality-only").cost;
+        let reps = env("IPM_REPS", 3000);
+        let prog = super::NodeProgram::new(&p).unwrap();
+        // IPM_WHAT: 0 the whole solve, 1 the knot form only, 2 the iteration only.
+        let mut its = None;
+        for _ in 0..reps {
+            match env("IPM_WHAT", 0) {
+                0 => its = std::hint::black_box(super::solve(&p)).map(|a| a.iterations),
+                1 => drop(std::hint::black_box(super::NodeProgram::new(&p))),
+                _ => drop(std::hint::black_box(super::ipm::solve(
+                    &prog,
+                    super::ipm::Settings::FIRST,
+                ))),
+            }
+        }
+        println!("its {its:?}");
     }
 }
