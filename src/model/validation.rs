@@ -36,9 +36,10 @@ pub(crate) const MAX_CONE_SAMPLES: usize = 10_000;
 /// Largest number of waypoints.
 pub(crate) const MAX_WAYPOINTS: usize = 100_000;
 
-/// Largest number of instants of the 1 kHz flyability grid (8 bytes each): a trajectory of
-/// at most 10,000 s (2.8 h).
-pub(crate) const MAX_GRID_INSTANTS: f64 = 1e7;
+/// Largest number of instants of the 1 kHz flyability grid: a trajectory of at most
+/// 100,000 s (27.8 h). The grid is a work budget, not a memory one: the checks visit it
+/// segment by segment without storing it (`flatness::checks`).
+pub(crate) const MAX_GRID_INSTANTS: f64 = 1e8;
 
 /// Largest number of rows of the output's `samples` block (duration x rate_hz + 1).
 pub(crate) const MAX_OUTPUT_SAMPLES: f64 = 1e6;
@@ -637,12 +638,12 @@ mod tests {
         let e = p.validate("<memory>").unwrap_err();
         assert_eq!(e.key, "timing");
         assert!(e.expected.contains("2.1e9 s"), "{e}");
-        assert!(e.expected.contains("2.1e12 instants (limit 1e7)"), "{e}");
-        // just inside the budget: accepted (10,000 s at 1 kHz = 1e7 + 1 instants is over)
+        assert!(e.expected.contains("2.1e12 instants (limit 1e8)"), "{e}");
+        // just inside the budget: accepted (100,000 s at 1 kHz = 1e8 + 1 instants is over)
         let mut p = p;
-        p.timing = Timing::Durations(vec![9_999.0]);
+        p.timing = Timing::Durations(vec![99_999.0]);
         assert_eq!(p.validate("<memory>"), Ok(()));
-        p.timing = Timing::Durations(vec![10_000.0]);
+        p.timing = Timing::Durations(vec![100_000.0]);
         assert_eq!(p.validate("<memory>").unwrap_err().key, "timing");
     }
 
