@@ -12,12 +12,23 @@
 //!   `|F|` vanishes by construction); if there are no switches, over all grid instants; if
 //!   the exclusion removes every instant (a trajectory shorter than about 0.1 s), over all
 //!   grid instants.
+//!
+//! The grid is never stored: it is walked span by span (a span: one segment and one yaw
+//! piece, on which the state is one formula), the 1 kHz instants by index and the few
+//! others (knots, thrust minima) from a sorted list, so memory does not grow with the
+//! duration. [`evaluate`] and [`evaluate_if_flyable`] skip blocks of instants whose rigorous
+//! bounds ([`crate::flatness::bounds`]) show that they cannot change any extremum (and so
+//! cannot exceed the rotor-speed limit unless an evaluated instant already does), and
+//! evaluate the rest instant by instant: the same values as `evaluate_dense`, which
+//! evaluates every instant.
 
 use crate::flatness::HybridTrajectory;
+use crate::flatness::bounds::block_bounds;
 use crate::flatness::state::rotational;
 use crate::flatness::thrust::ThrustAxis;
-use crate::flatness::yaw::yaw_jet;
-use crate::numerics::poly::sample_times;
+use crate::flatness::yaw::piece_index;
+use crate::numerics::jet::poly_jet;
+use crate::numerics::poly::locate;
 use crate::numerics::vec3;
 
 /// The output format's `checks` block.
@@ -41,10 +52,18 @@ pub(crate) const CHECK_RATE_HZ: f64 = 1000.0;
 pub(crate) const SWITCH_EXCLUSION: f64 = 0.05;
 
 /// The check grid: 1 kHz samples, the end time, the waypoint knots, and the instants where
-/// the thrust vector comes closest to zero inside a segment ([`thrust_minima`]), sorted;
-/// `axes` are the segments' thrust axes.
+/// the thrust vector comes closest to zero inside a segment ([`thrust_minima`]), sorted.
+/// Materialised (8 bytes an instant): the definition, for tests; the checks walk the same
+/// instants without storing them.
+#[cfg(test)]
+pub(crate) fn check_grid(traj: &HybridTrajectory) -> Vec<f64> {
+    grid_with(traj, &thrust_axes(traj))
+}
+
+/// `check_grid` with the segments' thrust axes already built.
+#[cfg(test)]
 fn grid_with(traj: &HybridTrajectory, axes: &[ThrustAxis]) -> Vec<f64> {
-    let mut t = sample_times(traj.end_time(), CHECK_RATE_HZ);
+    let mut t = crate::numerics::poly::sample_times(traj.end_time(), CHECK_RATE_HZ);
     t.extend(traj.knots.iter().copied());
     for (j, axis) in axes.iter().enumerate() {
         let start = traj.knots[j];
@@ -115,6 +134,8 @@ struct Extrema<'a> {
     min_f: f64,
     min_all: f64,
     all_finite: bool,
+    /// Instants evaluated.
+    visits: usize,
 }
 
 impl<'a> Extrema<'a> {
@@ -122,26 +143,26 @@ impl<'a> Extrema<'a> {
         Extrema {
             traj,
             axes,
-            switch_times: traj
-                .switch_waypoints
-                .iter()
-                .map(|&i| traj.knots[i])
-                .collect(),
+            switch_times: traj.switch_times(),
             max_s: 0.0,
             max_w: 0.0,
             min_f: f64::INFINITY,
             min_all: f64::INFINITY,
             all_finite: true,
+            visits: 0,
         }
     }
 
-    /// Takes grid instant `t` into account; returns whether the trajectory is still
-    /// flyable there (every rotor speed finite and within the limit).
-    fn visit(&mut self, t: f64) -> bool {
+    /// Takes grid instant `t` of segment `j` and yaw piece `p` (those of `locate` and
+    /// `piece_index`) into account; returns whether the trajectory is still flyable there
+    /// (every rotor speed finite and within the limit).
+    fn visit_in(&mut self, t: f64, j: usize, p: usize) -> bool {
         let traj = self.traj;
-        let (j, tau) = traj.locate(t);
-        let (psi, chart) = yaw_jet::<3>(&traj.yaw, t);
-        let r = rotational(&self.axes[j], tau, psi, chart, &traj.vehicle);
+        self.visits += 1;
+        let tau = t - traj.knots[j];
+        let piece = &traj.yaw[p];
+        let psi = poly_jet::<3>(&piece.coeffs, t - piece.start);
+        let r = rotational(&self.axes[j], tau, psi, piece.chart, &traj.vehicle);
         let mut ok = true;
         for s in r.rotor_speeds {
             ok &= s.is_finite() && s.abs() <= traj.vehicle.max_rotor_speed;
@@ -154,20 +175,33 @@ impl<'a> Extrema<'a> {
         self.max_w = self.max_w.max(wn);
         let thrust_norm = self.axes[j].thrust_norm(tau);
         self.min_all = self.min_all.min(thrust_norm);
-        // The switch times are sorted (waypoint order) and `t - ts` decreases along them:
-        // the first one not more than SWITCH_EXCLUSION before t is the only one that can be
-        // within the exclusion (any visiting order; O(log switches) per instant).
-        let k = self
-            .switch_times
-            .partition_point(|&ts| t - ts > SWITCH_EXCLUSION);
-        if self
-            .switch_times
-            .get(k)
-            .is_none_or(|&ts| (t - ts).abs() > SWITCH_EXCLUSION)
-        {
+        if !self.excluded(t) {
             self.min_f = self.min_f.min(thrust_norm);
         }
         ok && wn.is_finite()
+    }
+
+    /// Whether `t` is within [`SWITCH_EXCLUSION`] of a posture switch. The switch times are
+    /// sorted and `t - ts` decreases along them: the first one not more than
+    /// SWITCH_EXCLUSION before t is the only one that can be within the exclusion.
+    fn excluded(&self, t: f64) -> bool {
+        let k = self
+            .switch_times
+            .partition_point(|&ts| t - ts > SWITCH_EXCLUSION);
+        self.switch_times
+            .get(k)
+            .is_some_and(|&ts| !((t - ts).abs() > SWITCH_EXCLUSION))
+    }
+
+    /// Whether every instant `t` with `t - ts` between those of `a` and `b` is excluded
+    /// for one switch `ts` (`f64` subtraction is monotone).
+    fn all_excluded(&self, a: f64, b: f64) -> bool {
+        let k = self
+            .switch_times
+            .partition_point(|&ts| a - ts > SWITCH_EXCLUSION);
+        self.switch_times
+            .get(k)
+            .is_some_and(|&ts| a - ts >= -SWITCH_EXCLUSION && b - ts <= SWITCH_EXCLUSION)
     }
 
     fn checks(self) -> Checks {
@@ -192,50 +226,352 @@ fn thrust_axes(traj: &HybridTrajectory) -> Vec<ThrustAxis> {
         .collect()
 }
 
-/// Evaluates the checks of `traj` on the check grid ([`grid_with`]), every instant in time order (the dense
-/// reference of [`evaluate_if_flyable`]).
-pub(crate) fn evaluate(traj: &HybridTrajectory) -> Checks {
+/// Instant `i` of the 1 kHz part of the grid (as `poly::sample_times` computes it).
+#[inline]
+fn tick(i: usize) -> f64 {
+    i as f64 / CHECK_RATE_HZ
+}
+
+/// Part of the grid on which the state is one formula: one segment and one yaw piece.
+struct Span {
+    seg: usize,
+    piece: usize,
+    /// The 1 kHz instants `ticks.0..ticks.1` (indices).
+    ticks: (usize, usize),
+    /// The other instants: `extras[extra.0..extra.1]`.
+    extra: (usize, usize),
+}
+
+/// The check grid as spans, without the 1 kHz instants themselves: O(segments) memory.
+struct Grid {
+    /// Knots and thrust minima, sorted, without repeats.
+    extras: Vec<f64>,
+    spans: Vec<Span>,
+}
+
+impl Grid {
+    fn new(traj: &HybridTrajectory, axes: &[ThrustAxis]) -> Grid {
+        let end = traj.end_time();
+        let mut extras: Vec<f64> = traj.knots.clone();
+        for (j, axis) in axes.iter().enumerate() {
+            let start = traj.knots[j];
+            extras.extend(thrust_minima(axis).into_iter().map(|tau| start + tau));
+        }
+        extras.sort_by(|a, b| a.total_cmp(b));
+        extras.dedup();
+        // The 1 kHz instants of `sample_times(end, 1000)` not past the end: a prefix.
+        let mut ticks = (end * CHECK_RATE_HZ + 1e-9).floor() as usize + 1;
+        while ticks > 0 && !(tick(ticks - 1) <= end) {
+            ticks -= 1;
+        }
+        // Span starts: every knot but the last and every yaw piece start.
+        let nseg = traj.segments.len();
+        let mut starts: Vec<f64> = traj.knots[..nseg].to_vec();
+        starts.extend(traj.yaw.iter().map(|p| p.start));
+        starts.sort_by(|a, b| a.total_cmp(b));
+        starts.dedup();
+        let first_tick = |s: f64| {
+            let mut i = ((s * CHECK_RATE_HZ).ceil().max(0.0) as usize).min(ticks);
+            while i > 0 && tick(i - 1) >= s {
+                i -= 1;
+            }
+            while i < ticks && tick(i) < s {
+                i += 1;
+            }
+            i
+        };
+        let first_extra = |s: f64| extras.partition_point(|&x| x < s);
+        let mut spans = Vec::with_capacity(starts.len());
+        for (k, &s) in starts.iter().enumerate() {
+            // The first span also takes anything before the first knot (as `locate` does).
+            let (t0, e0) = if k == 0 {
+                (0, 0)
+            } else {
+                (first_tick(s), first_extra(s))
+            };
+            let (t1, e1) = match starts.get(k + 1) {
+                Some(&next) => (first_tick(next), first_extra(next)),
+                None => (ticks, extras.len()),
+            };
+            spans.push(Span {
+                seg: locate(&traj.knots, s).0,
+                piece: piece_index(&traj.yaw, s),
+                ticks: (t0, t1),
+                extra: (e0, e1),
+            });
+        }
+        Grid { extras, spans }
+    }
+
+    /// Visits the instants of `span` in time order (1 kHz ones only from `ticks`), each
+    /// once, until `visit` returns false; returns false then.
+    fn walk(
+        &self,
+        span: &Span,
+        ticks: (usize, usize),
+        with_extras: bool,
+        visit: &mut dyn FnMut(f64) -> bool,
+    ) -> bool {
+        let extras: &[f64] = if with_extras {
+            &self.extras[span.extra.0..span.extra.1]
+        } else {
+            &[]
+        };
+        let (mut i, mut e) = (ticks.0, 0);
+        while i < ticks.1 || e < extras.len() {
+            let t = match (i < ticks.1, extras.get(e)) {
+                (true, Some(&x)) if x < tick(i) => {
+                    e += 1;
+                    x
+                }
+                (true, x) => {
+                    let t = tick(i);
+                    i += 1;
+                    if x == Some(&t) {
+                        e += 1;
+                    }
+                    t
+                }
+                (false, Some(&x)) => {
+                    e += 1;
+                    x
+                }
+                (false, None) => unreachable!(),
+            };
+            if !visit(t) {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+/// Evaluates the checks of `traj` on `check_grid`, every instant in time order (the dense
+/// reference of [`evaluate`] and [`evaluate_if_flyable`]).
+#[cfg(test)]
+pub(crate) fn evaluate_dense(traj: &HybridTrajectory) -> Checks {
     let axes = thrust_axes(traj);
     let mut ext = Extrema::new(traj, &axes);
-    for t in grid_with(traj, &axes) {
-        ext.visit(t);
+    let grid = Grid::new(traj, &axes);
+    for span in &grid.spans {
+        grid.walk(span, span.ticks, true, &mut |t| {
+            ext.visit_in(t, span.seg, span.piece);
+            true
+        });
     }
     ext.checks()
 }
 
-/// Grid instants visited first by [`evaluate_if_flyable`]: one in this many.
-pub(crate) const COARSE_STRIDE: usize = 16;
-
-/// The checks of `traj` when it is flyable, `None` when it is not, with the verdict and
-/// every value of [`evaluate`] (the same grid, the same evaluation of each instant), but
-/// stopping at the first instant where a rotor speed exceeds `max_rotor_speed` or is not
-/// finite. Instants are visited where a violation is likeliest first: the thrust minima
-/// inside segments (where `|F|` comes near zero and the body rate peaks), then every
-/// [`COARSE_STRIDE`]-th grid instant, then the rest. A flyable trajectory is evaluated at
-/// every instant (its values are reported); a rejected one usually after a few.
-pub(crate) fn evaluate_if_flyable(traj: &HybridTrajectory) -> Option<Checks> {
+/// The checks of `traj`: the values of `evaluate_dense`, with blocks of instants that
+/// provably cannot change them skipped.
+pub(crate) fn evaluate(traj: &HybridTrajectory) -> Checks {
     let axes = thrust_axes(traj);
     let mut ext = Extrema::new(traj, &axes);
-    for (j, axis) in axes.iter().enumerate() {
-        // Grid instants too (visiting one twice does not change an extremum).
-        for tau in thrust_minima(axis) {
-            if !ext.visit(traj.knots[j] + tau) {
-                return None;
+    bounded_walk(traj, &mut ext, false);
+    ext.checks()
+}
+
+/// Seed instants: one 1 kHz instant in this many is evaluated before any block is bounded
+/// (the extrema they give let most blocks be skipped).
+pub(crate) const COARSE_STRIDE: usize = 64;
+
+/// Blocks of at most this many 1 kHz instants are evaluated instant by instant rather than
+/// bounded again.
+pub(crate) const LEAF_TICKS: usize = 24;
+
+/// Blocks first bounded: at most this many 1 kHz instants (then halved while the bound
+/// does not suffice).
+pub(crate) const TOP_TICKS: usize = 4096;
+
+/// Walks the grid as [`evaluate`] does; with `stop`, returns false at the first instant
+/// over the rotor-speed limit (or not finite).
+fn bounded_walk(traj: &HybridTrajectory, ext: &mut Extrema, stop: bool) -> bool {
+    let grid = Grid::new(traj, ext.axes);
+    // 1. The thrust minima, knots and the seeds (likeliest violations first).
+    for span in &grid.spans {
+        for &t in &grid.extras[span.extra.0..span.extra.1] {
+            if !ext.visit_in(t, span.seg, span.piece) && stop {
+                return false;
             }
         }
     }
-    let grid = grid_with(traj, &axes);
-    let coarse = grid.iter().step_by(COARSE_STRIDE);
-    let rest = grid
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| i % COARSE_STRIDE != 0)
-        .map(|(_, t)| t);
-    for &t in coarse.chain(rest) {
-        if !ext.visit(t) {
-            return None;
+    for span in &grid.spans {
+        let first = span.ticks.0.div_ceil(COARSE_STRIDE) * COARSE_STRIDE;
+        for i in (first..span.ticks.1).step_by(COARSE_STRIDE) {
+            if !ext.visit_in(tick(i), span.seg, span.piece) && stop {
+                return false;
+            }
         }
+    }
+    // 2. The 1 kHz instants, block by block (visiting a seed twice changes nothing).
+    for span in &grid.spans {
+        let (mut a, b) = span.ticks;
+        while a < b {
+            let c = (a + TOP_TICKS).min(b);
+            if !bound_block(&grid, span, (a, c), ext, stop) {
+                return false;
+            }
+            a = c;
+        }
+    }
+    true
+}
+
+/// Skips the 1 kHz instants `ticks` of `span` if their bounds show that they cannot change
+/// any extremum of `ext`; else halves the block, down to [`LEAF_TICKS`], evaluated instant
+/// by instant. False when `stop` and an instant is over the limit.
+fn bound_block(
+    grid: &Grid,
+    span: &Span,
+    ticks: (usize, usize),
+    ext: &mut Extrema,
+    stop: bool,
+) -> bool {
+    let (a, b) = ticks;
+    if b - a <= LEAF_TICKS {
+        return grid.walk(span, ticks, false, &mut |t| {
+            ext.visit_in(t, span.seg, span.piece) || !stop
+        });
+    }
+    let traj = ext.traj;
+    let (ta, tb) = (tick(a), tick(b - 1));
+    let knot = traj.knots[span.seg];
+    let piece = &traj.yaw[span.piece];
+    let bounds = block_bounds(
+        &ext.axes[span.seg],
+        (ta - knot, tb - knot),
+        piece,
+        (ta - piece.start, tb - piece.start),
+        &traj.vehicle,
+    );
+    if let Some(bd) = bounds {
+        let thrust_floor = if ext.all_excluded(ta, tb) {
+            ext.min_all
+        } else {
+            ext.min_f
+        };
+        if bd.max_rotor_speed <= ext.max_s
+            && bd.max_body_rate <= ext.max_w
+            && bd.min_thrust_norm >= thrust_floor
+        {
+            return true;
+        }
+    }
+    let mid = a + (b - a) / 2;
+    bound_block(grid, span, (a, mid), ext, stop) && bound_block(grid, span, (mid, b), ext, stop)
+}
+
+/// The checks of `traj` when it is flyable, `None` when it is not, with the verdict and
+/// every value of `evaluate_dense` (the same grid, the same evaluation of each instant
+/// evaluated), but stopping at the first instant where a rotor speed exceeds
+/// `max_rotor_speed` or is not finite. Instants are visited where a violation is likeliest
+/// first: the thrust minima inside segments (where `|F|` comes near zero and the body rate
+/// peaks) and the knots, then every [`COARSE_STRIDE`]-th grid instant, then the blocks of
+/// [`evaluate`].
+pub(crate) fn evaluate_if_flyable(traj: &HybridTrajectory) -> Option<Checks> {
+    let axes = thrust_axes(traj);
+    let mut ext = Extrema::new(traj, &axes);
+    if !bounded_walk(traj, &mut ext, true) {
+        return None;
     }
     let checks = ext.checks();
     checks.flyable.then_some(checks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::problem::Modes;
+    use crate::translation::{Outcome, TranslationProgram};
+
+    /// The shipped problems' trajectories (fixed postures or all upright).
+    fn shipped() -> Vec<(String, HybridTrajectory)> {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems");
+        let mut files: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        let mut out = Vec::new();
+        for f in files {
+            let text = std::fs::read_to_string(&f).unwrap();
+            let name = f.display().to_string();
+            let problem = crate::files::problem_toml::parse_problem(&text, &name).unwrap();
+            let mut seqs = problem.bench.sequences.clone();
+            if let Modes::Fixed(p) = &problem.modes {
+                seqs.push(p.clone());
+            }
+            let program = TranslationProgram::new(&problem).unwrap();
+            for s in seqs {
+                if let Ok(Outcome::Solved(t)) = program.solve_fixed(&s)
+                    && let Ok(traj) = HybridTrajectory::build(&problem, &t)
+                {
+                    out.push((name.clone(), traj));
+                }
+            }
+        }
+        out
+    }
+
+    /// The span walk visits exactly the instants of the materialised `check_grid`, in
+    /// order, each with the segment of `locate` and the yaw piece of `piece_index`.
+    #[test]
+    fn span_walk_is_the_check_grid() {
+        let all = shipped();
+        assert!(all.len() >= 8, "{} trajectories", all.len());
+        let mut switches = 0;
+        for (name, traj) in &all {
+            let axes = thrust_axes(traj);
+            let grid = Grid::new(traj, &axes);
+            let mut walked = Vec::new();
+            for span in &grid.spans {
+                grid.walk(span, span.ticks, true, &mut |t| {
+                    assert_eq!(locate(&traj.knots, t).0, span.seg, "{name} at {t}");
+                    assert_eq!(piece_index(&traj.yaw, t), span.piece, "{name} at {t}");
+                    walked.push(t);
+                    true
+                });
+            }
+            let reference = check_grid(traj);
+            assert_eq!(walked.len(), reference.len(), "{name}");
+            assert!(
+                walked
+                    .iter()
+                    .zip(&reference)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+            switches += traj.switch_waypoints.len() + traj.charts.len() - 1;
+        }
+        assert!(
+            switches > 0,
+            "posture or chart switches among the shipped problems"
+        );
+    }
+
+    /// The bounded check evaluates a small part of the grid of a long smooth trajectory
+    /// (else it would not be faster), with the dense check's values.
+    #[test]
+    fn bounded_check_skips_most_instants() {
+        let (name, traj) = shipped()
+            .into_iter()
+            .max_by(|a, b| a.1.end_time().total_cmp(&b.1.end_time()))
+            .unwrap();
+        let axes = thrust_axes(&traj);
+        let grid = Grid::new(&traj, &axes);
+        let total: usize = grid
+            .spans
+            .iter()
+            .map(|s| s.ticks.1 - s.ticks.0 + s.extra.1 - s.extra.0)
+            .sum();
+        let mut ext = Extrema::new(&traj, &axes);
+        assert!(bounded_walk(&traj, &mut ext, false));
+        let visits = ext.visits;
+        assert_eq!(ext.checks(), evaluate_dense(&traj), "{name}");
+        assert!(total > 5000, "{name}: {total} instants");
+        assert!(
+            visits * 4 < total,
+            "{name}: {visits} of {total} instants evaluated"
+        );
+    }
 }

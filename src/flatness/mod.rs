@@ -3,6 +3,7 @@
 //! point; its parts live in `crate::flatness::thrust`, `crate::flatness::charts`, `crate::flatness::yaw`,
 //! `crate::flatness::state` and `crate::flatness::checks`. Method notes: `docs/flatness.md`.
 
+pub(crate) mod bounds;
 pub(crate) mod charts;
 pub(crate) mod checks;
 #[cfg(test)]

@@ -20,7 +20,7 @@
 use crate::flatness::thrust::ThrustAxis;
 use crate::model::mode::{Chart, Mode};
 use crate::model::problem::Vehicle;
-use crate::numerics::jet::{Jet, QuatJ, Vec3J, poly_jet};
+use crate::numerics::jet::{Jet, QuatJ, Real, Vec3J, poly_jet};
 use crate::numerics::poly::Segment;
 
 /// Everything the output format samples at one instant.
@@ -59,9 +59,9 @@ pub struct State {
 /// The Hopf-chart map `q_abc` (eq. 10 corrected by errata 1, eq. 11) on jets.
 /// N: `[1+c, -b, a, 0] / sqrt(2(1+c))`; S: `[-b, 1-c, 0, a] / sqrt(2(1-c))`.
 #[inline]
-pub(crate) fn q_abc<const N: usize>(b3: &Vec3J<N>, chart: Chart) -> QuatJ<N> {
+pub(crate) fn q_abc<const N: usize, T: Real>(b3: &Vec3J<N, T>, chart: Chart) -> QuatJ<N, T> {
     let [a, b, c] = *b3;
-    let zero = Jet::constant(0.0);
+    let zero = Jet::constant(T::of(0.0));
     match chart {
         Chart::N => {
             let w = c + 1.0;
@@ -78,7 +78,11 @@ pub(crate) fn q_abc<const N: usize>(b3: &Vec3J<N>, chart: Chart) -> QuatJ<N> {
 
 /// `q = q_abc,chart(b3) (x) q_psi(psi)` (eqs. 8-9) on jets.
 #[inline]
-pub(crate) fn attitude<const N: usize>(b3: &Vec3J<N>, psi: Jet<N>, chart: Chart) -> QuatJ<N> {
+pub(crate) fn attitude<const N: usize, T: Real>(
+    b3: &Vec3J<N, T>,
+    psi: Jet<N, T>,
+    chart: Chart,
+) -> QuatJ<N, T> {
     // q_psi has only w and z parts: the product simplifies.
     let p = q_abc(b3, chart);
     let (s, c) = (psi * 0.5).sin_cos();
@@ -93,27 +97,28 @@ pub(crate) fn attitude<const N: usize>(b3: &Vec3J<N>, psi: Jet<N>, chart: Chart)
 /// Body angular velocity and acceleration from a second-order jet of the attitude:
 /// `w = 2 vec(conj(q) q')`, `w' = 2 vec(conj(q) q'')`.
 #[inline]
-pub(crate) fn body_rates(q: &QuatJ<3>) -> ([f64; 3], [f64; 3]) {
+pub(crate) fn body_rates<T: Real>(q: &QuatJ<3, T>) -> ([T; 3], [T; 3]) {
     // q' = c[1], q'' = 2 c[2] (normalised Taylor coefficients).
+    let two = T::of(2.0);
     let q0 = [q[0].c[0], q[1].c[0], q[2].c[0], q[3].c[0]];
     let q1 = [q[0].c[1], q[1].c[1], q[2].c[1], q[3].c[1]];
     let q2 = [
-        2.0 * q[0].c[2],
-        2.0 * q[1].c[2],
-        2.0 * q[2].c[2],
-        2.0 * q[3].c[2],
+        two * q[0].c[2],
+        two * q[1].c[2],
+        two * q[2].c[2],
+        two * q[3].c[2],
     ];
     let w = qvec_conj_mul(q0, q1);
     let dw = qvec_conj_mul(q0, q2);
     (
-        [2.0 * w[0], 2.0 * w[1], 2.0 * w[2]],
-        [2.0 * dw[0], 2.0 * dw[1], 2.0 * dw[2]],
+        [two * w[0], two * w[1], two * w[2]],
+        [two * dw[0], two * dw[1], two * dw[2]],
     )
 }
 
 /// Vector part of `conj(p) (x) r`.
 #[inline]
-fn qvec_conj_mul(p: [f64; 4], r: [f64; 4]) -> [f64; 3] {
+fn qvec_conj_mul<T: Real>(p: [T; 4], r: [T; 4]) -> [T; 3] {
     let [pw, px, py, pz] = p;
     let [rw, rx, ry, rz] = r;
     // conj(p) = [pw, -px, -py, -pz]
@@ -126,32 +131,34 @@ fn qvec_conj_mul(p: [f64; 4], r: [f64; 4]) -> [f64; 3] {
 
 /// Moments `m = I w' + w x I w` (eq. 2), body frame, N m.
 #[inline]
-pub(crate) fn moments(inertia: [f64; 3], w: [f64; 3], dw: [f64; 3]) -> [f64; 3] {
-    let iw = [inertia[0] * w[0], inertia[1] * w[1], inertia[2] * w[2]];
+pub(crate) fn moments<T: Real>(inertia: [f64; 3], w: [T; 3], dw: [T; 3]) -> [T; 3] {
+    let i = inertia.map(T::of);
+    let iw = [i[0] * w[0], i[1] * w[1], i[2] * w[2]];
     [
-        inertia[0] * dw[0] + w[1] * iw[2] - w[2] * iw[1],
-        inertia[1] * dw[1] + w[2] * iw[0] - w[0] * iw[2],
-        inertia[2] * dw[2] + w[0] * iw[1] - w[1] * iw[0],
+        i[0] * dw[0] + w[1] * iw[2] - w[2] * iw[1],
+        i[1] * dw[1] + w[2] * iw[0] - w[0] * iw[2],
+        i[2] * dw[2] + w[0] * iw[1] - w[1] * iw[0],
     ]
 }
 
 /// Signed rotor speeds from the net thrust and moments (inverse of the spec's allocation).
 #[inline]
-pub(crate) fn rotor_speeds(vehicle: &Vehicle, f: f64, m: [f64; 3]) -> [f64; 4] {
+pub(crate) fn rotor_speeds<T: Real>(vehicle: &Vehicle, f: T, m: [T; 3]) -> [T; 4] {
     let ikf = 1.0 / vehicle.k_f;
-    let ikfl = ikf / vehicle.arm_length;
-    let f_kf = f * ikf;
-    let m3_km = m[2] / vehicle.k_m;
-    let s13 = 0.5 * (f_kf + m3_km);
-    let s24 = 0.5 * (f_kf - m3_km);
+    let ikfl = T::of(ikf / vehicle.arm_length);
+    let f_kf = f * T::of(ikf);
+    let m3_km = m[2] / T::of(vehicle.k_m);
+    let half = T::of(0.5);
+    let s13 = half * (f_kf + m3_km);
+    let s24 = half * (f_kf - m3_km);
     let (m1, m2) = (m[0] * ikfl, m[1] * ikfl);
     let u = [
-        0.5 * (s13 - m2),
-        0.5 * (s24 + m1),
-        0.5 * (s13 + m2),
-        0.5 * (s24 - m1),
+        half * (s13 - m2),
+        half * (s24 + m1),
+        half * (s13 + m2),
+        half * (s24 - m1),
     ];
-    u.map(|ui| ui.signum() * ui.abs().sqrt())
+    u.map(T::signed_sqrt)
 }
 
 /// The allocation of the spec, `[m1, m2, m3, f] = A [sgn(s_i) s_i^2]`.
@@ -187,6 +194,17 @@ pub struct Rotational {
     pub rotor_speeds: [f64; 4],
 }
 
+/// [`Rotational`] for any [`Real`] (intervals: enclosures of each field).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct RotationalOf<T> {
+    pub(crate) quaternion: [T; 4],
+    pub(crate) angular_velocity: [T; 3],
+    pub(crate) angular_acceleration: [T; 3],
+    pub(crate) thrust: T,
+    pub(crate) moments: [T; 3],
+    pub(crate) rotor_speeds: [T; 4],
+}
+
 /// Attitude, rates, thrust, moments and rotor speeds at local time `tau` of a segment with
 /// thrust axis `axis`, given the second-order yaw jet and its chart.
 #[inline]
@@ -198,12 +216,36 @@ pub(crate) fn rotational(
     vehicle: &Vehicle,
 ) -> Rotational {
     let (b3, g_norm) = axis.b3_jet_and_g_norm::<3>(tau);
+    let r = rotational_of(axis, b3, g_norm, tau, psi, chart, vehicle);
+    Rotational {
+        quaternion: r.quaternion,
+        angular_velocity: r.angular_velocity,
+        angular_acceleration: r.angular_acceleration,
+        thrust: r.thrust,
+        moments: r.moments,
+        rotor_speeds: r.rotor_speeds,
+    }
+}
+
+/// The body of [`rotational`] for any [`Real`] (`f64`, or the intervals of
+/// [`crate::flatness::bounds`], which run this very code to enclose its `f64` results),
+/// from the `b3` jet and `|G|` at local time `tau`.
+#[inline]
+pub(crate) fn rotational_of<T: Real>(
+    axis: &ThrustAxis,
+    b3: Vec3J<3, T>,
+    g_norm: T,
+    tau: T,
+    psi: Jet<3, T>,
+    chart: Chart,
+    vehicle: &Vehicle,
+) -> RotationalOf<T> {
     let q = attitude(&b3, psi, chart);
     let (w, dw) = body_rates(&q);
     let m = moments(vehicle.inertia, w, dw);
     // f = F . b3 = eta |D| |G| (eq. 1 with b3 = eta sgn(D) G/|G|), exactly 0 at a switch.
-    let f = axis.eta * axis.divisor(tau).abs() * g_norm;
-    Rotational {
+    let f = T::of(axis.eta) * axis.divisor_of(tau).abs() * g_norm;
+    RotationalOf {
         quaternion: [q[0].c[0], q[1].c[0], q[2].c[0], q[3].c[0]],
         angular_velocity: w,
         angular_acceleration: dw,

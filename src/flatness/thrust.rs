@@ -17,7 +17,7 @@
 //! Across a transversal switch `b3` is continuous: eta flips and so does the sign of `F`.
 
 use crate::model::error::PlanError;
-use crate::numerics::jet::{Jet, Vec3J, norm, poly_jet};
+use crate::numerics::jet::{Jet, Real, Vec3J, norm, poly_jet};
 use crate::numerics::poly::{NCOEF, Segment};
 
 /// Number of coefficients of F (degree 5).
@@ -173,12 +173,18 @@ impl ThrustAxis {
     /// The divisor `D(tau)` (1 when the segment has no switch knot).
     #[inline]
     pub fn divisor(&self, tau: f64) -> f64 {
-        let mut d = 1.0;
+        self.divisor_of(tau)
+    }
+
+    /// [`ThrustAxis::divisor`] for any [`Real`] (the intervals of the checks' bounds).
+    #[inline]
+    pub(crate) fn divisor_of<T: Real>(&self, tau: T) -> T {
+        let mut d = T::of(1.0);
         if self.start_switch {
-            d *= tau;
+            d = d * tau;
         }
         if self.end_switch {
-            d *= tau - self.duration;
+            d = d * (tau - T::of(self.duration));
         }
         d
     }
@@ -222,18 +228,27 @@ impl ThrustAxis {
             poly_jet(&self.g[1][..self.len], tau),
             poly_jet(&self.g[2][..self.len], tau),
         ];
-        let n2 = g[0].c[0] * g[0].c[0] + g[1].c[0] * g[1].c[0] + g[2].c[0] * g[2].c[0];
-        if !(n2 > 0.0) {
+        self.b3_of_g(g).unwrap_or_else(|| {
             let b3 = [
                 Jet::constant(0.0),
                 Jet::constant(0.0),
                 Jet::constant(self.eta),
             ];
-            return (b3, 0.0);
+            (b3, 0.0)
+        })
+    }
+
+    /// `b3 = sign G/|G|` and `|G|` from the jets of `G`, for any [`Real`] (the intervals of
+    /// [`crate::flatness::bounds`] run this same code); `None` unless `|G|^2 > 0`.
+    #[inline]
+    pub(crate) fn b3_of_g<const N: usize, T: Real>(&self, g: Vec3J<N, T>) -> Option<(Vec3J<N, T>, T)> {
+        let n2 = g[0].c[0] * g[0].c[0] + g[1].c[0] * g[1].c[0] + g[2].c[0] * g[2].c[0];
+        if !n2.positive() {
+            return None;
         }
         let n = norm(&g);
         let inv = n.recip().scale(self.sign);
-        ([g[0] * inv, g[1] * inv, g[2] * inv], n.c[0])
+        Some(([g[0] * inv, g[1] * inv, g[2] * inv], n.c[0]))
     }
 
     /// Signed net thrust `f = F . b3 = eta |D| |G|` (N), exactly 0 at a switch knot.

@@ -9,23 +9,81 @@
 //!
 //! Vectors and quaternions of jets are plain arrays, with the generic helpers of
 //! [`crate::numerics::vec3`] and [`crate::numerics::quat`], and [`norm`].
+//!
+//! The coefficients are `f64` by default; any [`Real`] works, e.g. the outward-rounded
+//! intervals of [`crate::flatness::bounds`], which run the *same* recurrences to enclose what
+//! the `f64` code computes over a whole time interval.
 
 #[cfg(test)]
 use super::quat::mul as qmul;
 pub(crate) use super::vec3::dot;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
+/// The scalar arithmetic of jets and of the flatness formulas built on them: `f64`, and
+/// outward-rounded intervals (whose operations enclose the `f64` ones, see
+/// [`crate::flatness::bounds`]).
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+{
+    /// The constant `x`.
+    fn of(x: f64) -> Self;
+    /// Square root.
+    fn sqrt(self) -> Self;
+    /// `(sin, cos)`.
+    fn sin_cos(self) -> (Self, Self);
+    /// Absolute value.
+    fn abs(self) -> Self;
+    /// `sgn(x) sqrt(|x|)` (the signed rotor speed of a signed squared speed).
+    fn signed_sqrt(self) -> Self;
+    /// Whether the value is certainly `> 0` (for an interval: all of it).
+    fn positive(self) -> bool;
+}
+
+impl Real for f64 {
+    #[inline]
+    fn of(x: f64) -> f64 {
+        x
+    }
+    #[inline]
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    #[inline]
+    fn sin_cos(self) -> (f64, f64) {
+        f64::sin_cos(self)
+    }
+    #[inline]
+    fn abs(self) -> f64 {
+        f64::abs(self)
+    }
+    #[inline]
+    fn signed_sqrt(self) -> f64 {
+        self.signum() * f64::sqrt(f64::abs(self))
+    }
+    #[inline]
+    fn positive(self) -> bool {
+        self > 0.0
+    }
+}
+
 /// Truncated Taylor series with `N` normalised coefficients, `c[k] = f^(k) / k!`.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Jet<const N: usize> {
+pub struct Jet<const N: usize, T = f64> {
     /// Normalised Taylor coefficients, `c[k] = f^(k) / k!`.
-    pub c: [f64; N],
+    pub c: [T; N],
 }
 
 /// A 3-vector of jets.
-pub(crate) type Vec3J<const N: usize> = [Jet<N>; 3];
+pub(crate) type Vec3J<const N: usize, T = f64> = [Jet<N, T>; 3];
 /// A quaternion `[w, x, y, z]` of jets.
-pub(crate) type QuatJ<const N: usize> = [Jet<N>; 4];
+pub(crate) type QuatJ<const N: usize, T = f64> = [Jet<N, T>; 4];
 
 impl<const N: usize> Default for Jet<N> {
     fn default() -> Self {
@@ -33,17 +91,75 @@ impl<const N: usize> Default for Jet<N> {
     }
 }
 
-impl<const N: usize> Jet<N> {
+impl<const N: usize, T: Real> Jet<N, T> {
     /// The constant function `x`.
     #[inline]
-    pub fn constant(x: f64) -> Self {
-        let mut c = [0.0; N];
+    pub fn constant(x: T) -> Self {
+        let mut c = [T::of(0.0); N];
         if N > 0 {
             c[0] = x;
         }
         Jet { c }
     }
 
+    /// `self * s` for a scalar.
+    #[inline]
+    pub fn scale(self, s: f64) -> Self {
+        let mut c = self.c;
+        for x in c.iter_mut() {
+            *x = *x * T::of(s);
+        }
+        Jet { c }
+    }
+
+    /// `1 / self`. The value must be non-zero.
+    #[inline]
+    pub fn recip(self) -> Self {
+        Jet::constant(T::of(1.0)) / self
+    }
+
+    /// Square root. The value must be positive (derivatives are infinite at 0).
+    #[inline]
+    pub fn sqrt(self) -> Self {
+        let mut s = [T::of(0.0); N];
+        let s0 = self.c[0].sqrt();
+        s[0] = s0;
+        let inv = T::of(0.5) / s0;
+        for k in 1..N {
+            let mut acc = self.c[k];
+            for i in 1..k {
+                acc -= s[i] * s[k - i];
+            }
+            s[k] = acc * inv;
+        }
+        Jet { c: s }
+    }
+
+    /// `(sin self, cos self)`.
+    #[inline]
+    pub fn sin_cos(self) -> (Self, Self) {
+        let mut s = [T::of(0.0); N];
+        let mut c = [T::of(0.0); N];
+        let (s0, c0) = self.c[0].sin_cos();
+        s[0] = s0;
+        c[0] = c0;
+        // k s_k = sum_{i=1..k} i u_i c_{k-i};  k c_k = -sum_{i=1..k} i u_i s_{k-i}.
+        for k in 1..N {
+            let mut as_ = T::of(0.0);
+            let mut ac = T::of(0.0);
+            for i in 1..=k {
+                let iu = T::of(i as f64) * self.c[i];
+                as_ += iu * c[k - i];
+                ac -= iu * s[k - i];
+            }
+            s[k] = as_ / T::of(k as f64);
+            c[k] = ac / T::of(k as f64);
+        }
+        (Jet { c: s }, Jet { c })
+    }
+}
+
+impl<const N: usize> Jet<N> {
     /// The independent variable at the value `x` (derivative 1).
     #[inline]
     pub fn variable(x: f64) -> Self {
@@ -94,16 +210,6 @@ impl<const N: usize> Jet<N> {
         d
     }
 
-    /// `self * s` for a scalar.
-    #[inline]
-    pub fn scale(self, s: f64) -> Self {
-        let mut c = self.c;
-        for x in c.iter_mut() {
-            *x *= s;
-        }
-        Jet { c }
-    }
-
     /// The series of the time derivative, truncated: entry `N-1` is unknown and set to 0
     /// (only entries `0..N-2` are valid).
     #[inline]
@@ -113,52 +219,6 @@ impl<const N: usize> Jet<N> {
             c[k] = (k + 1) as f64 * self.c[k + 1];
         }
         Jet { c }
-    }
-
-    /// `1 / self`. The value must be non-zero.
-    #[inline]
-    pub fn recip(self) -> Self {
-        Jet::constant(1.0) / self
-    }
-
-    /// Square root. The value must be positive (derivatives are infinite at 0).
-    #[inline]
-    pub fn sqrt(self) -> Self {
-        let mut s = [0.0; N];
-        let s0 = self.c[0].sqrt();
-        s[0] = s0;
-        let inv = 0.5 / s0;
-        for k in 1..N {
-            let mut acc = self.c[k];
-            for i in 1..k {
-                acc -= s[i] * s[k - i];
-            }
-            s[k] = acc * inv;
-        }
-        Jet { c: s }
-    }
-
-    /// `(sin self, cos self)`.
-    #[inline]
-    pub fn sin_cos(self) -> (Self, Self) {
-        let mut s = [0.0; N];
-        let mut c = [0.0; N];
-        let (s0, c0) = self.c[0].sin_cos();
-        s[0] = s0;
-        c[0] = c0;
-        // k s_k = sum_{i=1..k} i u_i c_{k-i};  k c_k = -sum_{i=1..k} i u_i s_{k-i}.
-        for k in 1..N {
-            let mut as_ = 0.0;
-            let mut ac = 0.0;
-            for i in 1..=k {
-                let iu = i as f64 * self.c[i];
-                as_ += iu * c[k - i];
-                ac -= iu * s[k - i];
-            }
-            s[k] = as_ / k as f64;
-            c[k] = ac / k as f64;
-        }
-        (Jet { c: s }, Jet { c })
     }
 
     /// Sine.
@@ -190,7 +250,7 @@ impl<const N: usize> Jet<N> {
     }
 }
 
-impl<const N: usize> Add for Jet<N> {
+impl<const N: usize, T: Real> Add for Jet<N, T> {
     type Output = Self;
     #[inline]
     fn add(self, o: Self) -> Self {
@@ -202,7 +262,7 @@ impl<const N: usize> Add for Jet<N> {
     }
 }
 
-impl<const N: usize> Sub for Jet<N> {
+impl<const N: usize, T: Real> Sub for Jet<N, T> {
     type Output = Self;
     #[inline]
     fn sub(self, o: Self) -> Self {
@@ -214,7 +274,7 @@ impl<const N: usize> Sub for Jet<N> {
     }
 }
 
-impl<const N: usize> AddAssign for Jet<N> {
+impl<const N: usize, T: Real> AddAssign for Jet<N, T> {
     #[inline]
     fn add_assign(&mut self, o: Self) {
         for k in 0..N {
@@ -223,7 +283,7 @@ impl<const N: usize> AddAssign for Jet<N> {
     }
 }
 
-impl<const N: usize> SubAssign for Jet<N> {
+impl<const N: usize, T: Real> SubAssign for Jet<N, T> {
     #[inline]
     fn sub_assign(&mut self, o: Self) {
         for k in 0..N {
@@ -232,7 +292,7 @@ impl<const N: usize> SubAssign for Jet<N> {
     }
 }
 
-impl<const N: usize> Neg for Jet<N> {
+impl<const N: usize, T: Real> Neg for Jet<N, T> {
     type Output = Self;
     #[inline]
     fn neg(self) -> Self {
@@ -240,13 +300,13 @@ impl<const N: usize> Neg for Jet<N> {
     }
 }
 
-impl<const N: usize> Mul for Jet<N> {
+impl<const N: usize, T: Real> Mul for Jet<N, T> {
     type Output = Self;
     #[inline]
     fn mul(self, o: Self) -> Self {
-        let mut c = [0.0; N];
+        let mut c = [T::of(0.0); N];
         for k in 0..N {
-            let mut acc = 0.0;
+            let mut acc = T::of(0.0);
             for i in 0..=k {
                 acc += self.c[i] * o.c[k - i];
             }
@@ -256,12 +316,12 @@ impl<const N: usize> Mul for Jet<N> {
     }
 }
 
-impl<const N: usize> Div for Jet<N> {
+impl<const N: usize, T: Real> Div for Jet<N, T> {
     type Output = Self;
     #[inline]
     fn div(self, o: Self) -> Self {
-        let mut q = [0.0; N];
-        let inv = 1.0 / o.c[0];
+        let mut q = [T::of(0.0); N];
+        let inv = T::of(1.0) / o.c[0];
         for k in 0..N {
             let mut acc = self.c[k];
             for i in 1..=k {
@@ -273,25 +333,25 @@ impl<const N: usize> Div for Jet<N> {
     }
 }
 
-impl<const N: usize> Add<f64> for Jet<N> {
+impl<const N: usize, T: Real> Add<f64> for Jet<N, T> {
     type Output = Self;
     #[inline]
     fn add(mut self, s: f64) -> Self {
-        self.c[0] += s;
+        self.c[0] += T::of(s);
         self
     }
 }
 
-impl<const N: usize> Sub<f64> for Jet<N> {
+impl<const N: usize, T: Real> Sub<f64> for Jet<N, T> {
     type Output = Self;
     #[inline]
     fn sub(mut self, s: f64) -> Self {
-        self.c[0] -= s;
+        self.c[0] -= T::of(s);
         self
     }
 }
 
-impl<const N: usize> Mul<f64> for Jet<N> {
+impl<const N: usize, T: Real> Mul<f64> for Jet<N, T> {
     type Output = Self;
     #[inline]
     fn mul(self, s: f64) -> Self {
@@ -299,7 +359,7 @@ impl<const N: usize> Mul<f64> for Jet<N> {
     }
 }
 
-impl<const N: usize> Div<f64> for Jet<N> {
+impl<const N: usize, T: Real> Div<f64> for Jet<N, T> {
     type Output = Self;
     #[inline]
     fn div(self, s: f64) -> Self {
@@ -342,7 +402,7 @@ fn taylor_shift<const N: usize>(a: &mut [f64], tau: f64) -> Jet<N> {
 
 /// `|u|` (requires `u != 0`).
 #[inline]
-pub(crate) fn norm<const N: usize>(u: &Vec3J<N>) -> Jet<N> {
+pub(crate) fn norm<const N: usize, T: Real>(u: &Vec3J<N, T>) -> Jet<N, T> {
     dot(u, u).sqrt()
 }
 

@@ -1460,13 +1460,14 @@ mod shipped {
         assert!(fixed >= 4, "expected the shipped fixed problems");
     }
 
-    /// The fast leaf check (`evaluate_if_flyable`) against the dense check (`evaluate`, the
-    /// reference): the same verdict, and the same values whenever flyable, on a trajectory
-    /// with its own limit and with the limit moved around its dense maximum (so both
-    /// verdicts occur, including a limit exactly at the maximum).
+    /// The fast leaf check (`evaluate_if_flyable`) and the bounded full check (`evaluate`)
+    /// against the dense check (`evaluate_dense`, every grid instant, the reference): the
+    /// same verdict, and the same values (all of them for `evaluate`, whenever flyable for
+    /// the leaf check), on a trajectory with its own limit and with the limit moved around
+    /// its dense maximum (so both verdicts occur, including a limit exactly at the maximum).
     fn fast_matches_dense(name: &str, traj: &HybridTrajectory, verdicts: &mut [usize; 2]) {
-        use crate::flatness::checks::{evaluate, evaluate_if_flyable};
-        let dense = evaluate(traj);
+        use crate::flatness::checks::{evaluate, evaluate_dense, evaluate_if_flyable};
+        let dense = evaluate_dense(traj);
         let max = dense.max_abs_rotor_speed;
         let mut limits = vec![traj.vehicle.max_rotor_speed];
         if max.is_finite() && max > 0.0 {
@@ -1475,7 +1476,12 @@ mod shipped {
         for limit in limits {
             let mut t = traj.clone();
             t.vehicle.max_rotor_speed = limit;
-            let dense = evaluate(&t);
+            let dense = evaluate_dense(&t);
+            assert_eq!(
+                evaluate(&t),
+                dense,
+                "{name}: bounded values at limit {limit}"
+            );
             let fast = evaluate_if_flyable(&t);
             assert_eq!(
                 fast.is_some(),

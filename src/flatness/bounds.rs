@@ -1,0 +1,565 @@
+//! Rigorous bounds of the flyability quantities over a block of check-grid instants (the
+//! cheaper leaf check of issue 10, used by [`crate::flatness::checks`]).
+//!
+//! On a block of grid instants inside one segment and one yaw piece, the rotor speeds, the
+//! body rate and `|F|` are one smooth formula of the local time. [`block_bounds`] encloses
+//! what the `f64` code *computes* at every instant of the block (not only the exact values),
+//! so that a block whose bounds cannot change the checks' extrema may be skipped:
+//!
+//! 1. the jets of `G` and of the yaw are polynomials of the local time: each Taylor
+//!    coefficient is enclosed over the block by re-expanding the polynomial at the block's
+//!    first instant (outward-rounded interval arithmetic, exact range of the polynomial in
+//!    `h >= 0`), widened by a bound of the rounding error of the `f64` Taylor shift
+//!    [`crate::numerics::jet::poly_jet`] (below);
+//! 2. everything after the jets (`b3 = sign G/|G|`, the chart map, the attitude, body rates,
+//!    moments, rotor speeds) runs the *same generic code* as the `f64` path
+//!    ([`crate::flatness::state::rotational_of`]) on [`Iv`], whose every operation encloses
+//!    the `f64` operation applied to any operands inside its intervals: `+ - * /` and `sqrt`
+//!    are correctly rounded and monotone, so rounding the interval ends the same way and
+//!    then one more step outward contains every `f64` result; `sin`/`cos` use the Lipschitz
+//!    bound 1 plus a `1e-15` allowance for the library's error (glibc, musl and Rust's libm
+//!    are within 1-2 ulp); a branch the `f64` code takes on a value (`|G|^2 > 0`) is taken
+//!    only when the whole interval decides it. Non-finite ends, a division by an interval
+//!    holding 0 and a square root of one reaching below 0 give [`Iv::ENTIRE`], which is
+//!    contagious and never bounds anything: a `NaN` or infinite state is never skipped.
+//!
+//! Rounding error of the Taylor shift: pass `p` of `poly_jet` runs the Horner recurrence
+//! `a[i-1] += tau a[i]`; a term `c_i tau^(i-k)` of coefficient `k` passes through at most two
+//! roundings per power of `tau` and one per pass, so at most `2n + N` with `n` coefficients
+//! and `N` passes, and the computed coefficient differs from the exact one by at most
+//! `gamma_m sum_i C(i, k) |c_i| |tau|^(i-k)`, `gamma_m = m u / (1 - m u)` (the usual
+//! backward-error argument, Higham ch. 5); we take `m = 4n + 8` and double the result. The
+//! plain Horner of [`crate::numerics::poly::horner`] (used for `|F|`) is the `k = 0` case.
+
+use crate::flatness::state::rotational_of;
+use crate::flatness::thrust::ThrustAxis;
+use crate::flatness::yaw::YawPiece;
+use crate::model::problem::Vehicle;
+use crate::numerics::jet::{Jet, Real};
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
+
+/// A closed interval of reals; [`Iv::ENTIRE`] also stands for "any value, NaN included".
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Iv {
+    /// Lower end.
+    pub(crate) lo: f64,
+    /// Upper end.
+    pub(crate) hi: f64,
+}
+
+impl Iv {
+    /// Anything (and possibly not a number): bounds nothing.
+    pub(crate) const ENTIRE: Iv = Iv {
+        lo: f64::NEG_INFINITY,
+        hi: f64::INFINITY,
+    };
+
+    /// `[lo, hi]` as computed ends, one step further out; [`Iv::ENTIRE`] unless both are
+    /// finite.
+    #[inline]
+    fn out(lo: f64, hi: f64) -> Iv {
+        if lo.is_finite() && hi.is_finite() {
+            Iv {
+                lo: lo.next_down(),
+                hi: hi.next_up(),
+            }
+        } else {
+            Iv::ENTIRE
+        }
+    }
+
+    /// The interval `[lo, hi]` itself (finite ends, `lo <= hi`, else [`Iv::ENTIRE`]).
+    #[inline]
+    pub(crate) fn hull(lo: f64, hi: f64) -> Iv {
+        if lo.is_finite() && hi.is_finite() && lo <= hi {
+            Iv { lo, hi }
+        } else {
+            Iv::ENTIRE
+        }
+    }
+
+    /// Both ends finite (then every value it encloses is a finite number).
+    #[inline]
+    pub(crate) fn bounded(self) -> bool {
+        self.lo.is_finite() && self.hi.is_finite()
+    }
+
+    /// Largest `|x|`.
+    #[inline]
+    pub(crate) fn mag(self) -> f64 {
+        self.lo.abs().max(self.hi.abs())
+    }
+
+    /// `x * x` for one value `x` of the interval (tighter than `self * self`, which would
+    /// allow two different values).
+    #[inline]
+    pub(crate) fn sqr(self) -> Iv {
+        if !self.bounded() {
+            return Iv::ENTIRE;
+        }
+        let (a, b) = (self.lo.abs(), self.hi.abs());
+        let lo = if self.lo <= 0.0 && self.hi >= 0.0 {
+            0.0
+        } else {
+            a.min(b) * a.min(b)
+        };
+        Iv::out(lo, a.max(b) * a.max(b)).clamp_low(0.0)
+    }
+
+    /// `self * x` for a number `x`.
+    #[inline]
+    fn times(self, x: f64) -> Iv {
+        if !(self.bounded() && x.is_finite()) {
+            return Iv::ENTIRE;
+        }
+        let (a, b) = (self.lo * x, self.hi * x);
+        Iv::out(a.min(b), a.max(b))
+    }
+
+    /// `self * h` for every `h` in `[0, w]` (`w >= 0`).
+    #[inline]
+    fn times_nonneg(self, w: f64) -> Iv {
+        if !(self.bounded() && w.is_finite()) {
+            return Iv::ENTIRE;
+        }
+        Iv::out((self.lo * w).min(0.0), (self.hi * w).max(0.0))
+    }
+
+    /// Raises the lower end to `x` (for a value known to be at least `x`).
+    #[inline]
+    fn clamp_low(self, x: f64) -> Iv {
+        if self.bounded() {
+            Iv {
+                lo: self.lo.max(x),
+                hi: self.hi,
+            }
+        } else {
+            self
+        }
+    }
+}
+
+impl Add for Iv {
+    type Output = Iv;
+    #[inline]
+    fn add(self, o: Iv) -> Iv {
+        if !(self.bounded() && o.bounded()) {
+            return Iv::ENTIRE;
+        }
+        Iv::out(self.lo + o.lo, self.hi + o.hi)
+    }
+}
+
+impl Sub for Iv {
+    type Output = Iv;
+    #[inline]
+    fn sub(self, o: Iv) -> Iv {
+        if !(self.bounded() && o.bounded()) {
+            return Iv::ENTIRE;
+        }
+        Iv::out(self.lo - o.hi, self.hi - o.lo)
+    }
+}
+
+impl Mul for Iv {
+    type Output = Iv;
+    #[inline]
+    fn mul(self, o: Iv) -> Iv {
+        if !(self.bounded() && o.bounded()) {
+            return Iv::ENTIRE;
+        }
+        let p = [
+            self.lo * o.lo,
+            self.lo * o.hi,
+            self.hi * o.lo,
+            self.hi * o.hi,
+        ];
+        Iv::out(
+            p[0].min(p[1]).min(p[2]).min(p[3]),
+            p[0].max(p[1]).max(p[2]).max(p[3]),
+        )
+    }
+}
+
+impl Div for Iv {
+    type Output = Iv;
+    #[inline]
+    fn div(self, o: Iv) -> Iv {
+        if !(self.bounded() && o.bounded()) || (o.lo <= 0.0 && o.hi >= 0.0) {
+            return Iv::ENTIRE;
+        }
+        let p = [
+            self.lo / o.lo,
+            self.lo / o.hi,
+            self.hi / o.lo,
+            self.hi / o.hi,
+        ];
+        Iv::out(
+            p[0].min(p[1]).min(p[2]).min(p[3]),
+            p[0].max(p[1]).max(p[2]).max(p[3]),
+        )
+    }
+}
+
+impl Neg for Iv {
+    type Output = Iv;
+    #[inline]
+    fn neg(self) -> Iv {
+        Iv {
+            lo: -self.hi,
+            hi: -self.lo,
+        }
+    }
+}
+
+impl AddAssign for Iv {
+    #[inline]
+    fn add_assign(&mut self, o: Iv) {
+        *self = *self + o;
+    }
+}
+
+impl SubAssign for Iv {
+    #[inline]
+    fn sub_assign(&mut self, o: Iv) {
+        *self = *self - o;
+    }
+}
+
+/// Allowance for the error of the platform's `sin` and `cos` (results within a few ulp of
+/// numbers at most 1 in size).
+const SIN_COS_ALLOWANCE: f64 = 1e-15;
+
+impl Real for Iv {
+    #[inline]
+    fn of(x: f64) -> Iv {
+        Iv::hull(x, x)
+    }
+
+    #[inline]
+    fn sqrt(self) -> Iv {
+        if !self.bounded() || self.lo < 0.0 {
+            return Iv::ENTIRE;
+        }
+        Iv::out(self.lo.sqrt(), self.hi.sqrt()).clamp_low(0.0)
+    }
+
+    #[inline]
+    fn sin_cos(self) -> (Iv, Iv) {
+        if !self.bounded() {
+            return (Iv::ENTIRE, Iv::ENTIRE);
+        }
+        let m = 0.5 * self.lo + 0.5 * self.hi;
+        // |sin x - sin m|, |cos x - cos m| <= |x - m| <= r.
+        let r = ((self.hi - m).max(m - self.lo)).next_up() + SIN_COS_ALLOWANCE;
+        if !(r < 2.0) {
+            let unit = Iv::out(-1.0 - SIN_COS_ALLOWANCE, 1.0 + SIN_COS_ALLOWANCE);
+            return (unit, unit);
+        }
+        let (s, c) = m.sin_cos();
+        (Iv::out(s - r, s + r), Iv::out(c - r, c + r))
+    }
+
+    #[inline]
+    fn abs(self) -> Iv {
+        if self.lo >= 0.0 {
+            self
+        } else if self.hi <= 0.0 {
+            -self
+        } else {
+            Iv {
+                lo: 0.0,
+                hi: self.mag(),
+            }
+        }
+    }
+
+    #[inline]
+    fn signed_sqrt(self) -> Iv {
+        if !self.bounded() {
+            return Iv::ENTIRE;
+        }
+        // sgn(x) sqrt(|x|) is increasing.
+        let f = |x: f64| x.signum() * x.abs().sqrt();
+        Iv::out(f(self.lo), f(self.hi))
+    }
+
+    #[inline]
+    fn positive(self) -> bool {
+        self.lo > 0.0
+    }
+}
+
+/// `m u / (1 - m u)` with the unit roundoff `u = 2^-53`.
+fn gamma(m: usize) -> f64 {
+    let mu = m as f64 * f64::EPSILON * 0.5;
+    mu / (1.0 - mu)
+}
+
+/// Encloses `poly_jet::<N>(coeffs, tau)` as computed in `f64`, for every `f64` `tau` in
+/// `[lo, hi]` (finite, `lo <= hi`): the exact Taylor coefficients' range plus the rounding
+/// allowance of the module doc.
+pub(crate) fn poly_jet_enclosure<const N: usize>(coeffs: &[f64], lo: f64, hi: f64) -> Jet<N, Iv> {
+    let n = coeffs.len();
+    let mut out = Jet {
+        c: [Iv::of(0.0); N],
+    };
+    if n == 0 || !(lo <= hi) {
+        out.c = [Iv::ENTIRE; N];
+        return out;
+    }
+    if n > MAX_COEFFS {
+        out.c = [Iv::ENTIRE; N];
+        return out;
+    }
+    // Taylor coefficients at `lo`: the full shift, in intervals.
+    let mut b = [Iv::of(0.0); MAX_COEFFS];
+    for (bi, &c) in b.iter_mut().zip(coeffs) {
+        *bi = Iv::of(c);
+    }
+    for k in 0..n {
+        for i in (k + 1..n).rev() {
+            let t = b[i - 1] + b[i].times(lo);
+            b[i - 1] = t;
+        }
+    }
+    let h = (hi - lo).next_up();
+    let tmax = lo.abs().max(hi.abs());
+    let g = 2.0 * gamma(4 * n + 8);
+    for (k, o) in out.c.iter_mut().enumerate() {
+        if k >= n {
+            break;
+        }
+        // c_k(lo + h) = sum_{i >= k} C(i, k) b_i h^(i - k), by Horner in h >= 0; the
+        // rounding allowance from sum_i C(i, k) |c_i| tmax^(i - k).
+        let mut acc = Iv::of(0.0);
+        let mut abs = 0.0;
+        for i in (k..n).rev() {
+            let binom = binomial(i, k);
+            acc = acc.times_nonneg(h) + b[i].times(binom);
+            abs = abs * tmax + binom * coeffs[i].abs();
+        }
+        let e = (g * abs).next_up();
+        *o = acc + Iv::hull(-e, e);
+    }
+    out
+}
+
+/// Most coefficients [`poly_jet_enclosure`] takes (the yaw has 8, `G` at most 6).
+const MAX_COEFFS: usize = 8;
+
+/// `C(i, k)` (small arguments; exact in `f64`).
+fn binomial(i: usize, k: usize) -> f64 {
+    (0..k).fold(1.0, |acc, j| acc * (i - j) as f64 / (j + 1) as f64)
+}
+
+/// Bounds of the checks' quantities over a block of grid instants.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct BlockBounds {
+    /// At least every `|s_i|` computed in the block, rad/s.
+    pub(crate) max_rotor_speed: f64,
+    /// At least every `|w|` computed in the block, rad/s.
+    pub(crate) max_body_rate: f64,
+    /// At most every `|F|` computed in the block, N.
+    pub(crate) min_thrust_norm: f64,
+}
+
+/// Bounds over the instants whose local time in the segment of `axis` lies in `tau` and
+/// whose local time in the yaw piece `piece` lies in `yaw` (both as the `f64` subtractions
+/// of the check compute them; finite, ordered); `None` where no finite bound holds (then
+/// the block is evaluated instant by instant).
+pub(crate) fn block_bounds(
+    axis: &ThrustAxis,
+    tau: (f64, f64),
+    piece: &YawPiece,
+    yaw: (f64, f64),
+    vehicle: &Vehicle,
+) -> Option<BlockBounds> {
+    let g = std::array::from_fn(|i| poly_jet_enclosure::<3>(&axis.g[i][..axis.len], tau.0, tau.1));
+    let (b3, g_norm) = axis.b3_of_g(g)?;
+    let psi = poly_jet_enclosure::<3>(&piece.coeffs, yaw.0, yaw.1);
+    let tau_iv = Iv::hull(tau.0, tau.1);
+    let r = rotational_of(axis, b3, g_norm, tau_iv, psi, piece.chart, vehicle);
+    // |w| and |F| as `checks` computes them (one value squared: `sqr`).
+    let w = r.angular_velocity;
+    let rate = (w[0].sqr() + w[1].sqr() + w[2].sqr()).sqrt();
+    let gv = [g[0].c[0], g[1].c[0], g[2].c[0]];
+    let thrust = axis.divisor_of(tau_iv).abs() * (gv[0].sqr() + gv[1].sqr() + gv[2].sqr()).sqrt();
+    if !(r.rotor_speeds.iter().all(|s| s.bounded()) && rate.bounded() && thrust.bounded()) {
+        return None;
+    }
+    Some(BlockBounds {
+        max_rotor_speed: r.rotor_speeds.iter().map(|s| s.mag()).fold(0.0, f64::max),
+        max_body_rate: rate.hi,
+        min_thrust_norm: thrust.lo,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flatness::state::rotational;
+    use crate::model::mode::{Chart, Posture};
+    use crate::numerics::jet::poly_jet;
+    use crate::numerics::poly::Segment;
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 11) as f64) / ((1u64 << 53) as f64)
+        }
+        fn sym(&mut self, s: f64) -> f64 {
+            s * (2.0 * self.next() - 1.0)
+        }
+    }
+
+    fn inside(x: f64, iv: Iv) -> bool {
+        iv.lo <= x && x <= iv.hi
+    }
+
+    /// Every interval operation contains the `f64` operation on operands inside its
+    /// intervals (the enclosure the module's rigour rests on), and the special cases
+    /// (division by an interval holding 0, square root below 0, non-finite ends) bound
+    /// nothing.
+    #[test]
+    fn interval_operations_enclose_the_f64_ones() {
+        let mut r = Rng(11);
+        for _ in 0..20_000 {
+            let (a0, a1, b0, b1) = (r.sym(3.0), r.sym(3.0), r.sym(3.0), r.sym(3.0));
+            let a = Iv::hull(a0.min(a1), a0.max(a1));
+            let b = Iv::hull(b0.min(b1), b0.max(b1));
+            let (x, y) = (
+                a.lo + (a.hi - a.lo) * r.next(),
+                b.lo + (b.hi - b.lo) * r.next(),
+            );
+            let (x, y) = (x.clamp(a.lo, a.hi), y.clamp(b.lo, b.hi));
+            assert!(inside(x + y, a + b) && inside(x - y, a - b) && inside(x * y, a * b));
+            let q = a / b;
+            assert!(!q.bounded() || inside(x / y, q));
+            assert!(!q.bounded() || !(b.lo <= 0.0 && b.hi >= 0.0));
+            assert!(inside(x.abs(), a.abs()) && inside(x * x, a.sqr()));
+            assert!(inside(Real::signed_sqrt(x), Real::signed_sqrt(a)));
+            let s = Real::sqrt(a);
+            assert_eq!(s.bounded(), a.lo >= 0.0);
+            assert!(!s.bounded() || inside(x.sqrt(), s));
+            let (sa, ca) = Real::sin_cos(a);
+            assert!(inside(x.sin(), sa) && inside(x.cos(), ca));
+        }
+        assert!(!(Iv::ENTIRE * Iv::of(0.0)).bounded());
+        assert!(!(Iv::of(1.0) / Iv::hull(0.0, 1.0)).bounded());
+        assert!(!Real::sin_cos(Iv::ENTIRE).0.bounded());
+        assert!(!(Iv::of(1e300) * Iv::of(1e300)).bounded());
+    }
+
+    /// `poly_jet_enclosure` contains `poly_jet` as computed, at the ends and inside, and is
+    /// tight on a short interval (within 1e-6 of the sampled range plus the variation).
+    #[test]
+    fn polynomial_jets_are_enclosed() {
+        let mut r = Rng(5);
+        for _ in 0..2000 {
+            let n = 1 + (r.next() * 8.0) as usize;
+            let c: Vec<f64> = (0..n).map(|_| r.sym(4.0)).collect();
+            let lo = r.sym(2.0);
+            let hi = lo + r.next() * if r.next() < 0.5 { 1e-3 } else { 1.0 };
+            let e = poly_jet_enclosure::<3>(&c, lo, hi);
+            let mut seen = [(f64::INFINITY, f64::NEG_INFINITY); 3];
+            for i in 0..=64 {
+                let tau = if i == 64 {
+                    hi
+                } else {
+                    lo + (hi - lo) * i as f64 / 64.0
+                };
+                let tau = tau.min(hi);
+                let j: Jet<3> = poly_jet(&c, tau);
+                for k in 0..3 {
+                    assert!(inside(j.c[k], e.c[k]), "{c:?} [{lo}, {hi}] {tau} k {k}");
+                    seen[k] = (seen[k].0.min(j.c[k]), seen[k].1.max(j.c[k]));
+                }
+            }
+            if hi - lo <= 1e-3 {
+                for k in 0..3 {
+                    let width = e.c[k].hi - e.c[k].lo;
+                    let span = seen[k].1 - seen[k].0;
+                    assert!(width <= 3.0 * span + 1e-6, "k {k}: {width} vs {span}");
+                }
+            }
+        }
+    }
+
+    /// On random segments (with and without free-fall roots factored out) and yaw pieces,
+    /// every instant of a block lies within its bounds, and a short block's bounds are
+    /// close to what its instants reach.
+    #[test]
+    fn block_bounds_enclose_every_instant() {
+        let v = Vehicle::crazyflie2();
+        let mut r = Rng(3);
+        let mut bounded = 0;
+        for case in 0..300 {
+            let dur = 0.5 + 2.0 * r.next();
+            let mut coeffs = [[0.0; 8]; 3];
+            for ax in coeffs.iter_mut() {
+                for (i, c) in ax.iter_mut().enumerate() {
+                    *c = r.sym(2.0) / (1 + i * i) as f64;
+                }
+            }
+            let posture = if case % 3 == 0 {
+                Posture::Minus
+            } else {
+                Posture::Plus
+            };
+            let seg = Segment {
+                start: 0.0,
+                duration: dur,
+                posture,
+                coeffs,
+            };
+            let axis = ThrustAxis::new(&seg, v.mass, 9.81, case % 5 == 1, case % 7 == 2);
+            let piece = YawPiece {
+                start: 0.0,
+                duration: dur,
+                chart: if case % 2 == 0 { Chart::N } else { Chart::S },
+                coeffs: std::array::from_fn(|i| r.sym(1.0) / (1 + i) as f64),
+            };
+            let a = r.next() * dur * 0.9;
+            let b = (a + if case % 4 == 0 { 0.3 } else { 0.01 } * r.next()).min(dur);
+            let Some(bd) = block_bounds(&axis, (a, b), &piece, (a, b), &v) else {
+                continue;
+            };
+            bounded += 1;
+            let (mut s_max, mut w_max) = (0.0f64, 0.0f64);
+            for i in 0..=100 {
+                let tau = (a + (b - a) * i as f64 / 100.0).min(b);
+                let psi = poly_jet::<3>(&piece.coeffs, tau);
+                let rot = rotational(&axis, tau, psi, piece.chart, &v);
+                let w = rot.angular_velocity;
+                let wn = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+                let s = rot.rotor_speeds.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                assert!(
+                    s <= bd.max_rotor_speed,
+                    "case {case} tau {tau}: {s} > {bd:?}"
+                );
+                assert!(
+                    wn <= bd.max_body_rate,
+                    "case {case} tau {tau}: {wn} > {bd:?}"
+                );
+                let f = axis.thrust_norm(tau);
+                assert!(
+                    f >= bd.min_thrust_norm,
+                    "case {case} tau {tau}: {f} < {bd:?}"
+                );
+                (s_max, w_max) = (s_max.max(s), w_max.max(wn));
+            }
+            if b - a <= 0.01 && bd.min_thrust_norm > 0.5 * v.mass * 9.81 {
+                assert!(
+                    bd.max_rotor_speed < 2.0 * s_max,
+                    "case {case}: {bd:?} vs {s_max}"
+                );
+            }
+        }
+        assert!(bounded > 150, "{bounded} of 300 blocks bounded");
+    }
+}
