@@ -79,6 +79,31 @@ fn fixed_plan_memory_is_linear_in_waypoints() {
     );
 }
 
+/// The flyability check walks its 1 kHz grid without storing it: a trajectory of three
+/// waypoints lasting 2,000 s (2 million grid instants, 16 MB as a list of times) plans in
+/// about the peak heap of one lasting 20 s (20,000 instants).
+#[test]
+fn check_memory_does_not_grow_with_the_grid() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let long = |seconds: f64| {
+        let wps = vec![
+            Waypoint::at([0.0, 0.0, 1.0]),
+            Waypoint::at([10.0, 2.0, 1.5]),
+            Waypoint::at([20.0, 0.0, 1.0]),
+        ];
+        let mut p = Problem::new("long", wps, Timing::Durations(vec![seconds / 2.0; 2]));
+        p.modes = Modes::Fixed(vec![Posture::Plus; 2]);
+        p
+    };
+    let short = peak_bytes(&long(20.0));
+    let grid = peak_bytes(&long(2000.0));
+    println!("peak heap: {short} bytes over 20 s, {grid} over 2000 s");
+    assert!(
+        grid < short + (1 << 20),
+        "{short} bytes over 20 s, {grid} over 2000 s (the grid's list would be 16 MB)"
+    );
+}
+
 /// The same without yaw values: the yaw pass today falls back to a dense solve of
 /// `(4 n)^2` entries (512 MB at 2,000 waypoints, minutes of LU), so this is ignored until
 /// the banded yaw pass (issue 9, the yaw helper's work) is merged; then remove the ignore.
