@@ -626,10 +626,34 @@ fn accepted_files_never_panic_downstream() {
 /// samples), where both turn the file into status `error` naming the same key.
 #[test]
 fn streamed_bytes_equal_the_pretty_printed_value() {
-    use flipsnap::files::trajectory_json_bytes;
+    use flipsnap::files::{trajectory_json_bytes, write_trajectory_json};
+    use std::{cell::RefCell, rc::Rc};
+    /// An output that `open` empties (the writer starts over after a non-finite number).
+    struct Shared(Rc<RefCell<Vec<u8>>>);
+    impl std::io::Write for Shared {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.borrow_mut().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
     let same = |plan: &flipsnap::Plan, rate: f64| {
         let value = trajectory_json(plan, rate);
         let bytes = trajectory_json_bytes(plan, rate);
+        let out = Rc::new(RefCell::new(Vec::new()));
+        let mut opened = 0;
+        write_trajectory_json(plan, rate, &mut || {
+            opened += 1;
+            out.borrow_mut().clear();
+            Ok(Shared(out.clone()))
+        })
+        .unwrap();
+        assert!(opened >= 1);
+        let mut line = bytes.clone();
+        line.push(b'\n');
+        assert_eq!(*out.borrow(), line, "streamed = bytes + newline");
         assert_eq!(
             String::from_utf8(bytes).unwrap(),
             serde_json::to_string_pretty(&value).unwrap()

@@ -2,6 +2,8 @@
 //! that no half-written output is ever left behind.
 
 use super::Failure;
+use std::fs::File;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::Path;
 
 /// Reads a text file; a missing or unreadable file is invalid input (exit 2).
@@ -23,6 +25,19 @@ pub fn read_problem(path: &Path) -> Result<flipsnap::Problem, Failure> {
 
 /// Writes `contents` to `path` atomically.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), Failure> {
+    write_atomic_streamed(path, |open| {
+        let mut w = open()?;
+        w.write_all(contents)?;
+        w.flush()
+    })
+}
+
+/// Writes `path` atomically from a streaming writer: `write` gets a function that opens the
+/// temporary file afresh (truncated, buffered) each time it is called.
+pub fn write_atomic_streamed(
+    path: &Path,
+    write: impl FnOnce(&mut dyn FnMut() -> std::io::Result<BufWriter<File>>) -> std::io::Result<()>,
+) -> Result<(), Failure> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -32,7 +47,16 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), Failure> {
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_else(|| "out".into());
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, contents)
+    let written = File::create(&tmp).and_then(|file| {
+        let mut open = || {
+            let mut f = file.try_clone()?;
+            f.set_len(0)?;
+            f.seek(SeekFrom::Start(0))?;
+            Ok(BufWriter::new(f))
+        };
+        write(&mut open)
+    });
+    written
         .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| {
             let _ = std::fs::remove_file(&tmp);

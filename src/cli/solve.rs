@@ -146,7 +146,6 @@ pub fn render_json(plan: &Plan, rate: f64) -> Result<Vec<u8>, Failure> {
 pub fn run(args: SolveArgs) -> Result<i32, Failure> {
     let options = args.limits.options(args.search, args.threads);
     let plan = solve_file(&args.problem, &options, args.rate)?;
-    let json = render_json(&plan, args.rate)?;
     // Render the figure before writing anything, so a failure leaves no partial output.
     let figure = match (&args.plot, &plan.found) {
         (Some(_), Some(found)) => Some(
@@ -158,9 +157,13 @@ pub fn run(args: SolveArgs) -> Result<i32, Failure> {
         _ => None,
     };
     match &args.output {
-        Some(path) => io::write_atomic(path, &json)?,
+        // Streamed into the file (the samples of a long tour are hundreds of MB of JSON).
+        Some(path) => io::write_atomic_streamed(path, |open| {
+            flipsnap::files::write_trajectory_json(&plan, args.rate, open)
+        })?,
         None => {
             use std::io::Write;
+            let json = render_json(&plan, args.rate)?;
             let mut out = std::io::stdout().lock();
             out.write_all(&json).map_err(|e| Failure {
                 code: 1,

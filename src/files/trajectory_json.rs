@@ -498,6 +498,42 @@ pub fn trajectory_json_bytes(plan: &Plan, rate_hz: f64) -> Vec<u8> {
     })
 }
 
+/// The bytes of [`trajectory_json_bytes`] and a final newline, streamed: serialised straight
+/// into a writer (no copy of the document in memory). `open` gives a writer positioned at
+/// the start of an empty output; it is called again to start over when a non-finite number
+/// turns the document into one with status `error` (as the module doc says). The first
+/// I/O error stops the writing and is returned.
+pub fn write_trajectory_json<W: std::io::Write>(
+    plan: &Plan,
+    rate_hz: f64,
+    open: &mut dyn FnMut() -> std::io::Result<W>,
+) -> std::io::Result<()> {
+    let mut failure: Option<std::io::Error> = None;
+    render(plan, rate_hz, &mut |doc| {
+        if failure.is_some() {
+            return Ok(());
+        }
+        let result = open().and_then(|mut w| {
+            match serde_json::to_writer_pretty(&mut w, doc) {
+                Ok(()) => {}
+                Err(e) if e.is_io() => return Err(e.into()),
+                Err(e) => return Ok(Err(e)),
+            }
+            w.write_all(b"\n")?;
+            w.flush()?;
+            Ok(Ok(()))
+        });
+        match result {
+            Ok(serialised) => serialised,
+            Err(e) => {
+                failure = Some(e);
+                Ok(())
+            }
+        }
+    });
+    failure.map_or(Ok(()), Err)
+}
+
 // ---------------------------------------------------------------------------------------
 // Reading back.
 

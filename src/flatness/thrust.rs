@@ -241,7 +241,10 @@ impl ThrustAxis {
     /// `b3 = sign G/|G|` and `|G|` from the jets of `G`, for any [`Real`] (the intervals of
     /// [`crate::flatness::bounds`] run this same code); `None` unless `|G|^2 > 0`.
     #[inline]
-    pub(crate) fn b3_of_g<const N: usize, T: Real>(&self, g: Vec3J<N, T>) -> Option<(Vec3J<N, T>, T)> {
+    pub(crate) fn b3_of_g<const N: usize, T: Real>(
+        &self,
+        g: Vec3J<N, T>,
+    ) -> Option<(Vec3J<N, T>, T)> {
         let n2 = g[0].c[0] * g[0].c[0] + g[1].c[0] * g[1].c[0] + g[2].c[0] * g[2].c[0];
         if !n2.positive() {
             return None;
