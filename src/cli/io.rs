@@ -38,6 +38,22 @@ pub fn write_atomic_streamed(
     path: &Path,
     write: impl FnOnce(&mut dyn FnMut() -> std::io::Result<BufWriter<File>>) -> std::io::Result<()>,
 ) -> Result<(), Failure> {
+    // A device or pipe (`-o /dev/null`, `/dev/stdout`) is written in place: renaming a
+    // temporary file onto it would replace the device with a regular file.
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
+        let file = std::fs::OpenOptions::new().write(true).open(path);
+        return file
+            .and_then(|file| {
+                let mut once = Some(file);
+                write(&mut || {
+                    let f = once.take().ok_or_else(|| {
+                        std::io::Error::other("a device cannot be rewritten from the start")
+                    })?;
+                    Ok(BufWriter::new(f))
+                })
+            })
+            .map_err(|e| Failure::input(format!("{}: cannot write: {e}", path.display())));
+    }
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
