@@ -440,7 +440,7 @@ mod tests {
             assert!(inside(x + y, a + b) && inside(x - y, a - b) && inside(x * y, a * b));
             let q = a / b;
             assert!(!q.bounded() || inside(x / y, q));
-            assert!(!q.bounded() || !(b.lo <= 0.0 && b.hi >= 0.0));
+            assert!(!q.bounded() || b.lo > 0.0 || b.hi < 0.0);
             assert!(inside(x.abs(), a.abs()) && inside(x * x, a.sqr()));
             assert!(inside(Real::signed_sqrt(x), Real::signed_sqrt(a)));
             let s = Real::sqrt(a);
