@@ -1462,14 +1462,26 @@ fn stress_counts_of(
     let mut rng = Rng(seed);
     let (mut solved_n, mut infeasible) = (0, 0);
     let mut errors = Vec::new();
+    let (mut steepest, mut costliest) = (0.0f64, 0.0f64);
+    let only: Option<Vec<usize>> = std::env::var("STRESS_CASES")
+        .ok()
+        .map(|v| v.split(',').filter_map(|x| x.parse().ok()).collect());
     for case in 0..count {
         let (p, post) = make(&mut rng);
+        if only.as_ref().is_some_and(|o| !o.contains(&case)) {
+            continue;
+        }
+        eprintln!("=== case {case}");
         let prog = TranslationProgram::new(&p).unwrap();
         match prog.solve(&post) {
             Ok(Outcome::Solved(t)) => {
                 let check = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                     check_all(&p, &post, &t)
                 }));
+                if let Ok(Outcome::Solved(r)) = prog.solve_with(&post, Solver::FastPath) {
+                    steepest = steepest.max(t.cost / r.cost.max(1e-300));
+                }
+                costliest = costliest.max(t.cost);
                 match check {
                     Ok(()) => solved_n += 1,
                     Err(_) => errors.push(format!("case {case}: a constraint is not met")),
@@ -1487,6 +1499,7 @@ fn stress_counts_of(
             }
         }
     }
+    println!("largest cost {costliest:.3e}, largest ratio to the relaxation {steepest:.3e}");
     (solved_n, infeasible, errors)
 }
 

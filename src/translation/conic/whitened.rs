@@ -1,0 +1,314 @@
+//! The whitened null-space form of a conic program (rescue "W" of `docs/solver.md`).
+//!
+//! Every point that meets the equalities is `x = x0 + B w`: `x0` the optimum of the
+//! equalities alone and `B` a basis of their null space, orthonormal in the cost's metric,
+//! so that the snap cost is exactly `u^7 J = j0 + |w|^2`. Left are a program with an
+//! identity objective and only the inequality rows (corridor samples and cones), and a
+//! certificate of infeasibility that means something physical: a `z` in the dual cone
+//! with `b'.z < 0` proves `|w| >= -b'.z / |A'^T z|`, i.e. that every trajectory meeting
+//! the constraints costs at least `(j0 + (b'.z / |A'^T z|)^2) / u^7` (SI), whatever the
+//! scaling of the rows or of the variables.
+
+use super::{
+    Attempt, ConicOutcome, ConicProgram, PlanError, Scaled, VERIFY_TOL, dense_csc, project_soc,
+    verified,
+};
+use crate::translation::polish::polish;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{DMatrix, DVector};
+
+/// Largest number of (Clarabel) variables for the whitened form: its dense SVD costs the
+/// cube of that number (240: 10 segments, a few milliseconds).
+const MAX_VARS: usize = 240;
+
+/// A program is reported infeasible by this form when every trajectory meeting its
+/// constraints provably costs more than this factor times the cost of the equalities
+/// alone (the program's own scale: both scale alike with time and distance). The steepest
+/// feasible stress programs cost about 1e6 times their relaxation (see `docs/solver.md`).
+const INFEASIBLE_FACTOR: f64 = 1e9;
+
+pub(super) struct Whitened {
+    /// `x = x0 + B w` (Clarabel's variables).
+    x0: DVector<f64>,
+    basis: DMatrix<f64>,
+    /// `x0' H x0 = u^7 J_min`.
+    j0: f64,
+    /// Inequality rows `A' w + s = b'` (`A' = A_I B`, `b' = b_I - A_I x0`), each row (each
+    /// cone block) scaled to a unit largest coefficient.
+    a: DMatrix<f64>,
+    b: DVector<f64>,
+    /// The factor each inequality row was divided by.
+    f: Vec<f64>,
+    n_nonneg: usize,
+    n_soc: usize,
+    /// `u^7`.
+    u7: f64,
+}
+
+/// What [`Whitened::solve`] found.
+pub(super) enum Found {
+    Outcome(ConicOutcome),
+    /// A certificate that proves only this lower bound on the cost (SI).
+    CostAbove(f64),
+    Nothing,
+}
+
+impl Whitened {
+    /// The whitened form of `s`, `None` when it is too large, the equalities are
+    /// inconsistent or the cost is not positive definite on their null space.
+    pub(super) fn new(s: &Scaled) -> Option<Whitened> {
+        let (nv, m) = (s.nv, s.n_eq);
+        if nv > MAX_VARS {
+            return None;
+        }
+        let mut aeq = DMatrix::<f64>::zeros(m.max(nv), nv);
+        let mut ai = DMatrix::<f64>::zeros(s.b.len() - m, nv);
+        for &(i, j, v) in &s.a_trip {
+            if i < m {
+                aeq[(i, j)] += v;
+            } else {
+                ai[(i - m, j)] += v;
+            }
+        }
+        let mut beq = DVector::<f64>::zeros(m.max(nv));
+        beq.rows_mut(0, m).copy_from(&DVector::from_column_slice(&s.b[..m]));
+        let svd = aeq.clone().svd(true, true);
+        let (u, vt) = (svd.u.as_ref()?, svd.v_t.as_ref()?);
+        let smax = svd.singular_values.max();
+        let tol = 1e-12 * smax * nv as f64;
+        let mut xp = DVector::<f64>::zeros(nv);
+        let mut null = Vec::new();
+        for (k, &sv) in svd.singular_values.iter().enumerate() {
+            if sv > tol {
+                let c = u.column(k).dot(&beq) / sv;
+                xp += vt.row(k).transpose() * c;
+            } else {
+                null.push(k);
+            }
+        }
+        let bnorm = beq.amax().max(1.0);
+        if (&aeq * &xp - &beq).amax() > 1e-9 * bnorm || null.is_empty() {
+            return None;
+        }
+        let n = DMatrix::from_fn(nv, null.len(), |i, c| vt[(null[c], i)]);
+        let mut h = DMatrix::<f64>::zeros(nv, nv);
+        for &(i, j, v) in &s.p_trip {
+            h[(i, j)] += 0.5 * v;
+            if i != j {
+                h[(j, i)] += 0.5 * v;
+            }
+        }
+        let hn = &h * &n;
+        let mm = n.transpose() * &hn;
+        let chol = mm.clone().cholesky()?;
+        let ystar = -chol.solve(&(hn.transpose() * &xp));
+        let x0 = &xp + &n * ystar;
+        // B = N L^-T: cost (x0 + B w) = j0 + |w|^2.
+        let lt_inv = chol
+            .l()
+            .transpose()
+            .solve_upper_triangular(&DMatrix::identity(null.len(), null.len()))?;
+        let basis = &n * lt_inv;
+        let j0 = x0.dot(&(&h * &x0));
+        let mut a = &ai * &basis;
+        let mut b = DVector::from_column_slice(&s.b[m..]) - &ai * &x0;
+        let n_nonneg = s.n_nonneg;
+        let mut f = vec![1.0; b.len()];
+        let mut scale_rows = |r0: usize, len: usize| {
+            let m = a.rows(r0, len).amax();
+            if m > 0.0 && m.is_finite() {
+                a.rows_mut(r0, len).scale_mut(1.0 / m);
+                b.rows_mut(r0, len).scale_mut(1.0 / m);
+                f[r0..r0 + len].iter_mut().for_each(|x| *x = m);
+            }
+        };
+        for r in 0..n_nonneg {
+            scale_rows(r, 1);
+        }
+        for c in 0..s.n_soc {
+            scale_rows(n_nonneg + 4 * c, 4);
+        }
+        Some(Whitened {
+            x0,
+            basis,
+            j0,
+            a,
+            b,
+            f,
+            n_nonneg,
+            n_soc: s.n_soc,
+            u7: s.unit.powi(7),
+        })
+    }
+
+    fn cones(&self) -> Vec<SupportedConeT<f64>> {
+        let mut cones = Vec::new();
+        if self.n_nonneg > 0 {
+            cones.push(SupportedConeT::NonnegativeConeT(self.n_nonneg));
+        }
+        cones.extend((0..self.n_soc).map(|_| SupportedConeT::SecondOrderConeT(4)));
+        cones
+    }
+
+    /// The smallest cost (SI) of a trajectory meeting the constraints that the
+    /// certificate `z` of the inequality rows proves (0 when it proves nothing).
+    pub(super) fn cost_bound(&self, z: &[f64]) -> f64 {
+        if z.len() != self.b.len() || !z.iter().all(|v| v.is_finite()) {
+            return 0.0;
+        }
+        let mut z = DVector::from_column_slice(z);
+        for v in z.rows_mut(0, self.n_nonneg).iter_mut() {
+            *v = v.max(0.0);
+        }
+        for c in z.as_mut_slice()[self.n_nonneg..].chunks_mut(4) {
+            project_soc(c);
+        }
+        let bz = self.b.dot(&z);
+        let r = self.a.transpose() * &z;
+        if !(bz < 0.0) {
+            return 0.0;
+        }
+        let rn = r.norm();
+        if rn == 0.0 {
+            return f64::INFINITY;
+        }
+        (self.j0 + (bz / rn).powi(2)) / self.u7
+    }
+
+    /// [`Whitened::cost_bound`] of a certificate `z` of the program `s` itself (all its
+    /// rows: the equality part drops out, the inequality part is rescaled as the rows).
+    pub(super) fn cost_bound_full(&self, s: &Scaled, z: &[f64]) -> f64 {
+        if z.len() != s.b.len() {
+            return 0.0;
+        }
+        let zi: Vec<f64> = z[s.n_eq..].iter().zip(&self.f).map(|(z, f)| z * f).collect();
+        self.cost_bound(&zi)
+    }
+
+    /// The whitened Farkas program: the certificate with the largest cost bound,
+    /// `min t` subject to `b'.z = -1`, `|A'^T z| <= t` and `z` in the dual cone (the
+    /// bound is then `(j0 + 1 / t^2) / u^7`); the bound its point proves (SI), checked as
+    /// any other by [`Whitened::cost_bound`].
+    pub(super) fn farkas(&self, statuses: &mut Vec<String>) -> Result<f64, PlanError> {
+        let (mi, k) = (self.b.len(), self.basis.ncols());
+        let t = mi; // the variable t after z
+        let (mut r, mut c, mut v) = (Vec::new(), Vec::new(), Vec::new());
+        let mut push = |i: usize, j: usize, x: f64| {
+            if x != 0.0 {
+                r.push(i);
+                c.push(j);
+                v.push(x);
+            }
+        };
+        for (j, &bj) in self.b.iter().enumerate() {
+            push(0, j, bj);
+        }
+        push(1, t, -1.0);
+        for col in 0..k {
+            for j in 0..mi {
+                push(2 + col, j, -self.a[(j, col)]);
+            }
+        }
+        for j in 0..mi {
+            push(2 + k + j, j, -1.0);
+        }
+        let rows = 2 + k + mi;
+        let am = CscMatrix::new_from_triplets(rows, mi + 1, r, c, v);
+        let zero = CscMatrix::new_from_triplets(mi + 1, mi + 1, vec![], vec![], vec![]);
+        let mut rhs = vec![0.0; rows];
+        rhs[0] = -1.0;
+        let mut q = vec![0.0; mi + 1];
+        q[t] = 1.0;
+        let mut cones = vec![
+            SupportedConeT::ZeroConeT(1),
+            SupportedConeT::SecondOrderConeT(k + 1),
+        ];
+        cones.extend(self.cones());
+        let settings = clarabel::solver::DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(400)
+            .tol_gap_abs(1e-14)
+            .tol_gap_rel(1e-12)
+            .tol_feas(1e-12)
+            .build()
+            .map_err(|e| PlanError::Solver(format!("settings: {e:?}")))?;
+        let mut solver = DefaultSolver::new(&zero, &q, &am, &rhs, &cones, settings)
+            .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
+        solver.solve();
+        let sol = &solver.solution;
+        statuses.push(format!("whitened farkas {:?}", sol.status));
+        Ok(self.cost_bound(&sol.x[..mi]))
+    }
+
+    /// Whether a cost bound (SI) rules out every plausible trajectory of `p`.
+    pub(super) fn rules_out(&self, p: &ConicProgram, bound: f64) -> bool {
+        let relaxation = p.cost_hint.max(self.j0 / self.u7);
+        relaxation > 0.0 && bound > INFEASIBLE_FACTOR * relaxation
+    }
+
+    /// Runs `attempts` on the whitened program with the objective scaled for an expected
+    /// cost `cost` (SI): a verified optimum, an infeasibility whose certificate rules out
+    /// every plausible trajectory, the best cost bound seen, or nothing.
+    pub(super) fn solve(
+        &self,
+        s: &Scaled,
+        p: &ConicProgram,
+        cost: f64,
+        attempts: &[Attempt],
+        statuses: &mut Vec<String>,
+    ) -> Result<Found, PlanError> {
+        let k = self.basis.ncols();
+        // Objective scale * |w|^2, |w|^2 expected about u^7 cost - j0.
+        let scale = 1.0 / (cost * self.u7 - self.j0).max(self.j0 * 1e-6).max(1e-12);
+        let pm = CscMatrix::new_from_triplets(
+            k,
+            k,
+            (0..k).collect(),
+            (0..k).collect(),
+            vec![2.0 * scale; k],
+        );
+        let am = dense_csc(&self.a, false);
+        let (q, cones, eq_rows) = (vec![0.0; k], self.cones(), s.eq_rows());
+        let mut best = 0.0f64;
+        for a in attempts {
+            let mut solver =
+                DefaultSolver::new(&pm, &q, &am, self.b.as_slice(), &cones, a.settings()?)
+                    .map_err(|e| PlanError::Solver(format!("setup: {e:?}")))?;
+            solver.solve();
+            let sol = &solver.solution;
+            statuses.push(format!("whitened {:?}", sol.status));
+            if matches!(
+                sol.status,
+                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+            ) {
+                let bound = self.cost_bound(&sol.z);
+                if self.rules_out(p, bound) {
+                    return Ok(Found::Outcome(ConicOutcome::Infeasible));
+                }
+                best = best.max(bound);
+                continue;
+            }
+            if !sol.x.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            let w = DVector::from_column_slice(&sol.x);
+            let x = &self.x0 + &self.basis * w;
+            let (primal, dual) = (
+                (self.j0 + sol.obj_val / scale) / self.u7,
+                (self.j0 + sol.obj_val_dual / scale) / self.u7,
+            );
+            if let Some(xp) = polish(x.as_slice(), &eq_rows, &s.b[..s.n_eq], s.n_eq) {
+                let c = s.to_si(&xp);
+                if verified(p, &c, primal, dual, VERIFY_TOL) {
+                    return Ok(Found::Outcome(ConicOutcome::Solved(c)));
+                }
+            }
+        }
+        Ok(if best > 0.0 {
+            Found::CostAbove(best)
+        } else {
+            Found::Nothing
+        })
+    }
+}
