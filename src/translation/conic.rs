@@ -214,48 +214,23 @@ pub(crate) fn solve_as(
         // No verified optimum, and a verified certificate of infeasibility.
         return Ok(ConicOutcome::Infeasible);
     }
+    // Rescue W: the whitened null-space form, with certificates that bound the cost.
     let white = whitened::Whitened::new(&s);
-    if let Some(w) = &white {
-        let diag = std::env::var("FLIPSNAP_DIAG").is_ok();
-        for z in &log.certificates {
-            let bound = w.cost_bound_full(&s, z);
-            if diag {
-                eprintln!("  cert bound {bound:.3e} (hint {:.3e})", p.cost_hint);
-            }
-        }
-        if log.certificates.iter().any(|z| w.rules_out(p, w.cost_bound_full(&s, z))) {
-            return Ok(ConicOutcome::Infeasible);
-        }
-        let j = log.median_cost().unwrap_or(p.cost_hint);
-        match w.solve(&s, p, j, &RESCUE_ATTEMPTS, &mut log.statuses)? {
-            whitened::Found::Outcome(o) => return Ok(o),
-            whitened::Found::CostAbove(b) => {
-                if diag {
-                    eprintln!("  whitened bound {b:.3e}");
-                }
-            }
-            whitened::Found::Nothing => {}
-        }
-        let b = w.farkas(&mut log.statuses)?;
-        if diag {
-            eprintln!("  whitened farkas bound {b:.3e}");
-        }
-        if w.rules_out(p, b) {
-            return Ok(ConicOutcome::Infeasible);
-        }
+    if let Some(w) = &white
+        && let Some(o) = w.rescue(&s, p, &mut log)?
+    {
+        return Ok(o);
     }
     // The feasibility problem (zero objective): interior-point methods certify
     // infeasibility more readily without the (badly scaled) objective.
     if s.feasibility(&mut log)? || (log.suspect && s.farkas(&mut log)?) {
         return Ok(ConicOutcome::Infeasible);
     }
-    if let Some(w) = &white {
-        for z in &log.certificates {
-            let bound = w.cost_bound_full(&s, z);
-            if std::env::var("FLIPSNAP_DIAG").is_ok() {
-                eprintln!("  late cert bound {bound:.3e} (hint {:.3e})", p.cost_hint);
-            }
-        }
+    // Their certificates as cost bounds.
+    if let Some(w) = &white
+        && (log.certificates.iter()).any(|z| w.rules_out(p, w.cost_bound_full(&s, z)))
+    {
+        return Ok(ConicOutcome::Infeasible);
     }
     Err(PlanError::Solver(format!(
         "Clarabel found no verified optimum (statuses {})",
@@ -681,9 +656,6 @@ impl Scaled {
             solver.solve();
             let sol = &solver.solution;
             log.statuses.push(format!("{:?}", sol.status));
-            if std::env::var("FLIPSNAP_DIAG").is_ok() {
-                self.diag(p, a, sol, to_cost, &eq_rows);
-            }
             match sol.status {
                 SolverStatus::PrimalInfeasible if self.certifies(&sol.z) => {
                     return Ok(Some(ConicOutcome::Infeasible));
@@ -717,72 +689,6 @@ impl Scaled {
         Ok(None)
     }
 
-    fn diag(
-        &self,
-        p: &ConicProgram,
-        a: &Attempt,
-        sol: &clarabel::solver::DefaultSolution<f64>,
-        to_cost: f64,
-        eq_rows: &[(usize, usize, f64)],
-    ) {
-        let (cr, cw) = self.cert_ratios(&sol.z);
-        let mut feas = f64::NAN;
-        let mut cost = f64::NAN;
-        if sol.x.iter().all(|v| v.is_finite())
-            && let Some(xp) = polish(&sol.x, eq_rows, &self.b[..self.n_eq], self.n_eq)
-        {
-            let c = self.to_si(&xp);
-            cost = program_cost(p, &c);
-            for k in 0..14 {
-                let t = 10f64.powi(-12 + k);
-                if satisfies(p, &c, t) {
-                    feas = t;
-                    break;
-                }
-            }
-        }
-        eprintln!(
-            "  tol {:e} eq {} it {} {:?} primal {:.6e} dual {:.6e} cost {:.6e} hint {:.3e} feas {:e} cert {:.3e} certw {:.3e}",
-            a.tol,
-            a.equilibrate,
-            sol.iterations,
-            sol.status,
-            sol.obj_val / to_cost,
-            sol.obj_val_dual / to_cost,
-            cost,
-            p.cost_hint,
-            feas,
-            cr,
-            cw
-        );
-    }
-
-    fn cert_ratios(&self, z: &[f64]) -> (f64, f64) {
-        if z.len() != self.b.len() || !z.iter().all(|v| v.is_finite()) {
-            return (f64::NAN, f64::NAN);
-        }
-        let mut z = z.to_vec();
-        for v in &mut z[self.n_eq..self.n_eq + self.n_nonneg] {
-            *v = v.max(0.0);
-        }
-        for c in z[self.n_eq + self.n_nonneg..].chunks_mut(4) {
-            project_soc(c);
-        }
-        let bz: f64 = self.b.iter().zip(&z).map(|(b, z)| b * z).sum();
-        let mut r = vec![0.0; self.nv];
-        for &(i, j, v) in &self.a_trip {
-            r[j] += v * z[i];
-        }
-        let r1: f64 = r.iter().map(|x| x.abs()).sum();
-        let rw: f64 = r
-            .iter()
-            .enumerate()
-            .map(|(v, x)| x.abs() / self.sigma[v / 24])
-            .sum();
-        let bmax = self.b.iter().fold(0.0f64, |m, b| m.max(b.abs()));
-        (-bz / ((1.0 + bmax) * r1), -bz / rw)
-    }
-
     /// The feasibility problem (zero objective); whether it certified infeasibility.
     fn feasibility(&self, log: &mut AttemptLog) -> Result<bool, PlanError> {
         if deadline::passed() {
@@ -804,10 +710,6 @@ impl Scaled {
         solver.solve();
         let sol = &solver.solution;
         log.statuses.push(format!("feasibility {:?}", sol.status));
-        if std::env::var("FLIPSNAP_DIAG").is_ok() {
-            let (cr, cw) = self.cert_ratios(&sol.z);
-            eprintln!("  feasibility {:?} it {} cert {cr:.3e} certw {cw:.3e}", sol.status, sol.iterations);
-        }
         let claimed = matches!(
             sol.status,
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
@@ -870,10 +772,6 @@ impl Scaled {
         solver.solve();
         let sol = &solver.solution;
         log.statuses.push(format!("farkas {:?}", sol.status));
-        if std::env::var("FLIPSNAP_DIAG").is_ok() {
-            let (cr, cw) = self.cert_ratios(&sol.x[..m]);
-            eprintln!("  farkas {:?} it {} cert {cr:.3e} certw {cw:.3e}", sol.status, sol.iterations);
-        }
         log.certificates.push(sol.x[..m].to_vec());
         Ok(sol.x.iter().all(|v| v.is_finite()) && self.certifies(&sol.x[..m]))
     }
@@ -1231,6 +1129,10 @@ pub(crate) fn equality_system(p: &ConicProgram) -> (Vec<(usize, usize, f64)>, Ve
 /// Feasibility tolerance of a verified answer (relative, see [`satisfies`]).
 const VERIFY_TOL: f64 = 1e-6;
 
+/// Tolerance of a corridor sample in every verification, relative to `1 + |bound|` (m):
+/// a position is checked to it whatever the attempt (`docs/solver.md`, "Acceptance").
+pub const BOX_TOL: f64 = 1e-8;
+
 /// Feasibility tolerance of an answer of the quick first attempt.
 const QUICK_TOL: f64 = 1e-8;
 
@@ -1326,11 +1228,13 @@ pub(crate) fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) ->
             return false;
         }
     }
+    // Corridor samples to at most BOX_TOL (the rule the tests check).
+    let box_tol = tol.min(BOX_TOL);
     for bx in &p.boxes {
         for axis in 0..3 {
             let x = ev(&coeffs[bx.segment][axis], 0, bx.tau);
             let sc = 1.0 + bx.min[axis].abs().max(bx.max[axis].abs());
-            if x > bx.max[axis] + tol * sc || x < bx.min[axis] - tol * sc {
+            if x > bx.max[axis] + box_tol * sc || x < bx.min[axis] - box_tol * sc {
                 return false;
             }
         }

@@ -6,7 +6,7 @@
 use crate::Posture::{Minus, Plus};
 use crate::model::problem::{AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window};
 use crate::numerics::poly::{Segment, eval_derivative, locate};
-use crate::translation::conic::Formulation;
+use crate::translation::conic::{BOX_TOL, Formulation};
 use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
 use crate::translation::{Outcome, Solver, Translation, TranslationProgram};
 use crate::{Posture, Problem};
@@ -329,8 +329,10 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
                 let tau = segs[j].duration * m as f64 / (c.samples - 1) as f64;
                 let x = segs[j].derivative(0, tau);
                 for i in 0..3 {
+                    // The solver's acceptance rule (docs/solver.md, "Acceptance").
+                    let tol = BOX_TOL * (1.0 + c.min[i].abs().max(c.max[i].abs()));
                     assert!(
-                        x[i] <= c.max[i] + 1e-7 && x[i] >= c.min[i] - 1e-7,
+                        x[i] <= c.max[i] + tol && x[i] >= c.min[i] - tol,
                         "corridor seg {j} sample {m}: {x:?}"
                     );
                 }
@@ -1471,7 +1473,6 @@ fn stress_counts_of(
         if only.as_ref().is_some_and(|o| !o.contains(&case)) {
             continue;
         }
-        eprintln!("=== case {case}");
         let prog = TranslationProgram::new(&p).unwrap();
         match prog.solve(&post) {
             Ok(Outcome::Solved(t)) => {
@@ -1484,7 +1485,10 @@ fn stress_counts_of(
                 costliest = costliest.max(t.cost);
                 match check {
                     Ok(()) => solved_n += 1,
-                    Err(_) => errors.push(format!("case {case}: a constraint is not met")),
+                    Err(_) => errors.push(format!(
+                        "case {case}: a constraint is not met ({:?})",
+                        t.solver
+                    )),
                 }
             }
             Ok(Outcome::Infeasible) => infeasible += 1,
@@ -1517,10 +1521,7 @@ fn stress_random_programs_have_no_solver_failures() {
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()
     );
-    assert!(errors.len() <= 2, "{} failures: {errors:#?}", errors.len());
-    for e in &errors {
-        assert!(e.contains("Clarabel found no verified optimum"), "{e}");
-    }
+    assert!(errors.is_empty(), "{} failures: {errors:#?}", errors.len());
     assert!(solved_n >= 50, "{solved_n} solved, {infeasible} infeasible");
 }
 
@@ -1548,10 +1549,7 @@ fn stress_hard_programs_have_few_solver_failures() {
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()
     );
-    assert!(errors.len() <= 1, "{} failures: {errors:#?}", errors.len());
-    for e in &errors {
-        assert!(e.contains("Clarabel found no verified optimum"), "{e}");
-    }
+    assert!(errors.is_empty(), "{} failures: {errors:#?}", errors.len());
     assert!(solved_n >= 50, "{solved_n} solved, {infeasible} infeasible");
 }
 

@@ -10,8 +10,8 @@
 //! scaling of the rows or of the variables.
 
 use super::{
-    Attempt, ConicOutcome, ConicProgram, PlanError, Scaled, VERIFY_TOL, dense_csc, project_soc,
-    verified,
+    Attempt, AttemptLog, ConicOutcome, ConicProgram, PlanError, RESCUE_ATTEMPTS, Scaled,
+    VERIFY_TOL, dense_csc, project_soc, verified,
 };
 use crate::translation::polish::polish;
 use clarabel::algebra::CscMatrix;
@@ -26,7 +26,7 @@ const MAX_VARS: usize = 240;
 /// constraints provably costs more than this factor times the cost of the equalities
 /// alone (the program's own scale: both scale alike with time and distance). The steepest
 /// feasible stress programs cost about 1e6 times their relaxation (see `docs/solver.md`).
-const INFEASIBLE_FACTOR: f64 = 1e9;
+const INFEASIBLE_FACTOR: f64 = 1e13;
 
 pub(super) struct Whitened {
     /// `x = x0 + B w` (Clarabel's variables).
@@ -72,7 +72,8 @@ impl Whitened {
             }
         }
         let mut beq = DVector::<f64>::zeros(m.max(nv));
-        beq.rows_mut(0, m).copy_from(&DVector::from_column_slice(&s.b[..m]));
+        beq.rows_mut(0, m)
+            .copy_from(&DVector::from_column_slice(&s.b[..m]));
         let svd = aeq.clone().svd(true, true);
         let (u, vt) = (svd.u.as_ref()?, svd.v_t.as_ref()?);
         let smax = svd.singular_values.max();
@@ -88,7 +89,9 @@ impl Whitened {
             }
         }
         let bnorm = beq.amax().max(1.0);
-        if (&aeq * &xp - &beq).amax() > 1e-9 * bnorm || null.is_empty() {
+        // (Near-null directions counted as null only enlarge the set a certificate
+        // rules out; the offset must meet the equalities to the verification's tolerance.)
+        if (&aeq * &xp - &beq).amax() > 1e-7 * bnorm || null.is_empty() {
             return None;
         }
         let n = DMatrix::from_fn(nv, null.len(), |i, c| vt[(null[c], i)]);
@@ -115,9 +118,25 @@ impl Whitened {
         let mut b = DVector::from_column_slice(&s.b[m..]) - &ai * &x0;
         let n_nonneg = s.n_nonneg;
         let mut f = vec![1.0; b.len()];
+        // A row (cone block) that no trajectory moves is a constant constraint: met to
+        // rounding, it is made exactly met, so that rounding cannot fake a certificate.
+        let (amax, bmax) = (a.amax(), b.amax().max(1.0));
         let mut scale_rows = |r0: usize, len: usize| {
             let m = a.rows(r0, len).amax();
-            if m > 0.0 && m.is_finite() {
+            if m <= 1e-12 * amax {
+                let mut c: Vec<f64> = b.rows(r0, len).iter().copied().collect();
+                if len == 1 {
+                    c[0] = c[0].max(0.0);
+                } else {
+                    project_soc(&mut c);
+                }
+                let old = b.rows(r0, len);
+                let moved =
+                    (c.iter().zip(old.iter())).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                if moved <= 1e-6 * bmax {
+                    b.rows_mut(r0, len).copy_from_slice(&c);
+                }
+            } else if m.is_finite() {
                 a.rows_mut(r0, len).scale_mut(1.0 / m);
                 b.rows_mut(r0, len).scale_mut(1.0 / m);
                 f[r0..r0 + len].iter_mut().for_each(|x| *x = m);
@@ -157,15 +176,60 @@ impl Whitened {
         if z.len() != self.b.len() || !z.iter().all(|v| v.is_finite()) {
             return 0.0;
         }
-        let mut z = DVector::from_column_slice(z);
+        let mut z = self.project(DVector::from_column_slice(z));
+        let mut best = self.bound_of(&z);
+        // Refinement: the least-squares correction on the rows the certificate uses
+        // (every candidate is projected onto the dual cone and checked as the first).
+        for _ in 0..3 {
+            let Some(next) = self.refined(&z) else { break };
+            let b = self.bound_of(&next);
+            if !(b > best) {
+                break;
+            }
+            (best, z) = (b, next);
+        }
+        best
+    }
+
+    /// `z` projected onto the dual cone.
+    fn project(&self, mut z: DVector<f64>) -> DVector<f64> {
         for v in z.rows_mut(0, self.n_nonneg).iter_mut() {
             *v = v.max(0.0);
         }
         for c in z.as_mut_slice()[self.n_nonneg..].chunks_mut(4) {
             project_soc(c);
         }
-        let bz = self.b.dot(&z);
-        let r = self.a.transpose() * &z;
+        z
+    }
+
+    /// `z + dz`, `dz` the least-squares solution of `A'^T dz = -A'^T z` on the rows where
+    /// `z` is not negligible (whole cone blocks), projected onto the dual cone.
+    fn refined(&self, z: &DVector<f64>) -> Option<DVector<f64>> {
+        let zmax = z.amax();
+        let keep = |i: usize| {
+            let r0 = if i < self.n_nonneg {
+                i
+            } else {
+                i - (i - self.n_nonneg) % 4
+            };
+            let len = if i < self.n_nonneg { 1 } else { 4 };
+            z.rows(r0, len).amax() > 1e-9 * zmax
+        };
+        let rows: Vec<usize> = (0..z.len()).filter(|&i| keep(i)).collect();
+        let sub = DMatrix::from_fn(rows.len(), self.a.ncols(), |i, c| self.a[(rows[i], c)]);
+        let r = self.a.transpose() * z;
+        let dz = sub.transpose().svd(true, true).solve(&(-r), 1e-14).ok()?;
+        let mut next = z.clone();
+        for (l, &i) in rows.iter().enumerate() {
+            next[i] += dz[l];
+        }
+        Some(self.project(next))
+    }
+
+    /// The bound of a `z` in the dual cone.
+    fn bound_of(&self, z: &DVector<f64>) -> f64 {
+        let bz = self.b.dot(z);
+        let r = self.a.transpose() * z;
         if !(bz < 0.0) {
             return 0.0;
         }
@@ -182,7 +246,11 @@ impl Whitened {
         if z.len() != s.b.len() {
             return 0.0;
         }
-        let zi: Vec<f64> = z[s.n_eq..].iter().zip(&self.f).map(|(z, f)| z * f).collect();
+        let zi: Vec<f64> = z[s.n_eq..]
+            .iter()
+            .zip(&self.f)
+            .map(|(z, f)| z * f)
+            .collect();
         self.cost_bound(&zi)
     }
 
@@ -239,6 +307,44 @@ impl Whitened {
         let sol = &solver.solution;
         statuses.push(format!("whitened farkas {:?}", sol.status));
         Ok(self.cost_bound(&sol.x[..mi]))
+    }
+
+    /// The whitened attempts (rescue W of `docs/solver.md`): the certificates the attempts
+    /// of `log` found, read as cost bounds; the whitened program scaled for the median
+    /// cost reached; the whitened Farkas program; and the whitened program scaled for the
+    /// cost bound that program proved (and 100 times it).
+    pub(super) fn rescue(
+        &self,
+        s: &Scaled,
+        p: &ConicProgram,
+        log: &mut AttemptLog,
+    ) -> Result<Option<ConicOutcome>, PlanError> {
+        let proved = |w: &Whitened, z: &Vec<f64>| w.rules_out(p, w.cost_bound_full(s, z));
+        if log.certificates.iter().any(|z| proved(self, z)) {
+            return Ok(Some(ConicOutcome::Infeasible));
+        }
+        let j = log.median_cost().unwrap_or(p.cost_hint);
+        if let Found::Outcome(o) = self.solve(s, p, j, &RESCUE_ATTEMPTS, &mut log.statuses)? {
+            return Ok(Some(o));
+        }
+        let bound = self.farkas(&mut log.statuses)?;
+        if self.rules_out(p, bound) {
+            return Ok(Some(ConicOutcome::Infeasible));
+        }
+        // Every feasible point costs at least `bound`: the program scaled for that cost.
+        if !(bound > 0.0 && bound.is_finite()) {
+            return Ok(None);
+        }
+        for f in [1.0, 100.0] {
+            match self.solve(s, p, f * bound, &RESCUE_ATTEMPTS, &mut log.statuses)? {
+                Found::Outcome(o) => return Ok(Some(o)),
+                Found::CostAbove(c) if self.rules_out(p, c) => {
+                    return Ok(Some(ConicOutcome::Infeasible));
+                }
+                _ => {}
+            }
+        }
+        Ok(None)
     }
 
     /// Whether a cost bound (SI) rules out every plausible trajectory of `p`.
