@@ -1131,7 +1131,7 @@ const VERIFY_TOL: f64 = 1e-6;
 
 /// Tolerance of a corridor sample in every verification, relative to `1 + |bound|` (m):
 /// a position is checked to it whatever the attempt (`docs/solver.md`, "Acceptance").
-pub const BOX_TOL: f64 = 1e-8;
+pub(crate) const BOX_TOL: f64 = 1e-8;
 
 /// Feasibility tolerance of an answer of the quick first attempt.
 const QUICK_TOL: f64 = 1e-8;
