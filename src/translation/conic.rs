@@ -17,6 +17,8 @@ use crate::numerics::deadline;
 use crate::numerics::poly::falling;
 use crate::numerics::vec3;
 use crate::translation::polish::polish;
+
+mod whitened;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -212,9 +214,22 @@ pub(crate) fn solve_as(
         // No verified optimum, and a verified certificate of infeasibility.
         return Ok(ConicOutcome::Infeasible);
     }
+    // Rescue W: the whitened null-space form, with certificates that bound the cost.
+    let white = whitened::Whitened::new(&s);
+    if let Some(w) = &white
+        && let Some(o) = w.rescue(&s, p, &mut log)?
+    {
+        return Ok(o);
+    }
     // The feasibility problem (zero objective): interior-point methods certify
     // infeasibility more readily without the (badly scaled) objective.
     if s.feasibility(&mut log)? || (log.suspect && s.farkas(&mut log)?) {
+        return Ok(ConicOutcome::Infeasible);
+    }
+    // Their certificates as cost bounds.
+    if let Some(w) = &white
+        && (log.certificates.iter()).any(|z| w.rules_out(p, w.cost_bound_full(&s, z)))
+    {
         return Ok(ConicOutcome::Infeasible);
     }
     Err(PlanError::Solver(format!(
@@ -236,11 +251,19 @@ struct AttemptLog {
     suspect: bool,
     /// Primal objectives (SI) of the attempts that ended with a finite point.
     costs: Vec<f64>,
+    /// The dual points of the attempts that claimed infeasibility (all rows).
+    certificates: Vec<Vec<f64>>,
 }
 
 impl AttemptLog {
     /// The median primal objective reached, when it is far (a factor 10) from `hint`.
     fn observed_cost(&self, hint: f64) -> Option<f64> {
+        let j = self.median_cost()?;
+        (!(j <= 10.0 * hint && j * 10.0 >= hint)).then_some(j)
+    }
+
+    /// The median primal objective reached (SI).
+    fn median_cost(&self) -> Option<f64> {
         let mut c: Vec<f64> = self
             .costs
             .iter()
@@ -251,8 +274,7 @@ impl AttemptLog {
             return None;
         }
         c.sort_by(f64::total_cmp);
-        let j = c[c.len() / 2];
-        (!(j <= 10.0 * hint && j * 10.0 >= hint)).then_some(j)
+        Some(c[c.len() / 2])
     }
 }
 
@@ -639,6 +661,7 @@ impl Scaled {
                     return Ok(Some(ConicOutcome::Infeasible));
                 }
                 SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                    log.certificates.push(sol.z.clone());
                     log.infeasible |= self.certifies(&sol.z);
                     log.suspect = true;
                     continue;
@@ -692,6 +715,9 @@ impl Scaled {
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
         );
         log.suspect |= claimed;
+        if claimed {
+            log.certificates.push(sol.z.clone());
+        }
         Ok(claimed && self.certifies(&sol.z))
     }
 
@@ -746,6 +772,7 @@ impl Scaled {
         solver.solve();
         let sol = &solver.solution;
         log.statuses.push(format!("farkas {:?}", sol.status));
+        log.certificates.push(sol.x[..m].to_vec());
         Ok(sol.x.iter().all(|v| v.is_finite()) && self.certifies(&sol.x[..m]))
     }
 
@@ -1102,6 +1129,10 @@ pub(crate) fn equality_system(p: &ConicProgram) -> (Vec<(usize, usize, f64)>, Ve
 /// Feasibility tolerance of a verified answer (relative, see [`satisfies`]).
 const VERIFY_TOL: f64 = 1e-6;
 
+/// Tolerance of a corridor sample in every verification, relative to `1 + |bound|` (m):
+/// a position is checked to it whatever the attempt (`docs/solver.md`, "Acceptance").
+pub(crate) const BOX_TOL: f64 = 1e-8;
+
 /// Feasibility tolerance of an answer of the quick first attempt.
 const QUICK_TOL: f64 = 1e-8;
 
@@ -1197,11 +1228,13 @@ pub(crate) fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) ->
             return false;
         }
     }
+    // Corridor samples to at most BOX_TOL (the rule the tests check).
+    let box_tol = tol.min(BOX_TOL);
     for bx in &p.boxes {
         for axis in 0..3 {
             let x = ev(&coeffs[bx.segment][axis], 0, bx.tau);
             let sc = 1.0 + bx.min[axis].abs().max(bx.max[axis].abs());
-            if x > bx.max[axis] + tol * sc || x < bx.min[axis] - tol * sc {
+            if x > bx.max[axis] + box_tol * sc || x < bx.min[axis] - box_tol * sc {
                 return false;
             }
         }
