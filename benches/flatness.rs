@@ -1,19 +1,26 @@
 //! Flatness chain benchmark: charts + yaw (HybridTrajectory::build) and 500 Hz full states
-//! with rotor speeds, for a 5-waypoint problem (~6 s), plus the 1 kHz flyability checks and
-//! the yaw pass alone (its share of the chain). The translation is solved once, outside the
-//! timed loops. Group `yaw_program`: the yaw program's banded solve on synthetic knot sets of
-//! 4, 16, 64, 1000 and 10000 knots, with and without 1e-6 s pieces, per objective.
+//! with rotor speeds, for a 5-waypoint problem (~6 s), plus the 1 kHz flyability checks.
+//! Group `yaw_share`: the yaw pass alone against the whole chain a search leaf runs (build +
+//! checks) on the same problem, for experiment 1 (planar: a constant yaw), experiment 3 and
+//! the gallery's long tour (out of plane: a real yaw program); the share is also printed
+//! (medians of direct timings, before criterion runs). The translation is solved once,
+//! outside the timed loops. Group `yaw_program`: the yaw program's banded solve on synthetic
+//! knot sets of 4, 16, 64, 1000 and 10000 knots, with and without 1e-6 s pieces, per
+//! objective.
 //!
-//! Run: `cargo bench --bench flatness`.
+//! Run: `cargo bench --bench flatness` (`cargo bench --bench flatness -- yaw_share` for the
+//! shares only).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use flipsnap::flatness::HybridTrajectory;
 use flipsnap::flatness::{YawProgram, solve_yaw};
+use flipsnap::model::Posture;
 use flipsnap::model::Posture::{Minus as M, Plus as P};
 use flipsnap::model::{Modes, Problem, Timing, Waypoint, YawObjective};
 use flipsnap::numerics::sample_times;
 use flipsnap::translation::{Outcome, Translation, TranslationProgram};
 use std::hint::black_box;
+use std::time::Instant;
 
 /// The paper's experiment 1 layout (y-z plane, 10 m along y, v = 2 m/s), postures ++--:
 /// one free-fall switch and one chart switch.
@@ -31,8 +38,12 @@ fn problem() -> Problem {
 }
 
 fn translation(p: &Problem) -> Translation {
+    solved(p, &[P, P, M, M])
+}
+
+fn solved(p: &Problem, postures: &[Posture]) -> Translation {
     let prog = TranslationProgram::new(p).expect("program");
-    match prog.solve_fixed(&[P, P, M, M]).expect("solve") {
+    match prog.solve_fixed(postures).expect("solve") {
         Outcome::Solved(t) => t,
         Outcome::Infeasible => panic!("infeasible"),
     }
@@ -58,20 +69,93 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("checks_1khz", |b| b.iter(|| black_box(&traj).checks()));
     g.bench_function("state_single", |b| b.iter(|| traj.state(black_box(2.345))));
-    let axes: Vec<_> = (0..traj.segments.len())
-        .map(|j| traj.thrust_axis(j))
+    g.finish();
+}
+
+/// A shipped problem and the translation of its planned postures.
+fn shipped(stem: &str) -> (Problem, Translation) {
+    let path = format!("{}/problems/{stem}.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).expect("problem file");
+    let p = flipsnap::files::parse_problem(&text, &path).expect("problem");
+    let plan = flipsnap::plan_validated(&p, &Default::default()).expect("plan");
+    let found = plan.found.expect("a flyable plan");
+    let postures: Vec<Posture> = found
+        .trajectory
+        .segments
+        .iter()
+        .map(|s| s.posture)
         .collect();
-    g.bench_function("yaw_pass", |b| {
-        b.iter(|| {
+    let tr = solved(&p, &postures);
+    (p, tr)
+}
+
+/// Median of `f`'s time over 31 batches of `reps` calls, s.
+fn median_time<R>(reps: usize, mut f: impl FnMut() -> R) -> f64 {
+    let mut t: Vec<f64> = (0..31)
+        .map(|_| {
+            let s = Instant::now();
+            for _ in 0..reps {
+                black_box(f());
+            }
+            s.elapsed().as_secs_f64() / reps as f64
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[15]
+}
+
+/// The yaw pass alone and the chain of a search leaf (build + checks) on the same problem.
+fn bench_share(c: &mut Criterion) {
+    let exp1 = problem();
+    let layouts = [
+        ("experiment-1", exp1.clone(), translation(&exp1)),
+        {
+            let (p, tr) = shipped("exp3-window");
+            ("exp3-window", p, tr)
+        },
+        {
+            let (p, tr) = shipped("gallery-long-tour");
+            ("gallery-long-tour", p, tr)
+        },
+    ];
+    let mut g = c.benchmark_group("yaw_share");
+    g.sample_size(20);
+    for (name, p, tr) in &layouts {
+        let traj = HybridTrajectory::build(p, tr).expect("flatness chain");
+        let axes: Vec<_> = (0..traj.segments.len())
+            .map(|j| traj.thrust_axis(j))
+            .collect();
+        let yaw = || {
             flipsnap::flatness::yaw_pass(
-                black_box(&p),
+                black_box(p),
                 black_box(&traj.knots),
                 black_box(&traj.charts),
                 black_box(&axes),
             )
             .unwrap()
-        })
-    });
+        };
+        let chain = || {
+            HybridTrajectory::build(black_box(p), black_box(tr))
+                .unwrap()
+                .checks()
+        };
+        let (ty, tc) = (median_time(200, yaw), median_time(3, chain));
+        let pieces: Vec<f64> = yaw().iter().map(|p| p.duration).collect();
+        let short = pieces
+            .windows(2)
+            .filter(|w| w[0].min(w[1]) < 0.1 * w[0].max(w[1]))
+            .count();
+        println!(
+            "yaw share on {name} ({} yaw pieces, {short} knots next to a short piece): yaw pass \
+             {:.1} us, chain (build + checks) {:.1} us: {:.2} %",
+            pieces.len(),
+            ty * 1e6,
+            tc * 1e6,
+            100.0 * ty / tc
+        );
+        g.bench_function(format!("{name}/yaw_pass"), |b| b.iter(yaw));
+        g.bench_function(format!("{name}/chain_build+checks"), |b| b.iter(chain));
+    }
     g.finish();
 }
 
@@ -123,5 +207,5 @@ fn bench_yaw(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench, bench_yaw);
+criterion_group!(benches, bench, bench_share, bench_yaw);
 criterion_main!(benches);

@@ -20,7 +20,7 @@ pub use checks::Checks;
 pub use state::{Rotational, State};
 pub use thrust::ThrustAxis;
 pub use yaw::{YawPiece, yaw_pass};
-pub use yaw_program::{YawProgram, YawSolution, solve as solve_yaw};
+pub use yaw_program::{Attempt as YawAttempt, YawProgram, YawSolution, solve as solve_yaw};
 
 use crate::flatness::charts::chart_intervals;
 use crate::flatness::state::{full_state, rotational};

@@ -120,6 +120,34 @@ pub fn yaw_pass(
     charts: &[ChartInterval],
     axes: &[ThrustAxis],
 ) -> Result<Vec<YawPiece>, PlanError> {
+    let (program, starts) = yaw_program(problem, knots, charts, axes);
+    let solution = crate::flatness::yaw_program::solve(&program).map_err(|e| {
+        PlanError::Flatness(format!(
+            "yaw pass: the minimum-{} yaw program ({} pieces): {e}",
+            problem.yaw_objective.name(),
+            program.durations.len()
+        ))
+    })?;
+    Ok(solution
+        .coeffs
+        .into_iter()
+        .zip(starts.iter().zip(&program.durations))
+        .map(|(coeffs, (&start, &duration))| YawPiece {
+            start,
+            duration,
+            chart: chart_at(charts, start + 0.5 * duration),
+            coeffs,
+        })
+        .collect())
+}
+
+/// The yaw program of [`yaw_pass`] and its knot instants (the pieces' starts, then the end).
+pub(crate) fn yaw_program(
+    problem: &Problem,
+    knots: &[f64],
+    charts: &[ChartInterval],
+    axes: &[ThrustAxis],
+) -> (YawProgram, Vec<f64>) {
     let yk = yaw_knots(knots, charts);
     let n = yk.len() - 1;
     let durations: Vec<f64> = yk.windows(2).map(|w| w[1].0 - w[0].0).collect();
@@ -141,26 +169,7 @@ pub fn yaw_pass(
         offsets,
         switch,
     };
-    let solution = crate::flatness::yaw_program::solve(&program).map_err(|e| {
-        PlanError::Flatness(format!(
-            "yaw pass: the minimum-{} yaw program ({n} pieces): {e}",
-            problem.yaw_objective.name()
-        ))
-    })?;
-    Ok(solution
-        .coeffs
-        .into_iter()
-        .enumerate()
-        .map(|(k, coeffs)| {
-            let (start, duration) = (yk[k].0, program.durations[k]);
-            YawPiece {
-                start,
-                duration,
-                chart: chart_at(charts, start + 0.5 * duration),
-                coeffs,
-            }
-        })
-        .collect())
+    (program, yk.iter().map(|k| k.0).collect())
 }
 
 /// Index of the yaw piece owning `t` (a piece boundary belongs to the piece that starts

@@ -70,14 +70,88 @@ pub struct YawSolution {
     pub kkt_residual: f64,
     /// Iterative-refinement steps taken.
     pub refinements: usize,
-    /// Whether the double-double fallback was needed.
-    pub extended: bool,
+    /// The attempt whose solution passed the verification.
+    pub attempt: Attempt,
+}
+
+/// Up to [`INLINE`] `(unknown, coefficient)` terms in place, more on the heap: every row and
+/// every plain or once-chained coefficient stays in place (no allocation per row or
+/// coefficient, which dominated the time of small programs).
+#[derive(Clone, Debug)]
+struct Terms {
+    len: usize,
+    inline: [(usize, f64); INLINE],
+    heap: Vec<(usize, f64)>,
+}
+
+/// Terms held in place by [`Terms`] (a continuity row has at most 9).
+const INLINE: usize = 9;
+
+impl Default for Terms {
+    fn default() -> Terms {
+        Terms {
+            len: 0,
+            inline: [(0, 0.0); INLINE],
+            heap: Vec::new(),
+        }
+    }
+}
+
+impl Terms {
+    fn push(&mut self, t: (usize, f64)) {
+        if self.heap.is_empty() && self.len < INLINE {
+            self.inline[self.len] = t;
+            self.len += 1;
+        } else {
+            if self.heap.is_empty() {
+                self.heap.extend_from_slice(&self.inline[..self.len]);
+            }
+            self.heap.push(t);
+        }
+    }
+}
+
+impl std::ops::Deref for Terms {
+    type Target = [(usize, f64)];
+    fn deref(&self) -> &[(usize, f64)] {
+        if self.heap.is_empty() {
+            &self.inline[..self.len]
+        } else {
+            &self.heap
+        }
+    }
+}
+
+impl std::ops::DerefMut for Terms {
+    fn deref_mut(&mut self) -> &mut [(usize, f64)] {
+        if self.heap.is_empty() {
+            &mut self.inline[..self.len]
+        } else {
+            &mut self.heap
+        }
+    }
+}
+
+impl FromIterator<(usize, f64)> for Terms {
+    fn from_iter<I: IntoIterator<Item = (usize, f64)>>(iter: I) -> Terms {
+        let mut t = Terms::default();
+        iter.into_iter().for_each(|x| t.push(x));
+        t
+    }
+}
+
+impl<'a> IntoIterator for &'a Terms {
+    type Item = &'a (usize, f64);
+    type IntoIter = std::slice::Iter<'a, (usize, f64)>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
+    }
 }
 
 /// One equality row: `sum coeff * x[var] = rhs` (scaled coefficients as unknowns).
 #[derive(Clone, Debug)]
 struct Row {
-    terms: Vec<(usize, f64)>,
+    terms: Terms,
     rhs: f64,
     /// The factor the row was scaled by (`min(h_left, h_right)^d` for order d).
     scale: f64,
@@ -87,31 +161,31 @@ struct Row {
     continuity: bool,
 }
 
-/// Equality rows, grouped per knot, in the program's unknowns `c_{j,i}` (index `8 j + i`).
-fn knot_rows(p: &YawProgram, k: usize) -> Vec<Row> {
+/// Equality rows of knot `k`, appended to `rows`, in the program's unknowns `c_{j,i}` (index
+/// `8 j + i`).
+fn knot_rows(p: &YawProgram, k: usize, rows: &mut Vec<Row>) {
     let n = p.durations.len();
     let h = &p.durations;
     let fact = |d: usize| falling(d, d);
     // Order-d derivative of piece j at s = 1, times h_j^d: sum_i f(i,d) c_{j,i}.
-    let end_terms = |j: usize, d: usize, scale: f64| -> Vec<(usize, f64)> {
+    let end_terms = |j: usize, d: usize, scale: f64| -> Terms {
         (d..8)
             .map(|i| (8 * j + i, -falling(i, d) * scale))
             .collect()
     };
-    let mut rows = Vec::new();
     if k == 0 {
         for d in 0..4 {
             let v = if d == 0 { p.first } else { 0.0 };
             // d! c_{0,d} / h^d = v, scaled by h^d
             rows.push(Row {
-                terms: vec![(d, fact(d))],
+                terms: [(d, fact(d))].into_iter().collect(),
                 rhs: v * h[0].powi(d as i32),
                 scale: h[0].powi(d as i32),
                 order: d,
                 continuity: false,
             });
         }
-        return rows;
+        return;
     }
     if k == n {
         for d in 1..4 {
@@ -132,7 +206,7 @@ fn knot_rows(p: &YawProgram, k: usize) -> Vec<Row> {
                 continuity: false,
             });
         }
-        return rows;
+        return;
     }
     let (hl, hr) = (h[k - 1], h[k]);
     let hm = hl.min(hr);
@@ -154,14 +228,13 @@ fn knot_rows(p: &YawProgram, k: usize) -> Vec<Row> {
     }
     if let Some(v) = p.values[k] {
         rows.push(Row {
-            terms: vec![(8 * k, 1.0)],
+            terms: [(8 * k, 1.0)].into_iter().collect(),
             rhs: v,
             scale: 1.0,
             order: 0,
             continuity: false,
         });
     }
-    rows
 }
 
 /// `Q_K` of the cost on `[0, 1]` (8 x 8, zero below order K).
@@ -248,29 +321,6 @@ impl Band<f64> {
         let i = self.at(r, c);
         self.data[i] += v;
     }
-    /// `b - A x`, each row accumulated in compensated (double-double) arithmetic, so that
-    /// iterative refinement converges to the accuracy of the data rather than of the
-    /// rounded products.
-    fn residual(&self, b: &[f64], x: &[f64]) -> Vec<f64> {
-        (0..self.n)
-            .map(|r| {
-                let mut s = Dd::new(b[r]);
-                for c in self.cols(r) {
-                    s = s - Dd::new(self.get(r, c)) * Dd::new(x[c]);
-                }
-                s.hi + s.lo
-            })
-            .collect()
-    }
-    /// Normwise backward error of `y` with residual `r = b - A y`: `|r| / (|A| |y| + |b|)` in
-    /// max-norms.
-    fn backward_error(&self, b: &[f64], y: &[f64], r: &[f64]) -> f64 {
-        let a = (0..self.n)
-            .map(|i| self.cols(i).map(|c| self.get(i, c).abs()).sum::<f64>())
-            .fold(0.0, f64::max);
-        let d = a * max_abs(y) + max_abs(b);
-        if d > 0.0 { max_abs(r) / d } else { 0.0 }
-    }
     fn convert<T: Scalar>(&self) -> Band<T> {
         Band {
             n: self.n,
@@ -317,9 +367,13 @@ fn band_lu<T: Scalar>(mut a: Band<T>) -> Option<(Band<T>, Vec<usize>)> {
             let l = a.get(i, r) / pv;
             let ir = a.at(i, r);
             a.data[ir] = l;
-            for c in r + 1..=last_col {
-                let (ic, rc) = (a.at(i, c), a.at(r, c));
-                a.data[ic] = a.data[ic] - l * a.data[rc];
+            // row i -= l row r on columns r + 1..=last_col (contiguous in both rows)
+            let (src, dst) = (a.at(r, r + 1), a.at(i, r + 1));
+            let len = last_col - r;
+            let (top, bottom) = a.data.split_at_mut(i * a.width);
+            let dst = &mut bottom[dst - i * a.width..][..len];
+            for (d, &s) in dst.iter_mut().zip(&top[src..src + len]) {
+                *d = *d - l * s;
             }
         }
     }
@@ -337,11 +391,99 @@ fn band_solve<T: Scalar>(lu: &Band<T>, piv: &[usize], b: &mut [T]) {
         }
     }
     for r in (0..n).rev() {
+        let last = (r + reach).min(n - 1);
+        let row = &lu.data[lu.at(r, r + 1).min(lu.data.len())..][..last - r];
         let mut s = b[r];
-        for c in r + 1..=(r + reach).min(n - 1) {
-            s = s - lu.get(r, c) * b[c];
+        for (&u, &x) in row.iter().zip(&b[r + 1..=last]) {
+            s = s - u * x;
         }
         b[r] = s / lu.get(r, r);
+    }
+}
+
+/// The nonzeros of a band matrix row by row (the equilibration passes, residuals and norms
+/// visit only these: about 10 per row, against the band's 27 or more).
+#[derive(Clone, Debug)]
+struct Sparse {
+    /// Row `r` is `start[r]..start[r + 1]` of `col` and `val`.
+    start: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl Sparse {
+    fn of(a: &Band) -> Sparse {
+        let (mut start, mut col, mut val) = (vec![0], Vec::new(), Vec::new());
+        for r in 0..a.n {
+            for c in a.cols(r) {
+                let v = a.get(r, c);
+                if v != 0.0 {
+                    col.push(c);
+                    val.push(v);
+                }
+            }
+            start.push(col.len());
+        }
+        Sparse { start, col, val }
+    }
+    fn rows(&self) -> usize {
+        self.start.len() - 1
+    }
+    #[inline]
+    fn row(&self, r: usize) -> std::ops::Range<usize> {
+        self.start[r]..self.start[r + 1]
+    }
+    /// Most nonzeros in a row.
+    fn width(&self) -> usize {
+        self.start
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .max()
+            .unwrap_or(0)
+    }
+    /// Max-norm (largest absolute row sum).
+    fn norm(&self) -> f64 {
+        (0..self.rows())
+            .map(|r| self.val[self.row(r)].iter().map(|v| v.abs()).sum::<f64>())
+            .fold(0.0, f64::max)
+    }
+    /// `b - A x` in double precision, and the largest `(|A| |x| + |b|)_r`: the computed
+    /// residual of row `r` is within `gamma(width + 1) (|A| |x| + |b|)_r` of the exact one.
+    fn residual(&self, b: &[f64], x: &[f64]) -> (Vec<f64>, f64) {
+        let mut size = 0.0f64;
+        let r = (0..self.rows())
+            .map(|r| {
+                let (mut s, mut m) = (b[r], b[r].abs());
+                for i in self.row(r) {
+                    let t = self.val[i] * x[self.col[i]];
+                    s -= t;
+                    m += t.abs();
+                }
+                size = size.max(m);
+                s
+            })
+            .collect();
+        (r, size)
+    }
+    /// `b - A x`, each row accumulated in compensated (double-double) arithmetic, so that
+    /// iterative refinement converges to the accuracy of the data rather than of the
+    /// rounded products.
+    fn residual_dd(&self, b: &[f64], x: &[f64]) -> Vec<f64> {
+        (0..self.rows())
+            .map(|r| {
+                let mut s = Dd::new(b[r]);
+                for i in self.row(r) {
+                    s = s - Dd::new(self.val[i]) * Dd::new(x[self.col[i]]);
+                }
+                s.hi + s.lo
+            })
+            .collect()
+    }
+    /// Normwise backward error of `y` with residual `r = b - A y`: `|r| / (|A| |y| + |b|)` in
+    /// max-norms.
+    fn backward_error(&self, b: &[f64], y: &[f64], r: &[f64]) -> f64 {
+        let d = self.norm() * max_abs(y) + max_abs(b);
+        if d > 0.0 { max_abs(r) / d } else { 0.0 }
     }
 }
 
@@ -371,7 +513,7 @@ pub(crate) enum Formulation {
 /// An affine expression `sum coef * x[var] + konst` in the unknowns of the solve.
 #[derive(Clone, Debug, Default)]
 struct Expr {
-    terms: Vec<(usize, f64)>,
+    terms: Terms,
     konst: f64,
 }
 
@@ -459,7 +601,7 @@ fn unknowns(p: &YawProgram, form: Formulation) -> Unknowns {
         };
         for _ in m..b {
             expr.push(Expr {
-                terms: vec![(owner.len(), 1.0)],
+                terms: [(owner.len(), 1.0)].into_iter().collect(),
                 konst: 0.0,
             });
             owner.push(j);
@@ -491,13 +633,14 @@ struct Kkt {
 }
 
 /// The explicit rows (those not eliminated by chaining), grouped per knot, in the unknowns.
-fn explicit_rows(p: &YawProgram, u: &Unknowns) -> Vec<Vec<(Expr, f64)>> {
-    let n = p.durations.len();
+fn explicit_rows(groups: &Rows, u: &Unknowns) -> Vec<Vec<(Expr, f64)>> {
+    let n = groups.start.len() - 2;
     (0..=n)
         .map(|k| {
             let skip = if k < n { u.chained[k] } else { 0 };
-            knot_rows(p, k)
-                .into_iter()
+            groups
+                .knot(k)
+                .iter()
                 .filter(|r| !(r.continuity && r.order < skip))
                 .map(|r| {
                     let simple = |v: usize| {
@@ -551,12 +694,39 @@ fn cost_terms(p: &YawProgram, u: &Unknowns) -> (Vec<(usize, usize, f64)>, Vec<f6
     (hess, grad)
 }
 
-/// The banded KKT system of the yaw program in formulation `form`.
-fn assemble(p: &YawProgram, form: Formulation) -> Kkt {
+/// The equality rows of every knot ([`knot_rows`]), in one list.
+struct Rows {
+    all: Vec<Row>,
+    /// Knot `k`'s rows are `all[start[k]..start[k + 1]]`.
+    start: Vec<usize>,
+}
+
+impl Rows {
+    fn knot(&self, k: usize) -> &[Row] {
+        &self.all[self.start[k]..self.start[k + 1]]
+    }
+}
+
+fn all_rows(p: &YawProgram) -> Rows {
+    let n = p.durations.len();
+    let mut rows = Rows {
+        all: Vec::with_capacity(6 * (n + 1)),
+        start: Vec::with_capacity(n + 2),
+    };
+    for k in 0..=n {
+        rows.start.push(rows.all.len());
+        knot_rows(p, k, &mut rows.all);
+    }
+    rows.start.push(rows.all.len());
+    rows
+}
+
+/// The banded KKT system of the yaw program in formulation `form`; `rows` from [`all_rows`].
+fn assemble(p: &YawProgram, form: Formulation, rows: &Rows) -> Kkt {
     let n = p.durations.len();
     let u = unknowns(p, form);
     let nv = u.owner.len();
-    let groups = explicit_rows(p, &u);
+    let groups = explicit_rows(rows, &u);
     // KKT ordering: per knot, its rows, then the unknowns it owns
     let size = nv + groups.iter().map(Vec::len).sum::<usize>();
     let mut var_pos = vec![0; nv];
@@ -611,14 +781,14 @@ fn assemble(p: &YawProgram, form: Formulation) -> Kkt {
 /// At most this many Ruiz passes (each halves the log-range of the row and column norms).
 const RUIZ_PASSES: usize = 12;
 
-/// Ruiz equilibration: returns `(r, c)` with `R A C` of rows and columns of max-norm within a
-/// factor 4 of 1, applied to `a` in place. The passes work on a copy with exact square roots;
-/// the factors applied at the end are rounded to powers of two, so that the scaled matrix is
-/// exactly the assembled one, rescaled.
-fn equilibrate(a: &mut Band) -> (Vec<f64>, Vec<f64>) {
+/// Ruiz equilibration: returns `(r, c)` and the nonzeros of `R A C`, with rows and columns of
+/// max-norm within a factor 4 of 1, applied to `a` in place. The passes accumulate the factors
+/// with exact square roots; the factors applied at the end are rounded to powers of two, so
+/// that the scaled matrix is exactly the assembled one, rescaled.
+fn equilibrate(a: &mut Band) -> (Vec<f64>, Vec<f64>, Sparse) {
     let n = a.n;
     let (mut dr, mut dc) = (vec![1.0; n], vec![1.0; n]);
-    let mut w = a.clone();
+    let mut w = Sparse::of(a);
     let inv_sqrt = |m: f64| {
         if m > 0.0 && m.is_finite() {
             1.0 / m.sqrt()
@@ -628,58 +798,83 @@ fn equilibrate(a: &mut Band) -> (Vec<f64>, Vec<f64>) {
     };
     let (mut rmax, mut cmax) = (vec![0.0f64; n], vec![0.0f64; n]);
     for _ in 0..RUIZ_PASSES {
-        rmax.iter_mut().for_each(|x| *x = 0.0);
+        // one sweep per pass: the maxima of |a_rc| dr_r dc_c from the assembled values
         cmax.iter_mut().for_each(|x| *x = 0.0);
         for r in 0..n {
-            for c in w.cols(r) {
-                let v = w.get(r, c).abs();
-                rmax[r] = rmax[r].max(v);
+            let mut m = 0.0f64;
+            for i in w.row(r) {
+                let c = w.col[i];
+                let v = (w.val[i] * dc[c]).abs() * dr[r];
+                m = m.max(v);
                 cmax[c] = cmax[c].max(v);
             }
+            rmax[r] = m;
         }
         let close = |m: &f64| *m == 0.0 || (0.5..=2.0).contains(m);
         if rmax.iter().all(close) && cmax.iter().all(close) {
             break;
         }
-        rmax.iter_mut().for_each(|x| *x = inv_sqrt(*x));
-        cmax.iter_mut().for_each(|x| *x = inv_sqrt(*x));
         for r in 0..n {
-            for c in w.cols(r) {
-                let i = w.at(r, c);
-                w.data[i] *= rmax[r] * cmax[c];
-            }
-            dr[r] *= rmax[r];
-            dc[r] *= cmax[r];
+            dr[r] *= inv_sqrt(rmax[r]);
+            dc[r] *= inv_sqrt(cmax[r]);
         }
     }
-    let pow2 = |x: f64| x.log2().round().exp2();
-    dr.iter_mut().for_each(|x| *x = pow2(*x));
-    dc.iter_mut().for_each(|x| *x = pow2(*x));
+    dr.iter_mut().for_each(|x| *x = nearest_power_of_two(*x));
+    dc.iter_mut().for_each(|x| *x = nearest_power_of_two(*x));
     for r in 0..n {
-        for c in a.cols(r) {
-            let i = a.at(r, c);
-            a.data[i] *= dr[r] * dc[c];
+        // exact products (powers of two); the band's zeros stay zero
+        for i in w.row(r) {
+            let c = w.col[i];
+            w.val[i] *= dr[r] * dc[c];
+            let at = a.at(r, c);
+            a.data[at] = w.val[i];
         }
     }
-    (dr, dc)
+    (dr, dc, w)
+}
+
+/// `2^round(log2 x)` for a positive normal `x` (the exponent, plus one when the mantissa is
+/// at least `sqrt 2`), from the bits.
+fn nearest_power_of_two(x: f64) -> f64 {
+    let bits = x.to_bits();
+    let exponent = bits & (0x7ff << 52);
+    let mantissa = f64::from_bits((bits & !(0x7ff << 52)) | (1023 << 52));
+    let p = f64::from_bits(exponent);
+    if mantissa >= std::f64::consts::SQRT_2 {
+        2.0 * p
+    } else {
+        p
+    }
 }
 
 /// Solves the program. Errors (a sentence): a malformed program, a singular KKT system, or a
 /// solution that fails the verification (equalities to `EQUALITY_TOL`, equilibrated KKT
-/// residual to `KKT_TOL`) in double and in double-double precision.
+/// residual to `KKT_TOL`) in each attempt of [`Attempt`].
 pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
     let n = p.durations.len();
     if n == 0 || !(2..=4).contains(&p.order) || p.durations.iter().any(|h| !(*h > 0.0)) {
         return Err("malformed yaw program".to_string());
+    }
+    let groups = all_rows(p);
+    if let Some(coeffs) = constant_solution(p) {
+        let max_relative_residual = verify(p, &groups, &coeffs);
+        if max_relative_residual <= EQUALITY_TOL {
+            return Ok(YawSolution {
+                coeffs,
+                max_relative_residual,
+                kkt_residual: 0.0,
+                refinements: 0,
+                attempt: Attempt::Constant,
+            });
+        }
     }
     let Kkt {
         mut a,
         rhs,
         unknowns,
         var_pos,
-    } = assemble(p, Formulation::Chained);
-    let rows: Vec<Row> = (0..=n).flat_map(|k| knot_rows(p, k)).collect();
-    let (dr, dc) = equilibrate(&mut a);
+    } = assemble(p, Formulation::Chained, &groups);
+    let (dr, dc, sparse) = equilibrate(&mut a);
     let b: Vec<f64> = rhs.iter().zip(&dr).map(|(r, s)| r * s).collect();
     let coefficients = |y: &[f64]| -> Vec<[f64; 8]> {
         let x: Vec<f64> = var_pos.iter().map(|&q| y[q] * dc[q]).collect();
@@ -696,30 +891,35 @@ pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
             })
             .collect()
     };
-    let mut failure = String::new();
-    for extended in [false, true] {
-        let Some((y, refinements, r)) = (if extended {
-            solve_extended(&a, &b)
-        } else {
-            solve_double(&a, &b)
-        }) else {
-            failure = "singular KKT system".to_string();
+    let factors = band_lu(a.clone());
+    let mut failure = "singular KKT system".to_string();
+    for attempt in [Attempt::Fast, Attempt::Careful, Attempt::Extended] {
+        let solved = match (&factors, attempt) {
+            (Some((lu, piv)), Attempt::Fast) => Some(refine_fast(&sparse, &b, lu, piv)),
+            (Some((lu, piv)), Attempt::Careful) => {
+                let (y, steps, r) = refine(&sparse, &b, lu, piv);
+                let kkt = sparse.backward_error(&b, &y, &r);
+                Some((y, steps, kkt))
+            }
+            (_, Attempt::Extended) => solve_extended(&a, &sparse, &b),
+            (None, _) | (_, Attempt::Constant) => None,
+        };
+        let Some((y, refinements, kkt_residual)) = solved else {
             continue;
         };
-        let kkt_residual = a.backward_error(&b, &y, &r);
         let coeffs = coefficients(&y);
         if coeffs.iter().flatten().any(|c| !c.is_finite()) {
             failure = "non-finite coefficients".to_string();
             continue;
         }
-        let max_relative_residual = verify(p, &rows, &coeffs);
+        let max_relative_residual = verify(p, &groups, &coeffs);
         if max_relative_residual <= EQUALITY_TOL && kkt_residual <= KKT_TOL {
             return Ok(YawSolution {
                 coeffs,
                 max_relative_residual,
                 kkt_residual,
                 refinements,
-                extended,
+                attempt,
             });
         }
         failure = format!(
@@ -727,6 +927,23 @@ pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
         );
     }
     Err(format!("no verified solution ({failure})"))
+}
+
+/// The attempts of [`solve`], in order; each is verified, the next one runs only when the
+/// previous one does not apply or fails its verification.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Attempt {
+    /// No linear solve: [`constant_solution`] (a planar trajectory, no yaw values to move to).
+    Constant,
+    /// Band LU in double precision, one refinement step on double-precision residuals; the
+    /// KKT backward error is bounded rigorously from the computed residual (its rounding is
+    /// at most `gamma(w + 1) (|A| |y| + |b|)` per row, `w` the most nonzeros in a row).
+    Fast,
+    /// The same factors, refined on compensated (double-double) residuals while the residual
+    /// decreases (up to [`MAX_REFINEMENTS`] steps).
+    Careful,
+    /// Band LU in double-double arithmetic.
+    Extended,
 }
 
 /// The scaled coefficients `c_{j,i}` from the unknowns, each evaluated from its expression
@@ -743,19 +960,73 @@ fn max_abs(v: &[f64]) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
 }
 
-/// Band LU in double precision and iterative refinement on compensated residuals, while the
-/// residual decreases; returns the solution and the refinement steps taken.
-fn solve_double(a: &Band, b: &[f64]) -> Option<(Vec<f64>, usize, Vec<f64>)> {
-    let (lu, piv) = band_lu(a.clone())?;
-    Some(refine(a, b, &lu, &piv))
+/// The yaw that is constant between chart switches and jumps by the reset's value there,
+/// when it meets every equality: no reset derivative 1..3 (a planar trajectory: the reset is
+/// `2 pi` or 0) and every given value equal to that level to `KKT_TOL` relative. Its cost
+/// is 0 for every objective, so it is optimal, and the only optimum (zero cost makes every
+/// piece a polynomial of degree below `K`; derivatives 1..3 start at 0 and are continuous,
+/// so every piece is constant). The stationarity residual is exactly zero; the equalities
+/// are verified as for every solve.
+fn constant_solution(p: &YawProgram) -> Option<Vec<[f64; 8]>> {
+    let n = p.durations.len();
+    let mut level = p.first;
+    let matches = |v: Option<f64>, level: f64| {
+        v.is_none_or(|v| (v - level).abs() <= KKT_TOL * v.abs().max(level.abs()).max(1.0))
+    };
+    let mut coeffs = Vec::with_capacity(n);
+    for k in 0..n {
+        if k > 0 {
+            if p.offsets[k][1..].iter().any(|&o| o != 0.0) {
+                return None;
+            }
+            level += p.offsets[k][0];
+            if !matches(p.values[k], level) {
+                return None;
+            }
+        }
+        let mut c = [0.0; 8];
+        c[0] = level;
+        coeffs.push(c);
+    }
+    matches(p.values[n], level).then_some(coeffs)
 }
 
-/// Solves with the factors and refines while the residual decreases; returns the solution,
-/// the refinement steps and the final residual.
-fn refine(a: &Band, b: &[f64], lu: &Band, piv: &[usize]) -> (Vec<f64>, usize, Vec<f64>) {
+/// The [`Attempt::Fast`] solve: returns the solution, the refinement steps and a rigorous
+/// upper bound on its normwise backward error.
+fn refine_fast(a: &Sparse, b: &[f64], lu: &Band, piv: &[usize]) -> (Vec<f64>, usize, f64) {
     let mut y = b.to_vec();
     band_solve(lu, piv, &mut y);
-    let mut r = a.residual(b, &y);
+    let (mut r, mut size) = a.residual(b, &y);
+    let mut refinements = 0;
+    if max_abs(&r) > 0.0 {
+        let mut dy = r.clone();
+        band_solve(lu, piv, &mut dy);
+        let trial: Vec<f64> = y.iter().zip(&dy).map(|(a, b)| a + b).collect();
+        let (rt, st) = a.residual(b, &trial);
+        if max_abs(&rt) < max_abs(&r) {
+            (y, r, size) = (trial, rt, st);
+            refinements = 1;
+        }
+    }
+    // gamma(w + 1) = (w + 1) u / (1 - (w + 1) u), u = eps / 2; a margin for the rounding of
+    // the norms themselves
+    let m = (a.width() + 1) as f64 * 0.5 * f64::EPSILON;
+    let gamma = m / (1.0 - m);
+    let d = a.norm() * max_abs(&y) + max_abs(b);
+    let bound = if d > 0.0 {
+        (max_abs(&r) + gamma * size) / d * (1.0 + 1e-6)
+    } else {
+        0.0
+    };
+    (y, refinements, bound)
+}
+
+/// The [`Attempt::Careful`] solve: with the factors, refined on compensated residuals while
+/// the residual decreases; returns the solution, the refinement steps and the final residual.
+fn refine(a: &Sparse, b: &[f64], lu: &Band, piv: &[usize]) -> (Vec<f64>, usize, Vec<f64>) {
+    let mut y = b.to_vec();
+    band_solve(lu, piv, &mut y);
+    let mut r = a.residual_dd(b, &y);
     let mut refinements = 0;
     for _ in 0..MAX_REFINEMENTS {
         // at rounding level already (rows of the equilibrated matrix have norm about 1)
@@ -765,7 +1036,7 @@ fn refine(a: &Band, b: &[f64], lu: &Band, piv: &[usize]) -> (Vec<f64>, usize, Ve
         let mut dy = r.clone();
         band_solve(lu, piv, &mut dy);
         let trial: Vec<f64> = y.iter().zip(&dy).map(|(a, b)| a + b).collect();
-        let rt = a.residual(b, &trial);
+        let rt = a.residual_dd(b, &trial);
         if !(max_abs(&rt) < max_abs(&r)) {
             break;
         }
@@ -776,19 +1047,25 @@ fn refine(a: &Band, b: &[f64], lu: &Band, piv: &[usize]) -> (Vec<f64>, usize, Ve
     (y, refinements, r)
 }
 
-/// The same band LU in double-double arithmetic (about 15 times the work), rounded to double:
-/// for the programs whose double-precision solve fails its verification (a very short piece
-/// next to long ones, the acceleration and jerk objectives).
-fn solve_extended(a: &Band, b: &[f64]) -> Option<(Vec<f64>, usize, Vec<f64>)> {
+/// The [`Attempt::Extended`] solve: the same band LU in double-double arithmetic (about 15
+/// times the work), rounded to double; returns the solution, no refinement step and its
+/// backward error (on a compensated residual).
+fn solve_extended(a: &Band, s: &Sparse, b: &[f64]) -> Option<(Vec<f64>, usize, f64)> {
     let (lu, piv) = band_lu(a.convert::<Dd>())?;
     let mut y: Vec<Dd> = b.iter().map(|&x| Dd::new(x)).collect();
     band_solve(&lu, &piv, &mut y);
     let y: Vec<f64> = y.iter().map(|x| x.hi + x.lo).collect();
-    let r = a.residual(b, &y);
-    Some((y, 0, r))
+    let r = s.residual_dd(b, &y);
+    let kkt = s.backward_error(b, &y, &r);
+    Some((y, 0, kkt))
 }
 
-fn verify(p: &YawProgram, rows: &[Row], coeffs: &[[f64; 8]]) -> f64 {
+/// Largest residual of the program's equalities on monomial coefficients, relative to the
+/// larger of the size of the equality's terms (the sum of their absolute values: what the
+/// evaluation of a derivative at a piece end can resolve) and the size of that derivative
+/// order (the largest `|psi^(d)|` at either side of any knot, the largest given value or
+/// offset of that order, and at least 1, SI).
+fn verify(p: &YawProgram, rows: &Rows, coeffs: &[[f64; 8]]) -> f64 {
     let mut size = [1.0f64; 5];
     for (c, &h) in coeffs.iter().zip(&p.durations) {
         for d in 0..5 {
@@ -803,12 +1080,18 @@ fn verify(p: &YawProgram, rows: &[Row], coeffs: &[[f64; 8]]) -> f64 {
         size[0] = size[0].max(p.values[k].map_or(0.0, f64::abs));
     }
     size[0] = size[0].max(p.first.abs());
-    rows.iter()
+    // the scaled coefficients c_{j,i} = h_j^i a_{j,i} of the returned monomials
+    let scaled: Vec<[f64; 8]> = coeffs
+        .iter()
+        .zip(&p.durations)
+        .map(|(c, &h)| std::array::from_fn(|i| c[i] * h.powi(i as i32)))
+        .collect();
+    rows.all
+        .iter()
         .map(|row| {
             let (mut s, mut mag) = (0.0, row.rhs.abs());
             for &(v, c) in &row.terms {
-                let (j, i) = (v / 8, v % 8);
-                let x = c * coeffs[j][i] * p.durations[j].powi(i as i32);
+                let x = c * scaled[v / 8][v % 8];
                 s += x;
                 mag += x.abs();
             }
@@ -834,7 +1117,7 @@ pub(crate) fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
             })
             .collect()
     };
-    let explicit = assemble(p, Formulation::Explicit);
+    let explicit = assemble(p, Formulation::Explicit, &all_rows(p));
     let n = explicit.a.n;
     let scaled = dense(&explicit.a);
     // physical: the unknowns a_{j,i} = c_{j,i} / h_j^i, rows of order d not scaled
@@ -842,9 +1125,7 @@ pub(crate) fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
     for (v, &pos) in explicit.var_pos.iter().enumerate() {
         unit[pos] = p.durations[v / 8].powi((v % 8) as i32);
     }
-    let rows: Vec<Row> = (0..=p.durations.len())
-        .flat_map(|k| knot_rows(p, k))
-        .collect();
+    let rows = all_rows(p).all;
     let mut r = 0;
     for pos in 0..n {
         if !explicit.var_pos.contains(&pos) {
@@ -857,7 +1138,7 @@ pub(crate) fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
         .collect();
     let mut eq = explicit.a.clone();
     equilibrate(&mut eq);
-    let mut chained = assemble(p, Formulation::Chained).a;
+    let mut chained = assemble(p, Formulation::Chained, &all_rows(p)).a;
     equilibrate(&mut chained);
     [physical, dense(&eq), dense(&chained)]
 }
@@ -887,6 +1168,21 @@ mod tests {
         sv.max() / sv.min()
     }
 
+    /// The bit form of the equilibration's rounding equals `2^round(log2 x)` (away from the
+    /// rounding ties of `log2` at `x = 2^(k + 1/2)`, where either power is as good).
+    #[test]
+    fn nearest_power_of_two_from_the_bits() {
+        let mut x = 1.234e-30f64;
+        while x < 1e30 {
+            let reference = x.log2().round().exp2();
+            assert_eq!(nearest_power_of_two(x), reference, "{x:e}");
+            x *= 1.0731;
+        }
+        assert_eq!(nearest_power_of_two(1.0), 1.0);
+        assert_eq!(nearest_power_of_two(0.75), 1.0);
+        assert_eq!(nearest_power_of_two(1.5), 2.0);
+    }
+
     /// The measurement behind the choice of formulation (docs/flatness.md): condition
     /// numbers of the KKT matrix in three forms, on pieces of 1, 1e-3 and 1e-6 s next to
     /// 0.4..1.5 s ones with a chart switch after the short piece, every objective. Run with
@@ -905,11 +1201,11 @@ mod tests {
                 println!(
                     "K={order} short {short:e}: cond monomial {c0:.1e}, explicit equilibrated \
                      {c1:.1e}, chained equilibrated {c2:.1e}; equalities {:.1e}, KKT residual \
-                     {:.1e}, extended {}",
-                    s.max_relative_residual, s.kkt_residual, s.extended
+                     {:.1e}, attempt {:?}",
+                    s.max_relative_residual, s.kkt_residual, s.attempt
                 );
                 assert!(c2 < 1e9, "{c2:e}");
-                assert!(!s.extended);
+                assert_ne!(s.attempt, Attempt::Extended);
             }
         }
     }

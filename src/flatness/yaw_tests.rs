@@ -6,7 +6,7 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
 use crate::flatness::HybridTrajectory;
-use crate::flatness::yaw_program::{YawProgram, solve};
+use crate::flatness::yaw_program::{Attempt, YawProgram, solve};
 use crate::model::mode::Posture;
 use crate::model::problem::{Modes, Problem, YawObjective};
 use crate::numerics::poly::{eval_derivative, falling};
@@ -379,12 +379,12 @@ fn yaw_program_matches_a_dense_kkt_solve_for_every_objective() {
     for obj in YawObjective::ALL {
         let (mut worst, mut worst_micro, mut worst_eq, mut worst_cost) =
             (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        let (mut short, mut extended) = (0, 0);
+        let (mut short, mut attempts) = (0, [0usize; 4]);
         for case in 0..60 {
             let p = random_program(&mut seed, obj.order());
             short += p.durations.iter().filter(|&&h| h < 0.01).count();
             let sol = solve(&p).unwrap_or_else(|e| panic!("{obj:?} case {case}: {e} {p:?}"));
-            extended += usize::from(sol.extended);
+            attempts[sol.attempt as usize] += 1;
             let reference = dense_reference(&p);
             let diff = max_difference(&p, &sol.coeffs, &reference);
             let eq = equality_residual(&p, &sol.coeffs);
@@ -419,10 +419,88 @@ fn yaw_program_matches_a_dense_kkt_solve_for_every_objective() {
         println!(
             "{}: 60 random programs ({short} pieces of 1e-3 or 1e-6 s): equal to the dense KKT \
              solve to {worst:.1e} (to {worst_micro:.1e} with a 1e-6 s piece), costs to \
-             {worst_cost:.1e}; equalities to {worst_eq:.1e}; double-double fallback on \
-             {extended}",
+             {worst_cost:.1e}; equalities to {worst_eq:.1e}; verified attempts constant / fast / careful / \
+             double-double {attempts:?}",
             obj.name()
         );
+    }
+}
+
+fn reference_tolerance(p: &YawProgram) -> f64 {
+    let shortest = p.durations.iter().copied().fold(f64::INFINITY, f64::min);
+    if shortest < 1e-5 {
+        3e-3
+    } else if shortest < 0.01 {
+        1e-5
+    } else {
+        1e-6
+    }
+}
+
+/// A random program of a planar trajectory: the resets move the value only (by `+-2 pi`),
+/// and every given value is the level the yaw has reached there.
+fn planar_program(seed: &mut u64, order: usize) -> YawProgram {
+    let mut p = random_program(seed, order);
+    let n = p.durations.len();
+    let mut level = p.first;
+    for k in 1..=n {
+        if k < n && p.switch[k] {
+            let sign = if lcg(seed) < 0.5 { -1.0 } else { 1.0 };
+            p.offsets[k] = [sign * 2.0 * std::f64::consts::PI, 0.0, 0.0, 0.0];
+            level += p.offsets[k][0];
+        }
+        if p.values[k].is_some() {
+            p.values[k] = Some(level);
+        }
+    }
+    p
+}
+
+/// On planar programs the solve takes the constant yaw (no linear solve), which equals the
+/// dense KKT solve; a value 0.5 rad off the level, or a reset derivative of 0.5 rad/s, makes it solve
+/// the program instead, and the result still equals the dense solve and differs from the
+/// constant (so the constant could not be taken wrongly unnoticed).
+#[test]
+fn the_constant_yaw_of_planar_programs_matches_a_dense_kkt_solve() {
+    let mut seed = 31u64;
+    for obj in YawObjective::ALL {
+        let mut moved = 0;
+        for case in 0..20 {
+            let p = planar_program(&mut seed, obj.order());
+            let sol = solve(&p).unwrap();
+            assert_eq!(sol.attempt, Attempt::Constant, "{obj:?} case {case}");
+            // the constant is exact; the tolerance is the reference's (as above; two
+            // consecutive 1e-3 s pieces under minimum acceleration are determined to about
+            // 2e-6 only, by the dense solve and by the band solve's careful attempt alike)
+            let tol = reference_tolerance(&p);
+            let diff = max_difference(&p, &sol.coeffs, &dense_reference(&p));
+            assert!(diff < tol, "{obj:?} case {case}: {diff:e}");
+            // perturbed: a given value off the level, or else a reset derivative
+            let mut q = p.clone();
+            let n = q.durations.len();
+            if let Some(k) = (1..=n).find(|&k| q.values[k].is_some()) {
+                q.values[k] = q.values[k].map(|v| v + 0.5);
+            } else if let Some(k) = (1..n).find(|&k| q.switch[k]) {
+                q.offsets[k][1] = 0.5;
+            } else {
+                continue;
+            }
+            moved += 1;
+            let s = solve(&q).unwrap();
+            assert_ne!(s.attempt, Attempt::Constant, "{obj:?} case {case}");
+            let reference = dense_reference(&q);
+            let diff = max_difference(&q, &s.coeffs, &reference);
+            assert!(
+                diff < tol,
+                "{obj:?} case {case}: {diff:e} {:?} {q:?}",
+                s.attempt
+            );
+            assert!(
+                max_difference(&q, &sol.coeffs, &reference) > 1e-7,
+                "{obj:?} case {case}"
+            );
+        }
+        assert!(moved > 10, "{moved}");
     }
 }
 
