@@ -365,11 +365,25 @@ pub(crate) fn evaluate_dense(traj: &HybridTrajectory) -> Checks {
 /// The checks of `traj`: the values of `evaluate_dense`, with blocks of instants that
 /// provably cannot change them skipped.
 pub(crate) fn evaluate(traj: &HybridTrajectory) -> Checks {
+    evaluate_with(traj, None)
+}
+
+/// [`evaluate`] with the block bounds forced on (`Some(true)`) or off (`Some(false)`)
+/// instead of chosen by the grid's size (`None`).
+pub(crate) fn evaluate_with(traj: &HybridTrajectory, bounds: Option<bool>) -> Checks {
     let axes = thrust_axes(traj);
     let mut ext = Extrema::new(traj, &axes);
-    bounded_walk(traj, &mut ext, false);
+    bounded_walk(traj, &mut ext, false, bounds);
     ext.checks()
 }
+
+/// Grids of fewer 1 kHz instants than this are walked instant by instant (in the same
+/// seeds-first order): a block bound costs about as much as a few dozen instants, and on
+/// short trajectories most blocks lie near an extremum and cannot be skipped, so the
+/// bounds made the check of a 20 s tour about twice as slow (`flipsnap bench
+/// problems/gallery-long-tour.toml`, fixed sequences). Above it the bounds pay (10,000
+/// waypoints: 1.1 s against 9.3 s). Either way the values are those of `evaluate_dense`.
+pub(crate) const BOUNDS_FROM_TICKS: usize = 1_000_000;
 
 /// Seed instants: one 1 kHz instant in this many is evaluated before any block is bounded
 /// (the extrema they give let most blocks be skipped).
@@ -385,8 +399,19 @@ pub(crate) const TOP_TICKS: usize = 4096;
 
 /// Walks the grid as [`evaluate`] does; with `stop`, returns false at the first instant
 /// over the rotor-speed limit (or not finite).
-fn bounded_walk(traj: &HybridTrajectory, ext: &mut Extrema, stop: bool) -> bool {
+fn bounded_walk(
+    traj: &HybridTrajectory,
+    ext: &mut Extrema,
+    stop: bool,
+    bounds: Option<bool>,
+) -> bool {
     let grid = Grid::new(traj, ext.axes);
+    let ticks: usize = grid.spans.iter().map(|s| s.ticks.1 - s.ticks.0).sum();
+    let leaf = if bounds.unwrap_or(ticks >= BOUNDS_FROM_TICKS) {
+        LEAF_TICKS
+    } else {
+        usize::MAX
+    };
     // 1. The thrust minima, knots and the seeds (likeliest violations first).
     for span in &grid.spans {
         for &t in &grid.extras[span.extra.0..span.extra.1] {
@@ -408,7 +433,7 @@ fn bounded_walk(traj: &HybridTrajectory, ext: &mut Extrema, stop: bool) -> bool 
         let (mut a, b) = span.ticks;
         while a < b {
             let c = (a + TOP_TICKS).min(b);
-            if !bound_block(&grid, span, (a, c), ext, stop) {
+            if !bound_block(&grid, span, (a, c), ext, stop, leaf) {
                 return false;
             }
             a = c;
@@ -426,9 +451,10 @@ fn bound_block(
     ticks: (usize, usize),
     ext: &mut Extrema,
     stop: bool,
+    leaf: usize,
 ) -> bool {
     let (a, b) = ticks;
-    if b - a <= LEAF_TICKS {
+    if b - a <= leaf {
         return grid.walk(span, ticks, false, &mut |t| {
             ext.visit_in(t, span.seg, span.piece) || !stop
         });
@@ -458,7 +484,8 @@ fn bound_block(
         }
     }
     let mid = a + (b - a) / 2;
-    bound_block(grid, span, (a, mid), ext, stop) && bound_block(grid, span, (mid, b), ext, stop)
+    bound_block(grid, span, (a, mid), ext, stop, leaf)
+        && bound_block(grid, span, (mid, b), ext, stop, leaf)
 }
 
 /// The checks of `traj` when it is flyable, `None` when it is not, with the verdict and
@@ -469,9 +496,17 @@ fn bound_block(
 /// peaks) and the knots, then every [`COARSE_STRIDE`]-th grid instant, then the blocks of
 /// [`evaluate`].
 pub(crate) fn evaluate_if_flyable(traj: &HybridTrajectory) -> Option<Checks> {
+    evaluate_if_flyable_with(traj, None)
+}
+
+/// [`evaluate_if_flyable`] with the block bounds forced on or off, as [`evaluate_with`].
+pub(crate) fn evaluate_if_flyable_with(
+    traj: &HybridTrajectory,
+    bounds: Option<bool>,
+) -> Option<Checks> {
     let axes = thrust_axes(traj);
     let mut ext = Extrema::new(traj, &axes);
-    if !bounded_walk(traj, &mut ext, true) {
+    if !bounded_walk(traj, &mut ext, true, bounds) {
         return None;
     }
     let checks = ext.checks();
@@ -565,7 +600,7 @@ mod tests {
             .map(|s| s.ticks.1 - s.ticks.0 + s.extra.1 - s.extra.0)
             .sum();
         let mut ext = Extrema::new(&traj, &axes);
-        assert!(bounded_walk(&traj, &mut ext, false));
+        assert!(bounded_walk(&traj, &mut ext, false, Some(true)));
         let visits = ext.visits;
         assert_eq!(ext.checks(), evaluate_dense(&traj), "{name}");
         assert!(total > 5000, "{name}: {total} instants");

@@ -1466,7 +1466,9 @@ mod shipped {
     /// the leaf check), on a trajectory with its own limit and with the limit moved around
     /// its dense maximum (so both verdicts occur, including a limit exactly at the maximum).
     fn fast_matches_dense(name: &str, traj: &HybridTrajectory, verdicts: &mut [usize; 2]) {
-        use crate::flatness::checks::{evaluate, evaluate_dense, evaluate_if_flyable};
+        use crate::flatness::checks::{
+            evaluate, evaluate_dense, evaluate_if_flyable, evaluate_if_flyable_with, evaluate_with,
+        };
         let dense = evaluate_dense(traj);
         let max = dense.max_abs_rotor_speed;
         let mut limits = vec![traj.vehicle.max_rotor_speed];
@@ -1477,20 +1479,28 @@ mod shipped {
             let mut t = traj.clone();
             t.vehicle.max_rotor_speed = limit;
             let dense = evaluate_dense(&t);
-            assert_eq!(
-                evaluate(&t),
-                dense,
-                "{name}: bounded values at limit {limit}"
-            );
-            let fast = evaluate_if_flyable(&t);
-            assert_eq!(
-                fast.is_some(),
-                dense.flyable,
-                "{name}: verdict at limit {limit}"
-            );
-            if let Some(f) = fast {
-                assert_eq!(f, dense, "{name}: values at limit {limit}");
+            assert_eq!(evaluate(&t), dense, "{name}: values at limit {limit}");
+            // the block bounds forced on and off (the grid's size chooses in production)
+            for bounds in [Some(true), Some(false), None] {
+                assert_eq!(
+                    evaluate_with(&t, bounds),
+                    dense,
+                    "{name}: values at limit {limit}, bounds {bounds:?}"
+                );
+                let fast = evaluate_if_flyable_with(&t, bounds);
+                assert_eq!(
+                    fast.is_some(),
+                    dense.flyable,
+                    "{name}: verdict at limit {limit}, bounds {bounds:?}"
+                );
+                if let Some(f) = fast {
+                    assert_eq!(
+                        f, dense,
+                        "{name}: values at limit {limit}, bounds {bounds:?}"
+                    );
+                }
             }
+            assert_eq!(evaluate_if_flyable(&t).is_some(), dense.flyable);
             verdicts[usize::from(dense.flyable)] += 1;
         }
     }
