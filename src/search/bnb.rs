@@ -698,9 +698,27 @@ pub(crate) fn branch_and_bound<P: Clone + Send + Sync, R: Send>(
     accept: &Accept<'_, P, R>,
     options: &PlanOptions,
 ) -> Result<CoreResult<P, R>, PlanError> {
+    branch_and_bound_capped(space, relax, accept, options, MILP_MAX_ESTIMATES)
+}
+
+/// [`branch_and_bound`] with the incumbent program's estimate cap `max_estimates` in place
+/// of [`MILP_MAX_ESTIMATES`] (tests lower it to observe the rule at a small size).
+pub(crate) fn branch_and_bound_capped<P: Clone + Send + Sync, R: Send>(
+    space: &SearchSpace,
+    relax: &Relax<'_, P>,
+    accept: &Accept<'_, P, R>,
+    options: &PlanOptions,
+    max_estimates: usize,
+) -> Result<CoreResult<P, R>, PlanError> {
     let start = Instant::now();
     in_pool(options.threads, || {
-        let mut result = bnb_inner(space, relax, accept, options, start)?;
+        let budget = MilpBudget {
+            on: options.milp_incumbent_on(),
+            max_estimates,
+            time_limit: options.time_limit,
+            threads: rayon::current_num_threads(),
+        };
+        let mut result = bnb_inner(space, relax, accept, options, &budget, start)?;
         result.stats.seconds = start.elapsed().as_secs_f64();
         Ok(result)
     })?
@@ -733,6 +751,7 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
     relax: &Relax<'_, P>,
     accept: &Accept<'_, P, R>,
     options: &PlanOptions,
+    budget: &MilpBudget,
     start: Instant,
 ) -> Result<CoreResult<P, R>, PlanError> {
     let mut tree = Tree {
@@ -744,7 +763,7 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
         saved: 0,
     };
     tree.eng.stats.sequences = space.count();
-    tree.root(options.milp_incumbent_on())?;
+    tree.root(budget)?;
     let limited = tree.run(options, start)?;
     Ok(tree.result(limited))
 }
@@ -758,9 +777,9 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
         self.relaxed + extra < self.saved.saturating_add(BNB_OVERHEAD)
     }
 
-    /// The root: relaxed (and the incumbent program run from it) unless it holds at most
-    /// [`DIRECT_LEAVES`] sequences, which are solved directly.
-    fn root(&mut self, milp: bool) -> Result<(), PlanError> {
+    /// The root: relaxed (and the incumbent program run from it, within `budget`) unless it
+    /// holds at most [`DIRECT_LEAVES`] sequences, which are solved directly.
+    fn root(&mut self, budget: &MilpBudget) -> Result<(), PlanError> {
         let n = self.space.n;
         let Some(assign) = self.space.propagate(&vec![None; n]) else {
             return Ok(()); // no member at all: infeasible
@@ -768,14 +787,16 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
         let count = self.space.completion_count(&assign);
         let mut children = Vec::new();
         self.plan_child(f64::NEG_INFINITY, assign, count, &mut 0, &mut children);
+        let t = Instant::now();
         let root_bound = self.solve_children(children)?;
-        if let Some(c0) = root_bound.filter(|_| milp && count > DIRECT_LEAVES) {
+        let root_seconds = t.elapsed().as_secs_f64();
+        if let Some(c0) = root_bound.filter(|_| budget.on && count > DIRECT_LEAVES) {
             let root = self
                 .heap
                 .peek()
                 .map(|r| r.assign.clone())
                 .unwrap_or_default();
-            milp_seed(&mut self.eng, self.space, &root, c0)?;
+            milp_seed(&mut self.eng, self.space, &root, c0, budget, root_seconds)?;
         }
         Ok(())
     }
@@ -1193,6 +1214,53 @@ fn switch_costs<P: Clone + Send + Sync, R: Send>(
     Ok(Some(switch_cost))
 }
 
+/// At most this many estimate solves for the incumbent program (about 4 per free segment:
+/// 2 postures, 2 switch directions); past it the program is skipped. 2048 estimates are
+/// about 500 segments: 64 times the search's own relaxation allowance [`BNB_OVERHEAD`].
+pub(crate) const MILP_MAX_ESTIMATES: usize = 2048;
+
+/// With a time limit, the estimates may take at most this share of it (projected from the
+/// root relaxation's solve time); past it the program is skipped.
+pub(crate) const MILP_TIME_SHARE: f64 = 0.25;
+
+/// What the incumbent program may spend (see [`MilpBudget::affords`]).
+#[derive(Clone, Debug)]
+pub(crate) struct MilpBudget {
+    /// The program is asked for (`PlanOptions::milp_incumbent_on`).
+    pub on: bool,
+    /// [`MILP_MAX_ESTIMATES`], lowered by tests.
+    pub max_estimates: usize,
+    /// `PlanOptions::time_limit`.
+    pub time_limit: Option<f64>,
+    /// Worker threads the estimates are solved on.
+    pub threads: usize,
+}
+
+impl MilpBudget {
+    /// Whether `estimates` solves, each projected to cost as much as the root relaxation
+    /// (`root_seconds`) and solved `threads` at a time, fit the budget: at most
+    /// `max_estimates` of them, and (with a time limit) at most [`MILP_TIME_SHARE`] of it.
+    pub(crate) fn affords(&self, estimates: usize, root_seconds: f64) -> bool {
+        let projected = estimates as f64 * root_seconds / self.threads.max(1) as f64;
+        estimates <= self.max_estimates
+            && self
+                .time_limit
+                .is_none_or(|t| projected <= MILP_TIME_SHARE * t)
+    }
+}
+
+/// An upper bound on the estimate solves of [`milp_seed`]: a posture estimate for every
+/// allowed posture of an unfixed segment, two switch estimates at every waypoint that may
+/// switch.
+fn estimate_count(space: &SearchSpace, root: &[Option<Posture>], dom: &[[bool; 2]]) -> usize {
+    let postures: usize = (0..space.n)
+        .filter(|&j| root[j].is_none())
+        .map(|j| dom[j].iter().filter(|&&d| d).count())
+        .sum();
+    let switches = 2 * (1..space.n).filter(|&i| !space.no_switch[i]).count();
+    postures + switches
+}
+
 /// Estimates solved per batch: their payloads (whole trajectories) are dropped after each
 /// batch, so memory does not grow with the number of estimates (2 per segment).
 const ESTIMATE_CHUNK: usize = 32;
@@ -1222,10 +1290,15 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
     space: &SearchSpace,
     root: &[Option<Posture>],
     c0: f64,
+    budget: &MilpBudget,
+    root_seconds: f64,
 ) -> Result<(), PlanError> {
     let Some(dom) = space.completion_domains(root) else {
         return Ok(());
     };
+    if !budget.affords(estimate_count(space, root, &dom), root_seconds) {
+        return Ok(()); // too dear: the search's dives find the first incumbent
+    }
     let before = eng.stats.qp_solves;
     let estimates = match posture_costs(eng, space, root, &dom, c0)? {
         Some(p) => switch_costs(eng, space, root, &p, c0)?.map(|s| (p, s)),

@@ -468,6 +468,83 @@ fn milp_incumbent_changes_work_not_answer() {
     }
 }
 
+/// The incumbent program's budget (`bnb::MilpBudget`): past `max_estimates` estimate solves
+/// it is skipped (no heuristic solve, no seeded incumbent), and the search still certifies the
+/// brute-force answer, or, under a node limit, reports `limit_reached` with a flyable
+/// incumbent found by a dive and a finite gap.
+#[test]
+fn the_incumbent_program_is_skipped_past_its_estimate_budget() {
+    let n = 16;
+    let model = big_model(n, 13);
+    let rules = SequenceRules {
+        start: Some(P),
+        end: Some(P),
+        max_switches: Some(4),
+    };
+    let space = SearchSpace::from_rules(n, &rules);
+    let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, crate::PlanError> {
+        Ok(model.relax(a).map(|c| (c, c)))
+    };
+    let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, crate::PlanError> {
+        Ok(model.flyable(s).then_some(()))
+    };
+    let capped = |opts: &PlanOptions, cap: usize| {
+        bnb::branch_and_bound_capped(&space, &relax, &accept, opts, cap).unwrap()
+    };
+    // At most 2 posture estimates per segment and 2 switch estimates per interior waypoint.
+    let full = capped(&core(), 4 * n);
+    assert!(full.stats.heuristic_solves > 0, "{:?}", full.stats);
+    let skipped = capped(&core(), 1);
+    assert_eq!(skipped.stats.heuristic_solves, 0, "{:?}", skipped.stats);
+    assert!(!skipped.stats.incumbent_from_milp);
+    assert!(same_answer(&full, &skipped));
+    let (status, best) = brute_force(&model, &rules);
+    assert_eq!(skipped.status, status);
+    let found = skipped
+        .best
+        .as_ref()
+        .map(|b| (b.postures.clone(), b.payload));
+    assert_eq!(found.as_ref().map(|f| &f.0), best.as_ref().map(|b| &b.0));
+    // Under node limits: once a dive found a flyable leaf, `limit_reached` with it and a
+    // valid gap (the optimum lies within it).
+    let opt = best.unwrap().1;
+    let mut with_incumbent = 0;
+    for limit in 1..skipped.stats.nodes as usize {
+        let limited = PlanOptions {
+            node_limit: Some(limit),
+            ..core()
+        };
+        let r = capped(&limited, 1);
+        assert_eq!(r.stats.heuristic_solves, 0);
+        assert_eq!(r.status, Status::LimitReached, "{limit}: {:?}", r.stats);
+        if let Some(b) = &r.best {
+            assert!(model.flyable(&b.postures) && rules_allow(&b.postures, &rules));
+            let gap = r.stats.gap.unwrap();
+            assert!(gap.is_finite() && b.payload - gap <= opt + 1e-9 && b.payload >= opt - 1e-9);
+            with_incumbent += 1;
+        }
+    }
+    assert!(with_incumbent > 0, "no limited run had an incumbent");
+}
+
+/// The time rule of the budget: the estimates, projected at the root's solve time per
+/// solve and `threads` at a time, may take at most `MILP_TIME_SHARE` of the time limit.
+#[test]
+fn the_incumbent_budget_projects_estimates_against_the_time_limit() {
+    let budget = |time_limit| bnb::MilpBudget {
+        on: true,
+        max_estimates: 1000,
+        time_limit,
+        threads: 2,
+    };
+    assert!(budget(None).affords(1000, 1e9));
+    assert!(!budget(None).affords(1001, 0.0));
+    // 400 estimates of 0.01 s on 2 threads: 2 s, against a quarter of the limit.
+    let share = bnb::MILP_TIME_SHARE;
+    assert!(budget(Some(2.0 / share)).affords(400, 0.01));
+    assert!(!budget(Some(1.9 / share)).affords(400, 0.01));
+}
+
 // ---------------------------------------------------------------------------------------
 // Solver failures inside the search: an oracle that fails (PlanError::Solver) on chosen
 // partial sequences (relaxation) or sequences (acceptance).
