@@ -303,7 +303,8 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
     /// A complete sequence whose relaxation failed: records it with the best bound available
     /// (`inherited`, the relaxations with one segment unfixed, else the deepest solvable
     /// prefix), or counts it as infeasible when one of these relaxations is infeasible
-    /// (every completion of an infeasible relaxation is infeasible).
+    /// (every completion of an infeasible relaxation is infeasible). A leaf interrupted by
+    /// the time limit keeps `inherited` (no fallback solve).
     fn fail_leaf(
         &mut self,
         seq: Vec<Posture>,
@@ -311,6 +312,16 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
         message: String,
     ) -> Result<(), PlanError> {
         let n = seq.len();
+        if message == crate::numerics::deadline::INTERRUPTED {
+            // Past the time limit every fallback would be interrupted too (and the `n`
+            // one-unfixed assignments alone take O(n^2) memory): the inherited bound.
+            self.failures.push(LeafFailure {
+                sequence: seq,
+                bound: inherited,
+                message,
+            });
+            return Ok(());
+        }
         let one_unfixed: Vec<Vec<Option<Posture>>> = (0..n)
             .rev()
             .map(|j| {
