@@ -651,6 +651,54 @@ fn failure_on_a_costly_sequence_keeps_the_answer_certified() {
     }
 }
 
+/// A leaf solve interrupted by the time limit keeps its parent's bound: no fallback
+/// relaxation is tried for it (each would be interrupted too), unlike another failure.
+#[test]
+fn an_interrupted_leaf_keeps_its_parents_bound_without_fallback_solves() {
+    let model = five();
+    let space = SearchSpace::from_rules(5, &SequenceRules::default());
+    let target = seq("++++-");
+    let opts = PlanOptions {
+        milp_incumbent: Some(false),
+        ..core()
+    };
+    let run_with = |message: &str| {
+        let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, crate::PlanError> {
+            if is_full(a, &target) {
+                return Err(crate::PlanError::Solver(message.into()));
+            }
+            Ok(model.relax(a).map(|c| (c, c)))
+        };
+        let accept = |s: &[Posture], _: &f64| -> Result<Option<()>, crate::PlanError> {
+            Ok(model.flyable(s).then_some(()))
+        };
+        bnb::branch_and_bound(&space, &relax, &accept, &opts).unwrap()
+    };
+    let other = run_with("synthetic failure");
+    let cut = run_with(crate::numerics::deadline::INTERRUPTED);
+    assert_eq!(other.status, Status::Optimal);
+    // The other failure's bound comes from the one-unfixed relaxations (above 10).
+    assert!(bnb::prunable(other.failures[0].bound, 10.0));
+    // The interrupted one keeps its parent's ("++++?": 10), which cannot certify the answer.
+    assert_eq!(cut.failures.len(), 1);
+    assert_eq!(cut.failures[0].sequence, target);
+    assert_eq!(
+        cut.failures[0].bound,
+        model
+            .relax(&[Some(P), Some(P), Some(P), Some(P), None])
+            .unwrap()
+    );
+    assert_eq!(cut.status, Status::LimitReached);
+    assert_eq!(cut.best.unwrap().postures, seq("+++++"));
+    // The 5 one-unfixed fallback solves were not made.
+    assert!(
+        cut.stats.qp_solves + 5 <= other.stats.qp_solves,
+        "{:?} vs {:?}",
+        cut.stats,
+        other.stats
+    );
+}
+
 /// A failure on the optimum itself: the answer cannot be certified. Both methods return the
 /// best sequence they could evaluate with `LimitReached` and the gap to the failed
 /// sequence's bound (a valid bound: at most its true cost).
