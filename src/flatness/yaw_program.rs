@@ -933,14 +933,14 @@ pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
 /// previous one does not apply or fails its verification.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Attempt {
-    /// No linear solve: [`constant_solution`] (a planar trajectory, no yaw values to move to).
+    /// No linear solve: `constant_solution` (a planar trajectory, no yaw values to move to).
     Constant,
     /// Band LU in double precision, one refinement step on double-precision residuals; the
     /// KKT backward error is bounded rigorously from the computed residual (its rounding is
     /// at most `gamma(w + 1) (|A| |y| + |b|)` per row, `w` the most nonzeros in a row).
     Fast,
     /// The same factors, refined on compensated (double-double) residuals while the residual
-    /// decreases (up to [`MAX_REFINEMENTS`] steps).
+    /// decreases (up to `MAX_REFINEMENTS` steps).
     Careful,
     /// Band LU in double-double arithmetic.
     Extended,
