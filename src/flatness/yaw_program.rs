@@ -1095,7 +1095,9 @@ fn verify(p: &YawProgram, rows: &Rows, coeffs: &[[f64; 8]]) -> f64 {
                 s += x;
                 mag += x.abs();
             }
-            (s - row.rhs).abs() / (mag / row.scale).max(size[row.order])
+            // both in the row's scaled units (the row is the equality times `row.scale`):
+            // the residual over the larger of the terms' size and `size` times that scale
+            (s - row.rhs).abs() / mag.max(size[row.order] * row.scale)
         })
         .fold(0.0, f64::max)
 }
