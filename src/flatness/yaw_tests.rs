@@ -375,7 +375,11 @@ fn cost(p: &YawProgram, c: &[[f64; 8]]) -> f64 {
 /// determined to about 1e-6 only, by either solve: the cost varies by 1e-12 relative).
 #[test]
 fn yaw_program_matches_a_dense_kkt_solve_for_every_objective() {
-    let mut seed = 77u64;
+    // `YS=<seed>` runs another seed (most seeds 1..12 fail: see docs/flatness.md)
+    let mut seed: u64 = std::env::var("YS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(77);
     for obj in YawObjective::ALL {
         let (mut worst, mut worst_micro, mut worst_eq, mut worst_cost) =
             (0.0f64, 0.0f64, 0.0f64, 0.0f64);
@@ -390,7 +394,13 @@ fn yaw_program_matches_a_dense_kkt_solve_for_every_objective() {
             let eq = equality_residual(&p, &sol.coeffs);
             let ref_eq = equality_residual(&p, &reference);
             let (c, rc) = (cost(&p, &sol.coeffs), cost(&p, &reference));
-            let dc = (c - rc) / rc.abs().max(1e-300);
+            // a zero cost (the constant yaw) is the global minimum of a sum of squares: the
+            // reference's 1e-64 there is its rounding (seed 10), not a lower cost
+            let dc = if c == 0.0 {
+                0.0
+            } else {
+                (c - rc) / rc.abs().max(1e-300)
+            };
             let micro = p.durations.iter().any(|&h| h < 1e-5);
             let tol = if micro { 3e-3 } else { 1e-6 };
             assert!(eq < 1e-9, "{obj:?} case {case}: equalities to {eq:e}");
