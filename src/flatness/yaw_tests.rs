@@ -370,12 +370,13 @@ fn cost(p: &YawProgram, c: &[[f64; 8]]) -> f64 {
 /// For every objective, on 60 random programs: the planner's yaw and the dense reference
 /// both meet every equality to 1e-9 relative, the planner's cost is not above the reference's
 /// (by 1e-9 relative) nor below it by more than 1e-8, and their
-/// derivatives agree ([`max_difference`]) to 1e-7 on programs without a 1e-6 s piece and to
-/// 3e-3 with one (there the neighbours' second and third derivatives at the short piece are
+/// derivatives agree ([`max_difference`]) to [`reference_tolerance`]: 1e-6 on programs
+/// without a short piece, 1e-5 with a 1e-3 s piece, 3e-3 with a 1e-6 s piece (there the neighbours' second and third derivatives at the short piece are
 /// determined to about 1e-6 only, by either solve: the cost varies by 1e-12 relative).
 #[test]
 fn yaw_program_matches_a_dense_kkt_solve_for_every_objective() {
-    // `YS=<seed>` runs another seed (most seeds 1..12 fail: see docs/flatness.md)
+    // `YS=<seed>` runs another seed (seeds 1..12 with a 1e-6 s piece under minimum
+    // acceleration still fail: docs/flatness.md)
     let mut seed: u64 = std::env::var("YS")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -402,7 +403,9 @@ fn yaw_program_matches_a_dense_kkt_solve_for_every_objective() {
                 (c - rc) / rc.abs().max(1e-300)
             };
             let micro = p.durations.iter().any(|&h| h < 1e-5);
-            let tol = if micro { 3e-3 } else { 1e-6 };
+            // two consecutive 1e-3 s pieces are determined to about 2e-6 only, by either
+            // solve (seed 7, dc 2e-12): the reference's tolerance, as for planar programs
+            let tol = reference_tolerance(&p);
             assert!(eq < 1e-9, "{obj:?} case {case}: equalities to {eq:e}");
             assert!(
                 ref_eq < 1e-9,
