@@ -177,32 +177,22 @@ pub(crate) fn allocate(vehicle: &Vehicle, s: [f64; 4]) -> ([f64; 3], f64) {
     )
 }
 
-/// The rotational part of a state: what the flyability check needs.
+/// The rotational part of a state: what the flyability check needs. `T` is `f64`, or the
+/// intervals of the checks' block bounds (then each field is an enclosure).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Rotational {
+pub struct Rotational<T = f64> {
     /// [w, x, y, z].
-    pub quaternion: [f64; 4],
+    pub quaternion: [T; 4],
     /// rad/s, body.
-    pub angular_velocity: [f64; 3],
+    pub angular_velocity: [T; 3],
     /// rad/s^2, body.
-    pub angular_acceleration: [f64; 3],
+    pub angular_acceleration: [T; 3],
     /// N, signed.
-    pub thrust: f64,
+    pub thrust: T,
     /// N m.
-    pub moments: [f64; 3],
+    pub moments: [T; 3],
     /// rad/s, signed.
-    pub rotor_speeds: [f64; 4],
-}
-
-/// [`Rotational`] for any [`Real`] (intervals: enclosures of each field).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct RotationalOf<T> {
-    pub(crate) quaternion: [T; 4],
-    pub(crate) angular_velocity: [T; 3],
-    pub(crate) angular_acceleration: [T; 3],
-    pub(crate) thrust: T,
-    pub(crate) moments: [T; 3],
-    pub(crate) rotor_speeds: [T; 4],
+    pub rotor_speeds: [T; 4],
 }
 
 /// Attitude, rates, thrust, moments and rotor speeds at local time `tau` of a segment with
@@ -216,15 +206,7 @@ pub(crate) fn rotational(
     vehicle: &Vehicle,
 ) -> Rotational {
     let (b3, g_norm) = axis.b3_jet_and_g_norm::<3>(tau);
-    let r = rotational_of(axis, b3, g_norm, tau, psi, chart, vehicle);
-    Rotational {
-        quaternion: r.quaternion,
-        angular_velocity: r.angular_velocity,
-        angular_acceleration: r.angular_acceleration,
-        thrust: r.thrust,
-        moments: r.moments,
-        rotor_speeds: r.rotor_speeds,
-    }
+    rotational_of(axis, b3, g_norm, tau, psi, chart, vehicle)
 }
 
 /// The body of [`rotational`] for any [`Real`] (`f64`, or the intervals of
@@ -239,13 +221,13 @@ pub(crate) fn rotational_of<T: Real>(
     psi: Jet<3, T>,
     chart: Chart,
     vehicle: &Vehicle,
-) -> RotationalOf<T> {
+) -> Rotational<T> {
     let q = attitude(&b3, psi, chart);
     let (w, dw) = body_rates(&q);
     let m = moments(vehicle.inertia, w, dw);
     // f = F . b3 = eta |D| |G| (eq. 1 with b3 = eta sgn(D) G/|G|), exactly 0 at a switch.
     let f = T::of(axis.eta) * axis.divisor_of(tau).abs() * g_norm;
-    RotationalOf {
+    Rotational {
         quaternion: [q[0].c[0], q[1].c[0], q[2].c[0], q[3].c[0]],
         angular_velocity: w,
         angular_acceleration: dw,
