@@ -162,7 +162,8 @@ fn the_cli_refuses_too_many_threads_and_too_many_samples() {
         "{err}"
     );
     assert!(!out.exists());
-    // --rate within its range, but 100 s x 100 kHz = 1e7 output samples: refused before solving
+    // --rate within its range, but 100 s x 100 kHz = 1e7 + 1 output samples, one more than
+    // a streamed output may have: refused before solving
     let long = dir.path().join("long.toml");
     std::fs::write(
         &long,
@@ -185,7 +186,7 @@ fn the_cli_refuses_too_many_threads_and_too_many_samples() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("long.toml: --rate: at most 1e6 output samples"),
+        err.contains("long.toml: --rate: at most 1e7 output samples (duration x rate + 1):"),
         "{err}"
     );
     assert!(
@@ -193,6 +194,19 @@ fn the_cli_refuses_too_many_threads_and_too_many_samples() {
         "{err}"
     );
     assert!(!out.exists());
+    // to stdout (held in memory) the limit is 1e6: 100 s x 20 kHz = 2e6 + 1 samples
+    let o = Command::new(env!("CARGO_BIN_EXE_flipsnap"))
+        .args(["solve", long.to_str().unwrap(), "--rate", "20000"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("long.toml: --rate: at most 1e6 output samples (duration x rate + 1) for a JSON held in memory"),
+        "{err}"
+    );
+    assert!(err.contains("gives 2e6 samples"), "{err}");
+    assert!(o.stdout.is_empty());
     // the same file at the default rate is solved
     let o = Command::new(env!("CARGO_BIN_EXE_flipsnap"))
         .args(["solve", long.to_str().unwrap(), "--output"])

@@ -462,6 +462,59 @@ fn solve_time_limit_stops_the_search() {
     }
 }
 
+/// The time limit covers the output: at 100 kHz the 6.9 s trajectory of `exp1-search` has
+/// 687,023 samples (about 950 MB of JSON), whose reserve (`reserved_seconds`: over 10 s)
+/// exceeds a 2 s limit, so the search gets no time and the run writes the short document of
+/// status `error` (exit 1) instead of searching and then spending seconds on the samples.
+/// With a generous limit the same search is optimal and nothing is reserved visibly.
+#[test]
+fn solve_time_limit_reserves_the_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = exp1_search();
+    let out = dir.path().join("out.json");
+    let o = flipsnap(&[
+        "solve",
+        &p,
+        "--rate",
+        "100000",
+        "--time-limit",
+        "2",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let note = err
+        .lines()
+        .find(|l| l.contains("reserved"))
+        .unwrap_or_else(|| panic!("{err}"));
+    // "flipsnap: --time-limit 2 s: R s reserved for ..., the search had S s"
+    let num = |after: &str| -> f64 {
+        let rest = &note[note.find(after).unwrap() + after.len()..];
+        rest.split_whitespace().next().unwrap().parse().unwrap()
+    };
+    assert!(num("--time-limit 2 s: ") > 2.0, "{note}");
+    assert_eq!(num("the search had "), 0.0, "{note}");
+    let v = json(&out);
+    assert_eq!(v["status"], "error", "{}", v["message"]);
+    assert!(v.get("samples").is_none());
+    assert!(std::fs::metadata(&out).unwrap().len() < 100_000);
+    // A limit far above the reserve: the search runs as without a limit, no note.
+    let o = flipsnap(&[
+        "solve",
+        &p,
+        "--rate",
+        "1",
+        "--time-limit",
+        "1000",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("reserved"), "{}", stderr(&o));
+    assert_eq!(json(&out)["status"], "optimal");
+}
+
 // ---------------------------------------------------------------------------------------
 // `flipsnap batch`: one test per flag.
 

@@ -119,3 +119,50 @@ fn fixed_plan_memory_is_linear_without_yaw_values() {
         "{small} bytes at 1000 waypoints, {large} at 2000"
     );
 }
+
+/// Peak live heap bytes of streaming the JSON of `plan` at 100 Hz into a sink, keeping the
+/// states of at most `kept` samples, above what was live before.
+fn write_peak_bytes(plan: &flipsnap::Plan, kept: usize) -> usize {
+    let before = LIVE.load(Ordering::Relaxed);
+    PEAK.store(before, Ordering::Relaxed);
+    flipsnap::files::write_trajectory_json_keeping(plan, 100.0, kept, &mut || Ok(std::io::sink()))
+        .unwrap();
+    PEAK.load(Ordering::Relaxed) - before
+}
+
+/// A streamed JSON past `KEPT_SAMPLES` evaluates its states again for every column instead
+/// of keeping them: writing 100,001 samples (1,000 s at 100 Hz) peaks at about the heap of
+/// writing 2,001 (20 s), where keeping them costs about 300 bytes a sample (29 MB here).
+#[test]
+fn streamed_samples_memory_does_not_grow_with_the_samples() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let plan_of = |seconds: f64| {
+        let wps = vec![
+            Waypoint::at([0.0, 0.0, 1.0]),
+            Waypoint::at([10.0, 2.0, 1.5]),
+            Waypoint::at([20.0, 0.0, 1.0]),
+        ];
+        let mut p = Problem::new("long", wps, Timing::Durations(vec![seconds / 2.0; 2]));
+        p.modes = Modes::Fixed(vec![Posture::Plus; 2]);
+        let r = plan(&p, &PlanOptions::default()).unwrap();
+        assert_eq!(r.status, Status::Optimal, "{}", r.message);
+        r
+    };
+    let (short, long) = (plan_of(20.0), plan_of(1000.0));
+    let streamed_short = write_peak_bytes(&short, 0);
+    let streamed_long = write_peak_bytes(&long, 0);
+    let kept_long = write_peak_bytes(&long, usize::MAX);
+    println!(
+        "peak heap of the writer: {streamed_short} bytes at 2,001 samples, {streamed_long} at \
+         100,001 ({kept_long} keeping the states)"
+    );
+    assert!(
+        streamed_long < streamed_short + (1 << 20),
+        "{streamed_short} bytes at 2,001 samples, {streamed_long} at 100,001"
+    );
+    // The measurement sees the states when they are kept.
+    assert!(
+        kept_long > streamed_long + 20_000_000,
+        "{kept_long} vs {streamed_long}"
+    );
+}

@@ -2,8 +2,9 @@
 
 use super::{Failure, io};
 use flipsnap::model::SearchMethod;
-use flipsnap::{Plan, PlanOptions};
+use flipsnap::{Plan, PlanOptions, Problem};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 /// Arguments of `flipsnap solve`.
 #[derive(clap::Args, Debug)]
@@ -37,7 +38,10 @@ pub struct Limits {
     /// with its proven gap (status `limit_reached`).
     #[arg(long)]
     pub node_limit: Option<usize>,
-    /// Stop the search after this many seconds (status `limit_reached` with the proven gap).
+    /// Stop the search so that the whole run (reading, search, output) ends within about
+    /// this many seconds: the search gets the limit minus the time spent reading and minus a
+    /// reserve for the last leaf check and the output (status `limit_reached` with the
+    /// proven gap; `docs/cli.md`).
     #[arg(long, value_parser = parse_seconds)]
     pub time_limit: Option<f64>,
 }
@@ -90,14 +94,81 @@ pub fn parse_rate(s: &str) -> Result<f64, String> {
     }
 }
 
+/// Seconds, on one core with room, that a run spends past the search's deadline per unit of
+/// work (measured at 10,000 waypoints, `docs/performance.md`, "The time limit covers the
+/// output"): the acceptance check of a leaf started just before the deadline (its trajectory
+/// per segment, its 1 kHz check per instant), and the JSON (per segment, per sample; a
+/// sample costs more past `files::KEPT_SAMPLES`, where the states are evaluated again for
+/// every column).
+const SECONDS_PER_SEGMENT: f64 = 100e-6;
+const CHECK_SECONDS_PER_INSTANT: f64 = 0.25e-6;
+const OUTPUT_SECONDS_PER_SAMPLE: f64 = 15e-6;
+const OUTPUT_SECONDS_PER_EVALUATED_SAMPLE: f64 = 40e-6;
+
+/// The part of `--time-limit` kept back from the search for the work after its deadline: one
+/// leaf's acceptance check and the output at `rate` Hz, by the constants above.
+pub fn reserved_seconds(problem: &Problem, rate: f64) -> f64 {
+    let end = problem.end_time();
+    let samples = (end * rate).floor() + 1.0;
+    let per_sample = if samples > flipsnap::files::KEPT_SAMPLES as f64 {
+        OUTPUT_SECONDS_PER_EVALUATED_SAMPLE
+    } else {
+        OUTPUT_SECONDS_PER_SAMPLE
+    };
+    let instants = (end * 1000.0).floor() + 1.0;
+    problem.segment_count() as f64 * SECONDS_PER_SEGMENT
+        + instants * CHECK_SECONDS_PER_INSTANT
+        + samples * per_sample
+}
+
+/// The search's share of a time limit of `limit` s for the whole run: what is left after
+/// `spent` (reading the problem) and `reserved` ([`reserved_seconds`]), at least 0 (the
+/// search then stops at its first look at the clock).
+pub fn search_share(limit: f64, spent: Duration, reserved: f64) -> f64 {
+    (limit - spent.as_secs_f64() - reserved).max(0.0)
+}
+
+/// A plan with how the time limit was shared.
+pub struct Solved {
+    /// The plan.
+    pub plan: Plan,
+    /// The search's share of `--time-limit` and the reserve, s (with a time limit).
+    pub shares: Option<(f64, f64)>,
+}
+
 /// Reads, validates and plans one problem file, whose output samples at `rate` Hz must fit
-/// the budget. Input errors are exit status 2.
+/// the budget of a JSON held in memory (`batch`). Input errors are exit status 2.
 pub fn solve_file(path: &Path, options: &PlanOptions, rate: f64) -> Result<Plan, Failure> {
+    solve_file_to(path, options, rate, false, Instant::now()).map(|s| s.plan)
+}
+
+/// [`solve_file`] for a run that began at `start`, with the sample budget of a `streamed`
+/// JSON or of one held in memory; a time limit covers the run from `start` to the end of
+/// the output ([`search_share`]).
+pub fn solve_file_to(
+    path: &Path,
+    options: &PlanOptions,
+    rate: f64,
+    streamed: bool,
+    start: Instant,
+) -> Result<Solved, Failure> {
     let problem = io::read_problem(path)?;
     let file = path.display().to_string();
-    flipsnap::model::output_budget(&file, "--rate", problem.end_time(), rate)?;
-    let plan = flipsnap::plan_validated(&problem, options)?;
-    Ok(plan)
+    if streamed {
+        flipsnap::model::streamed_output_budget(&file, "--rate", problem.end_time(), rate)?;
+    } else {
+        flipsnap::model::output_budget(&file, "--rate", problem.end_time(), rate)?;
+    }
+    let mut options = options.clone();
+    let shares = options.time_limit.map(|limit| {
+        let reserved = reserved_seconds(&problem, rate);
+        (search_share(limit, start.elapsed(), reserved), reserved)
+    });
+    if let Some((share, _)) = shares {
+        options.time_limit = Some(share);
+    }
+    let plan = flipsnap::plan_validated(&problem, &options)?;
+    Ok(Solved { plan, shares })
 }
 
 /// The one-line summary of a plan.
@@ -144,8 +215,20 @@ pub fn render_json(plan: &Plan, rate: f64) -> Result<Vec<u8>, Failure> {
 
 /// Runs the subcommand.
 pub fn run(args: SolveArgs) -> Result<i32, Failure> {
+    let start = Instant::now();
     let options = args.limits.options(args.search, args.threads);
-    let plan = solve_file(&args.problem, &options, args.rate)?;
+    let streamed = args.output.is_some();
+    let solved = solve_file_to(&args.problem, &options, args.rate, streamed, start)?;
+    let plan = solved.plan;
+    if let (Some(limit), Some((share, reserved))) = (args.limits.time_limit, solved.shares)
+        && reserved >= 0.01 * limit
+        && plan.stats.method != flipsnap::Method::Fixed
+    {
+        eprintln!(
+            "flipsnap: --time-limit {limit} s: {reserved:.3} s reserved for the last leaf check \
+             and the output, the search had {share:.3} s"
+        );
+    }
     // Render the figure before writing anything, so a failure leaves no partial output.
     let figure = match (&args.plot, &plan.found) {
         (Some(_), Some(found)) => Some(
@@ -178,4 +261,36 @@ pub fn run(args: SolveArgs) -> Result<i32, Failure> {
     }
     eprintln!("{}", summary_line(&plan));
     Ok(super::exit_code(plan.status))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flipsnap::model::{Timing, Waypoint};
+
+    /// Two segments lasting `seconds` in all.
+    fn lasting(seconds: f64) -> Problem {
+        let wps = [0.0, 1.0, 2.0]
+            .map(|x| Waypoint::at([x, 0.0, 1.0]))
+            .to_vec();
+        Problem::new("t", wps, Timing::Durations(vec![seconds / 2.0; 2]))
+    }
+
+    /// The reserve counts a leaf check (segments, 1 kHz instants) and the output's samples
+    /// at the rate (dearer past `KEPT_SAMPLES`); the search gets what is left of the limit
+    /// after reading and the reserve, never less than nothing.
+    #[test]
+    fn the_reserve_and_the_reading_are_deducted_from_the_search() {
+        let p = lasting(100.0);
+        let check = 2.0 * SECONDS_PER_SEGMENT + 100_001.0 * CHECK_SECONDS_PER_INSTANT;
+        let kept = reserved_seconds(&p, 100.0);
+        assert!((kept - check - 10_001.0 * OUTPUT_SECONDS_PER_SAMPLE).abs() < 1e-12);
+        let evaluated = reserved_seconds(&p, 100_000.0);
+        let expect = check + 10_000_001.0 * OUTPUT_SECONDS_PER_EVALUATED_SAMPLE;
+        assert!((evaluated - expect).abs() < 1e-9, "{evaluated} {expect}");
+        assert!(OUTPUT_SECONDS_PER_EVALUATED_SAMPLE > OUTPUT_SECONDS_PER_SAMPLE);
+        let spent = Duration::from_millis(1500);
+        assert_eq!(search_share(30.0, spent, 4.0), 24.5);
+        assert_eq!(search_share(5.0, spent, 4.0), 0.0);
+    }
 }

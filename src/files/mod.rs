@@ -6,6 +6,7 @@ pub(crate) mod trajectory_json;
 
 pub use problem_toml::{parse_problem, parse_problem_bytes};
 pub use trajectory_json::{
-    KEYS_WITH_TRAJECTORY, KEYS_WITHOUT_TRAJECTORY, cost_of, read_trajectory, read_vehicle,
-    trajectory_json, trajectory_json_bytes, write_trajectory_json,
+    KEPT_SAMPLES, KEYS_WITH_TRAJECTORY, KEYS_WITHOUT_TRAJECTORY, cost_of, read_trajectory,
+    read_vehicle, trajectory_json, trajectory_json_bytes, write_trajectory_json,
+    write_trajectory_json_keeping,
 };

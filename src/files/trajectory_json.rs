@@ -25,7 +25,7 @@ use crate::flatness::yaw::YawPiece;
 use crate::model::mode::Mode;
 use crate::model::mode::{Chart, Posture};
 use crate::model::problem::Vehicle;
-use crate::numerics::poly::{NCOEF, Segment, sample_times};
+use crate::numerics::poly::{NCOEF, Segment};
 use crate::plan::{Plan, Status};
 use crate::search::Found;
 use crate::search::SearchStats;
@@ -237,21 +237,108 @@ fn column<'s>(t: &'s f64, s: &'s State, k: usize) -> Option<&'s [f64]> {
     })
 }
 
-/// The `samples` block: full states at `poly::sample_times(end, rate_hz)`, evaluated once
-/// into plain structs and written column by column (no JSON tree of the samples).
-struct SamplesJ<'c>(&'c Ctx, &'c HybridTrajectory, f64);
+/// The instants of `poly::sample_times(end, rate_hz)` by index, without the list (the
+/// regular instants `i / rate_hz` up to `end`, then `end` itself unless the last one is
+/// within 1e-9 of it).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SampleClock {
+    rate_hz: f64,
+    regular: usize,
+    end: f64,
+    closing: bool,
+}
+
+impl SampleClock {
+    pub(crate) fn new(end: f64, rate_hz: f64) -> SampleClock {
+        let n = (end * rate_hz + 1e-9).floor() as usize;
+        // `i / rate_hz` grows with `i`: the instants up to `end` are a prefix.
+        let mut regular = n + 1;
+        while regular > 0 && (regular - 1) as f64 / rate_hz > end {
+            regular -= 1;
+        }
+        let last = regular.checked_sub(1).map_or(-1.0, |i| i as f64 / rate_hz);
+        SampleClock {
+            rate_hz,
+            regular,
+            end,
+            closing: (last - end).abs() > 1e-9,
+        }
+    }
+
+    /// Number of instants.
+    pub(crate) fn len(&self) -> usize {
+        self.regular + usize::from(self.closing)
+    }
+
+    /// Instant `i` (`i < len`).
+    pub(crate) fn at(&self, i: usize) -> f64 {
+        if i < self.regular {
+            i as f64 / self.rate_hz
+        } else {
+            self.end
+        }
+    }
+}
+
+/// Largest `samples` block whose states are evaluated once and kept while its columns are
+/// written (about 300 bytes a sample: at most about 300 MB). A longer block evaluates each
+/// state again for every column (and once before, for the non-finite check), so that its
+/// memory does not grow with the number of samples; the bytes are the same.
+pub const KEPT_SAMPLES: usize = 1_000_000;
+
+/// One sample's value of a column under `key`, owned: an array of the first `len` numbers
+/// (at most 4), or the first number alone when `len` is 0.
+struct Small<'c>(&'c Ctx, &'static str, [f64; 4], usize);
+
+impl Serialize for Small<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self.3 {
+            0 => Num(self.0, self.1, self.2[0]).serialize(s),
+            len => Nums(self.0, self.1, &self.2[..len]).serialize(s),
+        }
+    }
+}
+
+/// The states of a `samples` block, kept or evaluated on demand ([`KEPT_SAMPLES`]).
+enum Rows<'t> {
+    Kept(Vec<State>),
+    Evaluated(&'t HybridTrajectory),
+}
+
+impl Rows<'_> {
+    fn state(&self, clock: &SampleClock, i: usize) -> std::borrow::Cow<'_, State> {
+        match self {
+            Rows::Kept(states) => std::borrow::Cow::Borrowed(&states[i]),
+            Rows::Evaluated(traj) => std::borrow::Cow::Owned(traj.state(clock.at(i))),
+        }
+    }
+}
+
+/// The `samples` block: full states at `poly::sample_times(end, rate_hz)`, written column by
+/// column (no JSON tree of the samples); the states are kept in plain structs up to `kept`
+/// samples, else evaluated again for each column ([`KEPT_SAMPLES`]).
+struct SamplesJ<'c> {
+    ctx: &'c Ctx,
+    traj: &'c HybridTrajectory,
+    rate_hz: f64,
+    kept: usize,
+}
 
 impl Serialize for SamplesJ<'_> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let (c, traj, rate_hz) = (self.0, self.1, self.2);
-        let states: Vec<(f64, State)> = sample_times(traj.end_time(), rate_hz)
-            .into_iter()
-            .map(|t| (t, traj.state(t)))
-            .collect();
+        let (c, traj, rate_hz) = (self.ctx, self.traj, self.rate_hz);
+        let clock = SampleClock::new(traj.end_time(), rate_hz);
+        let n = clock.len();
+        let rows = if n <= self.kept {
+            Rows::Kept((0..n).map(|i| traj.state(clock.at(i))).collect())
+        } else {
+            Rows::Evaluated(traj)
+        };
         // The first non-finite number in sample order (as the keys would be read).
-        for (t, st) in &states {
+        for i in 0..n {
+            let (t, st) = (clock.at(i), rows.state(&clock, i));
             for (k, (_, key)) in SAMPLE_COLUMNS.iter().enumerate() {
-                if column(t, st, k).is_some_and(|xs| xs.iter().any(|x| !x.is_finite())) {
+                if column(&t, &st, k).is_some_and(|xs| xs.iter().any(|x| !x.is_finite())) {
                     return Err(c.fail(key));
                 }
             }
@@ -266,18 +353,23 @@ impl Serialize for SamplesJ<'_> {
         let mut m = s.serialize_map(Some(1 + SAMPLE_COLUMNS.len()))?;
         m.serialize_entry("rate_hz", &Num(c, "samples.rate_hz", rate_hz))?;
         for (k, (name, key)) in SAMPLE_COLUMNS.iter().enumerate() {
-            let n = states.len();
             match k {
-                1 => m.serialize_entry(*name, &Seq(n, |i: usize| label(states[i].1.mode)))?,
-                0 | 7 | 11 => {
-                    let col = Seq(n, |i: usize| {
-                        Num(c, key, column(&states[i].0, &states[i].1, k).unwrap()[0])
-                    });
-                    m.serialize_entry(*name, &col)?
+                0 => m.serialize_entry(*name, &Seq(n, |i: usize| Num(c, key, clock.at(i))))?,
+                1 => {
+                    m.serialize_entry(*name, &Seq(n, |i: usize| label(rows.state(&clock, i).mode)))?
                 }
                 _ => {
                     let col = Seq(n, |i: usize| {
-                        Nums(c, key, column(&states[i].0, &states[i].1, k).unwrap())
+                        let (t, st) = (clock.at(i), rows.state(&clock, i));
+                        let xs = column(&t, &st, k).unwrap();
+                        let mut v = [0.0; 4];
+                        v[..xs.len()].copy_from_slice(xs);
+                        // `yaw` and `thrust` are numbers, the others arrays.
+                        if k == 7 || k == 11 {
+                            Small(c, key, v, 0)
+                        } else {
+                            Small(c, key, v, xs.len())
+                        }
                     });
                     m.serialize_entry(*name, &col)?
                 }
@@ -328,6 +420,8 @@ struct Doc<'c> {
     status: &'c str,
     message: &'c str,
     found: Option<(&'c Found, f64)>,
+    /// [`KEPT_SAMPLES`] (lowered by tests).
+    kept: usize,
 }
 
 impl Serialize for Doc<'_> {
@@ -370,7 +464,13 @@ impl Serialize for Doc<'_> {
         m.serialize_entry("checks", &ChecksJ(c, &found.checks))?;
         // The samples are only computed for an otherwise finite trajectory (the writer
         // stopped at the first non-finite number before).
-        m.serialize_entry("samples", &SamplesJ(c, traj, rate_hz))?;
+        let samples = SamplesJ {
+            ctx: c,
+            traj,
+            rate_hz,
+            kept: self.kept,
+        };
+        m.serialize_entry("samples", &samples)?;
         m.end()
     }
 }
@@ -382,6 +482,7 @@ fn emit<T, E: std::fmt::Display>(
     status: &str,
     message: &str,
     found: Option<(&Found, f64)>,
+    kept: usize,
     write: &mut dyn FnMut(&Doc) -> Result<T, E>,
 ) -> T {
     let ctx = Ctx::new();
@@ -391,6 +492,7 @@ fn emit<T, E: std::fmt::Display>(
         status,
         message,
         found,
+        kept,
     };
     let err = match write(&doc) {
         Ok(t) => return t,
@@ -399,7 +501,7 @@ fn emit<T, E: std::fmt::Display>(
     let key = ctx.bad.take().unwrap_or_else(|| err.to_string());
     if found.is_some() {
         let msg = format!("non-finite value in `{key}`{}", sep_message(&plan.message));
-        return emit(plan, "error", &msg, None, write);
+        return emit(plan, "error", &msg, None, kept, write);
     }
     // Even the header is not finite (a bad vehicle, gravity or timer): write zeros there
     // rather than NaN, with status error.
@@ -419,7 +521,7 @@ fn emit<T, E: std::fmt::Display>(
         "non-finite value in `{key}` (written as 0){}",
         sep_message(message)
     );
-    emit(&fixed, "error", &msg, None, write)
+    emit(&fixed, "error", &msg, None, kept, write)
 }
 
 fn finite_or_zero(x: f64) -> f64 {
@@ -470,11 +572,12 @@ fn document_of(plan: &Plan, rate_hz: f64) -> Result<(&'static str, WithSamples<'
 fn render<T, E: std::fmt::Display>(
     plan: &Plan,
     rate_hz: f64,
+    kept: usize,
     write: &mut dyn FnMut(&Doc) -> Result<T, E>,
 ) -> T {
     match document_of(plan, rate_hz) {
-        Ok((status, found)) => emit(plan, status, &plan.message, found, write),
-        Err(msg) => emit(plan, "error", &msg, None, write),
+        Ok((status, found)) => emit(plan, status, &plan.message, found, kept, write),
+        Err(msg) => emit(plan, "error", &msg, None, kept, write),
     }
 }
 
@@ -485,14 +588,16 @@ fn render<T, E: std::fmt::Display>(
 /// that is not a positive finite number) turns it into status `error` without trajectory,
 /// with a message naming the key.
 pub fn trajectory_json(plan: &Plan, rate_hz: f64) -> Value {
-    render(plan, rate_hz, &mut |doc| serde_json::to_value(doc))
+    render(plan, rate_hz, KEPT_SAMPLES, &mut |doc| {
+        serde_json::to_value(doc)
+    })
 }
 
 /// [`trajectory_json`] as pretty-printed bytes (two-space indent, no final newline), written
 /// by streaming: the samples are evaluated into plain structs and serialised directly, with
 /// no JSON tree. The bytes are those of `serde_json::to_vec_pretty(&trajectory_json(..))`.
 pub fn trajectory_json_bytes(plan: &Plan, rate_hz: f64) -> Vec<u8> {
-    render(plan, rate_hz, &mut |doc| {
+    render(plan, rate_hz, KEPT_SAMPLES, &mut |doc| {
         let mut out = Vec::new();
         serde_json::to_writer_pretty(&mut out, doc).map(|()| out)
     })
@@ -503,13 +608,28 @@ pub fn trajectory_json_bytes(plan: &Plan, rate_hz: f64) -> Vec<u8> {
 /// the start of an empty output; it is called again to start over when a non-finite number
 /// turns the document into one with status `error` (as the module doc says). The first
 /// I/O error stops the writing and is returned.
+///
+/// Memory does not grow with the number of samples above [`KEPT_SAMPLES`] (1e6): a longer
+/// block evaluates its states again for each column instead of keeping them.
 pub fn write_trajectory_json<W: std::io::Write>(
     plan: &Plan,
     rate_hz: f64,
     open: &mut dyn FnMut() -> std::io::Result<W>,
 ) -> std::io::Result<()> {
+    write_trajectory_json_keeping(plan, rate_hz, KEPT_SAMPLES, open)
+}
+
+/// [`write_trajectory_json`] keeping the states of at most `kept` samples (tests: the two
+/// ways of writing give the same bytes, and the second bounded memory).
+#[doc(hidden)]
+pub fn write_trajectory_json_keeping<W: std::io::Write>(
+    plan: &Plan,
+    rate_hz: f64,
+    kept: usize,
+    open: &mut dyn FnMut() -> std::io::Result<W>,
+) -> std::io::Result<()> {
     let mut failure: Option<std::io::Error> = None;
-    render(plan, rate_hz, &mut |doc| {
+    render(plan, rate_hz, kept, &mut |doc| {
         if failure.is_some() {
             return Ok(());
         }
@@ -914,4 +1034,86 @@ fn read_yaw(json: &Value, charts: &[ChartInterval], end: f64) -> Result<Vec<YawP
 /// The `cost` of an output file recomputed from its segments (sum of the exact snap costs).
 pub fn cost_of(traj: &HybridTrajectory) -> f64 {
     traj.segments.iter().map(Segment::snap_cost).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::numerics::poly::sample_times;
+
+    /// The clock gives exactly the instants of `sample_times`, also where `end x rate` is an
+    /// integer, just below one, or has a closing instant within 1e-9 of the last.
+    #[test]
+    fn sample_clock_is_sample_times_by_index() {
+        let mut seed = 11u64;
+        let mut cases = vec![
+            (1.0, 100.0),
+            (0.3, 10.0),
+            (20.0, 100.0),
+            (7.000000000001, 1.0),
+            (6.999999999999, 1.0),
+            (1e-12, 1.0),
+            (2.5, 0.4),
+            (3.0, 100000.0),
+        ];
+        for _ in 0..300 {
+            let end = 50.0 * crate::test_util::uniform(&mut seed);
+            let rate = 0.1 + 500.0 * crate::test_util::uniform(&mut seed);
+            cases.push((end, rate));
+            // An end on the rate's grid, and one a rounding error away.
+            let k = (end * rate).floor();
+            cases.push((k / rate, rate));
+            cases.push((k / rate * (1.0 + 1e-15), rate));
+        }
+        for (end, rate) in cases {
+            let list = sample_times(end, rate);
+            let clock = SampleClock::new(end, rate);
+            let by_index: Vec<f64> = (0..clock.len()).map(|i| clock.at(i)).collect();
+            assert_eq!(by_index, list, "end {end} rate {rate}");
+        }
+    }
+
+    /// A writer into a shared buffer.
+    #[derive(Clone, Default)]
+    struct Shared(std::rc::Rc<RefCell<Vec<u8>>>);
+
+    impl std::io::Write for Shared {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0.borrow_mut().extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// Writing the samples with the states kept and with them evaluated again for every
+    /// column gives the same bytes (and `trajectory_json_bytes` with its final newline), on
+    /// every shipped problem with a trajectory.
+    #[test]
+    fn evaluated_samples_give_the_bytes_of_kept_ones() {
+        let mut compared = 0;
+        for (name, problem) in crate::test_util::shipped_problems() {
+            let plan = crate::plan(&problem, &crate::PlanOptions::default()).unwrap();
+            if plan.found.is_none() {
+                continue;
+            }
+            let write = |kept: usize| {
+                let out = Shared::default();
+                write_trajectory_json_keeping(&plan, 50.0, kept, &mut || {
+                    out.0.borrow_mut().clear();
+                    Ok(out.clone())
+                })
+                .unwrap();
+                out.0.take()
+            };
+            let evaluated = write(0);
+            assert_eq!(evaluated, write(usize::MAX), "{name}");
+            let mut bytes = trajectory_json_bytes(&plan, 50.0);
+            bytes.push(b'\n');
+            assert_eq!(evaluated, bytes, "{name}");
+            compared += 1;
+        }
+        assert!(compared >= 8, "{compared} problems with a trajectory");
+    }
 }

@@ -35,6 +35,11 @@ pub enum PlanError {
     /// The conic solver stopped without a usable answer.
     #[error("conic solver failed: {0}")]
     Solver(String),
+    /// A solve stopped by the search's time limit (`numerics::deadline`): like
+    /// [`PlanError::Solver`] a failure of one node, never a bound or an answer; the search
+    /// then reports `limit_reached` without trying fallback solves for it.
+    #[error("{}", crate::numerics::deadline::INTERRUPTED)]
+    Interrupted,
     /// The flatness chain met a case it cannot map (e.g. a non-transversal free-fall switch).
     #[error("flatness: {0}")]
     Flatness(String),

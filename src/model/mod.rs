@@ -16,5 +16,6 @@ pub use problem::{
     SequenceRules, Timing, Vehicle, Waypoint, Window, YawObjective,
 };
 pub use validation::{
-    DEFAULT_CHART_HYSTERESIS, DEFAULT_GRAVITY, MAX_THREADS, output_budget, thread_budget,
+    DEFAULT_CHART_HYSTERESIS, DEFAULT_GRAVITY, MAX_THREADS, output_budget, streamed_output_budget,
+    thread_budget,
 };

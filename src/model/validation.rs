@@ -41,8 +41,16 @@ pub(crate) const MAX_WAYPOINTS: usize = 100_000;
 /// segment by segment without storing it (`flatness::checks`).
 pub(crate) const MAX_GRID_INSTANTS: f64 = 1e8;
 
-/// Largest number of rows of the output's `samples` block (duration x rate_hz + 1).
-pub(crate) const MAX_OUTPUT_SAMPLES: f64 = 1e6;
+/// Largest number of rows of the output's `samples` block (duration x rate_hz + 1) when
+/// the JSON is streamed into a file (`solve --output`): memory does not grow with the
+/// samples past 1e6 (`files::trajectory_json::KEPT_SAMPLES`), so this bounds the file
+/// (about 1.4 kB a sample, 14 GB) and the time to write it. 1e7 is the grid budget's
+/// longest trajectory, [`MAX_GRID_INSTANTS`] / 1 kHz = 1e5 s, at the default 100 Hz.
+pub(crate) const MAX_OUTPUT_SAMPLES: f64 = 1e7;
+
+/// The same for a JSON held in memory before it is written (`solve` to stdout, `batch`):
+/// about 1.4 kB a sample, 1.4 GB at the limit.
+pub(crate) const MAX_BUFFERED_OUTPUT_SAMPLES: f64 = 1e6;
 
 /// Largest number of worker threads of a search.
 pub const MAX_THREADS: usize = 256;
@@ -208,18 +216,41 @@ fn grid_budget(file: &str, end: f64) -> Result<(), InputError> {
 }
 
 /// The output `samples` block of a trajectory lasting `end` s at `rate_hz` fits
-/// `MAX_OUTPUT_SAMPLES`. `file` and `key` name where the rate comes from (e.g.
-/// `"<command line>"`, `"--rate"`).
+/// `MAX_BUFFERED_OUTPUT_SAMPLES` (1e6), for a JSON held in memory before it is written.
+/// `file` and `key` name where the rate comes from (e.g. `"<command line>"`, `"--rate"`).
 pub fn output_budget(file: &str, key: &str, end: f64, rate_hz: f64) -> Result<(), InputError> {
+    let held = " for a JSON held in memory (stdout, batch; `solve --output FILE` streams up \
+                to 1e7)";
+    samples_within(file, key, end, rate_hz, MAX_BUFFERED_OUTPUT_SAMPLES, held)
+}
+
+/// [`output_budget`] for a JSON streamed into a file: `MAX_OUTPUT_SAMPLES` (1e7).
+pub fn streamed_output_budget(
+    file: &str,
+    key: &str,
+    end: f64,
+    rate_hz: f64,
+) -> Result<(), InputError> {
+    samples_within(file, key, end, rate_hz, MAX_OUTPUT_SAMPLES, "")
+}
+
+fn samples_within(
+    file: &str,
+    key: &str,
+    end: f64,
+    rate_hz: f64,
+    limit: f64,
+    held: &str,
+) -> Result<(), InputError> {
     let rows = (end * rate_hz).floor() + 1.0;
-    if rows.is_nan() || rows > MAX_OUTPUT_SAMPLES {
+    if rows.is_nan() || rows > limit {
         return Err(InputError::new(
             file,
             key,
             format!(
-                "at most {} output samples (duration x rate + 1): the trajectory lasts {} s, \
-                 which at {} Hz gives {} samples; lower the rate",
-                show_short(MAX_OUTPUT_SAMPLES),
+                "at most {} output samples (duration x rate + 1){held}: the trajectory lasts \
+                 {} s, which at {} Hz gives {} samples; lower the rate",
+                show_short(limit),
                 show_short(end),
                 show_num(rate_hz),
                 show_short(rows)
@@ -687,6 +718,19 @@ mod tests {
         assert_eq!(e.key, "--rate");
         assert!(e.expected.contains("1e7 samples"), "{e}");
         assert!(output_budget("f", "--rate", 9_999.0, 100.0).is_ok());
+        // Held in memory: 1e6 samples; streamed: 1e7 (the edges exactly).
+        assert!(output_budget("f", "--rate", 9_999.99, 100.0).is_ok());
+        let e = output_budget("f", "--rate", 10_000.0, 100.0).unwrap_err();
+        assert!(e.expected.starts_with("at most 1e6 output samples"), "{e}");
+        assert!(e.expected.contains("streams up to 1e7"), "{e}");
+        assert!(streamed_output_budget("f", "--rate", 10_000.0, 100.0).is_ok());
+        assert!(streamed_output_budget("f", "--rate", 99_999.99, 100.0).is_ok());
+        let e = streamed_output_budget("f", "--rate", 100_000.0, 100.0).unwrap_err();
+        assert!(
+            e.expected.starts_with("at most 1e7 output samples ("),
+            "{e}"
+        );
+        assert!(e.expected.contains("gives 1e7 samples"), "{e}");
         assert!(thread_budget("f", "--threads", MAX_THREADS).is_ok());
         let e = thread_budget("f", "--threads", 1_000_000).unwrap_err();
         assert!(e.expected.contains("found 1000000"), "{e}");

@@ -2,11 +2,12 @@
 //! by the search around each relaxation and acceptance check ([`within`]), read by the long
 //! loops (Clarabel's `time_limit`, the banded interior-point iterations, the conic attempt
 //! chain), so that a limit stops the search promptly instead of after the node. An
-//! interrupted solve is a solver failure ([`interrupted`]), never a bound or an answer: the
-//! search then reports `limit_reached`. A thread-local rather than a parameter of every
+//! interrupted solve is [`PlanError::Interrupted`] ([`interrupted`]), never a bound or an
+//! answer: the search then reports `limit_reached`. A thread-local rather than a parameter of every
 //! solver: the solvers below the search take no options, and rayon runs each oracle call
 //! on one thread from start to end.
 
+use crate::model::error::PlanError;
 use std::cell::Cell;
 use std::time::Instant;
 
@@ -41,12 +42,12 @@ pub(crate) fn remaining_secs() -> f64 {
     })
 }
 
-/// The message of a solve stopped by the deadline.
+/// The message of a solve stopped by the deadline (the text of [`PlanError::Interrupted`]).
 pub(crate) const INTERRUPTED: &str = "interrupted by the time limit (not a bound)";
 
-/// The solver failure of a solve stopped by the deadline.
-pub(crate) fn interrupted() -> crate::model::error::PlanError {
-    crate::model::error::PlanError::Solver(INTERRUPTED.into())
+/// The failure of a solve stopped by the deadline.
+pub(crate) fn interrupted() -> PlanError {
+    PlanError::Interrupted
 }
 
 #[cfg(test)]

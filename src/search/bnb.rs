@@ -119,8 +119,9 @@ enum Relaxed<P> {
     Solved(f64, P),
     /// No completion is feasible.
     Infeasible,
-    /// The solver failed (message): no bound of its own.
-    Failed(String),
+    /// The solver failed or was interrupted by the time limit ([`PlanError::Solver`],
+    /// [`PlanError::Interrupted`]): no bound of its own.
+    Failed(PlanError),
 }
 
 impl<P> Relaxed<P> {
@@ -142,6 +143,14 @@ impl Relaxed<()> {
             Relaxed::Infeasible => Relaxed::Infeasible,
             Relaxed::Failed(m) => Relaxed::Failed(m.clone()),
         }
+    }
+}
+
+/// The message a [`LeafFailure`] keeps of a node failure (the solver's own words).
+fn failure_message(failure: &PlanError) -> String {
+    match failure {
+        PlanError::Solver(m) => m.clone(),
+        other => other.to_string(),
     }
 }
 
@@ -214,9 +223,9 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
             let r = match r {
                 Ok(Some((c, p))) => Relaxed::Solved(c, Some(p)),
                 Ok(None) => Relaxed::Infeasible,
-                Err(PlanError::Solver(m)) => {
+                Err(e @ (PlanError::Solver(_) | PlanError::Interrupted)) => {
                     self.stats.failed += 1;
-                    Relaxed::Failed(m)
+                    Relaxed::Failed(e)
                 }
                 Err(e) => return Err(e),
             };
@@ -247,12 +256,12 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
             Ok(None) => Err(PlanError::Solver(
                 "a feasible sequence became infeasible on re-solve".into(),
             )),
-            Err(PlanError::Solver(m)) => {
+            Err(e @ (PlanError::Solver(_) | PlanError::Interrupted)) => {
                 self.stats.failed += 1;
                 self.failures.push(LeafFailure {
                     sequence: seq.to_vec(),
                     bound: cost,
-                    message: m,
+                    message: failure_message(&e),
                 });
                 Ok(None)
             }
@@ -285,13 +294,13 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
                     self.checked.insert(l.0, false);
                     self.stats.rejected += 1;
                 }
-                Err(PlanError::Solver(m)) => {
+                Err(e @ (PlanError::Solver(_) | PlanError::Interrupted)) => {
                     self.checked.insert(l.0.clone(), false);
                     self.stats.failed += 1;
                     self.failures.push(LeafFailure {
                         sequence: l.0,
                         bound: l.1,
-                        message: m,
+                        message: failure_message(&e),
                     });
                 }
                 Err(e) => return Err(e),
@@ -309,10 +318,11 @@ impl<'a, P: Clone + Send + Sync, R: Send> Engine<'a, P, R> {
         &mut self,
         seq: Vec<Posture>,
         inherited: f64,
-        message: String,
+        failure: PlanError,
     ) -> Result<(), PlanError> {
         let n = seq.len();
-        if message == crate::numerics::deadline::INTERRUPTED {
+        let message = failure_message(&failure);
+        if failure == PlanError::Interrupted {
             // Past the time limit every fallback would be interrupted too (and the `n`
             // one-unfixed assignments alone take O(n^2) memory): the inherited bound.
             self.failures.push(LeafFailure {
@@ -438,8 +448,8 @@ struct Enumerated<P> {
     costs: Vec<Option<f64>>,
     /// The cheapest [`EXHAUSTIVE_KEEP`] payloads: (cost, index, payload).
     kept: Vec<(f64, usize, P)>,
-    /// Failed sequences (index, message).
-    failed: Vec<(usize, String)>,
+    /// Failed sequences (index, failure).
+    failed: Vec<(usize, PlanError)>,
     /// The time limit stopped the pass.
     limited: bool,
 }
@@ -463,7 +473,7 @@ fn exhaustive_inner<P: Clone + Send + Sync, R: Send>(
             eng.failures.push(LeafFailure {
                 sequence: seqs[idx].clone(),
                 bound: f64::NEG_INFINITY,
-                message: m,
+                message: failure_message(&m),
             });
         } else {
             eng.fail_leaf(seqs[idx].clone(), f64::NEG_INFINITY, m)?;
@@ -511,9 +521,9 @@ fn solve_every<P: Clone + Send + Sync, R: Send>(
                     eng.stats.infeasible += 1;
                     pass.costs.push(None);
                 }
-                Err(PlanError::Solver(m)) => {
+                Err(e @ (PlanError::Solver(_) | PlanError::Interrupted)) => {
                     eng.stats.failed += 1;
-                    pass.failed.push((base + k, m));
+                    pass.failed.push((base + k, e));
                     pass.costs.push(None);
                 }
                 Err(e) => return Err(e),
@@ -755,6 +765,8 @@ struct Tree<'s, 'a, P, R> {
     /// Sequences that will never be solved: the completions of the internal and deferred
     /// nodes dropped as pruned or infeasible.
     saved: u128,
+    /// The time limit as an instant (a dive stops there, [`Tree::dive`]).
+    deadline: Option<Instant>,
 }
 
 fn bnb_inner<P: Clone + Send + Sync, R: Send>(
@@ -772,6 +784,9 @@ fn bnb_inner<P: Clone + Send + Sync, R: Send>(
         heap: BinaryHeap::new(),
         relaxed: 0,
         saved: 0,
+        deadline: options
+            .time_limit
+            .and_then(|t| start.checked_add(std::time::Duration::try_from_secs_f64(t).ok()?)),
     };
     tree.eng.stats.sequences = space.count();
     tree.root(budget)?;
@@ -854,9 +869,21 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
     /// is no incumbent, so that pruning can start); the sibling of every step on the path is
     /// left open *deferred*, unsolved, with `bound` (valid for it: it is a completion set of
     /// the same parent). A deferred node reaching the head of the queue is planned again like
-    /// a child. The path's own nodes are never relaxed.
+    /// a child. The path's own nodes are never relaxed. Past the deadline the rest of the
+    /// path is left open, deferred, too (each step costs O(n): a long dive takes seconds).
     fn dive(&mut self, bound: f64, mut assign: Vec<Option<Posture>>, out: &mut Vec<Child>) {
         while let Some(l) = assign.iter().position(Option::is_none) {
+            if self.deadline.is_some_and(|d| Instant::now() >= d) {
+                let count = self.space.completion_count(&assign);
+                self.open(Node {
+                    bound,
+                    assign,
+                    count,
+                    kind: Kind::Deferred,
+                    payload: None,
+                });
+                return;
+            }
             let mut succ = match l {
                 0 => vec![Posture::Plus, Posture::Minus],
                 _ => self.graph.posture_successors(assign[l - 1].unwrap()),
@@ -1285,7 +1312,7 @@ fn estimate_bounds<P: Clone + Send + Sync, R: Send>(
     let mut out = Vec::with_capacity(assigns.len());
     for chunk in assigns.chunks(ESTIMATE_CHUNK) {
         for r in eng.solve_batch(chunk)? {
-            if matches!(&r, Relaxed::Failed(m) if m == crate::numerics::deadline::INTERRUPTED) {
+            if matches!(&r, Relaxed::Failed(PlanError::Interrupted)) {
                 return Ok(None);
             }
             out.push(r.bound_only());
@@ -1340,4 +1367,57 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
     }
     eng.stats.heuristic_solves = eng.stats.qp_solves - before;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::problem::SequenceRules;
+
+    /// A dive past the deadline leaves its whole subtree open as one deferred node with
+    /// the parent's bound (a valid bound; no leaf planned), instead of walking the
+    /// remaining O(n) steps of O(n) work each; before the deadline it plans the path's leaf.
+    #[test]
+    fn a_dive_past_the_deadline_leaves_its_subtree_open() {
+        let n = 40;
+        let rules = SequenceRules {
+            max_switches: Some(1),
+            ..SequenceRules::default()
+        };
+        let space = SearchSpace::from_rules(n, &rules);
+        let relax =
+            |_: &[Option<Posture>]| -> Result<Option<(f64, ())>, PlanError> { Ok(Some((1.0, ()))) };
+        let accept = |_: &[Posture], _: &()| -> Result<Option<()>, PlanError> { Ok(Some(())) };
+        let (relax, accept): (&Relax<'_, ()>, &Accept<'_, (), ()>) = (&relax, &accept);
+        for (deadline, stops) in [(None, false), (Some(Instant::now()), true)] {
+            let mut tree = Tree {
+                eng: Engine::new(relax, accept, Method::BranchAndBound),
+                space: &space,
+                graph: crate::model::graph::ModeGraph::new(),
+                heap: BinaryHeap::new(),
+                relaxed: 0,
+                saved: 0,
+                deadline,
+            };
+            let mut out = Vec::new();
+            tree.dive(5.0, vec![None; n], &mut out);
+            let open: Vec<_> = tree.heap.into_vec();
+            if stops {
+                assert!(out.is_empty());
+                assert_eq!(open.len(), 1);
+                assert_eq!(open[0].assign, vec![None; n]);
+                assert_eq!(open[0].count, space.count());
+                assert_eq!((open[0].bound, open[0].kind), (5.0, Kind::Deferred));
+            } else {
+                assert_eq!(out.len(), 1);
+                assert!(out[0].dive && out[0].count == 1);
+                assert_eq!(out[0].assign, vec![Some(Posture::Plus); n]);
+                // Every sibling left on the path is deferred; with the leaf they hold
+                // every sequence of the space.
+                assert!(open.iter().all(|d| d.kind == Kind::Deferred));
+                let held: u128 = open.iter().map(|d| d.count).sum();
+                assert_eq!(held + 1, space.count());
+            }
+        }
+    }
 }

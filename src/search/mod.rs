@@ -373,7 +373,7 @@ fn late(deadline: Option<Instant>) -> bool {
 }
 
 /// The relaxation oracle of the real problem: [`TranslationProgram::solve`], stopped by
-/// `deadline` (a solver failure, [`deadline::interrupted`]).
+/// `deadline` ([`PlanError::Interrupted`]).
 fn translation_relaxation(
     program: &TranslationProgram,
     deadline: Option<Instant>,
@@ -442,7 +442,7 @@ mod tests {
         assert!(matches!(program.solve(&root), Ok(Outcome::Solved(_))));
         let past = Some(Instant::now());
         match deadline::within(past, || program.solve(&root)) {
-            Err(PlanError::Solver(m)) => assert_eq!(m, deadline::INTERRUPTED),
+            Err(PlanError::Interrupted) => {}
             other => panic!("not interrupted: {other:?}"),
         }
     }

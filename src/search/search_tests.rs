@@ -662,10 +662,10 @@ fn an_interrupted_leaf_keeps_its_parents_bound_without_fallback_solves() {
         milp_incumbent: Some(false),
         ..core()
     };
-    let run_with = |message: &str| {
+    let run_with = |failure: crate::PlanError| {
         let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, f64)>, crate::PlanError> {
             if is_full(a, &target) {
-                return Err(crate::PlanError::Solver(message.into()));
+                return Err(failure.clone());
             }
             Ok(model.relax(a).map(|c| (c, c)))
         };
@@ -674,14 +674,24 @@ fn an_interrupted_leaf_keeps_its_parents_bound_without_fallback_solves() {
         };
         bnb::branch_and_bound(&space, &relax, &accept, &opts).unwrap()
     };
-    let other = run_with("synthetic failure");
-    let cut = run_with(crate::numerics::deadline::INTERRUPTED);
+    let other = run_with(crate::PlanError::Solver("synthetic failure".into()));
+    // The same words as a solver's message are not an interruption: only the variant is.
+    let same_words = run_with(crate::PlanError::Solver(
+        crate::numerics::deadline::INTERRUPTED.into(),
+    ));
+    assert_eq!(same_words.stats.qp_solves, other.stats.qp_solves);
+    assert_eq!(same_words.failures[0].bound, other.failures[0].bound);
+    let cut = run_with(crate::PlanError::Interrupted);
     assert_eq!(other.status, Status::Optimal);
     // The other failure's bound comes from the one-unfixed relaxations (above 10).
     assert!(bnb::prunable(other.failures[0].bound, 10.0));
     // The interrupted one keeps its parent's ("++++?": 10), which cannot certify the answer.
     assert_eq!(cut.failures.len(), 1);
     assert_eq!(cut.failures[0].sequence, target);
+    assert_eq!(
+        cut.failures[0].message,
+        crate::numerics::deadline::INTERRUPTED
+    );
     assert_eq!(
         cut.failures[0].bound,
         model
