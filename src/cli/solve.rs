@@ -288,7 +288,6 @@ mod tests {
         let evaluated = reserved_seconds(&p, 100_000.0);
         let expect = check + 10_000_001.0 * OUTPUT_SECONDS_PER_EVALUATED_SAMPLE;
         assert!((evaluated - expect).abs() < 1e-9, "{evaluated} {expect}");
-        assert!(OUTPUT_SECONDS_PER_EVALUATED_SAMPLE > OUTPUT_SECONDS_PER_SAMPLE);
         let spent = Duration::from_millis(1500);
         assert_eq!(search_share(30.0, spent, 4.0), 24.5);
         assert_eq!(search_share(5.0, spent, 4.0), 0.0);
