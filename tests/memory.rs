@@ -79,22 +79,24 @@ fn fixed_plan_memory_is_linear_in_waypoints() {
     );
 }
 
+/// Three waypoints over `seconds`, upright.
+fn long(seconds: f64) -> Problem {
+    let wps = vec![
+        Waypoint::at([0.0, 0.0, 1.0]),
+        Waypoint::at([10.0, 2.0, 1.5]),
+        Waypoint::at([20.0, 0.0, 1.0]),
+    ];
+    let mut p = Problem::new("long", wps, Timing::Durations(vec![seconds / 2.0; 2]));
+    p.modes = Modes::Fixed(vec![Posture::Plus; 2]);
+    p
+}
+
 /// The flyability check walks its 1 kHz grid without storing it: a trajectory of three
 /// waypoints lasting 2,000 s (2 million grid instants, 16 MB as a list of times) plans in
 /// about the peak heap of one lasting 20 s (20,000 instants).
 #[test]
 fn check_memory_does_not_grow_with_the_grid() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let long = |seconds: f64| {
-        let wps = vec![
-            Waypoint::at([0.0, 0.0, 1.0]),
-            Waypoint::at([10.0, 2.0, 1.5]),
-            Waypoint::at([20.0, 0.0, 1.0]),
-        ];
-        let mut p = Problem::new("long", wps, Timing::Durations(vec![seconds / 2.0; 2]));
-        p.modes = Modes::Fixed(vec![Posture::Plus; 2]);
-        p
-    };
     let short = peak_bytes(&long(20.0));
     let grid = peak_bytes(&long(2000.0));
     println!("peak heap: {short} bytes over 20 s, {grid} over 2000 s");
@@ -137,14 +139,7 @@ fn write_peak_bytes(plan: &flipsnap::Plan, kept: usize) -> usize {
 fn streamed_samples_memory_does_not_grow_with_the_samples() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let plan_of = |seconds: f64| {
-        let wps = vec![
-            Waypoint::at([0.0, 0.0, 1.0]),
-            Waypoint::at([10.0, 2.0, 1.5]),
-            Waypoint::at([20.0, 0.0, 1.0]),
-        ];
-        let mut p = Problem::new("long", wps, Timing::Durations(vec![seconds / 2.0; 2]));
-        p.modes = Modes::Fixed(vec![Posture::Plus; 2]);
-        let r = plan(&p, &PlanOptions::default()).unwrap();
+        let r = plan(&long(seconds), &PlanOptions::default()).unwrap();
         assert_eq!(r.status, Status::Optimal, "{}", r.message);
         r
     };
