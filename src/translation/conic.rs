@@ -18,6 +18,7 @@ use crate::numerics::poly::falling;
 use crate::numerics::vec3;
 use crate::translation::polish::polish;
 
+mod barrier;
 mod whitened;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -231,6 +232,12 @@ pub(crate) fn solve_as(
         && (log.certificates.iter()).any(|z| w.rules_out(p, w.cost_bound_full(&s, z)))
     {
         return Ok(ConicOutcome::Infeasible);
+    }
+    // Rescue P: the primal barrier method on the whitened form.
+    if let Some(w) = &white
+        && let Some(o) = barrier::rescue(w, &s, p, &mut log)?
+    {
+        return Ok(o);
     }
     Err(PlanError::Solver(format!(
         "Clarabel found no verified optimum (statuses {})",
@@ -1133,6 +1140,22 @@ const VERIFY_TOL: f64 = 1e-6;
 /// a position is checked to it whatever the attempt (`docs/solver.md`, "Acceptance").
 pub(crate) const BOX_TOL: f64 = 1e-8;
 
+/// Tolerance of a waypoint position in every verification, relative to `1 + |position|`
+/// (m), whatever the attempt: the one rule of the solver and the tests
+/// ([`position_holds`], `docs/solver.md`, "Acceptance").
+pub(crate) const WAYPOINT_TOL: f64 = 1e-9;
+
+/// Rounding allowance of a position evaluated from monomial coefficients, relative to the
+/// sum of the sizes of its terms (a sum of 8 terms in double precision is exact to about
+/// 1e-15 of that).
+pub(crate) const POSITION_ROUNDING: f64 = 1e-12;
+
+/// Whether a position `x` evaluated from monomials whose terms sum to `mag` in size meets
+/// the waypoint coordinate `target` (m).
+pub(crate) fn position_holds(x: f64, target: f64, mag: f64) -> bool {
+    (x - target).abs() <= WAYPOINT_TOL * (1.0 + target.abs()) + POSITION_ROUNDING * mag
+}
+
 /// Feasibility tolerance of an answer of the quick first attempt.
 const QUICK_TOL: f64 = 1e-8;
 
@@ -1192,18 +1215,31 @@ pub(crate) fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) ->
         let a = ev(c, d, s);
         close(a, b) || (a - b).abs() <= ROUNDING * rounding_scale(c, d, s)
     };
+    // Positions (both ends of every segment) to the waypoint rule.
+    let position =
+        |c: &[f64; 8], s: f64, b: f64| position_holds(ev(c, 0, s), b, rounding_scale(c, 0, s));
     for (k, kn) in p.knots.iter().enumerate() {
         let (j, s) = at(k);
         for (d, val) in kn.iter().enumerate() {
             if let Some(val) = val {
                 for axis in 0..3 {
-                    if !close_at(&coeffs[j][axis], d, s, val[axis]) {
+                    let ok = if d == 0 {
+                        position(&coeffs[j][axis], s, val[axis])
+                    } else {
+                        close_at(&coeffs[j][axis], d, s, val[axis])
+                    };
+                    if !ok {
                         return false;
                     }
                 }
             }
         }
         if k > 0 && k < n {
+            if let Some(pos) = kn[0]
+                && (0..3).any(|a| !position(&coeffs[k - 1][a], p.durations[k - 1], pos[a]))
+            {
+                return false;
+            }
             for d in 0..=4 {
                 for axis in 0..3 {
                     let (l, r) = (

@@ -6,7 +6,7 @@
 use crate::Posture::{Minus, Plus};
 use crate::model::problem::{AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window};
 use crate::numerics::poly::{Segment, eval_derivative, locate};
-use crate::translation::conic::{BOX_TOL, Formulation};
+use crate::translation::conic::{BOX_TOL, Formulation, position_holds};
 use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
 use crate::translation::{Outcome, Solver, Translation, TranslationProgram};
 use crate::{Posture, Problem};
@@ -263,13 +263,26 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
         }
     };
     for (k, w) in p.waypoints.iter().enumerate() {
-        close(
-            at(k, 0),
-            w.position,
-            mag(k, 0),
-            1e-9,
-            &format!("position {k}"),
-        );
+        // The solver's waypoint rule (docs/solver.md, "Acceptance"), at both segments'
+        // ends.
+        let (x, m) = (at(k, 0), mag(k, 0));
+        let mut ends = vec![(x, m)];
+        if k > 0 && k < n {
+            let j = k - 1;
+            ends.push((
+                segs[j].derivative(0, segs[j].duration),
+                mag_at(j, segs[j].duration, 0),
+            ));
+        }
+        for (x, m) in ends {
+            for i in 0..3 {
+                assert!(
+                    position_holds(x[i], w.position[i], m[i]),
+                    "position {k}: {x:?} vs {:?}",
+                    w.position
+                );
+            }
+        }
         let hover = if k == 0 || k == n {
             Some([0.0; 3])
         } else {

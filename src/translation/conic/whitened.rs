@@ -26,24 +26,24 @@ const MAX_VARS: usize = 240;
 /// constraints provably costs more than this factor times the cost of the equalities
 /// alone (the program's own scale: both scale alike with time and distance). The steepest
 /// feasible stress programs cost about 1e6 times their relaxation (see `docs/solver.md`).
-const INFEASIBLE_FACTOR: f64 = 1e13;
+pub(super) const INFEASIBLE_FACTOR: f64 = 1e13;
 
 pub(super) struct Whitened {
     /// `x = x0 + B w` (Clarabel's variables).
-    x0: DVector<f64>,
-    basis: DMatrix<f64>,
+    pub(super) x0: DVector<f64>,
+    pub(super) basis: DMatrix<f64>,
     /// `x0' H x0 = u^7 J_min`.
-    j0: f64,
+    pub(super) j0: f64,
     /// Inequality rows `A' w + s = b'` (`A' = A_I B`, `b' = b_I - A_I x0`), each row (each
     /// cone block) scaled to a unit largest coefficient.
-    a: DMatrix<f64>,
-    b: DVector<f64>,
+    pub(super) a: DMatrix<f64>,
+    pub(super) b: DVector<f64>,
     /// The factor each inequality row was divided by.
     f: Vec<f64>,
-    n_nonneg: usize,
-    n_soc: usize,
+    pub(super) n_nonneg: usize,
+    pub(super) n_soc: usize,
     /// `u^7`.
-    u7: f64,
+    pub(super) u7: f64,
 }
 
 /// What [`Whitened::solve`] found.
@@ -78,15 +78,24 @@ impl Whitened {
         let (u, vt) = (svd.u.as_ref()?, svd.v_t.as_ref()?);
         let smax = svd.singular_values.max();
         let tol = 1e-12 * smax * nv as f64;
-        let mut xp = DVector::<f64>::zeros(nv);
-        let mut null = Vec::new();
-        for (k, &sv) in svd.singular_values.iter().enumerate() {
-            if sv > tol {
-                let c = u.column(k).dot(&beq) / sv;
-                xp += vt.row(k).transpose() * c;
-            } else {
-                null.push(k);
+        let null: Vec<usize> = (0..svd.singular_values.len())
+            .filter(|&k| svd.singular_values[k] <= tol)
+            .collect();
+        // The minimum-norm solution, then two steps of iterative refinement (the residual
+        // of one pseudo-inverse solve can exceed the check below on badly scaled rows).
+        let pinv = |r: &DVector<f64>| {
+            let mut x = DVector::<f64>::zeros(nv);
+            for (k, &sv) in svd.singular_values.iter().enumerate() {
+                if sv > tol {
+                    x += vt.row(k).transpose() * (u.column(k).dot(r) / sv);
+                }
             }
+            x
+        };
+        let mut xp = pinv(&beq);
+        for _ in 0..2 {
+            let r = &beq - &aeq * &xp;
+            xp += pinv(&r);
         }
         let bnorm = beq.amax().max(1.0);
         // (Near-null directions counted as null only enlarge the set a certificate
