@@ -1534,7 +1534,8 @@ fn stress_random_programs_have_no_solver_failures() {
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()
     );
-    // One known failure after main 1fdc77a (case 73: infeasible, weak cost bound).
+    // One known failure (case 73: infeasible by every attempt, weak cost bound; see
+    // docs/solver.md).
     assert!(errors.len() <= 1, "{} failures: {errors:#?}", errors.len());
     assert!(solved_n >= 50, "{solved_n} solved, {infeasible} infeasible");
 }
@@ -1798,4 +1799,23 @@ fn stress_case_debug() {
             }
         }
     }
+}
+
+/// Case 132 of the first stress set: every Clarabel attempt claims infeasibility (with
+/// certificates too weak to verify), the whitened attempts too; rescue P (the barrier
+/// method) finds it feasible at 4.7e10 times its relaxation and its answer verifies. Before
+/// rescue P this was a `PlanError::Solver`; it must solve and meet every constraint.
+#[test]
+fn barrier_rescue_solves_a_program_clarabel_calls_infeasible() {
+    let mut rng = Rng(0xabad_1dea);
+    let mut prob = None;
+    for _ in 0..=132 {
+        prob = Some(stress_program(&mut rng));
+    }
+    let (p, post) = prob.unwrap();
+    let prog = TranslationProgram::new(&p).unwrap();
+    let t = solved(prog.solve(&post).unwrap());
+    check_all(&p, &post, &t);
+    let relax = solved(prog.solve_with(&post, Solver::FastPath).unwrap());
+    assert!(t.cost > 1e9 * relax.cost, "{} vs {}", t.cost, relax.cost);
 }
