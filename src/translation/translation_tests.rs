@@ -6,7 +6,7 @@
 use crate::Posture::{Minus, Plus};
 use crate::model::problem::{AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window};
 use crate::numerics::poly::{Segment, eval_derivative, locate};
-use crate::translation::conic::{BOX_TOL, Formulation};
+use crate::translation::conic::{BOX_TOL, Formulation, position_holds};
 use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
 use crate::translation::{Outcome, Solver, Translation, TranslationProgram};
 use crate::{Posture, Problem};
@@ -263,13 +263,26 @@ fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
         }
     };
     for (k, w) in p.waypoints.iter().enumerate() {
-        close(
-            at(k, 0),
-            w.position,
-            mag(k, 0),
-            1e-9,
-            &format!("position {k}"),
-        );
+        // The solver's waypoint rule (docs/solver.md, "Acceptance"), at both segments'
+        // ends.
+        let (x, m) = (at(k, 0), mag(k, 0));
+        let mut ends = vec![(x, m)];
+        if k > 0 && k < n {
+            let j = k - 1;
+            ends.push((
+                segs[j].derivative(0, segs[j].duration),
+                mag_at(j, segs[j].duration, 0),
+            ));
+        }
+        for (x, m) in ends {
+            for i in 0..3 {
+                assert!(
+                    position_holds(x[i], w.position[i], m[i]),
+                    "position {k}: {x:?} vs {:?}",
+                    w.position
+                );
+            }
+        }
         let hover = if k == 0 || k == n {
             Some([0.0; 3])
         } else {
@@ -1521,7 +1534,8 @@ fn stress_random_programs_have_no_solver_failures() {
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()
     );
-    // One known failure after main 1fdc77a (case 73: infeasible, weak cost bound).
+    // One known failure (case 73: infeasible by every attempt, weak cost bound; see
+    // docs/solver.md).
     assert!(errors.len() <= 1, "{} failures: {errors:#?}", errors.len());
     assert!(solved_n >= 50, "{solved_n} solved, {infeasible} infeasible");
 }
@@ -1785,4 +1799,23 @@ fn stress_case_debug() {
             }
         }
     }
+}
+
+/// Case 132 of the first stress set: every Clarabel attempt claims infeasibility (with
+/// certificates too weak to verify), the whitened attempts too; rescue P (the barrier
+/// method) finds it feasible at 4.7e10 times its relaxation and its answer verifies. Before
+/// rescue P this was a `PlanError::Solver`; it must solve and meet every constraint.
+#[test]
+fn barrier_rescue_solves_a_program_clarabel_calls_infeasible() {
+    let mut rng = Rng(0xabad_1dea);
+    let mut prob = None;
+    for _ in 0..=132 {
+        prob = Some(stress_program(&mut rng));
+    }
+    let (p, post) = prob.unwrap();
+    let prog = TranslationProgram::new(&p).unwrap();
+    let t = solved(prog.solve(&post).unwrap());
+    check_all(&p, &post, &t);
+    let relax = solved(prog.solve_with(&post, Solver::FastPath).unwrap());
+    assert!(t.cost > 1e9 * relax.cost, "{} vs {}", t.cost, relax.cost);
 }
