@@ -3,6 +3,9 @@
 //! interior-point method vs Clarabel; and the posture search with the banded solver on and
 //! off (one thread).
 //!
+//! The same node programs by the active-set method, the banded method and Clarabel side by
+//! side (`-- active_set`).
+//!
 //! `cargo bench --bench translation` (`-- nodes` or `-- search` for one group).
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -143,6 +146,53 @@ fn nodes(c: &mut Criterion) {
     g.finish();
 }
 
+/// The node programs of [`nodes`] (the first of 30, 40, 50 degrees that Clarabel solves)
+/// by the active-set method, the banded interior-point method and Clarabel, each forced,
+/// side by side (`-- active_set`). A solver that declines a program is reported and not
+/// timed.
+fn active_set(c: &mut Criterion) {
+    let mut g = c.benchmark_group("active_set");
+    for &n in &[4usize, 8, 16, 32] {
+        for cones in [1usize, 4, 16] {
+            let Some((prog, post)) = [30.0, 40.0, 50.0].into_iter().find_map(|deg| {
+                let (p, post) = cone_problem(n, cones, deg);
+                let prog = TranslationProgram::new(&p).unwrap();
+                let ok = matches!(
+                    prog.solve_with(&post, Solver::Clarabel),
+                    Ok(Outcome::Solved(_))
+                );
+                ok.then_some((prog, post))
+            }) else {
+                continue;
+            };
+            for (label, solver) in [
+                ("active-set", Solver::ActiveSet),
+                ("banded-ipm", Solver::BandedIpm),
+                ("clarabel", Solver::Clarabel),
+            ] {
+                match prog.solve_with(&post, solver) {
+                    Ok(Outcome::Solved(t)) if t.solver == solver => {
+                        eprintln!(
+                            "active_set: {n} segments, {cones} cones, {label}: cost {}",
+                            t.cost
+                        );
+                    }
+                    other => {
+                        eprintln!("active_set: {n} segments, {cones} cones, {label}: {other:?}");
+                        continue;
+                    }
+                }
+                g.bench_with_input(
+                    BenchmarkId::new(format!("cones{cones}/{label}"), n),
+                    &n,
+                    |b, _| b.iter(|| prog.solve_with(black_box(&post), solver)),
+                );
+            }
+        }
+    }
+    g.finish();
+}
+
 /// The zig-zag of `benches/search.rs` (inverted-attitude cones at every third interior
 /// waypoint, sideways cones at some others).
 fn search_problem(n: usize) -> Problem {
@@ -199,6 +249,6 @@ fn searches(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500)).sample_size(30);
-    targets = bench, nodes, searches
+    targets = bench, nodes, active_set, searches
 }
 criterion_main!(benches);

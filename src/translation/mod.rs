@@ -5,7 +5,9 @@
 //! [`TranslationProgram::solve`] then solves one program:
 //! - equality-only programs (and programs whose equality-only optimum already meets every
 //!   inequality) with the fast path of `crate::translation::minsnap`;
-//! - programs with active cones or inequalities with the banded interior-point method of
+//! - programs with active cones or inequalities with the active-set method of
+//!   `crate::translation::active_set` when it is on ([`TranslationProgram::set_active_set`],
+//!   off by default), then the banded interior-point method of
 //!   `crate::translation::banded_ipm` (verified answers only), and with Clarabel
 //!   (`crate::translation::conic`) whenever that does not verify (infeasible programs
 //!   included) or is turned off ([`TranslationProgram::set_banded_ipm`]).
@@ -25,6 +27,7 @@
 //! Snap continuity: the fast path imposes it at every interior knot as soon as one interior
 //! jerk is fixed (see `crate::translation::minsnap::KnotSystem`); otherwise it is the natural condition.
 
+pub(crate) mod active_set;
 pub(crate) mod banded_ipm;
 pub(crate) mod conic;
 pub(crate) mod minsnap;
@@ -48,6 +51,8 @@ pub enum Solver {
     Clarabel,
     /// Banded interior-point solve in knot form (`crate::translation::banded_ipm`).
     BandedIpm,
+    /// Active-set solve in knot form (`crate::translation::active_set`).
+    ActiveSet,
 }
 
 /// An optimal translational trajectory.
@@ -117,6 +122,8 @@ pub struct TranslationProgram {
     planes: Vec<(usize, [f64; 3])>,
     /// Try the banded interior-point method before Clarabel (on by default).
     banded_ipm: bool,
+    /// Try the active-set method before the banded interior-point method (off by default).
+    active_set: bool,
 }
 
 fn bad(key: &str, expected: &str) -> PlanError {
@@ -310,6 +317,7 @@ impl TranslationProgram {
             boxes_infeasible,
             planes,
             banded_ipm: true,
+            active_set: false,
         })
     }
 
@@ -322,6 +330,21 @@ impl TranslationProgram {
     /// Whether the banded interior-point method is tried before Clarabel.
     pub fn banded_ipm(&self) -> bool {
         self.banded_ipm
+    }
+
+    /// Turns the active-set method on or off (the default): on, it is the first attempt at
+    /// every program the fast path does not answer (a verified answer only), before the
+    /// banded interior-point method; off, those programs start with the banded method.
+    /// Off by default: faster than the banded method on the bench's zig-zags, but it
+    /// declines about half of the random stress programs that need a conic solve (see
+    /// `docs/solver.md`, "Active-set method").
+    pub fn set_active_set(&mut self, on: bool) {
+        self.active_set = on;
+    }
+
+    /// Whether the active-set method is tried first.
+    pub fn active_set(&self) -> bool {
+        self.active_set
     }
 
     /// Number of segments.
@@ -340,7 +363,8 @@ impl TranslationProgram {
     /// of the equalities alone (a relaxation when the program has inequalities or cones),
     /// `Solver::BandedIpm` answers every program the fast path does not by the banded
     /// interior-point method, and is [`PlanError::Solver`] when that does not verify
-    /// (programs whose equalities the fast path cannot solve still go to Clarabel).
+    /// (programs whose equalities the fast path cannot solve still go to Clarabel);
+    /// `Solver::ActiveSet` likewise by the active-set method.
     pub fn solve_with(
         &self,
         postures: &[Option<Posture>],
@@ -442,6 +466,22 @@ impl TranslationProgram {
             }
             // The optimum of the equalities alone: a lower bound for the program.
             program.cost_hint = self.translation(coeffs, postures, Solver::FastPath).cost;
+        }
+        if matches!(fast, Fast::Solved(_))
+            && (force == Some(Solver::ActiveSet) || (force.is_none() && self.active_set))
+        {
+            if let Some(ans) = active_set::solve(&program, None) {
+                return Ok(Outcome::Solved(self.translation(
+                    &ans.coeffs,
+                    postures,
+                    Solver::ActiveSet,
+                )));
+            }
+            if force == Some(Solver::ActiveSet) {
+                return Err(PlanError::Solver(
+                    "active-set method: no verified answer".into(),
+                ));
+            }
         }
         if matches!(fast, Fast::Solved(_))
             && (force == Some(Solver::BandedIpm) || (force.is_none() && self.banded_ipm))

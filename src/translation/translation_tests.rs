@@ -14,7 +14,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::test_util::{Dd, Rng};
 
-fn solved(o: Outcome) -> Translation {
+pub(super) fn solved(o: Outcome) -> Translation {
     match o {
         Outcome::Solved(t) => t,
         Outcome::Infeasible => panic!("unexpected infeasible"),
@@ -224,7 +224,7 @@ fn cone_instants(p: &Problem) -> Vec<(f64, [f64; 3], f64)> {
 }
 
 /// Checks every constraint of the problem on the solution's polynomials.
-fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
+pub(super) fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation) {
     let n = p.segment_count();
     let knots = p.knot_times();
     let segs = &tr.segments;
@@ -360,7 +360,7 @@ fn unit(v: [f64; 3]) -> [f64; 3] {
 }
 
 /// Four segments with every constraint kind.
-fn rich_problem() -> Problem {
+pub(super) fn rich_problem() -> Problem {
     let mut wps = vec![
         Waypoint::at([0.0, 0.0, 1.0]),
         Waypoint::at([1.0, 0.5, 1.5]),
@@ -1302,7 +1302,7 @@ fn short_segment_between_long_ones_solves() {
 /// durations (sometimes uneven), knife-edge windows (velocity plane and narrow cones, the
 /// postures switching at the window half of the time), attitude intervals, corridors, and a
 /// random posture sequence (some segments unfixed).
-fn stress_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
+pub(super) fn stress_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
     let n = 2 + (rng.next() * 5.0) as usize;
     let uneven = rng.next() < 0.2;
     let d: Vec<f64> = (0..n)
@@ -1404,7 +1404,7 @@ fn stress_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
 /// the passage, cones at their apex), attitude intervals at 5 to 20 degrees, corridors 1 to
 /// 5 cm wider than the segment's chord, and (one program in four) a steep time scale
 /// (durations divided by up to 30: optimal costs up to about 1e14).
-fn hard_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
+pub(super) fn hard_program(rng: &mut Rng) -> (Problem, Vec<Option<Posture>>) {
     let (mut p, mut post) = stress_program(rng);
     let n = p.segment_count();
     for w in &mut p.windows {
@@ -1719,7 +1719,7 @@ fn banded_ipm_matches_clarabel_on_random_programs() {
 }
 
 /// Whether `check_all` passes (without panicking the test).
-fn check_ok(p: &Problem, post: &[Option<Posture>], t: &Translation) -> bool {
+pub(super) fn check_ok(p: &Problem, post: &[Option<Posture>], t: &Translation) -> bool {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check_all(p, post, t))).is_ok()
 }
 

@@ -40,7 +40,7 @@ fn axis_of(prog: &NodeProgram, k: usize, i: usize) -> usize {
 
 impl EqSolver {
     /// Factorises `K_eq` (split by axis when no entry couples two axes); `None` when singular.
-    pub(super) fn new(prog: &NodeProgram) -> Option<EqSolver> {
+    pub(crate) fn new(prog: &NodeProgram) -> Option<EqSolver> {
         let p = &prog.p;
         let n = p.size();
         let split = prog.knots.iter().all(|k| {
@@ -136,7 +136,7 @@ impl EqSolver {
     }
 
     /// `x <- K_eq^-1 x`.
-    pub(super) fn solve(&self, x: &mut [f64]) {
+    pub(crate) fn solve(&self, x: &mut [f64]) {
         let mut buf = self.buf.borrow_mut();
         if self.shared {
             // Three right-hand sides interleaved through one factor.

@@ -25,10 +25,10 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 mod cones;
-mod dual;
+pub(crate) mod dual;
 mod ipm;
 mod kkt;
-mod problem;
+pub(crate) mod problem;
 
 use crate::translation::conic::{self, ConicProgram, satisfies};
 use crate::translation::minsnap::hermite_segment;
@@ -107,7 +107,11 @@ fn solve_set(p: &ConicProgram, set: ipm::Settings, gap_tol: f64) -> Option<IpmAn
 /// the optimum for `lambda` in the dual cone (the cones are self-dual). `None` when
 /// `lambda` is not strictly inside or `P` cannot be factorised. `eq`: a factor of the same
 /// matrix when there is one.
-fn dual_bound(prog: &NodeProgram, lam: &[f64], eq: Option<&dual::EqSolver>) -> Option<f64> {
+pub(crate) fn dual_bound(
+    prog: &NodeProgram,
+    lam: &[f64],
+    eq: Option<&dual::EqSolver>,
+) -> Option<f64> {
     for c in &prog.cons {
         if !(cones::min_eig(&lam[c.row..c.row + c.dim]) >= 0.0) {
             return None;
@@ -137,7 +141,7 @@ fn dual_bound(prog: &NodeProgram, lam: &[f64], eq: Option<&dual::EqSolver>) -> O
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::translation::conic::{self, BoxSample, ConeSample};
 

@@ -219,7 +219,7 @@ fn add_segment_cost(
 impl NodeProgram {
     /// The knot form of `p`; `None` when it does not fit (malformed, a plane on a fixed
     /// velocity) or a constant row is violated: the caller then uses Clarabel.
-    pub(super) fn new(p: &ConicProgram) -> Option<NodeProgram> {
+    pub(crate) fn new(p: &ConicProgram) -> Option<NodeProgram> {
         let n = p.durations.len();
         if n == 0 || p.knots.len() != n + 1 || p.knots.iter().any(|k| k[0].is_none()) {
             return None;
@@ -431,7 +431,7 @@ impl NodeProgram {
     }
 
     /// The knot values (SI, orders 0..3 per axis) of a solution `x`.
-    pub(super) fn knot_values(&self, x: &[f64]) -> Vec<[[f64; 4]; 3]> {
+    pub(crate) fn knot_values(&self, x: &[f64]) -> Vec<[[f64; 4]; 3]> {
         let up = [1.0, self.unit, self.unit.powi(2), self.unit.powi(3)];
         self.knots
             .iter()
@@ -450,7 +450,7 @@ impl NodeProgram {
     }
 
     /// `out += G^T lambda` (`out` over z).
-    pub(super) fn add_gt(&self, lam: &[f64], out: &mut [f64]) {
+    pub(crate) fn add_gt(&self, lam: &[f64], out: &mut [f64]) {
         for c in &self.cons {
             let w = c.g.len() / c.dim;
             for r in 0..c.dim {
@@ -463,7 +463,7 @@ impl NodeProgram {
     }
 
     /// `out = G z` (over the stacked rows).
-    pub(super) fn g_mul(&self, z: &[f64], out: &mut [f64]) {
+    pub(crate) fn g_mul(&self, z: &[f64], out: &mut [f64]) {
         for c in &self.cons {
             let (o0, o1, m0) = (self.p.off[c.seg], self.p.off[c.seg + 1], self.p.m[c.seg]);
             let w = c.g.len() / c.dim;
