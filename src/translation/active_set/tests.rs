@@ -235,17 +235,7 @@ fn active_set_setting_is_observed() {
 #[test]
 #[ignore]
 fn print_timings() {
-    let median = |reps: usize, f: &mut dyn FnMut()| {
-        let mut t: Vec<f64> = (0..reps)
-            .map(|_| {
-                let s = std::time::Instant::now();
-                f();
-                s.elapsed().as_secs_f64() * 1e6
-            })
-            .collect();
-        t.sort_by(f64::total_cmp);
-        t[reps / 2]
-    };
+    let median = |reps: usize, f: &mut dyn FnMut()| banded_ipm::timing::median_us(reps, f);
     for n in [4, 8, 16, 32] {
         for c in [1, 4, 16] {
             let p = program(n, c, false);

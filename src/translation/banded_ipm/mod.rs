@@ -215,12 +215,12 @@ pub(crate) mod tests {
 }
 
 #[cfg(test)]
-mod timing {
+pub(crate) mod timing {
     use super::tests::program;
     use super::*;
 
     /// Median microseconds of `f` over `reps` calls.
-    fn median_us(reps: usize, mut f: impl FnMut()) -> f64 {
+    pub(crate) fn median_us(reps: usize, mut f: impl FnMut()) -> f64 {
         let mut t: Vec<f64> = (0..reps)
             .map(|_| {
                 let s = std::time::Instant::now();
