@@ -226,6 +226,17 @@ fn thrust_axes(traj: &HybridTrajectory) -> Vec<ThrustAxis> {
         .collect()
 }
 
+/// The thrust-minimum instants of the grid ([`thrust_minima`] of every segment), global
+/// time.
+fn minima_times(traj: &HybridTrajectory, axes: &[ThrustAxis]) -> Vec<f64> {
+    let mut out = Vec::new();
+    for (j, axis) in axes.iter().enumerate() {
+        let start = traj.knots[j];
+        out.extend(thrust_minima(axis).into_iter().map(|tau| start + tau));
+    }
+    out
+}
+
 /// Instant `i` of the 1 kHz part of the grid (as `poly::sample_times` computes it).
 #[inline]
 fn tick(i: usize) -> f64 {
@@ -250,13 +261,18 @@ struct Grid {
 }
 
 impl Grid {
+    /// The check grid: the 1 kHz instants, the knots and the thrust minima.
+    #[cfg(test)]
     fn new(traj: &HybridTrajectory, axes: &[ThrustAxis]) -> Grid {
-        let end = traj.end_time();
         let mut extras: Vec<f64> = traj.knots.clone();
-        for (j, axis) in axes.iter().enumerate() {
-            let start = traj.knots[j];
-            extras.extend(thrust_minima(axis).into_iter().map(|tau| start + tau));
-        }
+        extras.extend(minima_times(traj, axes));
+        Grid::with_extras(traj, extras)
+    }
+
+    /// The spans of `traj`, with `extras` (instants of the check grid) as the instants
+    /// besides the 1 kHz ones.
+    fn with_extras(traj: &HybridTrajectory, mut extras: Vec<f64>) -> Grid {
+        let end = traj.end_time();
         extras.sort_by(|a, b| a.total_cmp(b));
         extras.dedup();
         // The 1 kHz instants of `sample_times(end, 1000)` not past the end: a prefix.
@@ -405,20 +421,26 @@ fn bounded_walk(
     stop: bool,
     bounds: Option<bool>,
 ) -> bool {
-    let grid = Grid::new(traj, ext.axes);
+    // The spans with the knots as their other instants; the thrust minima come second
+    // (their roots are the costliest part of a rejected leaf's check, and most rejected
+    // leaves are rejected by a knot or a seed).
+    let grid = Grid::with_extras(traj, traj.knots.clone());
     let ticks: usize = grid.spans.iter().map(|s| s.ticks.1 - s.ticks.0).sum();
     let leaf = if bounds.unwrap_or(ticks >= BOUNDS_FROM_TICKS) {
         LEAF_TICKS
     } else {
         usize::MAX
     };
-    // 1. The thrust minima, knots and the seeds (likeliest violations first).
-    for span in &grid.spans {
-        for &t in &grid.extras[span.extra.0..span.extra.1] {
-            if !ext.visit_in(t, span.seg, span.piece) && stop {
-                return false;
-            }
-        }
+    let visit_extras = |grid: &Grid, ext: &mut Extrema| {
+        grid.spans.iter().all(|span| {
+            grid.extras[span.extra.0..span.extra.1]
+                .iter()
+                .all(|&t| ext.visit_in(t, span.seg, span.piece) || !stop)
+        })
+    };
+    // 1. The knots, the seeds, then the thrust minima (likeliest violations first).
+    if !visit_extras(&grid, ext) {
+        return false;
     }
     for span in &grid.spans {
         let first = span.ticks.0.div_ceil(COARSE_STRIDE) * COARSE_STRIDE;
@@ -427,6 +449,11 @@ fn bounded_walk(
                 return false;
             }
         }
+    }
+    // The thrust minima in the spans `Grid::new` puts them in.
+    let minima = Grid::with_extras(traj, minima_times(traj, ext.axes));
+    if !visit_extras(&minima, ext) {
+        return false;
     }
     // 2. The 1 kHz instants, block by block (visiting a seed twice changes nothing).
     for span in &grid.spans {

@@ -373,6 +373,16 @@ impl<const N: usize, T: Real> Div<f64> for Jet<N, T> {
 #[inline]
 pub(crate) fn poly_jet<const N: usize>(coeffs: &[f64], tau: f64) -> Jet<N> {
     let n = coeffs.len();
+    // The lengths of the flatness chain's polynomials (G: 4-6, the yaw: 8, segments: 8) on
+    // arrays of that length: the same operations in the same order, unrolled and kept in
+    // registers (the leaf checks evaluate these at every 1 kHz instant).
+    match n {
+        4 => return taylor_shift_fixed::<N, 4>(coeffs, tau),
+        5 => return taylor_shift_fixed::<N, 5>(coeffs, tau),
+        6 => return taylor_shift_fixed::<N, 6>(coeffs, tau),
+        8 => return taylor_shift_fixed::<N, 8>(coeffs, tau),
+        _ => {}
+    }
     if n > 16 {
         let mut a = coeffs.to_vec();
         return taylor_shift(&mut a, tau);
@@ -382,7 +392,14 @@ pub(crate) fn poly_jet<const N: usize>(coeffs: &[f64], tau: f64) -> Jet<N> {
     taylor_shift(&mut b[..n], tau)
 }
 
-#[inline]
+/// [`taylor_shift`] of exactly `L` coefficients (`coeffs.len() == L`).
+#[inline(always)]
+fn taylor_shift_fixed<const N: usize, const L: usize>(coeffs: &[f64], tau: f64) -> Jet<N> {
+    let mut a: [f64; L] = std::array::from_fn(|i| coeffs[i]);
+    taylor_shift(&mut a, tau)
+}
+
+#[inline(always)]
 fn taylor_shift<const N: usize>(a: &mut [f64], tau: f64) -> Jet<N> {
     let n = a.len();
     let mut out = [0.0; N];
@@ -515,6 +532,44 @@ mod tests {
         // more coefficients than the polynomial has: zeros beyond the degree
         let j: Jet<4> = poly_jet(&[1.0, 2.0], 3.0);
         assert_eq!(j.c, [7.0, 2.0, 0.0, 0.0]);
+    }
+
+    /// The fixed-length Taylor shifts of `poly_jet` (4, 5, 6 and 8 coefficients) give the
+    /// bits of the general shift (the leaf checks' values must not change), for every
+    /// length, jet order and sign of `tau`, zeros and negative zeros among the coefficients.
+    #[test]
+    fn poly_jet_fixed_lengths_equal_the_general_shift() {
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        fn general<const N: usize>(c: &[f64], tau: f64) -> [u64; N] {
+            let mut a = c.to_vec();
+            taylor_shift::<N>(&mut a, tau).c.map(f64::to_bits)
+        }
+        fn fast<const N: usize>(c: &[f64], tau: f64) -> [u64; N] {
+            poly_jet::<N>(c, tau).c.map(f64::to_bits)
+        }
+        for trial in 0..400 {
+            let n = 1 + trial % 10;
+            let c: Vec<f64> = (0..n)
+                .map(|i| match (trial / 10 + i) % 7 {
+                    0 => 0.0,
+                    1 => -0.0,
+                    _ => next() * 10f64.powi((trial % 5) as i32 - 2),
+                })
+                .collect();
+            let tau = next() * 3.0;
+            for t in [tau, -tau, 0.0, -0.0] {
+                assert_eq!(fast::<3>(&c, t), general::<3>(&c, t), "{c:?} at {t}");
+                assert_eq!(fast::<4>(&c, t), general::<4>(&c, t), "{c:?} at {t}");
+                assert_eq!(fast::<5>(&c, t), general::<5>(&c, t), "{c:?} at {t}");
+                assert_eq!(fast::<9>(&c, t), general::<9>(&c, t), "{c:?} at {t}");
+            }
+        }
     }
 
     #[test]

@@ -1608,7 +1608,8 @@ mod shipped {
         let max = dense.max_abs_rotor_speed;
         let mut limits = vec![traj.vehicle.max_rotor_speed];
         if max.is_finite() && max > 0.0 {
-            limits.extend([0.9, 1.0 - 1e-12, 1.0, 1.0 + 1e-12].map(|k| k * max));
+            limits.extend([0.5, 0.9, 0.99, 1.0 - 1e-12, 1.0, 1.0 + 1e-12].map(|k| k * max));
+            limits.extend([max.next_down(), max.next_up()]);
         }
         for limit in limits {
             let mut t = traj.clone();
