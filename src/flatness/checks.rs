@@ -519,9 +519,9 @@ fn bound_block(
 /// every value of `evaluate_dense` (the same grid, the same evaluation of each instant
 /// evaluated), but stopping at the first instant where a rotor speed exceeds
 /// `max_rotor_speed` or is not finite. Instants are visited where a violation is likeliest
-/// first: the thrust minima inside segments (where `|F|` comes near zero and the body rate
-/// peaks) and the knots, then every [`COARSE_STRIDE`]-th grid instant, then the blocks of
-/// [`evaluate`].
+/// first: the knots and every [`COARSE_STRIDE`]-th grid instant, then the thrust minima
+/// inside segments (where `|F|` comes near zero and the body rate peaks; their roots are
+/// computed only when no earlier instant rejects), then the blocks of [`evaluate`].
 pub(crate) fn evaluate_if_flyable(traj: &HybridTrajectory) -> Option<Checks> {
     evaluate_if_flyable_with(traj, None)
 }
