@@ -736,11 +736,11 @@ pub(super) fn with_objective(
 }
 
 /// The yaw pass on hand-made and real trajectories, for every objective: the resets match
-/// finite differences of `2 atan2(a, b)` along `b3(t)`, the pieces equal the dense
+/// finite differences of `2 atan2(a, b)` along `b3(t)`, the pieces equal the exact
 /// reference of `yaw_tests.rs` for the program read off the trajectory (knots, waypoint
 /// values, offsets), and the constraints hold.
 #[test]
-fn yaw_pass_matches_a_dense_reference_and_meets_its_constraints() {
+fn yaw_pass_matches_an_exact_reference_and_meets_its_constraints() {
     for (name, p0, traj0) in all_cases() {
         for obj in YawObjective::ALL {
             let (p, traj) = with_objective(&p0, &traj0, obj);
@@ -830,7 +830,7 @@ fn check_yaw_pass(name: &str, p: &Problem, traj: &HybridTrajectory) {
         offsets,
         switch,
     };
-    let reference = crate::flatness::yaw_tests::dense_reference(&program);
+    let reference = crate::flatness::yaw_tests::exact_reference(&program).rounded();
     let coeffs: Vec<[f64; 8]> = pieces.iter().map(|y| y.coeffs).collect();
     let micro = program.durations.iter().any(|&h| h < 1e-5);
     let diff = crate::flatness::yaw_tests::max_difference(&program, &coeffs, &reference);
