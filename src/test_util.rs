@@ -70,13 +70,6 @@ impl Dd {
         let q3 = r.0 / o.0;
         Dd::two_sum(q1, q2).add(Dd::from(q3))
     }
-    pub(crate) fn powi(self, e: i32) -> Dd {
-        let mut r = Dd::from(1.0);
-        for _ in 0..e.unsigned_abs() {
-            r = r.mul(self);
-        }
-        if e < 0 { Dd::from(1.0).div(r) } else { r }
-    }
     pub(crate) fn abs(self) -> f64 {
         self.0.abs()
     }
