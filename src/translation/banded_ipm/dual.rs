@@ -9,7 +9,7 @@
 //! block-tridiagonal chain with blocks of at most four (three free derivatives and one snap
 //! multiplier per knot) instead of twelve.
 
-use super::cones::Scaling;
+use super::cones::{Scaling, jordan_inv};
 use super::kkt::{BlockLu, BlockTri};
 use super::problem::NodeProgram;
 
@@ -228,11 +228,6 @@ impl Dual {
         })
     }
 
-    /// The equality KKT factor.
-    pub(super) fn into_eq(self) -> EqSolver {
-        self.eq
-    }
-
     /// Factorises `W^2 + G Y` (`W = I` when `w` is `None`).
     pub(super) fn factor(&mut self, prog: &NodeProgram, w: Option<&[Scaling]>) -> bool {
         let m = prog.rows;
@@ -254,49 +249,9 @@ impl Dual {
         dense_cholesky(&mut self.l, m)
     }
 
-    /// `x <- (K_eq + G^T W^-2 G)^-1 x`.
-    pub(super) fn solve(&self, prog: &NodeProgram, x: &mut [f64]) {
-        let m = prog.rows;
-        self.eq.solve(x);
-        let mut t = vec![0.0; m];
-        prog.g_mul(x, &mut t);
-        self.dense_solve(&mut t);
-        for (col, u) in self.y.iter().zip(&t) {
-            if *u != 0.0 {
-                for (xi, yi) in x.iter_mut().zip(col) {
-                    *xi -= u * yi;
-                }
-            }
-        }
-    }
 }
 
 impl Dual {
-    /// Solves `[[K_eq, G^T], [G, -W^2]] [x; l] = [b; -c]` (with the current factor):
-    /// on entry `x = b`, on exit `x`, `l`; `c(i)` gives the second right-hand side.
-    pub(super) fn solve_augmented(
-        &self,
-        prog: &NodeProgram,
-        x: &mut [f64],
-        l: &mut [f64],
-        c: impl Fn(usize) -> f64,
-    ) {
-        let m = prog.rows;
-        self.eq.solve(x);
-        prog.g_mul(x, l);
-        for (i, li) in l.iter_mut().enumerate().take(m) {
-            *li += c(i);
-        }
-        self.dense_solve(l);
-        for (col, u) in self.y.iter().zip(l.iter()) {
-            if *u != 0.0 {
-                for (xi, yi) in x.iter_mut().zip(col) {
-                    *xi -= u * yi;
-                }
-            }
-        }
-    }
-
     /// `t <- (W^2 + G Y)^-1 t`.
     fn dense_solve(&self, t: &mut [f64]) {
         let m = t.len();
@@ -312,6 +267,170 @@ impl Dual {
             t[i] = s / self.l[i * m + i];
         }
     }
+}
+
+/// The Newton systems of the Woodbury form in the coordinates `a` of `z = z0 + Y a`
+/// (`z0 = -K_eq^-1 q`, the equality-only optimum). The start and every direction of the
+/// iteration lie in that affine space (`K_eq^-1 rd = z - z0 + Y lambda = Y (a + lambda)`),
+/// so an iteration needs only the dense `rows x rows` matrices: `G z = G z0 + M a`,
+/// `M = G Y`, and `da = -(a + lambda + dlambda)` with `(W^2 + M) dlambda = -M (a + lambda)
+/// + rp + W t` (the systems of [`Dual`] with `K_eq^-1` applied in closed form). `z` itself
+/// is formed once at the end. The objective and dual residual are exact in these
+/// coordinates: `f(z0 + Y a) = f(z0) + (Y^T e0) . a + 1/2 a^T M a` and `rd = e0 + G^T (a +
+/// lambda)`, `e0 = K_eq z0 + q` (rounding only: `z0` is refined once).
+pub(crate) struct Reduced {
+    d: Dual,
+    z0: Vec<f64>,
+    /// `G z0`, `K_eq z0 + q`, `Y^T e0` and `f(z0)`.
+    gz0: Vec<f64>,
+    e0: Vec<f64>,
+    ye0: Vec<f64>,
+    f0: f64,
+    /// `a + lambda` at the last [`Reduced::eval`], and scratch over z and the rows.
+    al: Vec<f64>,
+    rd: Vec<f64>,
+    ma: Vec<f64>,
+}
+
+impl Reduced {
+    /// `None` when `K_eq` is singular (or does not split, see [`EqSolver::new`]).
+    pub(super) fn new(prog: &NodeProgram) -> Option<Reduced> {
+        let d = Dual::new(prog)?;
+        let (nz, m) = (prog.p.size(), prog.rows);
+        let mut z0: Vec<f64> = prog.q.iter().map(|v| -v).collect();
+        d.eq.solve(&mut z0);
+        // One step of iterative refinement, then the residual e0 it leaves.
+        let mut e0 = vec![0.0; nz];
+        let residual = |z: &[f64], e: &mut Vec<f64>| {
+            prog.p.mul(z, e);
+            for (ei, qi) in e.iter_mut().zip(&prog.q) {
+                *ei += qi;
+            }
+        };
+        residual(&z0, &mut e0);
+        let mut dz = e0.clone();
+        d.eq.solve(&mut dz);
+        for (z, v) in z0.iter_mut().zip(&dz) {
+            *z -= v;
+        }
+        residual(&z0, &mut e0);
+        let mut gz0 = vec![0.0; m];
+        prog.g_mul(&z0, &mut gz0);
+        let ye0: Vec<f64> = d.y.iter().map(|col| dot(col, &e0)).collect();
+        // f(z0) = 1/2 z0' P z0 + q' z0 + c0, P z0 = e0 - q.
+        let f0 = 0.5 * z0.iter().zip(e0.iter().zip(&prog.q)).map(|(z, (e, q))| z * (e - q)).sum::<f64>()
+            + dot(&prog.q, &z0)
+            + prog.c0;
+        Some(Reduced {
+            d,
+            z0,
+            gz0,
+            e0,
+            ye0,
+            f0,
+            al: vec![0.0; m],
+            rd: vec![0.0; nz],
+            ma: vec![0.0; m],
+        })
+    }
+
+    /// The start `argmin 1/2 z'Pz + q'z + 1/2 |G z - h|^2`: `a = (I + M)^-1 (h - G z0)`.
+    pub(super) fn start(&mut self, prog: &NodeProgram, h: &[f64]) -> Option<Vec<f64>> {
+        if !self.d.factor(prog, None) {
+            return None;
+        }
+        let mut a: Vec<f64> = h.iter().zip(&self.gz0).map(|(h, g)| h - g).collect();
+        self.d.dense_solve(&mut a);
+        Some(a)
+    }
+
+    /// `gz = G z`; returns `(|rd|_inf, objective)` (see the type's doc).
+    pub(super) fn eval(&mut self, prog: &NodeProgram, a: &[f64], lam: &[f64], gz: &mut [f64]) -> (f64, f64) {
+        let m = a.len();
+        self.gram_mul(a);
+        for i in 0..m {
+            gz[i] = self.gz0[i] + self.ma[i];
+            self.al[i] = a[i] + lam[i];
+        }
+        self.rd.copy_from_slice(&self.e0);
+        prog.add_gt(&self.al, &mut self.rd);
+        let rdn = self.rd.iter().fold(0.0f64, |x, v| x.max(v.abs()));
+        let f = self.f0 + dot(&self.ye0, a) + 0.5 * dot(a, &self.ma);
+        (rdn, f)
+    }
+
+    /// `ma = M x`.
+    fn gram_mul(&mut self, x: &[f64]) {
+        let m = x.len();
+        for (r, o) in self.ma.iter_mut().enumerate() {
+            *o = dot(&self.d.gram[r * m..(r + 1) * m], x);
+        }
+    }
+
+    /// Factorises `W^2 + M`.
+    pub(super) fn factor(&mut self, prog: &NodeProgram, w: &[Scaling]) -> bool {
+        self.d.factor(prog, Some(w))
+    }
+
+    /// The Newton direction at the point of the last [`Reduced::eval`]: `(da, dlambda, ds)`
+    /// for the residual `rp` and the scaled complementarity right-hand side `rc`.
+    pub(super) fn direction(
+        &mut self,
+        prog: &NodeProgram,
+        w: &[Scaling],
+        lt: &[f64],
+        rp: &[f64],
+        rc: &[f64],
+        (da, dl, ds): (&mut [f64], &mut [f64], &mut [f64]),
+    ) {
+        let al = std::mem::take(&mut self.al);
+        self.gram_mul(&al);
+        self.al = al;
+        // wt = W (lambda~ \ rc), kept in ds until the end.
+        for (ci, c) in prog.cons.iter().enumerate() {
+            let r = c.row..c.row + c.dim;
+            jordan_inv(&lt[r.clone()], &rc[r.clone()], &mut ds[r.clone()]);
+            w[ci].apply(&mut ds[r]);
+        }
+        for i in 0..dl.len() {
+            dl[i] = rp[i] + ds[i] - self.ma[i];
+        }
+        self.d.dense_solve(dl);
+        for i in 0..dl.len() {
+            da[i] = -(self.al[i] + dl[i]);
+        }
+        for (ci, c) in prog.cons.iter().enumerate() {
+            let mut v = [0.0; 4];
+            v[..c.dim].copy_from_slice(&dl[c.row..c.row + c.dim]);
+            w[ci].apply(&mut v[..c.dim]);
+            w[ci].apply(&mut v[..c.dim]);
+            for i in 0..c.dim {
+                ds[c.row + i] -= v[i];
+            }
+        }
+    }
+
+    /// `z = z0 + Y a`.
+    pub(super) fn primal(&self, a: &[f64]) -> Vec<f64> {
+        let mut z = self.z0.clone();
+        for (col, &u) in self.d.y.iter().zip(a) {
+            if u != 0.0 {
+                for (zi, yi) in z.iter_mut().zip(col) {
+                    *zi += u * yi;
+                }
+            }
+        }
+        z
+    }
+
+    /// The equality KKT factor.
+    pub(super) fn into_eq(self) -> EqSolver {
+        self.d.eq
+    }
+}
+
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
 /// `s - x . y`, subtracted term by term in order (the dense kernels' inner loop).
@@ -345,8 +464,8 @@ fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
 mod tests {
     use super::*;
 
-    /// The axis-split `K_eq^-1` equals the unsplit block factor, and the Woodbury solve
-    /// inverts `K_eq + G^T G`.
+    /// The axis-split `K_eq^-1` equals the unsplit block factor, and the reduced start
+    /// `z0 + Y (I + G Y)^-1 (h - G z0)` solves `(K_eq + G^T G) z = -q + G^T h`.
     #[test]
     fn split_and_woodbury_solves_match_the_banded_factor() {
         let p = crate::translation::banded_ipm::tests::program(6, 5, true);
@@ -370,23 +489,32 @@ mod tests {
                 y[i]
             );
         }
-        let mut d = Dual::new(&prog).unwrap();
-        assert!(d.factor(&prog, None));
-        let mut z = b.clone();
-        d.solve(&prog, &mut z);
-        let mut kz = vec![0.0; n];
-        prog.p.mul(&z, &mut kz);
-        let mut gz = vec![0.0; prog.rows];
-        prog.g_mul(&z, &mut gz);
-        prog.add_gt(&gz, &mut kz);
-        let bs = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        // The reduced start (W = I) is the banded solve of (K_eq + G^T G) z = -q + G^T h.
+        let h: Vec<f64> = prog.cons.iter().flat_map(|c| c.h[..c.dim].to_vec()).collect();
+        let mut red = Reduced::new(&prog).unwrap();
+        let a = red.start(&prog, &h).unwrap();
+        let z = red.primal(&a);
+        let mut k = prog.p.clone();
+        for c in &prog.cons {
+            let w = c.g.len() / c.dim;
+            let mut s = vec![0.0; w * w];
+            for r in 0..c.dim {
+                for i in 0..w {
+                    for j in 0..w {
+                        s[i * w + j] += c.g[r * w + i] * c.g[r * w + j];
+                    }
+                }
+            }
+            k.add_segment(c.seg, &s);
+        }
+        let mut lu = BlockLu::new(&k);
+        assert!(lu.factor(&k));
+        let mut zb: Vec<f64> = prog.q.iter().map(|v| -v).collect();
+        prog.add_gt(&h, &mut zb);
+        lu.solve(&mut zb);
+        let zs = zb.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for i in 0..n {
-            assert!(
-                (kz[i] - b[i]).abs() <= 1e-8 * bs,
-                "{i}: {} vs {}",
-                kz[i],
-                b[i]
-            );
+            assert!((z[i] - zb[i]).abs() <= 1e-8 * zs, "{i}: {} vs {}", z[i], zb[i]);
         }
     }
 }

@@ -8,7 +8,7 @@
 //! iteration (predictor and corrector) reuse it.
 
 use super::cones::{Scaling, add_identity, jordan, jordan_inv, max_step, min_eig, nt_scaling};
-use super::dual::{DUAL_MAX_ROWS, Dual, EqSolver};
+use super::dual::{DUAL_MAX_ROWS, EqSolver, Reduced};
 use super::kkt::{BlockLu, BlockTri};
 use super::problem::NodeProgram;
 
@@ -83,28 +83,31 @@ fn dot(x: &[f64], y: &[f64]) -> f64 {
 /// Iterative-refinement steps per KKT solve.
 const REFINE_STEPS: usize = 4;
 
-/// Workspace of one solve.
-struct Work<'a> {
+/// The banded form of the Newton systems: `K = P + G^T W^-2 G` assembled and factorised
+/// per iteration.
+struct Banded<'a> {
     prog: &'a NodeProgram,
     k: BlockTri,
     chol: BlockLu,
-    w: Vec<Scaling>,
-    /// Scaled point `lambda~ = W^-1 s = W lambda`.
-    lt: Vec<f64>,
     scratch: Vec<f64>,
-    /// The Woodbury form of the Newton systems (few cone rows), else banded per iteration.
-    dual: Option<Dual>,
-    /// Whether the current factor includes `W` (else `W = I`).
-    scaled: bool,
-    /// Scratch of [`Work::direction`] over the rows (`t`, `W t` or `u`, `G dz`).
+    /// Scratch of [`Banded::direction`] over the rows (`t`, `u`, `G dz`).
     t: Vec<f64>,
     u: Vec<f64>,
     gdz: Vec<f64>,
-    /// Scratch over z (`G^T u`).
+    /// Scratch over z (`G^T u`, `P z`) and the dual residual of the last [`Form::eval`].
     gu: Vec<f64>,
+    pz: Vec<f64>,
+    rd: Vec<f64>,
 }
 
-/// A Newton direction.
+/// How the Newton systems are solved (see [`use_woodbury`]).
+enum Form<'a> {
+    Banded(Box<Banded<'a>>),
+    /// In the coordinates `a` of `z = z0 + Y a` (see [`Reduced`]).
+    Reduced(Box<Reduced>),
+}
+
+/// A Newton direction (`dz` over the form's primal coordinates).
 struct Dir {
     dz: Vec<f64>,
     dl: Vec<f64>,
@@ -121,40 +124,36 @@ impl Dir {
     }
 }
 
-impl Work<'_> {
-    /// `K = P + sum G_c^T M_c^T M_c G_c` with `M_c` = `W_c^-1` (or the identity when
-    /// `scaled` is false), factorised.
-    fn factor(&mut self, scaled: bool) -> bool {
-        self.scaled = scaled;
-        if let Some(d) = &mut self.dual {
-            return d.factor(self.prog, scaled.then_some(&self.w[..]));
-        }
+impl Banded<'_> {
+    /// `K = P + sum G_c^T M_c^T M_c G_c` with `M_c` = `W_c^-1` (or the identity when `w` is
+    /// `None`), factorised.
+    fn factor(&mut self, w: Option<&[Scaling]>) -> bool {
         self.k.copy_from(&self.prog.p);
         for (ci, c) in self.prog.cons.iter().enumerate() {
-            let w = c.g.len() / c.dim;
+            let width = c.g.len() / c.dim;
             let mut m = c.g.clone();
-            if scaled {
+            if let Some(w) = w {
                 let mut col = [0.0; 4];
-                for j in 0..w {
+                for j in 0..width {
                     for r in 0..c.dim {
-                        col[r] = m[r * w + j];
+                        col[r] = m[r * width + j];
                     }
-                    self.w[ci].apply_inv(&mut col[..c.dim]);
+                    w[ci].apply_inv(&mut col[..c.dim]);
                     for r in 0..c.dim {
-                        m[r * w + j] = col[r];
+                        m[r * width + j] = col[r];
                     }
                 }
             }
             let s = &mut self.scratch;
             s.clear();
-            s.resize(w * w, 0.0);
+            s.resize(width * width, 0.0);
             for r in 0..c.dim {
-                let row = &m[r * w..(r + 1) * w];
-                for i in 0..w {
+                let row = &m[r * width..(r + 1) * width];
+                for i in 0..width {
                     let ri = row[i];
                     if ri != 0.0 {
-                        for j in 0..w {
-                            s[i * w + j] += ri * row[j];
+                        for j in 0..width {
+                            s[i * width + j] += ri * row[j];
                         }
                     }
                 }
@@ -164,31 +163,29 @@ impl Work<'_> {
         self.chol.factor(&self.k)
     }
 
-    /// Newton direction for residuals `rp = G z + s - h`, `rd = P z + q + G^T lambda` and the
-    /// scaled complementarity right-hand side `rc` (`lambda~ o (W^-1 ds + W dlambda) = rc`).
-    fn direction(&mut self, rp: &[f64], rd: &[f64], rc: &[f64], out: &mut Dir) {
-        if self.dual.is_some() {
-            return self.direction_dual(rp, rd, rc, out);
-        }
+    /// Newton direction for residuals `rp = G z + s - h`, `rd = P z + q + G^T lambda` (of
+    /// the last [`Form::eval`]) and the scaled complementarity right-hand side `rc`
+    /// (`lambda~ o (W^-1 ds + W dlambda) = rc`).
+    fn direction(&mut self, w: &[Scaling], lt: &[f64], rp: &[f64], rc: &[f64], out: &mut Dir) {
         let prog = self.prog;
         // t_c = lambda~ \ rc ; u_c = W^-1 (W^-1 rp_c + t_c)
         let (t, u) = (&mut self.t, &mut self.u);
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
-            jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut t[r.clone()]);
+            jordan_inv(&lt[r.clone()], &rc[r.clone()], &mut t[r.clone()]);
             let mut v = [0.0; 4];
             v[..c.dim].copy_from_slice(&rp[r.clone()]);
-            self.w[ci].apply_inv(&mut v[..c.dim]);
+            w[ci].apply_inv(&mut v[..c.dim]);
             for i in 0..c.dim {
                 v[i] += t[c.row + i];
             }
-            self.w[ci].apply_inv(&mut v[..c.dim]);
+            w[ci].apply_inv(&mut v[..c.dim]);
             u[r].copy_from_slice(&v[..c.dim]);
         }
         let gu = &mut self.gu;
         gu.iter_mut().for_each(|v| *v = 0.0);
         prog.add_gt(u, gu);
-        for ((a, b), g) in out.dz.iter_mut().zip(rd).zip(gu.iter()) {
+        for ((a, b), g) in out.dz.iter_mut().zip(&self.rd).zip(gu.iter()) {
             *a = -b - g;
         }
         self.solve_refined(&mut out.dz);
@@ -200,7 +197,7 @@ impl Work<'_> {
             for i in 0..c.dim {
                 v[i] = gdz[c.row + i] + rp[c.row + i];
             }
-            let w = &self.w[ci];
+            let w = &w[ci];
             w.apply_inv(&mut v[..c.dim]);
             for i in 0..c.dim {
                 v[i] += self.t[c.row + i];
@@ -217,47 +214,17 @@ impl Work<'_> {
         }
     }
 
-    /// [`Work::direction`] in the augmented form `[[K_eq, G^T], [G, -W^2]] [dz; dl] =
-    /// [-rd; -rp - W t]` (`t = lambda~ \ rc`), by the Schur complement on `K_eq`:
-    /// `(W^2 + G Y) dl = G K_eq^-1 (-rd) + rp + W t`, `dz = K_eq^-1 (-rd) - Y dl`,
-    /// `ds = W t - W^2 dl`. The multipliers come from the dense solve, not from `W^-2 G dz`
-    /// (which amplifies the rounding of `dz` on the active cones).
-    fn direction_dual(&mut self, rp: &[f64], rd: &[f64], rc: &[f64], out: &mut Dir) {
-        let prog = self.prog;
-        let Some(d) = &self.dual else { return };
-        let wt = &mut self.u;
-        for (ci, c) in prog.cons.iter().enumerate() {
-            let r = c.row..c.row + c.dim;
-            jordan_inv(&self.lt[r.clone()], &rc[r.clone()], &mut wt[r.clone()]);
-            self.w[ci].apply(&mut wt[r]);
-        }
-        for (a, b) in out.dz.iter_mut().zip(rd) {
-            *a = -b;
-        }
-        d.solve_augmented(prog, &mut out.dz, &mut out.dl, |i| rp[i] + wt[i]);
-        for (ci, c) in prog.cons.iter().enumerate() {
-            let r = c.row..c.row + c.dim;
-            let mut v = [0.0; 4];
-            v[..c.dim].copy_from_slice(&out.dl[r.clone()]);
-            self.w[ci].apply(&mut v[..c.dim]);
-            self.w[ci].apply(&mut v[..c.dim]);
-            for i in 0..c.dim {
-                out.ds[c.row + i] = wt[c.row + i] - v[i];
-            }
-        }
-    }
-
     /// `x <- K^-1 x` with up to [`REFINE_STEPS`] steps of iterative refinement on `K` (the
     /// factor loses accuracy as `W^-2` grows on the active cones).
     fn solve_refined(&self, x: &mut [f64]) {
         let b = x.to_vec();
-        self.raw_solve(x);
+        self.chol.solve(x);
         let bn = inf_norm(&b).max(f64::MIN_POSITIVE);
         let mut r = vec![0.0; x.len()];
         let mut best = f64::INFINITY;
         let mut prev = x.to_vec();
         for _ in 0..=REFINE_STEPS {
-            self.k_mul(x, &mut r);
+            self.k.mul(x, &mut r);
             for (ri, bi) in r.iter_mut().zip(&b) {
                 *ri = bi - *ri;
             }
@@ -272,52 +239,85 @@ impl Work<'_> {
                 break;
             }
             prev.copy_from_slice(x);
-            self.raw_solve(&mut r);
+            self.chol.solve(&mut r);
             for (xi, ri) in x.iter_mut().zip(&r) {
                 *xi += ri;
             }
         }
     }
+}
 
-    /// `x <- K^-1 x` by the current factor.
-    fn raw_solve(&self, x: &mut [f64]) {
-        match &self.dual {
-            Some(d) => d.solve(self.prog, x),
-            None => self.chol.solve(x),
-        }
-    }
-
-    /// `out = K x`, `K = P + G^T W^-2 G` (`W = I` unless scaled).
-    fn k_mul(&self, x: &[f64], out: &mut [f64]) {
-        if self.dual.is_none() {
-            self.k.mul(x, out);
-            return;
-        }
-        let prog = self.prog;
-        prog.p.mul(x, out);
-        let mut gx = vec![0.0; prog.rows];
-        prog.g_mul(x, &mut gx);
-        if self.scaled {
-            for (ci, c) in prog.cons.iter().enumerate() {
-                let v = &mut gx[c.row..c.row + c.dim];
-                self.w[ci].apply_inv(v);
-                self.w[ci].apply_inv(v);
+impl Form<'_> {
+    /// The start `z = argmin 1/2 z'Pz + q'z + 1/2 |G z - h|^2` (in the form's coordinates);
+    /// `None` when its matrix is singular.
+    fn start(&mut self, prog: &NodeProgram, h: &[f64]) -> Option<Vec<f64>> {
+        match self {
+            Form::Banded(b) => {
+                if !b.factor(None) {
+                    return None;
+                }
+                let mut z: Vec<f64> = prog.q.iter().map(|v| -v).collect();
+                prog.add_gt(h, &mut z);
+                b.solve_refined(&mut z);
+                Some(z)
             }
+            Form::Reduced(r) => r.start(prog, h),
         }
-        prog.add_gt(&gx, out);
     }
 
-    /// Largest step keeping `s + a ds` and `lambda + a dl` in their cones.
-    fn step(&self, s: &[f64], ds: &[f64], l: &[f64], dl: &[f64]) -> f64 {
-        let mut a = f64::INFINITY;
-        for c in &self.prog.cons {
-            let r = c.row..c.row + c.dim;
-            a = a
-                .min(max_step(&s[r.clone()], &ds[r.clone()]))
-                .min(max_step(&l[r.clone()], &dl[r]));
+    /// `gz = G z`; returns `(|rd|_inf, objective)`, `rd = P z + q + G^T lambda`.
+    fn eval(&mut self, prog: &NodeProgram, z: &[f64], lam: &[f64], gz: &mut [f64]) -> (f64, f64) {
+        match self {
+            Form::Banded(b) => {
+                prog.g_mul(z, gz);
+                prog.p.mul(z, &mut b.pz);
+                for ((r, p), q) in b.rd.iter_mut().zip(&b.pz).zip(&prog.q) {
+                    *r = p + q;
+                }
+                prog.add_gt(lam, &mut b.rd);
+                let pobj = 0.5 * dot(z, &b.pz) + dot(&prog.q, z) + prog.c0;
+                (inf_norm(&b.rd), pobj)
+            }
+            Form::Reduced(r) => r.eval(prog, z, lam, gz),
         }
-        a
     }
+
+    /// Factorises the Newton matrix of the scalings `w`.
+    fn factor(&mut self, prog: &NodeProgram, w: &[Scaling]) -> bool {
+        match self {
+            Form::Banded(b) => b.factor(Some(w)),
+            Form::Reduced(r) => r.factor(prog, w),
+        }
+    }
+
+    /// The Newton direction at the point of the last [`Form::eval`] (see
+    /// [`Banded::direction`]).
+    fn direction(
+        &mut self,
+        prog: &NodeProgram,
+        w: &[Scaling],
+        lt: &[f64],
+        rp: &[f64],
+        rc: &[f64],
+        out: &mut Dir,
+    ) {
+        match self {
+            Form::Banded(b) => b.direction(w, lt, rp, rc, out),
+            Form::Reduced(r) => r.direction(prog, w, lt, rp, rc, (&mut out.dz, &mut out.dl, &mut out.ds)),
+        }
+    }
+}
+
+/// Largest step keeping `s + a ds` and `lambda + a dl` in their cones.
+fn step(prog: &NodeProgram, s: &[f64], ds: &[f64], l: &[f64], dl: &[f64]) -> f64 {
+    let mut a = f64::INFINITY;
+    for c in &prog.cons {
+        let r = c.row..c.row + c.dim;
+        a = a
+            .min(max_step(&s[r.clone()], &ds[r.clone()]))
+            .min(max_step(&l[r.clone()], &dl[r]));
+    }
+    a
 }
 
 /// Moves `x` strictly inside the cones when it is not (`x + (1 + t) e`, `t` the largest
@@ -349,37 +349,45 @@ const WOODBURY_ROWS_PER_KNOT: usize = 12;
 /// Runs the interior-point method; `None` when it does not converge (infeasible programs
 /// included: infeasibility is left to Clarabel's certificate).
 pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
+    solve_as(prog, set, use_woodbury(prog))
+}
+
+/// [`solve`] in the reduced Woodbury form (`reduced`, when `K_eq` splits) or the banded form.
+pub(super) fn solve_as(prog: &NodeProgram, set: Settings, reduced: bool) -> Option<IpmPoint> {
     let nr = prog.rows;
-    let mut work = Work {
-        prog,
-        k: prog.p.clone(),
-        chol: BlockLu::new(&prog.p),
-        w: Vec::with_capacity(prog.cons.len()),
-        lt: vec![0.0; nr],
-        scratch: Vec::new(),
-        dual: None,
-        scaled: false,
-        t: vec![0.0; nr],
-        u: vec![0.0; nr],
-        gdz: vec![0.0; nr],
-        gu: vec![0.0; prog.p.size()],
+    let nz = prog.p.size();
+    let mut form = match reduced.then(|| Reduced::new(prog)).flatten() {
+        Some(r) => Form::Reduced(Box::new(r)),
+        None => Form::Banded(Box::new(Banded {
+            prog,
+            k: prog.p.clone(),
+            chol: BlockLu::new(&prog.p),
+            scratch: Vec::new(),
+            t: vec![0.0; nr],
+            u: vec![0.0; nr],
+            gdz: vec![0.0; nr],
+            gu: vec![0.0; nz],
+            pz: vec![0.0; nz],
+            rd: vec![0.0; nz],
+        })),
     };
-    if use_woodbury(prog) {
-        work.dual = Dual::new(prog);
-    }
-    let (z, lam, iterations) = run(prog, &mut work, set)?;
+    let (x, lam, iterations) = run(prog, &mut form, set)?;
+    let (z, eq) = match form {
+        Form::Banded(_) => (x, None),
+        Form::Reduced(r) => (r.primal(&x), Some(r.into_eq())),
+    };
     Some(IpmPoint {
         z,
         lam,
         iterations,
-        eq: work.dual.map(Dual::into_eq),
+        eq,
     })
 }
 
-/// The iteration: `(z, lambda, iterations)` of a converged point.
+/// The iteration: `(z, lambda, iterations)` of a converged point (`z` in the form's
+/// coordinates).
 // Kept whole: termination, predictor, corrector and step all exit via `stop` on loop state.
-fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, Vec<f64>, usize)> {
-    let nz = prog.p.size();
+fn run(prog: &NodeProgram, form: &mut Form, set: Settings) -> Option<(Vec<f64>, Vec<f64>, usize)> {
     let nr = prog.rows;
     let h: Vec<f64> = prog
         .cons
@@ -387,50 +395,38 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
         .flat_map(|c| c.h[..c.dim].to_vec())
         .collect();
     // Start: z = argmin 1/2 z'Pz + q'z + 1/2 |G z - h|^2, s = h - G z, lambda = -s, shifted.
-    if !work.factor(false) {
-        return None;
-    }
-    let mut z: Vec<f64> = prog.q.iter().map(|v| -v).collect();
-    prog.add_gt(&h, &mut z);
-    work.solve_refined(&mut z);
+    let mut z = form.start(prog, &h)?;
+    let nz = z.len();
     if nr == 0 {
         return Some((z, Vec::new(), 0));
     }
     let mut gz = vec![0.0; nr];
-    prog.g_mul(&z, &mut gz);
+    form.eval(prog, &z, &vec![0.0; nr], &mut gz);
     let mut s: Vec<f64> = (0..nr).map(|i| h[i] - gz[i]).collect();
     let mut lam: Vec<f64> = s.iter().map(|v| -v).collect();
     shift_inside(prog, &mut s);
     shift_inside(prog, &mut lam);
     let degree = prog.cons.len() as f64;
     let (hn, qn) = (inf_norm(&h).max(1.0), inf_norm(&prog.q).max(1.0));
-    let mut pz = vec![0.0; nz];
     let mut history = Vec::with_capacity(set.max_iter);
-    let (mut rp, mut rd, mut rc) = (vec![0.0; nr], vec![0.0; nz], vec![0.0; nr]);
+    let (mut rp, mut rc) = (vec![0.0; nr], vec![0.0; nr]);
     let (mut pred, mut dir) = (Dir::new(nz, nr), Dir::new(nz, nr));
+    let mut w: Vec<Scaling> = Vec::with_capacity(prog.cons.len());
+    // Scaled point `lambda~ = W^-1 s = W lambda`.
+    let mut lt = vec![0.0; nr];
     for it in 0..set.max_iter {
         if crate::numerics::deadline::passed() {
             return None; // the search's time limit (see numerics::deadline)
         }
-        prog.g_mul(&z, &mut gz);
+        let (rdn, pobj) = form.eval(prog, &z, &lam, &mut gz);
         for i in 0..nr {
             rp[i] = gz[i] + s[i] - h[i];
         }
-        prog.p.mul(&z, &mut pz);
-        for i in 0..nz {
-            rd[i] = pz[i] + prog.q[i];
-        }
-        prog.add_gt(&lam, &mut rd);
         let gap = dot(&s, &lam);
-        let pobj = 0.5 * dot(&z, &pz) + dot(&prog.q, &z) + prog.c0;
         if !(gap.is_finite() && pobj.is_finite()) {
             return None;
         }
-        let (erp, erd, egap) = (
-            inf_norm(&rp) / hn,
-            inf_norm(&rd) / qn,
-            gap / pobj.abs().max(1.0),
-        );
+        let (erp, erd, egap) = (inf_norm(&rp) / hn, rdn / qn, gap / pobj.abs().max(1.0));
         let near = erp <= NEAR && erd <= NEAR && egap <= NEAR;
         let stop = |z: Vec<f64>, lam: Vec<f64>, ok: bool| ok.then_some((z, lam, it));
         if erp <= EPS && erd <= EPS && egap <= EPS {
@@ -443,30 +439,30 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
             return None;
         }
         history.push(res);
-        work.w.clear();
+        w.clear();
         for c in &prog.cons {
             let r = c.row..c.row + c.dim;
-            let Some(w) = nt_scaling(&s[r.clone()], &lam[r.clone()]) else {
+            let Some(sc) = nt_scaling(&s[r.clone()], &lam[r.clone()]) else {
                 return stop(z, lam, near);
             };
             let mut l = [0.0; 4];
             l[..c.dim].copy_from_slice(&s[r.clone()]);
-            w.apply_inv(&mut l[..c.dim]);
-            work.lt[r].copy_from_slice(&l[..c.dim]);
-            work.w.push(w);
+            sc.apply_inv(&mut l[..c.dim]);
+            lt[r].copy_from_slice(&l[..c.dim]);
+            w.push(sc);
         }
-        if !work.factor(true) {
+        if !form.factor(prog, &w) {
             return stop(z, lam, near);
         }
         // Predictor: rc = -lambda~ o lambda~.
         for c in &prog.cons {
             let r = c.row..c.row + c.dim;
-            jordan(&work.lt[r.clone()], &work.lt[r.clone()], &mut rc[r.clone()]);
+            jordan(&lt[r.clone()], &lt[r.clone()], &mut rc[r.clone()]);
         }
         rc.iter_mut().for_each(|v| *v = -*v);
-        work.direction(&rp, &rd, &rc, &mut pred);
+        form.direction(prog, &w, &lt, &rp, &rc, &mut pred);
         let (dsa, dla) = (&pred.ds, &pred.dl);
-        let aa = work.step(&s, dsa, &lam, dla).min(1.0);
+        let aa = step(prog, &s, dsa, &lam, dla).min(1.0);
         let gap_a: f64 = (0..nr)
             .map(|i| (s[i] + aa * dsa[i]) * (lam[i] + aa * dla[i]))
             .sum();
@@ -478,8 +474,8 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
             let (mut a, mut b) = ([0.0; 4], [0.0; 4]);
             a[..c.dim].copy_from_slice(&dsa[r.clone()]);
             b[..c.dim].copy_from_slice(&dla[r.clone()]);
-            work.w[ci].apply_inv(&mut a[..c.dim]);
-            work.w[ci].apply(&mut b[..c.dim]);
+            w[ci].apply_inv(&mut a[..c.dim]);
+            w[ci].apply(&mut b[..c.dim]);
             let mut p = [0.0; 4];
             jordan(&a[..c.dim], &b[..c.dim], &mut p[..c.dim]);
             for i in 0..c.dim {
@@ -487,9 +483,9 @@ fn run(prog: &NodeProgram, work: &mut Work, set: Settings) -> Option<(Vec<f64>, 
             }
             add_identity(&mut rc[r], sigma * mu);
         }
-        work.direction(&rp, &rd, &rc, &mut dir);
+        form.direction(prog, &w, &lt, &rp, &rc, &mut dir);
         let (dz, dl, ds) = (&dir.dz, &dir.dl, &dir.ds);
-        let alpha = (set.step_fraction * work.step(&s, ds, &lam, dl)).min(1.0);
+        let alpha = (set.step_fraction * step(prog, &s, ds, &lam, dl)).min(1.0);
         if !(alpha > 1e-12) {
             return stop(z, lam, near);
         }

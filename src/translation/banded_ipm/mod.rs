@@ -208,6 +208,49 @@ mod tests {
             );
         }
     }
+    /// The reduced Woodbury iteration (in `z = z0 + Y a`) and the banded one are the same
+    /// method in exact arithmetic: the same optimum (cost to 1e-8) in the same number of
+    /// iterations (up to one: rounding), on programs with cones, corridor rows and both;
+    /// the costs differ by the stopping tolerance only (1e-9 relative gap).
+    #[test]
+    fn reduced_and_banded_iterations_agree() {
+        let mut compared = 0;
+        for (n, c, boxed) in [
+            (3, 1, false),
+            (4, 4, true),
+            (6, 2, true),
+            (8, 16, false),
+            (16, 1, false),
+            (16, 4, true),
+        ] {
+            let p = program(n, c, boxed);
+            let prog = NodeProgram::new(&p).expect("knot form");
+            let red = ipm::solve_as(&prog, ipm::Settings::FIRST, true).expect("reduced");
+            let band = ipm::solve_as(&prog, ipm::Settings::FIRST, false).expect("banded");
+            assert!(red.eq.is_some() && band.eq.is_none(), "{n}/{c}: forms");
+            let cost = |z: &[f64]| {
+                let knots = prog.knot_values(z);
+                let coeffs: Vec<[[f64; 8]; 3]> = (0..n)
+                    .map(|j| {
+                        std::array::from_fn(|a| {
+                            hermite_segment(knots[j][a], knots[j + 1][a], p.durations[j])
+                        })
+                    })
+                    .collect();
+                conic::program_cost(&p, &coeffs)
+            };
+            let (cr, cb) = (cost(&red.z), cost(&band.z));
+            assert!((cr - cb).abs() <= 1e-8 * cb, "{n}/{c}: {cr} vs {cb}");
+            assert!(
+                red.iterations.abs_diff(band.iterations) <= 1,
+                "{n}/{c}: {} vs {} iterations",
+                red.iterations,
+                band.iterations
+            );
+            compared += 1;
+        }
+        assert_eq!(compared, 6);
+    }
 }
 
 #[cfg(test)]
