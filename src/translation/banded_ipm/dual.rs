@@ -171,6 +171,58 @@ impl EqSolver {
     }
 }
 
+impl EqSolver {
+    /// Whether `K_eq` is split into the three axis chains (no window plane couples them).
+    pub(super) fn split(&self) -> bool {
+        self.chains.len() == 3
+    }
+
+    /// `x <- K_eq^-1 x` for every column `x` of `cols`, all solved together: each chain
+    /// takes the parts of the columns that are nonzero on it as interleaved right-hand sides
+    /// of one block solve (a cone's scaled-acceleration rows touch one axis each).
+    pub(super) fn solve_cols(&self, cols: &mut [Vec<f64>]) {
+        let mut buf = self.buf.borrow_mut();
+        let shared = self.shared;
+        // (chain whose factor solves, index list) of each part.
+        let parts: Vec<(usize, &[usize])> = self
+            .chains
+            .iter()
+            .enumerate()
+            .map(|(a, ch)| (if shared { 0 } else { a }, &ch.index[..]))
+            .collect();
+        for f in 0..self.chains.len() {
+            let mine: Vec<(usize, &[usize])> = parts
+                .iter()
+                .filter(|p| p.0 == f)
+                .flat_map(|&(_, idx)| {
+                    cols.iter()
+                        .enumerate()
+                        .filter(move |(_, c)| idx.iter().any(|&g| c[g] != 0.0))
+                        .map(move |(ci, _)| (ci, idx))
+                })
+                .collect();
+            let r = mine.len();
+            if r == 0 {
+                continue;
+            }
+            let len = mine[0].1.len();
+            buf.clear();
+            buf.resize(r * len, 0.0);
+            for (p, &(ci, idx)) in mine.iter().enumerate() {
+                for (i, &g) in idx.iter().enumerate() {
+                    buf[r * i + p] = cols[ci][g];
+                }
+            }
+            self.chains[f].lu.solve_n(&mut buf, r);
+            for (p, &(ci, idx)) in mine.iter().enumerate() {
+                for (i, &g) in idx.iter().enumerate() {
+                    cols[ci][g] = buf[r * i + p];
+                }
+            }
+        }
+    }
+}
+
 /// The dense part of the Woodbury solve.
 pub(crate) struct Dual {
     eq: EqSolver,
@@ -200,9 +252,14 @@ impl Dual {
                 for (i, g) in c.g[r * w..(r + 1) * w].iter().enumerate() {
                     col[prog.p.seg_index(c.seg, i)] += g;
                 }
-                eq.solve(&mut col);
                 y.push(col);
             }
+        }
+        if eq.split() {
+            eq.solve_cols(&mut y);
+        } else {
+            // One chain (window planes couple the axes): column by column.
+            y.iter_mut().for_each(|col| eq.solve(col));
         }
         let mut gram = vec![0.0; m * m];
         let mut gy = vec![0.0; m];
@@ -249,9 +306,49 @@ impl Dual {
         dense_cholesky(&mut self.l, m)
     }
 
+    /// `x <- (K_eq + G^T W^-2 G)^-1 x`.
+    pub(super) fn solve(&self, prog: &NodeProgram, x: &mut [f64]) {
+        let m = prog.rows;
+        self.eq.solve(x);
+        let mut t = vec![0.0; m];
+        prog.g_mul(x, &mut t);
+        self.dense_solve(&mut t);
+        for (col, u) in self.y.iter().zip(&t) {
+            if *u != 0.0 {
+                for (xi, yi) in x.iter_mut().zip(col) {
+                    *xi -= u * yi;
+                }
+            }
+        }
+    }
 }
 
 impl Dual {
+    /// Solves `[[K_eq, G^T], [G, -W^2]] [x; l] = [b; -c]` (with the current factor):
+    /// on entry `x = b`, on exit `x`, `l`; `c(i)` gives the second right-hand side.
+    pub(super) fn solve_augmented(
+        &self,
+        prog: &NodeProgram,
+        x: &mut [f64],
+        l: &mut [f64],
+        c: impl Fn(usize) -> f64,
+    ) {
+        let m = prog.rows;
+        self.eq.solve(x);
+        prog.g_mul(x, l);
+        for (i, li) in l.iter_mut().enumerate().take(m) {
+            *li += c(i);
+        }
+        self.dense_solve(l);
+        for (col, u) in self.y.iter().zip(l.iter()) {
+            if *u != 0.0 {
+                for (xi, yi) in x.iter_mut().zip(col) {
+                    *xi -= u * yi;
+                }
+            }
+        }
+    }
+
     /// `t <- (W^2 + G Y)^-1 t`.
     fn dense_solve(&self, t: &mut [f64]) {
         let m = t.len();
@@ -293,9 +390,8 @@ pub(crate) struct Reduced {
 }
 
 impl Reduced {
-    /// `None` when `K_eq` is singular (or does not split, see [`EqSolver::new`]).
-    pub(super) fn new(prog: &NodeProgram) -> Option<Reduced> {
-        let d = Dual::new(prog)?;
+    /// The reduced form of the Woodbury form `d`.
+    pub(super) fn new(prog: &NodeProgram, d: Dual) -> Reduced {
         let (nz, m) = (prog.p.size(), prog.rows);
         let mut z0: Vec<f64> = prog.q.iter().map(|v| -v).collect();
         d.eq.solve(&mut z0);
@@ -318,10 +414,14 @@ impl Reduced {
         prog.g_mul(&z0, &mut gz0);
         let ye0: Vec<f64> = d.y.iter().map(|col| dot(col, &e0)).collect();
         // f(z0) = 1/2 z0' P z0 + q' z0 + c0, P z0 = e0 - q.
-        let f0 = 0.5 * z0.iter().zip(e0.iter().zip(&prog.q)).map(|(z, (e, q))| z * (e - q)).sum::<f64>()
+        let f0 = 0.5
+            * z0.iter()
+                .zip(e0.iter().zip(&prog.q))
+                .map(|(z, (e, q))| z * (e - q))
+                .sum::<f64>()
             + dot(&prog.q, &z0)
             + prog.c0;
-        Some(Reduced {
+        Reduced {
             d,
             z0,
             gz0,
@@ -331,7 +431,7 @@ impl Reduced {
             al: vec![0.0; m],
             rd: vec![0.0; nz],
             ma: vec![0.0; m],
-        })
+        }
     }
 
     /// The start `argmin 1/2 z'Pz + q'z + 1/2 |G z - h|^2`: `a = (I + M)^-1 (h - G z0)`.
@@ -345,7 +445,13 @@ impl Reduced {
     }
 
     /// `gz = G z`; returns `(|rd|_inf, objective)` (see the type's doc).
-    pub(super) fn eval(&mut self, prog: &NodeProgram, a: &[f64], lam: &[f64], gz: &mut [f64]) -> (f64, f64) {
+    pub(super) fn eval(
+        &mut self,
+        prog: &NodeProgram,
+        a: &[f64],
+        lam: &[f64],
+        gz: &mut [f64],
+    ) -> (f64, f64) {
         let m = a.len();
         self.gram_mul(a);
         for i in 0..m {
@@ -429,6 +535,18 @@ impl Reduced {
     }
 }
 
+impl Dual {
+    /// The equality KKT factor.
+    pub(super) fn into_eq(self) -> EqSolver {
+        self.eq
+    }
+
+    /// Whether `K_eq` splits into axis chains (see [`EqSolver::split`]).
+    pub(super) fn split(&self) -> bool {
+        self.eq.split()
+    }
+}
+
 fn dot(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
@@ -490,8 +608,12 @@ mod tests {
             );
         }
         // The reduced start (W = I) is the banded solve of (K_eq + G^T G) z = -q + G^T h.
-        let h: Vec<f64> = prog.cons.iter().flat_map(|c| c.h[..c.dim].to_vec()).collect();
-        let mut red = Reduced::new(&prog).unwrap();
+        let h: Vec<f64> = prog
+            .cons
+            .iter()
+            .flat_map(|c| c.h[..c.dim].to_vec())
+            .collect();
+        let mut red = Reduced::new(&prog, Dual::new(&prog).unwrap());
         let a = red.start(&prog, &h).unwrap();
         let z = red.primal(&a);
         let mut k = prog.p.clone();
@@ -514,7 +636,12 @@ mod tests {
         lu.solve(&mut zb);
         let zs = zb.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for i in 0..n {
-            assert!((z[i] - zb[i]).abs() <= 1e-8 * zs, "{i}: {} vs {}", z[i], zb[i]);
+            assert!(
+                (z[i] - zb[i]).abs() <= 1e-8 * zs,
+                "{i}: {} vs {}",
+                z[i],
+                zb[i]
+            );
         }
     }
 }

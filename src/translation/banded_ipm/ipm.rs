@@ -8,7 +8,7 @@
 //! iteration (predictor and corrector) reuse it.
 
 use super::cones::{Scaling, add_identity, jordan, jordan_inv, max_step, min_eig, nt_scaling};
-use super::dual::{DUAL_MAX_ROWS, EqSolver, Reduced};
+use super::dual::{DUAL_MAX_ROWS, Dual, EqSolver, Reduced};
 use super::kkt::{BlockLu, BlockTri};
 use super::problem::NodeProgram;
 
@@ -100,9 +100,20 @@ struct Banded<'a> {
     rd: Vec<f64>,
 }
 
+/// The Woodbury form in the variables `z` (for an unsplit `K_eq`: window planes).
+struct Woodbury<'a> {
+    prog: &'a NodeProgram,
+    d: Dual,
+    /// `W t` of [`Woodbury::direction`], the dual residual and `P z` of the last eval.
+    wt: Vec<f64>,
+    rd: Vec<f64>,
+    pz: Vec<f64>,
+}
+
 /// How the Newton systems are solved (see [`use_woodbury`]).
 enum Form<'a> {
     Banded(Box<Banded<'a>>),
+    Woodbury(Box<Woodbury<'a>>),
     /// In the coordinates `a` of `z = z0 + Y a` (see [`Reduced`]).
     Reduced(Box<Reduced>),
 }
@@ -217,34 +228,90 @@ impl Banded<'_> {
     /// `x <- K^-1 x` with up to [`REFINE_STEPS`] steps of iterative refinement on `K` (the
     /// factor loses accuracy as `W^-2` grows on the active cones).
     fn solve_refined(&self, x: &mut [f64]) {
-        let b = x.to_vec();
-        self.chol.solve(x);
-        let bn = inf_norm(&b).max(f64::MIN_POSITIVE);
-        let mut r = vec![0.0; x.len()];
-        let mut best = f64::INFINITY;
-        let mut prev = x.to_vec();
-        for _ in 0..=REFINE_STEPS {
-            self.k.mul(x, &mut r);
-            for (ri, bi) in r.iter_mut().zip(&b) {
-                *ri = bi - *ri;
-            }
-            let rn = inf_norm(&r);
-            if !(rn < best) {
-                // The last step did not reduce the residual: keep the previous point.
-                x.copy_from_slice(&prev);
-                break;
-            }
-            best = rn;
-            if rn <= 1e-14 * bn {
-                break;
-            }
-            prev.copy_from_slice(x);
-            self.chol.solve(&mut r);
-            for (xi, ri) in x.iter_mut().zip(&r) {
-                *xi += ri;
+        refine(x, |v| self.chol.solve(v), |v, out| self.k.mul(v, out));
+    }
+}
+
+/// `x <- K^-1 x` by `solve` (`x <- K^-1 x` approximately) with up to [`REFINE_STEPS`]
+/// steps of iterative refinement on `mul` (`out = K v`).
+fn refine(x: &mut [f64], solve: impl Fn(&mut [f64]), mul: impl Fn(&[f64], &mut [f64])) {
+    let b = x.to_vec();
+    solve(x);
+    let bn = inf_norm(&b).max(f64::MIN_POSITIVE);
+    let mut r = vec![0.0; x.len()];
+    let mut best = f64::INFINITY;
+    let mut prev = x.to_vec();
+    for _ in 0..=REFINE_STEPS {
+        mul(x, &mut r);
+        for (ri, bi) in r.iter_mut().zip(&b) {
+            *ri = bi - *ri;
+        }
+        let rn = inf_norm(&r);
+        if !(rn < best) {
+            // The last step did not reduce the residual: keep the previous point.
+            x.copy_from_slice(&prev);
+            break;
+        }
+        best = rn;
+        if rn <= 1e-14 * bn {
+            break;
+        }
+        prev.copy_from_slice(x);
+        solve(&mut r);
+        for (xi, ri) in x.iter_mut().zip(&r) {
+            *xi += ri;
+        }
+    }
+}
+
+impl Woodbury<'_> {
+    /// [`Banded::direction`] in the augmented form `[[K_eq, G^T], [G, -W^2]] [dz; dl] =
+    /// [-rd; -rp - W t]` (`t = lambda~ \ rc`), by the Schur complement on `K_eq`:
+    /// `(W^2 + G Y) dl = G K_eq^-1 (-rd) + rp + W t`, `dz = K_eq^-1 (-rd) - Y dl`,
+    /// `ds = W t - W^2 dl`. The multipliers come from the dense solve, not from `W^-2 G dz`
+    /// (which amplifies the rounding of `dz` on the active cones).
+    fn direction(&mut self, w: &[Scaling], lt: &[f64], rp: &[f64], rc: &[f64], out: &mut Dir) {
+        let prog = self.prog;
+        let wt = &mut self.wt;
+        for (ci, c) in prog.cons.iter().enumerate() {
+            let r = c.row..c.row + c.dim;
+            jordan_inv(&lt[r.clone()], &rc[r.clone()], &mut wt[r.clone()]);
+            w[ci].apply(&mut wt[r]);
+        }
+        for (a, b) in out.dz.iter_mut().zip(&self.rd) {
+            *a = -b;
+        }
+        let wt = &self.wt;
+        self.d
+            .solve_augmented(prog, &mut out.dz, &mut out.dl, |i| rp[i] + wt[i]);
+        for (ci, c) in prog.cons.iter().enumerate() {
+            let r = c.row..c.row + c.dim;
+            let mut v = [0.0; 4];
+            v[..c.dim].copy_from_slice(&out.dl[r.clone()]);
+            w[ci].apply(&mut v[..c.dim]);
+            w[ci].apply(&mut v[..c.dim]);
+            for i in 0..c.dim {
+                out.ds[c.row + i] = wt[c.row + i] - v[i];
             }
         }
     }
+}
+
+/// `rd = P z + q + G^T lambda` and `pz = P z`; returns `(|rd|_inf, objective)`.
+fn eval_z(
+    prog: &NodeProgram,
+    z: &[f64],
+    lam: &[f64],
+    pz: &mut [f64],
+    rd: &mut [f64],
+) -> (f64, f64) {
+    prog.p.mul(z, pz);
+    for ((r, p), q) in rd.iter_mut().zip(pz.iter()).zip(&prog.q) {
+        *r = p + q;
+    }
+    prog.add_gt(lam, rd);
+    let pobj = 0.5 * dot(z, pz) + dot(&prog.q, z) + prog.c0;
+    (inf_norm(rd), pobj)
 }
 
 impl Form<'_> {
@@ -261,6 +328,22 @@ impl Form<'_> {
                 b.solve_refined(&mut z);
                 Some(z)
             }
+            Form::Woodbury(wb) => {
+                if !wb.d.factor(prog, None) {
+                    return None;
+                }
+                let mut z: Vec<f64> = prog.q.iter().map(|v| -v).collect();
+                prog.add_gt(h, &mut z);
+                // K = P + G^T G (W = I at the start).
+                let mul = |x: &[f64], out: &mut [f64]| {
+                    prog.p.mul(x, out);
+                    let mut gx = vec![0.0; prog.rows];
+                    prog.g_mul(x, &mut gx);
+                    prog.add_gt(&gx, out);
+                };
+                refine(&mut z, |v| wb.d.solve(prog, v), mul);
+                Some(z)
+            }
             Form::Reduced(r) => r.start(prog, h),
         }
     }
@@ -270,13 +353,11 @@ impl Form<'_> {
         match self {
             Form::Banded(b) => {
                 prog.g_mul(z, gz);
-                prog.p.mul(z, &mut b.pz);
-                for ((r, p), q) in b.rd.iter_mut().zip(&b.pz).zip(&prog.q) {
-                    *r = p + q;
-                }
-                prog.add_gt(lam, &mut b.rd);
-                let pobj = 0.5 * dot(z, &b.pz) + dot(&prog.q, z) + prog.c0;
-                (inf_norm(&b.rd), pobj)
+                eval_z(prog, z, lam, &mut b.pz, &mut b.rd)
+            }
+            Form::Woodbury(wb) => {
+                prog.g_mul(z, gz);
+                eval_z(prog, z, lam, &mut wb.pz, &mut wb.rd)
             }
             Form::Reduced(r) => r.eval(prog, z, lam, gz),
         }
@@ -286,6 +367,7 @@ impl Form<'_> {
     fn factor(&mut self, prog: &NodeProgram, w: &[Scaling]) -> bool {
         match self {
             Form::Banded(b) => b.factor(Some(w)),
+            Form::Woodbury(wb) => wb.d.factor(prog, Some(w)),
             Form::Reduced(r) => r.factor(prog, w),
         }
     }
@@ -303,7 +385,10 @@ impl Form<'_> {
     ) {
         match self {
             Form::Banded(b) => b.direction(w, lt, rp, rc, out),
-            Form::Reduced(r) => r.direction(prog, w, lt, rp, rc, (&mut out.dz, &mut out.dl, &mut out.ds)),
+            Form::Woodbury(wb) => wb.direction(w, lt, rp, rc, out),
+            Form::Reduced(r) => {
+                r.direction(prog, w, lt, rp, rc, (&mut out.dz, &mut out.dl, &mut out.ds))
+            }
         }
     }
 }
@@ -352,13 +437,13 @@ pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
     solve_as(prog, set, use_woodbury(prog))
 }
 
-/// [`solve`] in the reduced Woodbury form (`reduced`, when `K_eq` splits) or the banded form.
-pub(super) fn solve_as(prog: &NodeProgram, set: Settings, reduced: bool) -> Option<IpmPoint> {
+/// [`solve`] in the Woodbury form (`woodbury`: reduced when `K_eq` splits into axis chains)
+/// or the banded form.
+pub(super) fn solve_as(prog: &NodeProgram, set: Settings, woodbury: bool) -> Option<IpmPoint> {
     let nr = prog.rows;
     let nz = prog.p.size();
-    let mut form = match reduced.then(|| Reduced::new(prog)).flatten() {
-        Some(r) => Form::Reduced(Box::new(r)),
-        None => Form::Banded(Box::new(Banded {
+    let banded = || {
+        Form::Banded(Box::new(Banded {
             prog,
             k: prog.p.clone(),
             chol: BlockLu::new(&prog.p),
@@ -369,11 +454,23 @@ pub(super) fn solve_as(prog: &NodeProgram, set: Settings, reduced: bool) -> Opti
             gu: vec![0.0; nz],
             pz: vec![0.0; nz],
             rd: vec![0.0; nz],
+        }))
+    };
+    let mut form = match woodbury.then(|| Dual::new(prog)).flatten() {
+        Some(d) if d.split() => Form::Reduced(Box::new(Reduced::new(prog, d))),
+        Some(d) => Form::Woodbury(Box::new(Woodbury {
+            prog,
+            d,
+            wt: vec![0.0; nr],
+            rd: vec![0.0; nz],
+            pz: vec![0.0; nz],
         })),
+        None => banded(),
     };
     let (x, lam, iterations) = run(prog, &mut form, set)?;
     let (z, eq) = match form {
         Form::Banded(_) => (x, None),
+        Form::Woodbury(wb) => (x, Some(wb.d.into_eq())),
         Form::Reduced(r) => (r.primal(&x), Some(r.into_eq())),
     };
     Some(IpmPoint {

@@ -19,6 +19,47 @@ pub(crate) struct KnotParam {
     pub c: [f64; 12],
     /// Columns of `N` (orthonormal).
     pub cols: Vec<[f64; 12]>,
+    /// The nonzeros of each column (one for a fixed-order unit column, up to three for a
+    /// plane velocity).
+    pub nzs: Vec<Sparse3>,
+}
+
+/// Up to three `(index, value)` nonzeros of a 12-vector.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Sparse3 {
+    pub len: usize,
+    pub idx: [usize; 3],
+    pub val: [f64; 3],
+}
+
+impl Sparse3 {
+    /// The nonzeros of `col` (at most three: the columns of [`knot_param`]).
+    fn of(col: &[f64; 12]) -> Sparse3 {
+        let mut s = Sparse3::default();
+        for (i, &x) in col.iter().enumerate() {
+            if x != 0.0 {
+                debug_assert!(s.len < 3, "a knot column has at most three nonzeros");
+                s.idx[s.len] = i;
+                s.val[s.len] = x;
+                s.len += 1;
+            }
+        }
+        s
+    }
+
+    /// `r . col` for `r` over the 12 entries starting at `off` of `r`.
+    fn dot(&self, r: &[f64], off: usize) -> f64 {
+        (0..self.len)
+            .map(|t| r[off + self.idx[t]] * self.val[t])
+            .sum()
+    }
+}
+
+impl KnotParam {
+    fn new(c: [f64; 12], cols: Vec<[f64; 12]>) -> KnotParam {
+        let nzs = cols.iter().map(Sparse3::of).collect();
+        KnotParam { c, cols, nzs }
+    }
 }
 
 /// One cone constraint `h - G [z_j; z_{j+1}] in K` (dimension 1 or 4) on segment `seg`.
@@ -78,7 +119,7 @@ fn knot_param(
         }
     }
     if planes.is_empty() {
-        return Some(KnotParam { c, cols });
+        return Some(KnotParam::new(c, cols));
     }
     if fixed[1].is_some() {
         return None;
@@ -118,19 +159,15 @@ fn knot_param(
         }
         cols.push(col);
     }
-    Some(KnotParam { c, cols })
+    Some(KnotParam::new(c, cols))
 }
 
 /// A linear functional `r . Y` of a segment's 24 derivatives as a row over
 /// `[z_j; z_{j+1}]` plus its constant.
 fn to_z(r: &Seg24, k0: &KnotParam, k1: &KnotParam) -> (Vec<f64>, f64) {
     let mut row = Vec::with_capacity(k0.cols.len() + k1.cols.len());
-    for col in &k0.cols {
-        row.push((0..12).map(|i| r[i] * col[i]).sum());
-    }
-    for col in &k1.cols {
-        row.push((0..12).map(|i| r[12 + i] * col[i]).sum());
-    }
+    row.extend(k0.nzs.iter().map(|s| s.dot(r, 0)));
+    row.extend(k1.nzs.iter().map(|s| s.dot(r, 12)));
     let c = (0..12).map(|i| r[i] * k0.c[i] + r[12 + i] * k1.c[i]).sum();
     (row, c)
 }
@@ -138,7 +175,11 @@ fn to_z(r: &Seg24, k0: &KnotParam, k1: &KnotParam) -> (Vec<f64>, f64) {
 /// The rows of the three axes' scaled derivative of `order` at normalised time `s` of a
 /// segment of scaled duration `t` over its 24 knot derivatives (one Hermite row for all).
 fn derivative_rows(order: usize, s: f64, t: f64) -> [Seg24; 3] {
-    let h = hermite_row(order, s);
+    scaled_rows(order, &hermite_row(order, s), t)
+}
+
+/// [`derivative_rows`] from the Hermite row `h` of `order` at the sample.
+fn scaled_rows(order: usize, h: &[f64; 8], t: f64) -> [Seg24; 3] {
     let f = t.powi(-(order as i32));
     let tp: [f64; 4] = std::array::from_fn(|d| t.powi(d as i32));
     std::array::from_fn(|a| {
@@ -164,53 +205,47 @@ fn add_segment_cost(
 ) -> f64 {
     let (k0, k1) = (&knots[j], &knots[j + 1]);
     let w = m[j] + m[j + 1];
-    // The nonzeros of the columns of E = blockdiag(N_j, N_{j+1}) as 24-vectors (one each,
-    // three for a plane velocity), and the constant part.
-    let mut nzs = [[(0usize, 0.0f64); 3]; 24];
-    let mut counts = [0usize; 24];
-    for (r, (side, col)) in k0
-        .cols
+    // The nonzeros of the columns of E = blockdiag(N_j, N_{j+1}) as 24-vectors, and the
+    // constant part. H is the same 8 x 8 Hessian on every axis (entry `4 side + d`).
+    let cols: Vec<(usize, &Sparse3)> = k0
+        .nzs
         .iter()
-        .map(|c| (0, c))
-        .chain(k1.cols.iter().map(|c| (12, c)))
-        .enumerate()
-    {
-        for (i, &x) in col.iter().enumerate() {
-            if x != 0.0 && counts[r] < 3 {
-                nzs[r][counts[r]] = (side + i, x);
-                counts[r] += 1;
-            }
-        }
-    }
+        .map(|s| (0, s))
+        .chain(k1.nzs.iter().map(|s| (12, s)))
+        .collect();
+    let h = &hess[j];
+    let h8 = |i: usize| 4 * (i / 12) + i % 4;
+    let axis = |i: usize| (i % 12) / 4;
     let mut yc = [0.0; 24];
     yc[..12].copy_from_slice(&k0.c);
     yc[12..].copy_from_slice(&k1.c);
-    let h24 = |i: usize, k: usize| -> f64 {
-        let (ai, ak) = ((i % 12) / 4, (k % 12) / 4);
-        if ai != ak {
-            return 0.0;
-        }
-        hess[j][4 * (i / 12) + i % 4][4 * (k / 12) + k % 4]
-    };
     let mut hc = [0.0; 24];
-    for (i, h) in hc.iter_mut().enumerate() {
-        *h = (0..24).map(|k| h24(i, k) * yc[k]).sum();
+    for (i, v) in hc.iter_mut().enumerate() {
+        // Only the same axis couples: entries 4 a + d (side 0) and 12 + 4 a + d (side 1).
+        let (hi, base) = (h8(i), 4 * axis(i));
+        *v = (0..8)
+            .map(|e| h[hi][e] * yc[12 * (e / 4) + base + e % 4])
+            .sum();
     }
     let mut s = [0.0; 24 * 24];
-    for r in 0..w {
-        for c in 0..w {
+    for (r, &(sr, cr)) in cols.iter().enumerate() {
+        for (c, &(sc, cc)) in cols.iter().enumerate() {
             let mut v = 0.0;
-            for &(i, x) in &nzs[r][..counts[r]] {
-                for &(k, y) in &nzs[c][..counts[c]] {
-                    v += x * h24(i, k) * y;
+            for t in 0..cr.len {
+                let i = sr + cr.idx[t];
+                for u in 0..cc.len {
+                    let k = sc + cc.idx[u];
+                    if axis(i) == axis(k) {
+                        v += cr.val[t] * h[h8(i)][h8(k)] * cc.val[u];
+                    }
                 }
             }
             s[r * w + c] = 2.0 * sigma * v;
         }
     }
     pm.add_segment(j, &s[..w * w]);
-    for r in 0..w {
-        let ehc: f64 = nzs[r][..counts[r]].iter().map(|&(i, x)| x * hc[i]).sum();
+    for (r, &(sr, cr)) in cols.iter().enumerate() {
+        let ehc: f64 = (0..cr.len).map(|t| cr.val[t] * hc[sr + cr.idx[t]]).sum();
         q[pm.seg_index(j, r)] += 2.0 * sigma * ehc;
     }
     sigma * (0..24).map(|i| yc[i] * hc[i]).sum::<f64>()
@@ -302,9 +337,10 @@ impl NodeProgram {
     /// the stationarity of the multiplier is the row). A row without coefficients is `None`.
     fn add_snap_rows(&mut self, tau: &[f64]) -> Option<()> {
         let n = tau.len();
+        let (h_end, h_start) = (hermite_row(4, 1.0), hermite_row(4, 0.0));
         for k in 1..n {
-            let ends = derivative_rows(4, 1.0, tau[k - 1]);
-            let starts = derivative_rows(4, 0.0, tau[k]);
+            let ends = scaled_rows(4, &h_end, tau[k - 1]);
+            let starts = scaled_rows(4, &h_start, tau[k]);
             for a in 0..3 {
                 let (r0, c0) = to_z(&ends[a], &self.knots[k - 1], &self.knots[k]);
                 let (r1, c1) = to_z(&starts[a], &self.knots[k], &self.knots[k + 1]);
