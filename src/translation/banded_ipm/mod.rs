@@ -9,7 +9,9 @@
 //! - `cones`: Nesterov-Todd scalings and the Jordan algebra of the cones.
 //! - `ipm`: the Mehrotra predictor-corrector iteration.
 //! - `dual`: its Newton systems by the Woodbury identity around the equality KKT matrix
-//!   (factorised once per node, split by axis), when the cones have few rows.
+//!   (factorised once per node, split by axis), when the cones have few rows; with the
+//!   axis split (no window plane) the iteration runs in the coordinates `a` of
+//!   `z = z0 + Y a` (`dual::Reduced`), so an iteration costs only dense `rows x rows` work.
 //!
 //! [`solve`] accepts an answer only after verification: every constraint of the program by
 //! [`crate::translation::conic::satisfies`] to [`VERIFY_TOL`] (stricter than Clarabel's
