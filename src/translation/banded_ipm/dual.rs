@@ -370,8 +370,9 @@ impl Dual {
 /// (`z0 = -K_eq^-1 q`, the equality-only optimum). The start and every direction of the
 /// iteration lie in that affine space (`K_eq^-1 rd = z - z0 + Y lambda = Y (a + lambda)`),
 /// so an iteration needs only the dense `rows x rows` matrices: `G z = G z0 + M a`,
-/// `M = G Y`, and `da = -(a + lambda + dlambda)` with `(W^2 + M) dlambda = -M (a + lambda)
-/// + rp + W t` (the systems of [`Dual`] with `K_eq^-1` applied in closed form). `z` itself
+/// `M = G Y`, and `da = -(a + lambda + dlambda)` with
+/// `(W^2 + M) dlambda = rp + W t - M (a + lambda)` (the systems of [`Dual`] with `K_eq^-1`
+/// applied in closed form). `z` itself
 /// is formed once at the end. The objective and dual residual are exact in these
 /// coordinates: `f(z0 + Y a) = f(z0) + (Y^T e0) . a + 1/2 a^T M a` and `rd = e0 + G^T (a +
 /// lambda)`, `e0 = K_eq z0 + q` (rounding only: `z0` is refined once).
