@@ -193,7 +193,7 @@ impl Exact {
 /// side) in exact arithmetic: returns the pivot column of every independent row (rows
 /// reordered so that row `r` has pivot `pivots[r]`, normalised to 1 there and zero in every
 /// other pivot column). Panics on an inconsistent system.
-fn gauss_jordan(a: &mut Vec<Vec<Q>>, cols: usize) -> Vec<usize> {
+fn gauss_jordan(a: &mut [Vec<Q>], cols: usize) -> Vec<usize> {
     let m = a.len();
     let mut pivots = Vec::new();
     for c in 0..cols {

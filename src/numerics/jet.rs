@@ -559,7 +559,7 @@ mod tests {
                 .map(|i| match (trial / 10 + i) % 7 {
                     0 => 0.0,
                     1 => -0.0,
-                    _ => next() * 10f64.powi((trial % 5) as i32 - 2),
+                    _ => next() * 10f64.powi(trial % 5 - 2),
                 })
                 .collect();
             let tau = next() * 3.0;

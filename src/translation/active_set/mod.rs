@@ -347,6 +347,9 @@ fn keys(p: &ConicProgram, prog: &NodeProgram) -> Option<Vec<Key>> {
         .collect()
 }
 
+/// A verified answer: `(coeffs, cost, lower bound)`.
+type Verified = (Vec<[[f64; 8]; 3]>, f64, f64);
+
 /// The answer of multipliers `lam` (moved into the dual cone by rounding only), verified
 /// as the banded method's: `(coeffs, cost, lower bound)` or `None`.
 fn verify(
@@ -355,7 +358,7 @@ fn verify(
     eq: &EqSolver,
     lam: &mut [f64],
     j0: f64,
-) -> Option<(Vec<[[f64; 8]; 3]>, f64, f64)> {
+) -> Option<Verified> {
     for c in &prog.cons {
         let l = &mut lam[c.row..c.row + c.dim];
         if c.dim == 1 {

@@ -56,9 +56,10 @@ fn matches_clarabel_on_random_programs() {
     };
     use crate::translation::{Outcome, Solver, TranslationProgram};
     let (mut compared, mut reached, mut declined) = (0, 0, 0);
-    let sets: [(fn(&mut Rng) -> _, u64, usize); 2] = [
+    type Make = fn(&mut Rng) -> (crate::model::Problem, Vec<Option<crate::model::Posture>>);
+    let sets: [(Make, u64, usize); 2] = [
         (stress_program, 0x1bad_5eed_2026, 150),
-        (hard_program, 0xac71_5e7, 100),
+        (hard_program, 0x0ac7_15e7, 100),
     ];
     for (make, seed, count) in sets {
         let mut rng = Rng(seed);

@@ -384,7 +384,7 @@ fn run(w: &Whitened, r2: f64) -> Result<Found, PlanError> {
     let nu = (mv.n_nonneg + 2 * mv.n_soc) as f64;
     let mut steps = 0;
     let e: DVector<f64> = DVector::from_fn(m, |i, _| {
-        if i < nn || (i - nn) % 4 == 0 {
+        if i < nn || (i - nn).is_multiple_of(4) {
             1.0
         } else {
             0.0
