@@ -5,7 +5,7 @@
 //! returns the same sequence and cost (see `docs/search.md` for the argument).
 
 use super::incumbent::{self, MilpModel};
-use super::sequences::SearchSpace;
+use super::sequences::{Dive, SearchSpace};
 use super::{Method, PlanOptions, SearchStats, Status};
 use crate::model::error::PlanError;
 use crate::model::mode::Posture;
@@ -870,10 +870,15 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
     /// left open *deferred*, unsolved, with `bound` (valid for it: it is a completion set of
     /// the same parent). A deferred node reaching the head of the queue is planned again like
     /// a child. The path's own nodes are never relaxed. Past the deadline the rest of the
-    /// path is left open, deferred, too (each step costs O(n): a long dive takes seconds).
-    fn dive(&mut self, bound: f64, mut assign: Vec<Option<Posture>>, out: &mut Vec<Child>) {
-        while let Some(l) = assign.iter().position(Option::is_none) {
+    /// path is left open, deferred, too. The path's completion domains are kept by a [`Dive`]
+    /// (O(1) amortised per step instead of O(n)).
+    fn dive(&mut self, bound: f64, assign: Vec<Option<Posture>>, out: &mut Vec<Child>) {
+        let Some(mut dive) = Dive::new(self.space, &assign) else {
+            return; // unreachable: `assign` has a completion
+        };
+        while let Some(l) = dive.position() {
             if self.deadline.is_some_and(|d| Instant::now() >= d) {
+                let assign = dive.into_assign();
                 let count = self.space.completion_count(&assign);
                 self.open(Node {
                     bound,
@@ -886,23 +891,18 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
             }
             let mut succ = match l {
                 0 => vec![Posture::Plus, Posture::Minus],
-                _ => self.graph.posture_successors(assign[l - 1].unwrap()),
+                _ => self.graph.posture_successors(dive.assign()[l - 1].unwrap()),
             };
             if l > 0 {
-                let prev = assign[l - 1];
+                let prev = dive.assign()[l - 1];
                 succ.sort_by_key(|&p| Some(p) != prev);
             }
-            let mut exts = succ.into_iter().filter_map(|p| {
-                let mut a = assign.clone();
-                a[l] = Some(p);
-                self.space.propagate(&a)
-            });
+            let mut exts = succ.into_iter().filter(|&p| dive.admits(p));
             let Some(next) = exts.next() else {
                 return; // unreachable: `assign` has a completion
             };
-            let siblings: Vec<_> = exts.collect();
-            for a in siblings {
-                let count = self.space.completion_count(&a);
+            let siblings: Vec<_> = exts.map(|p| (dive.branch(p), dive.count(p))).collect();
+            for (a, count) in siblings {
                 self.open(Node {
                     bound,
                     assign: a,
@@ -911,11 +911,11 @@ impl<P: Clone + Send + Sync, R: Send> Tree<'_, '_, P, R> {
                     payload: None,
                 });
             }
-            assign = next;
+            dive.fix(next);
         }
         out.push(Child {
             parent_bound: bound,
-            assign,
+            assign: dive.into_assign(),
             count: 1,
             dive: true,
         });

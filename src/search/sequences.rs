@@ -324,6 +324,228 @@ impl SearchSpace {
     }
 }
 
+/// Completion tables of more entries than this (segments times switch budget) are not built:
+/// a [`Dive`] then counts a sibling's completions with [`SearchSpace::completion_count`].
+const DIVE_COUNT_ENTRIES: usize = 1 << 20;
+
+/// Caps a switch count: more than `m` switches is as impossible as `INF`.
+fn cap(v: usize, m: usize) -> usize {
+    if v > m { INF } else { v }
+}
+
+/// The completion domains of a dive's partial sequence, kept up to date as the dive fixes
+/// its first unfixed segment step by step, instead of [`SearchSpace::completion_domains`]
+/// recomputed from scratch (O(n) per step, O(n^2) per dive).
+///
+/// Model: `allowed` is the space's domains restricted by the dive's starting assignment;
+/// `fwd[j][p]` is the fewest switches on segments `0..=j` with segment j = p under `allowed`
+/// and the dive's own choices, `bwd[j][p]` the fewest on `j..n` under `allowed` alone (both
+/// capped: more than `max_switches` is `INF`). Posture p is in segment j's completion domain
+/// iff `fwd[j][p] + bwd[j][p] <= max_switches` (the postures fixed by propagation do not
+/// change the set of completions). Fixing segment l changes `fwd` only from l up to the first
+/// segment where the new values equal the old ones (the recursion is Markov), which a dive
+/// meets within a few segments; the assignment is rewritten on that stretch only.
+/// `cum[j][r][p]`: the number of completions of segments `j..n` with segment j = p and at
+/// most r switches (saturating), for a sibling's count in O(1).
+pub(crate) struct Dive<'s> {
+    space: &'s SearchSpace,
+    allowed: Vec<[bool; 2]>,
+    fwd: Vec<[usize; 2]>,
+    bwd: Vec<[usize; 2]>,
+    cum: Option<Vec<[u128; 2]>>,
+    assign: Vec<Option<Posture>>,
+    /// The first unfixed segment (`n` when complete); every segment before it is fixed.
+    first: usize,
+    /// Switches on segments `0..first`.
+    switches: usize,
+}
+
+impl<'s> Dive<'s> {
+    /// A dive from `partial`, which must have a completion in `space` (`None` otherwise).
+    /// O(n min(m, n)) for the switch budget m.
+    pub(crate) fn new(space: &'s SearchSpace, partial: &[Option<Posture>]) -> Option<Dive<'s>> {
+        let assign = space.propagate(partial)?;
+        let (n, m) = (space.n, space.max_switches);
+        let allowed: Vec<[bool; 2]> = (0..n)
+            .map(|j| POSTURES.map(|p| space.allows(j, p) && partial[j].is_none_or(|f| f == p)))
+            .collect();
+        let mut bwd = vec![[INF; 2]; n];
+        for j in (0..n).rev() {
+            for p in POSTURES.into_iter().filter(|&p| allowed[j][idx(p)]) {
+                bwd[j][idx(p)] = if j + 1 == n {
+                    0
+                } else {
+                    let mut b = bwd[j + 1][idx(p)];
+                    if !space.no_switch[j + 1] {
+                        b = b.min(bwd[j + 1][idx(p.flipped())].saturating_add(1));
+                    }
+                    cap(b, m)
+                };
+            }
+        }
+        let width = m.min(n) + 1;
+        let cum = (n.saturating_mul(width) <= DIVE_COUNT_ENTRIES).then(|| {
+            let mut cum = vec![[0u128; 2]; n * width];
+            for j in (0..n).rev() {
+                for r in 0..width {
+                    for p in POSTURES.into_iter().filter(|&p| allowed[j][idx(p)]) {
+                        cum[j * width + r][idx(p)] = if j + 1 == n {
+                            1
+                        } else {
+                            let same = cum[(j + 1) * width + r][idx(p)];
+                            let flip = if r > 0 && !space.no_switch[j + 1] {
+                                cum[(j + 1) * width + r - 1][idx(p.flipped())]
+                            } else {
+                                0
+                            };
+                            same.saturating_add(flip)
+                        };
+                    }
+                }
+            }
+            cum
+        });
+        let mut dive = Dive {
+            space,
+            allowed,
+            fwd: vec![[INF; 2]; n],
+            bwd,
+            cum,
+            assign,
+            first: 0,
+            switches: 0,
+        };
+        for j in 0..n {
+            dive.fwd[j] = dive.step(j, if j == 0 { None } else { Some(dive.fwd[j - 1]) }, None);
+        }
+        dive.advance();
+        Some(dive)
+    }
+
+    /// `fwd[j]` from `fwd[j - 1]` (`prev`; `None` for segment 0), segment j limited to `only`.
+    fn step(&self, j: usize, prev: Option<[usize; 2]>, only: Option<Posture>) -> [usize; 2] {
+        let m = self.space.max_switches;
+        POSTURES.map(|p| {
+            if !self.allowed[j][idx(p)] || only.is_some_and(|o| o != p) {
+                return INF;
+            }
+            let Some(prev) = prev else { return 0 };
+            let mut f = prev[idx(p)];
+            if !self.space.no_switch[j] {
+                f = f.min(prev[idx(p.flipped())].saturating_add(1));
+            }
+            cap(f, m)
+        })
+    }
+
+    /// The posture segment j is fixed to by propagation, given its `fwd` values.
+    fn forced(&self, j: usize, f: [usize; 2]) -> Option<Posture> {
+        let m = self.space.max_switches;
+        let d = POSTURES.map(|p| f[idx(p)].saturating_add(self.bwd[j][idx(p)]) <= m);
+        match d {
+            [true, false] => Some(Posture::Plus),
+            [false, true] => Some(Posture::Minus),
+            _ => None,
+        }
+    }
+
+    /// Moves `first` past the fixed segments, counting their switches. Amortised O(1).
+    fn advance(&mut self) {
+        while self.first < self.space.n {
+            let Some(p) = self.assign[self.first] else {
+                break;
+            };
+            if self.first > 0 && self.assign[self.first - 1] != Some(p) {
+                self.switches += 1;
+            }
+            self.first += 1;
+        }
+    }
+
+    /// The current (propagated) partial sequence.
+    pub(crate) fn assign(&self) -> &[Option<Posture>] {
+        &self.assign
+    }
+
+    /// The first unfixed segment, `None` when the sequence is complete.
+    pub(crate) fn position(&self) -> Option<usize> {
+        (self.first < self.space.n).then_some(self.first)
+    }
+
+    /// Whether fixing the first unfixed segment to `p` leaves a completion.
+    pub(crate) fn admits(&self, p: Posture) -> bool {
+        let l = self.first;
+        l < self.space.n
+            && self.fwd[l][idx(p)].saturating_add(self.bwd[l][idx(p)]) <= self.space.max_switches
+    }
+
+    /// Walks `fwd` forward from the first unfixed segment fixed to `p`, up to the first
+    /// segment whose values do not change; calls `visit(j, new fwd[j])` on each changed one.
+    fn walk(&self, p: Posture, mut visit: impl FnMut(usize, [usize; 2])) {
+        let l = self.first;
+        let prev = (l > 0).then(|| self.fwd[l - 1]);
+        let mut f = self.step(l, prev, Some(p));
+        visit(l, f);
+        for j in l + 1..self.space.n {
+            f = self.step(j, Some(f), None);
+            if f == self.fwd[j] {
+                break;
+            }
+            visit(j, f);
+        }
+    }
+
+    /// The propagated partial sequence with the first unfixed segment fixed to `p`
+    /// ([`SearchSpace::propagate`] of it), without moving the dive. Requires
+    /// [`Dive::admits`]`(p)`.
+    pub(crate) fn branch(&self, p: Posture) -> Vec<Option<Posture>> {
+        let mut a = self.assign.clone();
+        self.walk(p, |j, f| a[j] = self.forced(j, f));
+        a
+    }
+
+    /// The number of completions with the first unfixed segment fixed to `p`
+    /// ([`SearchSpace::completion_count`] of [`Dive::branch`]).
+    pub(crate) fn count(&self, p: Posture) -> u128 {
+        let l = self.first;
+        let Some(cum) = &self.cum else {
+            return self.space.completion_count(&self.branch(p));
+        };
+        let used = self.switches + usize::from(l > 0 && self.assign[l - 1] != Some(p));
+        let Some(r) = self.space.max_switches.checked_sub(used) else {
+            return 0;
+        };
+        let width = cum.len() / self.space.n;
+        cum[l * width + r.min(width - 1)][idx(p)]
+    }
+
+    /// Fixes the first unfixed segment to `p` (which [`Dive::admits`]) and propagates.
+    pub(crate) fn fix(&mut self, p: Posture) {
+        let mut changed = Vec::new();
+        self.walk(p, |j, f| changed.push((j, f)));
+        for (j, f) in changed {
+            self.fwd[j] = f;
+            self.assign[j] = self.forced(j, f);
+        }
+        self.advance();
+    }
+
+    /// Every segment's completion domain from the incremental tables (tests compare it with
+    /// [`SearchSpace::completion_domains`]).
+    #[cfg(test)]
+    fn domains(&self) -> Vec<[bool; 2]> {
+        let m = self.space.max_switches;
+        (0..self.space.n)
+            .map(|j| POSTURES.map(|p| self.fwd[j][idx(p)].saturating_add(self.bwd[j][idx(p)]) <= m))
+            .collect()
+    }
+
+    /// The partial sequence, consuming the dive.
+    pub(crate) fn into_assign(self) -> Vec<Option<Posture>> {
+        self.assign
+    }
+}
+
 /// Number of posture sequences of `n` segments allowed by `rules` (exact).
 pub fn count_sequences(n: usize, rules: &SequenceRules) -> u128 {
     SearchSpace::from_rules(n, rules).count()
@@ -507,6 +729,85 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Random spaces (switch budget, forbidden postures, waypoints without a switch) and
+    /// random dives from random partial sequences: at every step the incremental domains,
+    /// propagated assignment, branches and counts of [`Dive`] equal the from-scratch
+    /// [`SearchSpace::completion_domains`], [`SearchSpace::propagate`] and
+    /// [`SearchSpace::completion_count`] of the same partial sequence.
+    #[test]
+    fn dive_tables_match_recomputation_at_every_step() {
+        let mut rng = crate::test_util::Rng(0x9e37_79b9_7f4a_7c15);
+        let mut steps = 0;
+        for _ in 0..3000 {
+            let n = 1 + (rng.next_u64() % 14) as usize;
+            let pick = |rng: &mut crate::test_util::Rng| match rng.next_u64() % 3 {
+                0 => None,
+                1 => Some(Posture::Plus),
+                _ => Some(Posture::Minus),
+            };
+            let rules = SequenceRules {
+                start: pick(&mut rng),
+                end: pick(&mut rng),
+                max_switches: (rng.next_u64() % 4 != 0).then(|| (rng.next_u64() % 5) as usize),
+            };
+            let mut space = SearchSpace::from_rules(n, &rules);
+            for j in 0..n {
+                for p in POSTURES {
+                    if rng.next() < 0.12 {
+                        space.forbid(j, p);
+                    }
+                }
+            }
+            for i in 1..n {
+                space.no_switch[i] |= rng.next() < 0.2;
+            }
+            let mut partial: Vec<Option<Posture>> = (0..n)
+                .map(|_| {
+                    if rng.next() < 0.2 {
+                        pick(&mut rng)
+                    } else {
+                        None
+                    }
+                })
+                .collect();
+            let Some(mut dive) = Dive::new(&space, &partial) else {
+                assert!(space.completion_domains(&partial).is_none());
+                continue;
+            };
+            loop {
+                steps += 1;
+                let want = space.propagate(&partial).unwrap();
+                assert_eq!(dive.assign(), &want[..], "{space:?} {partial:?}");
+                assert_eq!(
+                    Some(dive.domains()),
+                    space.completion_domains(&partial),
+                    "{space:?} {partial:?}"
+                );
+                let Some(l) = dive.position() else {
+                    assert!(want.iter().all(Option::is_some));
+                    break;
+                };
+                assert_eq!(want.iter().position(Option::is_none), Some(l));
+                let mut ok = Vec::new();
+                for p in POSTURES {
+                    let mut a = want.clone();
+                    a[l] = Some(p);
+                    let prop = space.propagate(&a);
+                    assert_eq!(dive.admits(p), prop.is_some(), "{space:?} {a:?}");
+                    if let Some(prop) = prop {
+                        assert_eq!(dive.branch(p), prop, "{space:?} {a:?}");
+                        assert_eq!(dive.count(p), space.completion_count(&a), "{space:?} {a:?}");
+                        ok.push(p);
+                    }
+                }
+                let p = ok[(rng.next_u64() % ok.len() as u64) as usize];
+                partial[l] = Some(p);
+                dive.fix(p);
+            }
+        }
+        assert!(steps > 3_000, "{steps}");
     }
 
     #[test]
