@@ -750,7 +750,8 @@ mod tests {
             let rules = SequenceRules {
                 start: pick(&mut rng),
                 end: pick(&mut rng),
-                max_switches: (!rng.next_u64().is_multiple_of(4)).then(|| (rng.next_u64() % 5) as usize),
+                max_switches: (!rng.next_u64().is_multiple_of(4))
+                    .then(|| (rng.next_u64() % 5) as usize),
             };
             let mut space = SearchSpace::from_rules(n, &rules);
             for j in 0..n {
