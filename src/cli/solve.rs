@@ -121,6 +121,62 @@ pub fn reserved_seconds(problem: &Problem, rate: f64) -> f64 {
         + samples * per_sample
 }
 
+/// Shortest wall time over which the slowdown is measured (`LoadProbe`): the reading,
+/// extended by busy work when it was shorter; some scheduler time slices.
+const PROBE_SECONDS: f64 = 0.05;
+
+/// Largest slowdown the reserve is scaled by ([`slowdown`]).
+pub const MAX_SLOWDOWN: f64 = 10.0;
+
+/// How much slower than on a core with room this run works now: the wall time of a probe
+/// over the CPU time its thread actually got in it (`cpu`, `None` when it cannot be read),
+/// between 1 and [`MAX_SLOWDOWN`]; 1 without a measurement. The reserve's constants are
+/// seconds of a core with room ([`reserved_seconds`]); a loaded machine stretches them by
+/// this ratio (`docs/cli.md`, "The time limit").
+pub fn slowdown(wall: f64, cpu: Option<f64>) -> f64 {
+    match cpu {
+        Some(c) if c > 0.0 && wall.is_finite() && wall > 0.0 => (wall / c).clamp(1.0, MAX_SLOWDOWN),
+        _ => 1.0,
+    }
+}
+
+/// This thread's CPU time so far, s: the first field of `/proc/thread-self/schedstat` (ns,
+/// Linux); `None` elsewhere or when it cannot be read.
+fn thread_cpu_seconds() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// A slowdown measurement started before reading the problem (wall clock and this thread's
+/// CPU time).
+struct LoadProbe {
+    wall: Instant,
+    cpu: Option<f64>,
+}
+
+impl LoadProbe {
+    fn start() -> LoadProbe {
+        LoadProbe {
+            wall: Instant::now(),
+            cpu: thread_cpu_seconds(),
+        }
+    }
+
+    /// The [`slowdown`] since the start, over at least [`PROBE_SECONDS`] of wall time (busy
+    /// work fills the rest: only CPU time the thread is given counts).
+    fn slowdown(&self) -> f64 {
+        let Some(c0) = self.cpu else {
+            return 1.0;
+        };
+        while self.wall.elapsed().as_secs_f64() < PROBE_SECONDS {
+            std::hint::spin_loop();
+        }
+        let cpu = thread_cpu_seconds().map(|c| c - c0);
+        slowdown(self.wall.elapsed().as_secs_f64(), cpu)
+    }
+}
+
 /// The search's share of a time limit of `limit` s for the whole run: what is left after
 /// `spent` (reading the problem) and `reserved` ([`reserved_seconds`]), at least 0 (the
 /// search then stops at its first look at the clock).
@@ -128,12 +184,23 @@ pub fn search_share(limit: f64, spent: Duration, reserved: f64) -> f64 {
     (limit - spent.as_secs_f64() - reserved).max(0.0)
 }
 
+/// How a time limit was shared.
+#[derive(Clone, Copy, Debug)]
+pub struct Shares {
+    /// The search's share, s.
+    pub search: f64,
+    /// The reserve, s: [`reserved_seconds`] times `slowdown`.
+    pub reserved: f64,
+    /// The measured [`slowdown`].
+    pub slowdown: f64,
+}
+
 /// A plan with how the time limit was shared.
 pub struct Solved {
     /// The plan.
     pub plan: Plan,
-    /// The search's share of `--time-limit` and the reserve, s (with a time limit).
-    pub shares: Option<(f64, f64)>,
+    /// How `--time-limit` was shared (with a time limit).
+    pub shares: Option<Shares>,
 }
 
 /// Reads, validates and plans one problem file, whose output samples at `rate` Hz must fit
@@ -152,6 +219,7 @@ pub fn solve_file_to(
     streamed: bool,
     start: Instant,
 ) -> Result<Solved, Failure> {
+    let probe = LoadProbe::start();
     let problem = io::read_problem(path)?;
     let file = path.display().to_string();
     if streamed {
@@ -161,11 +229,22 @@ pub fn solve_file_to(
     }
     let mut options = options.clone();
     let shares = options.time_limit.map(|limit| {
-        let reserved = reserved_seconds(&problem, rate);
-        (search_share(limit, start.elapsed(), reserved), reserved)
+        let base = reserved_seconds(&problem, rate);
+        // The probe's busy work only where the reserve matters (the note's threshold).
+        let slowdown = if base >= 0.01 * limit {
+            probe.slowdown()
+        } else {
+            1.0
+        };
+        let reserved = base * slowdown;
+        Shares {
+            search: search_share(limit, start.elapsed(), reserved),
+            reserved,
+            slowdown,
+        }
     });
-    if let Some((share, _)) = shares {
-        options.time_limit = Some(share);
+    if let Some(sh) = shares {
+        options.time_limit = Some(sh.search);
     }
     let plan = flipsnap::plan_validated(&problem, &options)?;
     Ok(Solved { plan, shares })
@@ -220,13 +299,14 @@ pub fn run(args: SolveArgs) -> Result<i32, Failure> {
     let streamed = args.output.is_some();
     let solved = solve_file_to(&args.problem, &options, args.rate, streamed, start)?;
     let plan = solved.plan;
-    if let (Some(limit), Some((share, reserved))) = (args.limits.time_limit, solved.shares)
-        && reserved >= 0.01 * limit
+    if let (Some(limit), Some(sh)) = (args.limits.time_limit, solved.shares)
+        && sh.reserved >= 0.01 * limit
         && plan.stats.method != flipsnap::Method::Fixed
     {
         eprintln!(
-            "flipsnap: --time-limit {limit} s: {reserved:.3} s reserved for the last leaf check \
-             and the output, the search had {share:.3} s"
+            "flipsnap: --time-limit {limit} s: {:.3} s reserved for the last leaf check \
+             and the output (measured slowdown {:.2}), the search had {:.3} s",
+            sh.reserved, sh.slowdown, sh.search
         );
     }
     // Render the figure before writing anything, so a failure leaves no partial output.
@@ -291,5 +371,38 @@ mod tests {
         let spent = Duration::from_millis(1500);
         assert_eq!(search_share(30.0, spent, 4.0), 24.5);
         assert_eq!(search_share(5.0, spent, 4.0), 0.0);
+    }
+
+    /// The slowdown is the probe's wall time over the CPU time its thread got: 1 on a core
+    /// with room (or without a measurement), growing as the CPU share falls, capped; the
+    /// reserve is stretched by it and the search's share shrinks accordingly.
+    #[test]
+    fn the_reserve_grows_as_the_measured_throughput_falls() {
+        assert_eq!(slowdown(0.05, Some(0.05)), 1.0);
+        assert_eq!(slowdown(0.05, Some(0.06)), 1.0); // rounding of the two clocks
+        assert_eq!(slowdown(0.05, None), 1.0);
+        assert_eq!(slowdown(0.05, Some(0.0)), 1.0);
+        assert!((slowdown(0.3, Some(0.1)) - 3.0).abs() < 1e-12);
+        assert_eq!(slowdown(10.0, Some(0.01)), MAX_SLOWDOWN);
+        let base = reserved_seconds(&lasting(8900.0), 100.0);
+        let spent = Duration::from_millis(500);
+        let shares: Vec<f64> = [0.05, 0.025, 0.0125]
+            .map(|cpu| search_share(60.0, spent, base * slowdown(0.05, Some(cpu))))
+            .to_vec();
+        assert!(shares[0] > shares[1] && shares[1] > shares[2], "{shares:?}");
+        assert!((shares[0] - (59.5 - base)).abs() < 1e-9);
+        assert!((shares[1] - (59.5 - 2.0 * base)).abs() < 1e-9);
+    }
+
+    /// The probe reads this thread's CPU time where the system gives it (Linux), and then a
+    /// probe of busy work measures a slowdown of at least 1, and its CPU time advances.
+    #[test]
+    fn the_probe_measures_this_threads_cpu_time() {
+        let Some(c0) = thread_cpu_seconds() else {
+            return; // not Linux: the reserve is not scaled (slowdown 1)
+        };
+        let s = LoadProbe::start().slowdown();
+        assert!((1.0..=MAX_SLOWDOWN).contains(&s), "{s}");
+        assert!(thread_cpu_seconds().unwrap() > c0);
     }
 }

@@ -442,7 +442,13 @@ fn bounded_walk(
     if !visit_extras(&grid, ext) {
         return false;
     }
+    // Past a search's time limit (`numerics::deadline`) the walk stops at the next span as
+    // if rejected; the search's caller tells the two apart by the deadline.
+    let late = crate::numerics::deadline::passed;
     for span in &grid.spans {
+        if late() {
+            return false;
+        }
         let first = span.ticks.0.div_ceil(COARSE_STRIDE) * COARSE_STRIDE;
         for i in (first..span.ticks.1).step_by(COARSE_STRIDE) {
             if !ext.visit_in(tick(i), span.seg, span.piece) && stop {
@@ -457,6 +463,9 @@ fn bounded_walk(
     }
     // 2. The 1 kHz instants, block by block (visiting a seed twice changes nothing).
     for span in &grid.spans {
+        if late() {
+            return false;
+        }
         let (mut a, b) = span.ticks;
         while a < b {
             let c = (a + TOP_TICKS).min(b);

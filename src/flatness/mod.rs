@@ -117,6 +117,11 @@ impl HybridTrajectory {
             )?);
         }
         let charts = chart_intervals(&axes, &knots, problem.chart_hysteresis)?;
+        // A search's time limit (`numerics::deadline`; never without one): the yaw pass is
+        // the build's longest step.
+        if crate::numerics::deadline::passed() {
+            return Err(crate::numerics::deadline::interrupted());
+        }
         let yaw = yaw_pass(problem, &knots, &charts, &axes)?;
         Ok(HybridTrajectory {
             gravity: problem.gravity,

@@ -1335,7 +1335,12 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
         return Ok(());
     };
     if !budget.affords(estimate_count(space, root, &dom), root_seconds) {
-        return Ok(()); // too dear: the search's dives find the first incumbent
+        // Too dear: with a time limit its stand-in, the sequences without a switch; without
+        // one the search's dives find the first incumbent.
+        if budget.time_limit.is_some() {
+            return constant_seed(eng, space);
+        }
+        return Ok(());
     }
     let before = eng.stats.qp_solves;
     let estimates = match posture_costs(eng, space, root, &dom, c0)? {
@@ -1365,6 +1370,39 @@ fn milp_seed<P: Clone + Send + Sync, R: Send>(
             eng.stats.incumbent_from_milp = eng.candidates.len() > had;
         }
     }
+    eng.stats.heuristic_solves = eng.stats.qp_solves - before;
+    Ok(())
+}
+
+/// The incumbent program's stand-in when a time limit is set and the program is too dear
+/// ([`MilpBudget::affords`]): the sequences without a switch (`+ ... +`, `- ... -`, those in
+/// the space), solved side by side and checked, the cheapest accepted one the first
+/// incumbent. Two leaf solves instead of about 4 estimates per segment: on a long problem
+/// whose leaves need conic solves (the 10,000-segment zig-zag of `docs/performance.md`,
+/// about 7 s a leaf) the best-first expansion solves one leaf per step, each as dear, long
+/// before its overhead allowance sends it on a dive, and the limit ends the search without
+/// an answer. Their solves are `heuristic_solves`; a failed or infeasible one is simply
+/// dropped (the search reaches that leaf again if it matters).
+fn constant_seed<P: Clone + Send + Sync, R: Send>(
+    eng: &mut Engine<'_, P, R>,
+    space: &SearchSpace,
+) -> Result<(), PlanError> {
+    let before = eng.stats.qp_solves;
+    let seqs: Vec<Vec<Posture>> = [Posture::Plus, Posture::Minus]
+        .into_iter()
+        .map(|p| vec![p; space.n])
+        .filter(|s| space.contains(s))
+        .collect();
+    let leaves: Vec<Vec<Option<Posture>>> = seqs.iter().map(|s| full(s)).collect();
+    let mut ready = Vec::new();
+    for (seq, r) in seqs.into_iter().zip(eng.solve_batch(&leaves)?) {
+        if let Relaxed::Solved(c, p) = r
+            && let Some(p) = eng.leaf_payload(&seq, c, p)?
+        {
+            ready.push((seq, c, p));
+        }
+    }
+    eng.accept_batch(ready)?;
     eng.stats.heuristic_solves = eng.stats.qp_solves - before;
     Ok(())
 }

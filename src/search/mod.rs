@@ -391,7 +391,8 @@ fn translation_relaxation(
 
 /// The flyability oracle of the real problem: the flatness chain and its checks; a
 /// [`PlanError::Flatness`] failure counts as not flyable. Past `deadline` (looked at before
-/// the chain and before the checks) a solver failure: the leaf stays unchecked.
+/// the chain, before its yaw pass, before the checks and at every span of the check) a
+/// solver failure, [`PlanError::Interrupted`]: the leaf stays unchecked, bounded by its cost.
 fn flyability(
     problem: &Problem,
     deadline: Option<Instant>,
@@ -400,21 +401,27 @@ fn flyability(
         if late(deadline) {
             return Err(deadline::interrupted());
         }
-        match HybridTrajectory::build(problem, t) {
+        deadline::within(deadline, || match HybridTrajectory::build(problem, t) {
             Ok(_) if late(deadline) => Err(deadline::interrupted()),
             // The fast leaf check: the dense check's verdict and values, stopping at the
-            // first instant over the rotor-speed limit.
-            Ok(traj) => Ok(crate::flatness::checks::evaluate_if_flyable(&traj).map(|c| (traj, c))),
+            // first instant over the rotor-speed limit (or at the deadline: a rejection
+            // past it may be the interruption, so it is one).
+            Ok(traj) => match crate::flatness::checks::evaluate_if_flyable(&traj) {
+                Some(c) => Ok(Some((traj, c))),
+                None if late(deadline) => Err(deadline::interrupted()),
+                None => Ok(None),
+            },
             Err(PlanError::Flatness(_)) => Ok(None),
             Err(e) => Err(e),
-        }
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::problem::{Corridor, Timing, Waypoint};
+    use crate::model::problem::{AttitudeWhen, Corridor, Timing, Waypoint};
+    use crate::translation::Solver;
 
     /// A zig-zag of `n` segments in a corridor that cuts its overshoot (active on every
     /// segment): even the root relaxation needs a conic solve.
@@ -431,6 +438,124 @@ mod tests {
         });
         p.validate("<test>").expect("valid");
         p
+    }
+
+    /// The zig-zag of `benches/search.rs` (and of the 10,000-segment runs of
+    /// `docs/performance.md`): 0.9 s segments, an inverted 60-degree cone at every third
+    /// waypoint, a sideways 80-degree cone at some others, at most `max_switches` switches.
+    fn bench_zigzag(n: usize, max_switches: usize) -> Problem {
+        use crate::model::problem::{AttitudeConstraint, Modes};
+        let waypoints = (0..=n)
+            .map(|j| Waypoint::at([0.0, 0.8 * j as f64, if j % 2 == 1 { 0.4 } else { 0.0 }]))
+            .collect();
+        let mut p = Problem::new("zigzag", waypoints, Timing::Durations(vec![0.9; n]));
+        for i in 1..n {
+            let (axis, deg) = match (i % 3, i % 5) {
+                (2, _) => ([0.0, 0.0, -1.0], 60f64),
+                (_, 1) => ([0.0, 1.0, 0.0], 80f64),
+                _ => continue,
+            };
+            p.attitude.push(AttitudeConstraint {
+                axis,
+                half_angle: deg.to_radians(),
+                when: AttitudeWhen::Waypoint(i),
+            });
+        }
+        p.modes = Modes::Search {
+            method: SearchMethod::BranchAndBound,
+            rules: SequenceRules {
+                max_switches: Some(max_switches),
+                ..SequenceRules::default()
+            },
+        };
+        p.validate("<test>").expect("valid");
+        p
+    }
+
+    /// With a time limit and an incumbent program too dear for it (past
+    /// `bnb::MILP_MAX_ESTIMATES`: 600 segments), the sequences without a switch seed the
+    /// search: under a node limit that stops it after a few nodes, it still answers
+    /// `limit_reached` with a flyable sequence (before, the best-first expansion solved a
+    /// leaf per step and stopped without one, as at 10,000 segments). The answer is the
+    /// cheaper flyable constant sequence, its cost that of a fixed solve by the banded method
+    /// and by the active-set method (two node solvers), its bound below it.
+    #[test]
+    fn a_search_too_long_for_the_incumbent_program_is_seeded_by_the_constant_sequences() {
+        let n = 600;
+        let p = bench_zigzag(n, 1);
+        let program = TranslationProgram::new(&p).unwrap();
+        let rules = match &p.modes {
+            crate::model::problem::Modes::Search { rules, .. } => rules.clone(),
+            _ => unreachable!(),
+        };
+        let constant = |q: Posture| {
+            let seq = vec![q; n];
+            let t = match program.solve_fixed(&seq).unwrap() {
+                Outcome::Solved(t) => t,
+                Outcome::Infeasible => return None,
+            };
+            let flyable = flyability(&p, None)(&seq, &t).unwrap().is_some();
+            flyable.then_some((seq, t))
+        };
+        let (best_seq, best) = [Posture::Plus, Posture::Minus]
+            .into_iter()
+            .filter_map(constant)
+            .min_by(|a, b| a.1.cost.total_cmp(&b.1.cost))
+            .expect("a flyable constant sequence");
+        assert_eq!(best_seq[0], Posture::Minus, "the inverted cones");
+        let full: Vec<Option<Posture>> = best_seq.iter().copied().map(Some).collect();
+        for solver in [Solver::BandedIpm, Solver::ActiveSet] {
+            if let Ok(Outcome::Solved(t)) = program.solve_with(&full, solver) {
+                assert!((t.cost - best.cost).abs() <= 1e-6 * best.cost, "{solver:?}");
+            }
+        }
+        for node_limit in [1, 3] {
+            let options = PlanOptions {
+                threads: 1,
+                node_limit: Some(node_limit),
+                time_limit: Some(1e6),
+                ..PlanOptions::default()
+            };
+            let r = search(&p, &program, &rules, &options).unwrap();
+            assert_eq!(r.status, Status::LimitReached, "{:?}", r.stats);
+            let found = r.best.as_ref().expect("an answer");
+            assert_eq!(found.postures, best_seq);
+            assert!((found.translation.cost - best.cost).abs() <= 1e-9 * best.cost);
+            assert!(r.stats.heuristic_solves >= 1 && !r.stats.incumbent_from_milp);
+            let lb = r.stats.lower_bound.unwrap();
+            assert!(
+                lb <= best.cost && r.stats.gap.unwrap().is_finite(),
+                "{:?}",
+                r.stats
+            );
+        }
+    }
+
+    /// Past the deadline the leaf check stops inside: the trajectory before its yaw pass, the
+    /// check at its next span (`flatness::checks`), so that a check started just before the
+    /// time limit does not run on for seconds; without a deadline both answer.
+    #[test]
+    fn a_passed_deadline_interrupts_the_leaf_check() {
+        let p = bench_zigzag(12, 1);
+        let program = TranslationProgram::new(&p).unwrap();
+        let seq = vec![Posture::Minus; 12];
+        let Ok(Outcome::Solved(t)) = program.solve_fixed(&seq) else {
+            panic!("not solved");
+        };
+        let traj = HybridTrajectory::build(&p, &t).unwrap();
+        assert!(crate::flatness::checks::evaluate_if_flyable(&traj).is_some());
+        let past = Some(Instant::now());
+        assert!(matches!(
+            deadline::within(past, || HybridTrajectory::build(&p, &t)),
+            Err(PlanError::Interrupted)
+        ));
+        let checked =
+            deadline::within(past, || crate::flatness::checks::evaluate_if_flyable(&traj));
+        assert!(checked.is_none());
+        assert!(matches!(
+            flyability(&p, past)(&seq, &t),
+            Err(PlanError::Interrupted)
+        ));
     }
 
     /// A solve whose deadline has passed is a solver failure saying so, never a bound.
