@@ -94,16 +94,16 @@ pub fn parse_rate(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Seconds, on one core with room, that a run spends past the search's deadline per unit of
-/// work (measured at 10,000 waypoints, `docs/performance.md`, "The time limit covers the
-/// output"): the acceptance check of a leaf started just before the deadline (its trajectory
-/// per segment, its 1 kHz check per instant), and the JSON (per segment, per sample; a
-/// sample costs more past `files::KEPT_SAMPLES`, where the states are evaluated again for
-/// every column).
-const SECONDS_PER_SEGMENT: f64 = 100e-6;
-const CHECK_SECONDS_PER_INSTANT: f64 = 0.25e-6;
-const OUTPUT_SECONDS_PER_SAMPLE: f64 = 15e-6;
-const OUTPUT_SECONDS_PER_EVALUATED_SAMPLE: f64 = 40e-6;
+/// CPU seconds that a run spends past the search's deadline per unit of work (measured at
+/// 10,000 waypoints as thread CPU time, `docs/performance.md`, "Searches at 10,000
+/// segments"; wall seconds are these times the measured [`slowdown`]): the acceptance check
+/// of a leaf started just before the deadline (its trajectory per segment, its 1 kHz check
+/// per instant), and the JSON (per segment, per sample; a sample costs more past
+/// `files::KEPT_SAMPLES`, where the states are evaluated again for every column).
+const SECONDS_PER_SEGMENT: f64 = 60e-6;
+const CHECK_SECONDS_PER_INSTANT: f64 = 0.15e-6;
+const OUTPUT_SECONDS_PER_SAMPLE: f64 = 10e-6;
+const OUTPUT_SECONDS_PER_EVALUATED_SAMPLE: f64 = 27e-6;
 
 /// The part of `--time-limit` kept back from the search for the work after its deadline: one
 /// leaf's acceptance check and the output at `rate` Hz, by the constants above.

@@ -504,6 +504,11 @@ impl TranslationProgram {
             program.boxes.clear();
             program.cones.clear();
         }
+        // Past a search's time limit (the banded method stops there) Clarabel's setup alone
+        // takes seconds at 10,000 segments: interrupted, not a fallback.
+        if crate::numerics::deadline::passed() {
+            return Err(crate::numerics::deadline::interrupted());
+        }
         self.clarabel_stage(&program, postures, &fast, force, formulation)
     }
 
@@ -589,7 +594,12 @@ impl TranslationProgram {
             Err(_) if matches!(fast, Fast::Inconsistent) => Ok(Outcome::Infeasible),
             // Every Clarabel attempt failed: the banded method once more, patiently (a
             // verified answer only; it never claims infeasibility).
-            Err(e) if matches!(fast, Fast::Solved(_)) && force.is_none() && self.banded_ipm => {
+            Err(e)
+                if e != PlanError::Interrupted
+                    && matches!(fast, Fast::Solved(_))
+                    && force.is_none()
+                    && self.banded_ipm =>
+            {
                 match banded_ipm::solve_rescue(program) {
                     Some(ans) => Ok(Outcome::Solved(self.translation(
                         &ans.coeffs,
