@@ -124,6 +124,9 @@ pub struct TranslationProgram {
     banded_ipm: bool,
     /// Try the active-set method before the banded interior-point method (off by default).
     active_set: bool,
+    /// The banded method's knot-form blocks shared by the node programs (`None` above
+    /// `banded_ipm::problem::CACHE_MAX_SEGMENTS` segments).
+    knot_form: Option<std::sync::Arc<banded_ipm::KnotFormCache>>,
 }
 
 fn bad(key: &str, expected: &str) -> PlanError {
@@ -307,6 +310,7 @@ impl TranslationProgram {
         }
         let (cones, planes) = cone_specs(problem, &knots, &durations)?;
         let (boxes, boxes_infeasible) = corridor_samples(problem, &durations)?;
+        let knot_form = banded_ipm::KnotFormCache::new(&durations).map(std::sync::Arc::new);
         Ok(TranslationProgram {
             durations,
             knots,
@@ -318,6 +322,7 @@ impl TranslationProgram {
             planes,
             banded_ipm: true,
             active_set: false,
+            knot_form,
         })
     }
 
@@ -325,6 +330,12 @@ impl TranslationProgram {
     /// the fast path does not answer goes to Clarabel, as before that solver existed.
     pub fn set_banded_ipm(&mut self, on: bool) {
         self.banded_ipm = on;
+    }
+
+    /// Drops the knot-form cache of the banded method (tests: the answers must not change).
+    #[cfg(test)]
+    pub(crate) fn drop_knot_form_cache(&mut self) {
+        self.knot_form = None;
     }
 
     /// Whether the banded interior-point method is tried before Clarabel.
@@ -464,8 +475,9 @@ impl TranslationProgram {
                     Solver::FastPath,
                 )));
             }
-            // The optimum of the equalities alone: a lower bound for the program.
-            program.cost_hint = self.translation(coeffs, postures, Solver::FastPath).cost;
+            // The optimum of the equalities alone: a lower bound for the program (the cost
+            // `translation` would give, computed without building it).
+            program.cost_hint = conic::program_cost(&program, coeffs);
         }
         if matches!(fast, Fast::Solved(_))
             && (force == Some(Solver::ActiveSet) || (force.is_none() && self.active_set))
@@ -486,11 +498,13 @@ impl TranslationProgram {
         if matches!(fast, Fast::Solved(_))
             && (force == Some(Solver::BandedIpm) || (force.is_none() && self.banded_ipm))
         {
-            if let Some(ans) = banded_ipm::solve(&program) {
-                return Ok(Outcome::Solved(self.translation(
+            if let Some(ans) = banded_ipm::solve_cached(&program, self.knot_form.as_deref()) {
+                // `ans.cost` is the cost of `ans.coeffs` by the same sum as `translation`.
+                return Ok(Outcome::Solved(self.translation_costed(
                     &ans.coeffs,
                     postures,
                     Solver::BandedIpm,
+                    ans.cost,
                 )));
             }
             if force == Some(Solver::BandedIpm) {
@@ -694,6 +708,20 @@ impl TranslationProgram {
         postures: &[Option<Posture>],
         solver: Solver,
     ) -> Translation {
+        let mut t = self.translation_costed(coeffs, postures, solver, 0.0);
+        t.cost = t.segments.iter().map(Segment::snap_cost).sum();
+        t
+    }
+
+    /// [`TranslationProgram::translation`] with its cost given: `cost` must be the sum of
+    /// the segments' snap costs in order (as `conic::program_cost` computes it).
+    fn translation_costed(
+        &self,
+        coeffs: &[[[f64; 8]; 3]],
+        postures: &[Option<Posture>],
+        solver: Solver,
+        cost: f64,
+    ) -> Translation {
         let segments: Vec<Segment> = coeffs
             .iter()
             .enumerate()
@@ -704,7 +732,6 @@ impl TranslationProgram {
                 coeffs: *c,
             })
             .collect();
-        let cost = segments.iter().map(Segment::snap_cost).sum();
         Translation {
             segments,
             cost,

@@ -1819,3 +1819,54 @@ fn barrier_rescue_solves_a_program_clarabel_calls_infeasible() {
     let relax = solved(prog.solve_with(&post, Solver::FastPath).unwrap());
     assert!(t.cost > 1e9 * relax.cost, "{} vs {}", t.cost, relax.cost);
 }
+
+/// The banded method's knot-form cache (shared by every node program of a
+/// `TranslationProgram`) changes no answer, bit for bit: on random stress and hard programs,
+/// every relaxation along the sequence (the prefixes fixed, the rest unfixed; then the full
+/// sequence, then the other posture on each segment) solved through one program with the
+/// cache and through one without, in the same order.
+#[test]
+fn knot_form_cache_changes_no_answer() {
+    let mut compared = 0;
+    for (make, seed, count) in [
+        (
+            stress_program as fn(&mut Rng) -> (Problem, Vec<Option<Posture>>),
+            0x5eed_cace,
+            24,
+        ),
+        (hard_program, 0x00dd_ba11, 6),
+    ] {
+        let mut rng = Rng(seed);
+        for _ in 0..count {
+            let (p, post) = make(&mut rng);
+            let Ok(cached) = TranslationProgram::new(&p) else {
+                continue;
+            };
+            let mut plain = cached.clone();
+            plain.drop_knot_form_cache();
+            let n = post.len();
+            let mut nodes: Vec<Vec<Option<Posture>>> = (0..=n)
+                .map(|f| (0..n).map(|j| if j < f { post[j] } else { None }).collect())
+                .collect();
+            for j in 0..n {
+                let mut flip = post.clone();
+                flip[j] = flip[j].map(|q| if q == Plus { Minus } else { Plus });
+                nodes.push(flip);
+            }
+            for a in &nodes {
+                let (x, y) = (cached.solve(a), plain.solve(a));
+                match (&x, &y) {
+                    (Ok(x), Ok(y)) => {
+                        assert_eq!(x, y, "{a:?}");
+                        compared += usize::from(
+                            matches!(x, Outcome::Solved(t) if t.solver == Solver::BandedIpm),
+                        );
+                    }
+                    (Err(_), Err(_)) => {}
+                    _ => panic!("{a:?}: {x:?} vs {y:?}"),
+                }
+            }
+        }
+    }
+    assert!(compared >= 10, "{compared} banded answers compared");
+}

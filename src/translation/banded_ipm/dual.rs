@@ -13,10 +13,10 @@ use super::cones::{Scaling, jordan_inv};
 use super::kkt::{BlockLu, BlockTri};
 use super::problem::NodeProgram;
 
-/// One independent chain of `K_eq`: its matrix, factor and the global indices of its
-/// entries.
+/// One independent chain of `K_eq`: its factor (`None`: the same matrix as the first
+/// chain, whose factor serves it) and the global indices of its entries.
 struct Chain {
-    lu: BlockLu,
+    lu: Option<BlockLu>,
     index: Vec<usize>,
 }
 
@@ -56,7 +56,7 @@ impl EqSolver {
                 return None;
             }
             chains.push(Chain {
-                lu,
+                lu: Some(lu),
                 index: (0..n).collect(),
             });
             return Some(EqSolver {
@@ -99,8 +99,7 @@ impl EqSolver {
                 && f.b == t.b
             {
                 // Same matrix as axis 0: its factor.
-                let lu = chains[0].lu.clone();
-                chains.push(Chain { lu, index });
+                chains.push(Chain { lu: None, index });
                 continue;
             }
             shared &= first.is_none();
@@ -108,7 +107,10 @@ impl EqSolver {
             if !lu.factor(&t) {
                 return None;
             }
-            chains.push(Chain { lu, index });
+            chains.push(Chain {
+                lu: Some(lu),
+                index,
+            });
             first.get_or_insert(t);
         }
         // The split is exact only if no entry couples two axes.
@@ -135,6 +137,16 @@ impl EqSolver {
         })
     }
 
+    /// The factor of chain `i`.
+    fn lu(&self, i: usize) -> &BlockLu {
+        let first = || self.chains[0].lu.as_ref();
+        self.chains[i]
+            .lu
+            .as_ref()
+            .or_else(first)
+            .expect("the first chain's factor")
+    }
+
     /// `x <- K_eq^-1 x`.
     pub(crate) fn solve(&self, x: &mut [f64]) {
         let mut buf = self.buf.borrow_mut();
@@ -148,7 +160,7 @@ impl EqSolver {
                     buf[3 * i + a] = x[g];
                 }
             }
-            self.chains[0].lu.solve_n(&mut buf, 3);
+            self.lu(0).solve_n(&mut buf, 3);
             for (a, ch) in self.chains.iter().enumerate() {
                 for (i, &g) in ch.index.iter().enumerate() {
                     x[g] = buf[3 * i + a];
@@ -156,13 +168,13 @@ impl EqSolver {
             }
             return;
         }
-        for ch in &self.chains {
+        for (c, ch) in self.chains.iter().enumerate() {
             buf.clear();
             buf.extend(ch.index.iter().map(|&i| x[i]));
             if buf.iter().all(|v| *v == 0.0) {
                 continue;
             }
-            ch.lu.solve(&mut buf);
+            self.lu(c).solve(&mut buf);
             for (&i, v) in ch.index.iter().zip(buf.iter()) {
                 x[i] = *v;
             }
@@ -213,7 +225,7 @@ impl EqSolver {
                     buf[r * i + p] = cols[ci][g];
                 }
             }
-            self.chains[f].lu.solve_n(&mut buf, r);
+            self.lu(f).solve_n(&mut buf, r);
             for (p, &(ci, idx)) in mine.iter().enumerate() {
                 for (i, &g) in idx.iter().enumerate() {
                     cols[ci][g] = buf[r * i + p];

@@ -4,7 +4,8 @@
 //! three axes are coupled only through the cones and window planes), factorised in
 //! O(segments) per iteration.
 //!
-//! - `problem`: the knot form (equalities eliminated exactly by a per-knot null space).
+//! - `problem`: the knot form (equalities eliminated exactly by a per-knot null space), and
+//!   [`KnotFormCache`]: its per-segment blocks memoised across the nodes of a search.
 //! - `kkt`: block-tridiagonal matrices and their block Cholesky factor.
 //! - `cones`: Nesterov-Todd scalings and the Jordan algebra of the cones.
 //! - `ipm`: the Mehrotra predictor-corrector iteration.
@@ -34,6 +35,7 @@ pub(crate) mod problem;
 
 use crate::translation::conic::{self, ConicProgram, satisfies};
 use crate::translation::minsnap::hermite_segment;
+pub(crate) use problem::KnotFormCache;
 use problem::NodeProgram;
 
 /// Feasibility tolerance of an accepted answer (relative, as in `conic::satisfies`).
@@ -60,8 +62,15 @@ pub(crate) struct IpmAnswer {
 pub(crate) const RESCUE_GAP_TOL: f64 = 1e-6;
 
 /// Solves a node program; `None` when the answer cannot be verified (see the module doc).
+#[cfg(test)]
 pub(crate) fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
-    solve_set(p, ipm::Settings::FIRST, GAP_TOL)
+    solve_cached(p, None)
+}
+
+/// [`solve`], assembling the knot form with the pieces of `cache` (the same answer, bit
+/// for bit: see [`KnotFormCache`]).
+pub(crate) fn solve_cached(p: &ConicProgram, cache: Option<&KnotFormCache>) -> Option<IpmAnswer> {
+    solve_set(p, ipm::Settings::FIRST, GAP_TOL, cache)
 }
 
 /// The rescue after every Clarabel attempt failed: `ipm::Settings::RESCUE` (400
@@ -70,12 +79,17 @@ pub(crate) fn solve(p: &ConicProgram) -> Option<IpmAnswer> {
 /// When that fails, `ipm::Settings::RESCUE_SLOW` (1500 iterations, centring at least
 /// 0.3, 0.7 of the step).
 pub(crate) fn solve_rescue(p: &ConicProgram) -> Option<IpmAnswer> {
-    solve_set(p, ipm::Settings::RESCUE, RESCUE_GAP_TOL)
-        .or_else(|| solve_set(p, ipm::Settings::RESCUE_SLOW, RESCUE_GAP_TOL))
+    solve_set(p, ipm::Settings::RESCUE, RESCUE_GAP_TOL, None)
+        .or_else(|| solve_set(p, ipm::Settings::RESCUE_SLOW, RESCUE_GAP_TOL, None))
 }
 
-fn solve_set(p: &ConicProgram, set: ipm::Settings, gap_tol: f64) -> Option<IpmAnswer> {
-    let prog = NodeProgram::new(p)?;
+fn solve_set(
+    p: &ConicProgram,
+    set: ipm::Settings,
+    gap_tol: f64,
+    cache: Option<&KnotFormCache>,
+) -> Option<IpmAnswer> {
+    let prog = NodeProgram::new_cached(p, cache)?;
     let point = ipm::solve(&prog, set)?;
     let knots = prog.knot_values(&point.z);
     let coeffs: Vec<[[f64; 8]; 3]> = (0..p.durations.len())
@@ -192,6 +206,60 @@ pub(crate) mod tests {
             cones,
             cost_hint: 0.0,
         }
+    }
+
+    /// The knot-form cache gives the program assembled without it, bit for bit, in any
+    /// order of the node programs: zig-zags with free fall at varying knots (a search's
+    /// nodes: each knot's acceleration free or fixed), corridor rows and cones, one cache
+    /// shared by all of them, visited forwards and backwards; and it is used (at most four
+    /// cost blocks per segment, far fewer entries than lookups).
+    #[test]
+    fn knot_form_cache_gives_the_uncached_program_bit_for_bit() {
+        let n = 9;
+        let variants: Vec<ConicProgram> = (0..24u32)
+            .map(|v| {
+                let mut p = program(n, 1 + (v as usize % 5), v % 3 == 0);
+                for k in 1..n {
+                    // A pseudo-random free-fall pattern per program.
+                    if (v.wrapping_mul(2654435761) >> (k + 3)) & 1 == 1 {
+                        p.knots[k][2] = Some([0.0, 0.0, -p.gravity]);
+                    }
+                }
+                p.cost_hint = 0.0;
+                p
+            })
+            .collect();
+        let bits = |prog: &NodeProgram| format!("{prog:?}");
+        let cache = KnotFormCache::new(&variants[0].durations).expect("cache");
+        let mut order: Vec<usize> = (0..variants.len()).collect();
+        order.extend((0..variants.len()).rev());
+        let mut solved = 0;
+        for &i in &order {
+            let p = &variants[i];
+            let plain = NodeProgram::new(p).expect("knot form");
+            let cached = NodeProgram::new_cached(p, Some(&cache)).expect("cached knot form");
+            assert_eq!(bits(&plain), bits(&cached), "program {i}");
+            let (a, b) = (solve(p), solve_cached(p, Some(&cache)));
+            assert_eq!(a, b, "answer of program {i}");
+            solved += usize::from(a.is_some());
+        }
+        assert!(solved >= order.len() / 2, "{solved} answers");
+        let (segments, snaps) = cache.entries();
+        assert!(
+            segments <= 4 * n && snaps <= 8 * (n - 1),
+            "{segments} {snaps}"
+        );
+        assert!(
+            segments < order.len() * n / 4,
+            "the cache is used: {segments} entries"
+        );
+        // Programs of other durations are not served (assembled afresh, still equal).
+        let mut other = variants[0].clone();
+        other.durations[2] *= 1.5;
+        let plain = NodeProgram::new(&other).expect("knot form");
+        let cached = NodeProgram::new_cached(&other, Some(&cache)).expect("knot form");
+        assert_eq!(bits(&plain), bits(&cached));
+        assert_eq!(cache.entries(), (segments, snaps));
     }
 
     /// The new solver agrees with Clarabel on the bench-like programs, stage by stage.

@@ -12,6 +12,7 @@
 use super::kkt::{BlockLu, BlockTri};
 use crate::translation::conic::ConicProgram;
 use crate::translation::minsnap::{hermite_row, segment_hessians};
+use std::sync::Arc;
 
 /// One knot's parametrisation `y = c + N z`.
 #[derive(Clone, Debug)]
@@ -193,18 +194,20 @@ fn scaled_rows(order: usize, h: &[f64; 8], t: f64) -> [Seg24; 3] {
     })
 }
 
-/// Adds segment `j`'s cost `sigma z^T E^T H E z` to `pm` and `q`; returns its constant.
-fn add_segment_cost(
-    pm: &mut BlockTri,
-    q: &mut [f64],
-    knots: &[KnotParam],
-    m: &[usize],
-    hess: &[[[f64; 8]; 8]],
-    j: usize,
-    sigma: f64,
-) -> f64 {
+/// Segment `j`'s cost `sigma z^T E^T H E z` over `[z_j; z_{j+1}]` (`w = m_j + m_{j+1}`):
+/// the `w x w` block (row-major), the additions to `q` (in the order of
+/// [`BlockTri::seg_index`]) and the constant.
+#[derive(Clone, Debug)]
+struct SegmentCost {
+    s: Vec<f64>,
+    q: Vec<f64>,
+    c: f64,
+}
+
+/// Computes [`SegmentCost`] of segment `j` (see [`add_segment_cost`]).
+fn segment_cost(knots: &[KnotParam], hess: &[[[f64; 8]; 8]], j: usize, sigma: f64) -> SegmentCost {
     let (k0, k1) = (&knots[j], &knots[j + 1]);
-    let w = m[j] + m[j + 1];
+    let w = k0.cols.len() + k1.cols.len();
     // The nonzeros of the columns of E = blockdiag(N_j, N_{j+1}) as 24-vectors, and the
     // constant part. H is the same 8 x 8 Hessian on every axis (entry `4 side + d`).
     let cols: Vec<(usize, &Sparse3)> = k0
@@ -227,7 +230,7 @@ fn add_segment_cost(
             .map(|e| h[hi][e] * yc[12 * (e / 4) + base + e % 4])
             .sum();
     }
-    let mut s = [0.0; 24 * 24];
+    let mut s = vec![0.0; w * w];
     for (r, &(sr, cr)) in cols.iter().enumerate() {
         for (c, &(sc, cc)) in cols.iter().enumerate() {
             let mut v = 0.0;
@@ -243,26 +246,212 @@ fn add_segment_cost(
             s[r * w + c] = 2.0 * sigma * v;
         }
     }
-    pm.add_segment(j, &s[..w * w]);
-    for (r, &(sr, cr)) in cols.iter().enumerate() {
-        let ehc: f64 = (0..cr.len).map(|t| cr.val[t] * hc[sr + cr.idx[t]]).sum();
-        q[pm.seg_index(j, r)] += 2.0 * sigma * ehc;
+    let q = cols
+        .iter()
+        .map(|&(sr, cr)| {
+            let ehc: f64 = (0..cr.len).map(|t| cr.val[t] * hc[sr + cr.idx[t]]).sum();
+            2.0 * sigma * ehc
+        })
+        .collect();
+    let c = sigma * (0..24).map(|i| yc[i] * hc[i]).sum::<f64>();
+    SegmentCost { s, q, c }
+}
+
+/// Adds a [`SegmentCost`] of segment `j` to `pm` and `q`; returns its constant.
+fn add_segment_cost(pm: &mut BlockTri, q: &mut [f64], j: usize, cost: &SegmentCost) -> f64 {
+    pm.add_segment(j, &cost.s);
+    for (r, v) in cost.q.iter().enumerate() {
+        q[pm.seg_index(j, r)] += v;
     }
-    sigma * (0..24).map(|i| yc[i] * hc[i]).sum::<f64>()
+    cost.c
+}
+
+/// Snap continuity at one interior knot `k` (see [`NodeProgram::add_snap_rows`]): per axis,
+/// the coefficients already divided by the row's largest one over `[z_{k-1}; z_k]` (`r0`)
+/// and over `[z_k; z_{k+1}]` (`r1`, negated), and the row's constant.
+#[derive(Clone, Debug)]
+struct SnapRows {
+    r0: [Vec<f64>; 3],
+    r1: [Vec<f64>; 3],
+    q: [f64; 3],
+}
+
+/// Computes [`SnapRows`] at interior knot `k`; `None` for a row without coefficients.
+fn snap_rows(knots: &[KnotParam], tau: &[f64], k: usize) -> Option<SnapRows> {
+    let (h_end, h_start) = (hermite_row(4, 1.0), hermite_row(4, 0.0));
+    let ends = scaled_rows(4, &h_end, tau[k - 1]);
+    let starts = scaled_rows(4, &h_start, tau[k]);
+    let mut out = SnapRows {
+        r0: Default::default(),
+        r1: Default::default(),
+        q: [0.0; 3],
+    };
+    for a in 0..3 {
+        let (r0, c0) = to_z(&ends[a], &knots[k - 1], &knots[k]);
+        let (r1, c1) = to_z(&starts[a], &knots[k], &knots[k + 1]);
+        let f = r0.iter().chain(&r1).fold(0.0f64, |x, v| x.max(v.abs()));
+        if !(f > 0.0 && f.is_finite()) {
+            return None;
+        }
+        out.r0[a] = r0.iter().map(|v| v / f).collect();
+        out.r1[a] = r1.iter().map(|v| -v / f).collect();
+        out.q[a] = (c0 - c1) / f;
+    }
+    Some(out)
+}
+
+/// The exact inputs of a knot's parametrisation ([`knot_param`]): its fixed values and
+/// window planes, as bits.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct KnotKey {
+    fixed: [Option<[u64; 3]>; 4],
+    planes: Vec<[u64; 3]>,
+}
+
+impl KnotKey {
+    fn of(fixed: &[Option<[f64; 3]>; 4], planes: &[[f64; 3]]) -> KnotKey {
+        KnotKey {
+            fixed: fixed.map(|v| v.map(|v| v.map(f64::to_bits))),
+            planes: planes.iter().map(|p| p.map(f64::to_bits)).collect(),
+        }
+    }
+}
+
+/// Entries kept per segment (or knot) by [`KnotFormCache`]: in a search a knot has two
+/// parametrisations (its acceleration free, or fixed by free fall), so a segment has at
+/// most four cost blocks and an interior knot eight snap rows.
+const CACHE_ENTRIES: usize = 8;
+
+/// Segment counts up to which [`KnotFormCache`] keeps pieces (its memory is O(segments)
+/// blocks of up to `24 x 24`; above it every node assembles its program afresh).
+pub(crate) const CACHE_MAX_SEGMENTS: usize = 1024;
+
+/// Memo of the parts of the knot form that depend only on the durations and on the
+/// equalities of a segment's own knots (issue 10: a child node shares every such block with
+/// its parent except around the knots its new free fall changes): the segment Hessians,
+/// each segment's cost block ([`SegmentCost`], keyed by its two knots' [`KnotKey`]s) and
+/// each interior knot's snap-continuity rows ([`SnapRows`], keyed by three). A pure
+/// function memoised on the exact bits of its inputs: a program assembled with the cache
+/// is bit for bit the one assembled without it, whatever was solved before (so answers do
+/// not depend on the order or thread of the node solves). Shared between threads.
+pub(crate) struct KnotFormCache {
+    durations: Vec<f64>,
+    unit: f64,
+    tau: Vec<f64>,
+    hess: Vec<[[f64; 8]; 8]>,
+    segments: Vec<std::sync::Mutex<Vec<([KnotKey; 2], Arc<SegmentCost>)>>>,
+    snaps: Vec<std::sync::Mutex<Vec<([KnotKey; 3], Arc<SnapRows>)>>>,
+}
+
+impl std::fmt::Debug for KnotFormCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("KnotFormCache")
+            .field("segments", &self.durations.len())
+            .finish_non_exhaustive()
+    }
+}
+
+/// Mean duration (the time unit) and the scaled durations.
+fn time_unit(durations: &[f64]) -> (f64, Vec<f64>) {
+    let n = durations.len();
+    let unit = durations.iter().sum::<f64>() / n as f64;
+    (unit, durations.iter().map(|&t| t / unit).collect())
+}
+
+impl KnotFormCache {
+    /// An empty cache for programs with these durations; `None` above
+    /// [`CACHE_MAX_SEGMENTS`] segments (or none).
+    pub(crate) fn new(durations: &[f64]) -> Option<KnotFormCache> {
+        let n = durations.len();
+        if n == 0 || n > CACHE_MAX_SEGMENTS {
+            return None;
+        }
+        let (unit, tau) = time_unit(durations);
+        Some(KnotFormCache {
+            durations: durations.to_vec(),
+            unit,
+            hess: segment_hessians(&tau),
+            tau,
+            segments: (0..n).map(|_| Default::default()).collect(),
+            snaps: (0..=n).map(|_| Default::default()).collect(),
+        })
+    }
+
+    /// Whether the cache serves programs of these durations (bitwise equal).
+    fn serves(&self, durations: &[f64]) -> bool {
+        self.durations.len() == durations.len()
+            && self
+                .durations
+                .iter()
+                .zip(durations)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+
+    /// Entries cached so far (segment cost blocks, snap rows).
+    #[cfg(test)]
+    pub(crate) fn entries(&self) -> (usize, usize) {
+        fn count<T>(v: &[std::sync::Mutex<Vec<T>>]) -> usize {
+            v.iter().map(|m| m.lock().map_or(0, |e| e.len())).sum()
+        }
+        (count(&self.segments), count(&self.snaps))
+    }
+}
+
+/// Looks `key` up in `slot` (`eq` compares keys), else computes the value by `make` and
+/// keeps it while the slot has room (a poisoned lock only disables the cache).
+fn memo<K, V>(
+    slot: &std::sync::Mutex<Vec<(K, Arc<V>)>>,
+    eq: impl Fn(&K) -> bool,
+    key: impl FnOnce() -> K,
+    make: impl FnOnce() -> Option<V>,
+) -> Option<Arc<V>> {
+    if let Ok(entries) = slot.lock()
+        && let Some((_, v)) = entries.iter().find(|(k, _)| eq(k))
+    {
+        return Some(Arc::clone(v));
+    }
+    let v = Arc::new(make()?);
+    if let Ok(mut entries) = slot.lock()
+        && entries.len() < CACHE_ENTRIES
+        && !entries.iter().any(|(k, _)| eq(k))
+    {
+        entries.push((key(), v.clone()));
+    }
+    Some(v)
 }
 
 impl NodeProgram {
     /// The knot form of `p`; `None` when it does not fit (malformed, a plane on a fixed
     /// velocity) or a constant row is violated: the caller then uses Clarabel.
     pub(crate) fn new(p: &ConicProgram) -> Option<NodeProgram> {
+        NodeProgram::new_cached(p, None)
+    }
+
+    /// [`NodeProgram::new`], taking the pieces that depend only on the durations and a
+    /// segment's own knots from `cache` when it serves `p`'s durations (the same program,
+    /// bit for bit: see [`KnotFormCache`]).
+    pub(crate) fn new_cached(
+        p: &ConicProgram,
+        cache: Option<&KnotFormCache>,
+    ) -> Option<NodeProgram> {
         let n = p.durations.len();
         if n == 0 || p.knots.len() != n + 1 || p.knots.iter().any(|k| k[0].is_none()) {
             return None;
         }
-        let unit = p.durations.iter().sum::<f64>() / n as f64;
-        let tau: Vec<f64> = p.durations.iter().map(|&t| t / unit).collect();
+        let cache = cache.filter(|c| c.serves(&p.durations));
+        let own;
+        let (unit, tau, hess) = match cache {
+            Some(c) => (c.unit, &c.tau, &c.hess),
+            None => {
+                let (unit, tau) = time_unit(&p.durations);
+                let hess = segment_hessians(&tau);
+                own = (tau, hess);
+                (unit, &own.0, &own.1)
+            }
+        };
         let up = [1.0, unit, unit * unit, unit * unit * unit];
         let mut knots = Vec::with_capacity(n + 1);
+        let mut keys = Vec::with_capacity(if cache.is_some() { n + 1 } else { 0 });
         for (k, fx) in p.knots.iter().enumerate() {
             let planes: Vec<[f64; 3]> = p
                 .velocity_planes
@@ -271,6 +460,9 @@ impl NodeProgram {
                 .map(|pl| pl.1)
                 .collect();
             knots.push(knot_param(fx, &planes, &up)?);
+            if cache.is_some() {
+                keys.push(KnotKey::of(fx, &planes));
+            }
         }
         let m: Vec<usize> = knots.iter().map(|k| k.cols.len()).collect();
         // Snap continuity (three rows, one per axis) at every interior knot: multipliers
@@ -282,9 +474,17 @@ impl NodeProgram {
         let mut q = vec![0.0; pm.size()];
         let mut c0 = 0.0;
         let sigma = 1.0;
-        let hess = segment_hessians(&tau);
         for j in 0..n {
-            c0 += add_segment_cost(&mut pm, &mut q, &knots, &m, &hess, j, sigma);
+            let cost = match cache {
+                Some(c) => memo(
+                    &c.segments[j],
+                    |k| k[0] == keys[j] && k[1] == keys[j + 1],
+                    || [keys[j].clone(), keys[j + 1].clone()],
+                    || Some(segment_cost(&knots, hess, j, sigma)),
+                )?,
+                None => Arc::new(segment_cost(&knots, hess, j, sigma)),
+            };
+            c0 += add_segment_cost(&mut pm, &mut q, j, &cost);
         }
         let mut prog = NodeProgram {
             unit,
@@ -296,10 +496,21 @@ impl NodeProgram {
             cons: Vec::new(),
             rows: 0,
         };
-        prog.add_snap_rows(&tau)?;
+        for k in 1..n {
+            let rows = match cache {
+                Some(c) => memo(
+                    &c.snaps[k],
+                    |key| key[..] == keys[k - 1..=k + 1],
+                    || [keys[k - 1].clone(), keys[k].clone(), keys[k + 1].clone()],
+                    || snap_rows(&prog.knots, tau, k),
+                )?,
+                None => Arc::new(snap_rows(&prog.knots, tau, k)?),
+            };
+            prog.add_snap_rows(k, &rows);
+        }
         prog.scale_objective(p.cost_hint * unit.powi(7))?;
-        prog.add_boxes(p, &tau)?;
-        prog.add_cones(p, &tau)?;
+        prog.add_boxes(p, tau)?;
+        prog.add_cones(p, tau)?;
         Some(prog)
     }
 
@@ -332,42 +543,29 @@ impl NodeProgram {
     }
 
     /// Snap continuity at interior knot `k`, axis `a`: `snap_end(k - 1) - snap_start(k) = 0`
-    /// over `z_{k-1}, z_k, z_{k+1}`, each row divided by its largest coefficient; its
-    /// multiplier is entry `m_k + a` of block `k` (`q` there is the row's constant, so that
-    /// the stationarity of the multiplier is the row). A row without coefficients is `None`.
-    fn add_snap_rows(&mut self, tau: &[f64]) -> Option<()> {
-        let n = tau.len();
-        let (h_end, h_start) = (hermite_row(4, 1.0), hermite_row(4, 0.0));
-        for k in 1..n {
-            let ends = scaled_rows(4, &h_end, tau[k - 1]);
-            let starts = scaled_rows(4, &h_start, tau[k]);
-            for a in 0..3 {
-                let (r0, c0) = to_z(&ends[a], &self.knots[k - 1], &self.knots[k]);
-                let (r1, c1) = to_z(&starts[a], &self.knots[k], &self.knots[k + 1]);
-                let (mp, mk) = (self.p.m[k - 1], self.p.m[k]);
-                let f = r0.iter().chain(&r1).fold(0.0f64, |x, v| x.max(v.abs()));
-                if !(f > 0.0 && f.is_finite()) {
-                    return None;
+    /// over `z_{k-1}, z_k, z_{k+1}`, each row divided by its largest coefficient
+    /// ([`snap_rows`]); its multiplier is entry `m_k + a` of block `k` (`q` there is the
+    /// row's constant, so that the stationarity of the multiplier is the row).
+    fn add_snap_rows(&mut self, k: usize, rows: &SnapRows) {
+        let (mp, mk) = (self.p.m[k - 1], self.p.m[k]);
+        for a in 0..3 {
+            let lr = mk + a;
+            for (i, &v) in rows.r0[a].iter().enumerate() {
+                if i < mp {
+                    self.p.add_sym(k, lr, k - 1, i, v);
+                } else {
+                    self.p.add_sym(k, lr, k, i - mp, v);
                 }
-                let lr = mk + a;
-                for (i, v) in r0.iter().enumerate() {
-                    if i < mp {
-                        self.p.add_sym(k, lr, k - 1, i, v / f);
-                    } else {
-                        self.p.add_sym(k, lr, k, i - mp, v / f);
-                    }
-                }
-                for (i, v) in r1.iter().enumerate() {
-                    if i < mk {
-                        self.p.add_sym(k, lr, k, i, -v / f);
-                    } else {
-                        self.p.add_sym(k, lr, k + 1, i - mk, -v / f);
-                    }
-                }
-                self.q[self.p.off[k] + lr] = (c0 - c1) / f;
             }
+            for (i, &v) in rows.r1[a].iter().enumerate() {
+                if i < mk {
+                    self.p.add_sym(k, lr, k, i, v);
+                } else {
+                    self.p.add_sym(k, lr, k + 1, i - mk, v);
+                }
+            }
+            self.q[self.p.off[k] + lr] = rows.q[a];
         }
-        Some(())
     }
 
     /// Divides the objective by the equality-only optimum (so that the optimum is near 1 and
