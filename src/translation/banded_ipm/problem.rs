@@ -326,6 +326,9 @@ const CACHE_ENTRIES: usize = 8;
 /// blocks of up to `24 x 24`; above it every node assembles its program afresh).
 pub(crate) const CACHE_MAX_SEGMENTS: usize = 1024;
 
+/// One memo slot: `(key, value)` entries behind a lock.
+type Slot<K, V> = std::sync::Mutex<Vec<(K, Arc<V>)>>;
+
 /// Memo of the parts of the knot form that depend only on the durations and on the
 /// equalities of a segment's own knots (issue 10: a child node shares every such block with
 /// its parent except around the knots its new free fall changes): the segment Hessians,
@@ -339,8 +342,8 @@ pub(crate) struct KnotFormCache {
     unit: f64,
     tau: Vec<f64>,
     hess: Vec<[[f64; 8]; 8]>,
-    segments: Vec<std::sync::Mutex<Vec<([KnotKey; 2], Arc<SegmentCost>)>>>,
-    snaps: Vec<std::sync::Mutex<Vec<([KnotKey; 3], Arc<SnapRows>)>>>,
+    segments: Vec<Slot<[KnotKey; 2], SegmentCost>>,
+    snaps: Vec<Slot<[KnotKey; 3], SnapRows>>,
 }
 
 impl std::fmt::Debug for KnotFormCache {
@@ -400,7 +403,7 @@ impl KnotFormCache {
 /// Looks `key` up in `slot` (`eq` compares keys), else computes the value by `make` and
 /// keeps it while the slot has room (a poisoned lock only disables the cache).
 fn memo<K, V>(
-    slot: &std::sync::Mutex<Vec<(K, Arc<V>)>>,
+    slot: &Slot<K, V>,
     eq: impl Fn(&K) -> bool,
     key: impl FnOnce() -> K,
     make: impl FnOnce() -> Option<V>,
