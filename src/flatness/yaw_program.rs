@@ -36,6 +36,11 @@ pub(crate) const EQUALITY_TOL: f64 = 1e-9;
 /// the verification; rounding gives about 1e-16).
 pub(crate) const KKT_TOL: f64 = 1e-12;
 
+/// Largest accepted normwise backward error of the solve of a double-double KKT system
+/// (programs with chained knots): its refinement reaches about 1e-31; the accuracy of the
+/// chained solve needs more than double precision (see [`solve`]).
+pub(crate) const EXTENDED_KKT_TOL: f64 = 1e-24;
+
 /// At most this many iterative-refinement steps per solve.
 const MAX_REFINEMENTS: usize = 8;
 
@@ -78,27 +83,27 @@ pub struct YawSolution {
 /// every plain or once-chained coefficient stays in place (no allocation per row or
 /// coefficient, which dominated the time of small programs).
 #[derive(Clone, Debug)]
-struct Terms {
+struct Terms<T = f64> {
     len: usize,
-    inline: [(usize, f64); INLINE],
-    heap: Vec<(usize, f64)>,
+    inline: [(usize, T); INLINE],
+    heap: Vec<(usize, T)>,
 }
 
 /// Terms held in place by [`Terms`] (a continuity row has at most 9).
 const INLINE: usize = 9;
 
-impl Default for Terms {
-    fn default() -> Terms {
+impl<T: Copy + Default> Default for Terms<T> {
+    fn default() -> Terms<T> {
         Terms {
             len: 0,
-            inline: [(0, 0.0); INLINE],
+            inline: [(0, T::default()); INLINE],
             heap: Vec::new(),
         }
     }
 }
 
-impl Terms {
-    fn push(&mut self, t: (usize, f64)) {
+impl<T: Copy + Default> Terms<T> {
+    fn push(&mut self, t: (usize, T)) {
         if self.heap.is_empty() && self.len < INLINE {
             self.inline[self.len] = t;
             self.len += 1;
@@ -111,9 +116,9 @@ impl Terms {
     }
 }
 
-impl std::ops::Deref for Terms {
-    type Target = [(usize, f64)];
-    fn deref(&self) -> &[(usize, f64)] {
+impl<T> std::ops::Deref for Terms<T> {
+    type Target = [(usize, T)];
+    fn deref(&self) -> &[(usize, T)] {
         if self.heap.is_empty() {
             &self.inline[..self.len]
         } else {
@@ -122,8 +127,8 @@ impl std::ops::Deref for Terms {
     }
 }
 
-impl std::ops::DerefMut for Terms {
-    fn deref_mut(&mut self) -> &mut [(usize, f64)] {
+impl<T> std::ops::DerefMut for Terms<T> {
+    fn deref_mut(&mut self) -> &mut [(usize, T)] {
         if self.heap.is_empty() {
             &mut self.inline[..self.len]
         } else {
@@ -132,17 +137,17 @@ impl std::ops::DerefMut for Terms {
     }
 }
 
-impl FromIterator<(usize, f64)> for Terms {
-    fn from_iter<I: IntoIterator<Item = (usize, f64)>>(iter: I) -> Terms {
+impl<T: Copy + Default> FromIterator<(usize, T)> for Terms<T> {
+    fn from_iter<I: IntoIterator<Item = (usize, T)>>(iter: I) -> Terms<T> {
         let mut t = Terms::default();
         iter.into_iter().for_each(|x| t.push(x));
         t
     }
 }
 
-impl<'a> IntoIterator for &'a Terms {
-    type Item = &'a (usize, f64);
-    type IntoIter = std::slice::Iter<'a, (usize, f64)>;
+impl<'a, T> IntoIterator for &'a Terms<T> {
+    type Item = &'a (usize, T);
+    type IntoIter = std::slice::Iter<'a, (usize, T)>;
     fn into_iter(self) -> Self::IntoIter {
         self.iter()
     }
@@ -252,30 +257,44 @@ fn gram(order: usize) -> [[f64; 8]; 8] {
 trait Scalar:
     Copy
     + Default
+    + PartialEq
+    + std::fmt::Debug
     + std::ops::Add<Output = Self>
     + std::ops::Sub<Output = Self>
     + std::ops::Mul<Output = Self>
     + std::ops::Div<Output = Self>
 {
+    /// Double-double: the assembly computes every constant in it.
+    const EXTENDED: bool;
     fn of(x: f64) -> Self;
     fn lead(self) -> f64;
+    /// `self^n`, `n` small.
+    fn powi(self, n: usize) -> Self;
 }
 
 impl Scalar for f64 {
+    const EXTENDED: bool = false;
     fn of(x: f64) -> f64 {
         x
     }
     fn lead(self) -> f64 {
         self
     }
+    fn powi(self, n: usize) -> f64 {
+        f64::powi(self, n as i32)
+    }
 }
 
 impl Scalar for Dd {
+    const EXTENDED: bool = true;
     fn of(x: f64) -> Dd {
         Dd::new(x)
     }
     fn lead(self) -> f64 {
         self.hi
+    }
+    fn powi(self, n: usize) -> Dd {
+        (0..n).fold(Dd::new(1.0), |p, _| p * self)
     }
 }
 
@@ -315,12 +334,15 @@ impl<T: Scalar> Band<T> {
     }
 }
 
-impl Band<f64> {
+impl<T: Scalar> Band<T> {
     #[inline]
-    fn add(&mut self, r: usize, c: usize, v: f64) {
+    fn add(&mut self, r: usize, c: usize, v: T) {
         let i = self.at(r, c);
-        self.data[i] += v;
+        self.data[i] = self.data[i] + v;
     }
+}
+
+impl Band<f64> {
     fn convert<T: Scalar>(&self) -> Band<T> {
         Band {
             n: self.n,
@@ -510,22 +532,32 @@ pub(crate) enum Formulation {
     Chained,
 }
 
-/// An affine expression `sum coef * x[var] + konst` in the unknowns of the solve.
-#[derive(Clone, Debug, Default)]
-struct Expr {
-    terms: Terms,
-    konst: f64,
+/// An affine expression `sum coef * x[var] + konst` in the unknowns of the solve, in the
+/// arithmetic `T` of the assembly.
+#[derive(Clone, Debug)]
+struct Expr<T = f64> {
+    terms: Terms<T>,
+    konst: T,
 }
 
-impl Expr {
-    fn axpy(&mut self, a: f64, e: &Expr) {
+impl<T: Copy + Default> Default for Expr<T> {
+    fn default() -> Expr<T> {
+        Expr {
+            terms: Terms::default(),
+            konst: T::default(),
+        }
+    }
+}
+
+impl<T: Scalar> Expr<T> {
+    fn axpy(&mut self, a: T, e: &Expr<T>) {
         for &(v, c) in &e.terms {
             match self.terms.iter_mut().find(|t| t.0 == v) {
-                Some(t) => t.1 += a * c,
+                Some(t) => t.1 = t.1 + a * c,
                 None => self.terms.push((v, a * c)),
             }
         }
-        self.konst += a * e.konst;
+        self.konst = self.konst + a * e.konst;
     }
 }
 
@@ -534,31 +566,59 @@ impl Expr {
 /// (2, 3, 4 inside a chart; 1..4 after a switch): the share of the own coefficients in the
 /// piece's end derivatives of those orders (times `h^d`). Each then moves one derivative of
 /// the next piece, instead of all of them at scales `h^-d` apart. Returns `B` with
-/// `c_{m+r} = sum_t B[r][t] w_t`.
-fn defect_basis(m: usize) -> Vec<Vec<f64>> {
+/// `c_{m+r} = sum_t B[r][t] w_t`, by Gauss-Jordan elimination in `T` (`B` is rational: in
+/// double-double it is exact to about 32 digits).
+fn defect_basis<T: Scalar>(m: usize) -> Vec<Vec<T>> {
     let q = 8 - m;
-    let mut a = nalgebra::DMatrix::<f64>::zeros(q, q);
-    for t in 0..q {
-        for r in 0..q {
-            a[(t, r)] = falling(m + r, m + t - 3);
+    // [A | I], A[t][r] = f(m + r, d_t)
+    let mut a: Vec<Vec<T>> = (0..q)
+        .map(|t| {
+            (0..2 * q)
+                .map(|r| {
+                    if r < q {
+                        T::of(falling(m + r, m + t - 3))
+                    } else {
+                        T::of(if r - q == t { 1.0 } else { 0.0 })
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    for c in 0..q {
+        let p = (c..q)
+            .max_by(|&i, &j| a[i][c].lead().abs().total_cmp(&a[j][c].lead().abs()))
+            .expect("a pivot row");
+        a.swap(c, p);
+        let pv = a[c][c];
+        assert!(pv.lead() != 0.0, "the defect basis is invertible");
+        for x in a[c].iter_mut() {
+            *x = *x / pv;
+        }
+        let pivot_row = a[c].clone();
+        for (i, row) in a.iter_mut().enumerate() {
+            if i != c {
+                let f = row[c];
+                for (x, &y) in row.iter_mut().zip(&pivot_row) {
+                    *x = *x - f * y;
+                }
+            }
         }
     }
-    let inv = a.try_inverse().expect("the defect basis is invertible");
-    (0..q)
-        .map(|r| (0..q).map(|t| inv[(r, t)]).collect())
-        .collect()
+    (0..q).map(|r| (0..q).map(|t| a[r][q + t]).collect()).collect()
 }
 
 /// The coefficients as expressions in the unknowns, and the number of chained low
 /// coefficients of each piece (0 when the piece's coefficients are all unknowns).
-struct Unknowns {
-    expr: Vec<Expr>,
+struct Unknowns<T = f64> {
+    expr: Vec<Expr<T>>,
     chained: Vec<usize>,
     /// Piece owning each unknown.
     owner: Vec<usize>,
 }
 
-fn unknowns(p: &YawProgram, form: Formulation) -> Unknowns {
+/// Which knots are chained ([`Formulation::Chained`]): the number of chained low
+/// coefficients of each piece.
+fn chained_counts(p: &YawProgram, form: Formulation) -> Vec<usize> {
     let n = p.durations.len();
     let h = &p.durations;
     let mut chained = vec![0; n];
@@ -572,20 +632,27 @@ fn unknowns(p: &YawProgram, form: Formulation) -> Unknowns {
             chain = 0;
         }
     }
-    let mut expr: Vec<Expr> = Vec::with_capacity(8 * n);
+    chained
+}
+
+fn unknowns<T: Scalar>(p: &YawProgram, chained: Vec<usize>) -> Unknowns<T> {
+    let n = p.durations.len();
+    let h: Vec<T> = p.durations.iter().map(|&x| T::of(x)).collect();
+    let fall = |i: usize, d: usize| T::of(falling(i, d));
+    let mut expr: Vec<Expr<T>> = Vec::with_capacity(8 * n);
     let mut owner = Vec::with_capacity(8 * n);
+    // end derivatives (times h^d) of the previous piece, orders 0..=4, when the next piece
+    // is chained to it
+    let mut ends: Vec<Expr<T>> = Vec::new();
     for j in 0..n {
-        // chained low coefficients: the continuation of the left piece
+        // chained low coefficients: the continuation of the left piece (16)
         let m = chained[j];
         for d in 0..m {
+            let r = (h[j] / h[j - 1]).powi(d) / fall(d, d);
             let mut e = Expr::default();
-            let r = (h[j] / h[j - 1]).powi(d as i32) / falling(d, d);
-            for i in d..8 {
-                let prev = expr[8 * (j - 1) + i].clone();
-                e.axpy(r * falling(i, d), &prev);
-            }
+            e.axpy(r, &ends[d]);
             if d < 4 {
-                e.konst += h[j].powi(d as i32) * p.offsets[j][d] / falling(d, d);
+                e.konst = e.konst + h[j].powi(d) * T::of(p.offsets[j][d]) / fall(d, d);
             }
             expr.push(e);
         }
@@ -601,19 +668,49 @@ fn unknowns(p: &YawProgram, form: Formulation) -> Unknowns {
         };
         for _ in m..b {
             expr.push(Expr {
-                terms: [(owner.len(), 1.0)].into_iter().collect(),
-                konst: 0.0,
+                terms: [(owner.len(), T::of(1.0))].into_iter().collect(),
+                konst: T::default(),
             });
             owner.push(j);
         }
-        if b < 8 {
-            let basis = defect_basis(b);
-            let first = owner.len();
+        let first = owner.len();
+        let basis = (b < 8).then(|| defect_basis::<T>(b));
+        if let Some(basis) = &basis {
             for r in 0..8 - b {
                 let terms = (0..8 - b).map(|t| (first + t, basis[r][t])).collect();
-                expr.push(Expr { terms, konst: 0.0 });
+                expr.push(Expr {
+                    terms,
+                    konst: T::default(),
+                });
             }
             owner.extend(std::iter::repeat_n(j, 8 - b));
+        }
+        if next_chained {
+            let basis = basis.as_ref().expect("a continued piece has a defect basis");
+            ends = (0..5)
+                .map(|d| {
+                    // sum_i f(i,d) c_{j,i}: the coefficients below b term by term; the share
+                    // of the top ones is exactly the unknown w_t of order d_t = d (and no
+                    // other), by the definition of the defect basis, not its rounded sum
+                    // sum_r f(b+r,d) B[r][t] (whose rounding the chain to a longer piece
+                    // amplifies by (h_{j+1}/h_j)^(d - d_t))
+                    let mut e = Expr::default();
+                    for i in d..b {
+                        e.axpy(fall(i, d), &expr[8 * j + i]);
+                    }
+                    let top = b - 3;
+                    if d >= top {
+                        e.terms.push((first + d - top, T::of(1.0)));
+                    } else {
+                        for t in 0..8 - b {
+                            let s = (0..8 - b)
+                                .fold(T::default(), |s, r| s + fall(b + r, d) * basis[r][t]);
+                            e.terms.push((first + t, s));
+                        }
+                    }
+                    e
+                })
+                .collect();
         }
     }
     Unknowns {
@@ -624,17 +721,18 @@ fn unknowns(p: &YawProgram, form: Formulation) -> Unknowns {
 }
 
 /// The assembled KKT system: matrix, right-hand side, and the position of every unknown.
-struct Kkt {
-    a: Band,
-    rhs: Vec<f64>,
-    unknowns: Unknowns,
+struct Kkt<T = f64> {
+    a: Band<T>,
+    rhs: Vec<T>,
+    unknowns: Unknowns<T>,
     /// Position of unknown `v` in the KKT ordering.
     var_pos: Vec<usize>,
 }
 
 /// The explicit rows (those not eliminated by chaining), grouped per knot, in the unknowns.
-fn explicit_rows(groups: &Rows, u: &Unknowns) -> Vec<Vec<(Expr, f64)>> {
+fn explicit_rows<T: Scalar>(groups: &Rows, u: &Unknowns<T>) -> Vec<Vec<(Expr<T>, T)>> {
     let n = groups.start.len() - 2;
+    let one = T::of(1.0);
     (0..=n)
         .map(|k| {
             let skip = if k < n { u.chained[k] } else { 0 };
@@ -645,22 +743,25 @@ fn explicit_rows(groups: &Rows, u: &Unknowns) -> Vec<Vec<(Expr, f64)>> {
                 .map(|r| {
                     let simple = |v: usize| {
                         let e = &u.expr[v];
-                        e.terms.len() == 1 && e.konst == 0.0 && e.terms[0].1 == 1.0
+                        e.terms.len() == 1 && e.konst == T::default() && e.terms[0].1 == one
                     };
                     if r.terms.iter().all(|&(v, _)| simple(v)) {
                         // plain unknowns (the common case): no merging needed
-                        let terms = r.terms.iter().map(|&(v, c)| (u.expr[v].terms[0].0, c));
+                        let terms = r
+                            .terms
+                            .iter()
+                            .map(|&(v, c)| (u.expr[v].terms[0].0, T::of(c)));
                         let e = Expr {
                             terms: terms.collect(),
-                            konst: 0.0,
+                            konst: T::default(),
                         };
-                        return (e, r.rhs);
+                        return (e, T::of(r.rhs));
                     }
                     let mut e = Expr::default();
                     for &(v, c) in &r.terms {
-                        e.axpy(c, &u.expr[v]);
+                        e.axpy(T::of(c), &u.expr[v]);
                     }
-                    let rhs = r.rhs - e.konst;
+                    let rhs = T::of(r.rhs) - e.konst;
                     (e, rhs)
                 })
                 .collect()
@@ -668,25 +769,38 @@ fn explicit_rows(groups: &Rows, u: &Unknowns) -> Vec<Vec<(Expr, f64)>> {
         .collect()
 }
 
+/// Hessian entries `(a, b, value)` and gradient of the cost in the unknowns.
+type CostTerms<T> = (Vec<(usize, usize, T)>, Vec<T>);
+
 /// Cost terms per piece: 2 w Q_il e_i e_l^T (as `(a, b, value)` Hessian entries) and the
 /// gradient 2 w Q_il konst_l e_i, in the unknowns.
-fn cost_terms(p: &YawProgram, u: &Unknowns) -> (Vec<(usize, usize, f64)>, Vec<f64>) {
+fn cost_terms<T: Scalar>(p: &YawProgram, u: &Unknowns<T>) -> CostTerms<T> {
     let nv = u.owner.len();
     let k = p.order;
     let q = gram(k);
-    let mut hess: Vec<(usize, usize, f64)> = Vec::new();
-    let mut grad = vec![0.0; nv];
+    let mut hess: Vec<(usize, usize, T)> = Vec::new();
+    let mut grad = vec![T::default(); nv];
     for (j, &h) in p.durations.iter().enumerate() {
-        let w = 2.0 * h.powi(1 - 2 * k as i32);
+        // 2 h^(1-2K), Q_K[i][l] = f(i,K) f(l,K) / (i + l - 2K + 1), in T
+        let w = if T::EXTENDED {
+            T::of(2.0) * (T::of(1.0) / T::of(h)).powi(2 * k - 1)
+        } else {
+            T::of(2.0 * h.powi(1 - 2 * k as i32))
+        };
         for i in k..8 {
             for l in k..8 {
                 let (ei, el) = (&u.expr[8 * j + i], &u.expr[8 * j + l]);
-                let f = w * q[i][l];
+                let q = if T::EXTENDED {
+                    T::of(falling(i, k) * falling(l, k)) / T::of((i + l + 1 - 2 * k) as f64)
+                } else {
+                    T::of(q[i][l])
+                };
+                let f = w * q;
                 for &(a, ca) in &ei.terms {
                     for &(b, cb) in &el.terms {
                         hess.push((a, b, f * ca * cb));
                     }
-                    grad[a] += f * ca * el.konst;
+                    grad[a] = grad[a] + f * ca * el.konst;
                 }
             }
         }
@@ -721,10 +835,11 @@ fn all_rows(p: &YawProgram) -> Rows {
     rows
 }
 
-/// The banded KKT system of the yaw program in formulation `form`; `rows` from [`all_rows`].
-fn assemble(p: &YawProgram, form: Formulation, rows: &Rows) -> Kkt {
+/// The banded KKT system of the yaw program with the chained knots `chained` (from
+/// [`chained_counts`]) in the arithmetic `T`; `rows` from [`all_rows`].
+fn assemble<T: Scalar>(p: &YawProgram, chained: Vec<usize>, rows: &Rows) -> Kkt<T> {
     let n = p.durations.len();
-    let u = unknowns(p, form);
+    let u = unknowns::<T>(p, chained);
     let nv = u.owner.len();
     let groups = explicit_rows(rows, &u);
     // KKT ordering: per knot, its rows, then the unknowns it owns
@@ -744,7 +859,7 @@ fn assemble(p: &YawProgram, form: Formulation, rows: &Rows) -> Kkt {
             v += 1;
         }
     }
-    let rows: Vec<(Expr, f64)> = groups.into_iter().flatten().collect();
+    let rows: Vec<(Expr<T>, T)> = groups.into_iter().flatten().collect();
     let (hess, grad) = cost_terms(p, &u);
     let mut bw = 1;
     for &(a, b, _) in &hess {
@@ -756,12 +871,12 @@ fn assemble(p: &YawProgram, form: Formulation, rows: &Rows) -> Kkt {
         }
     }
     let mut a = Band::new(size, bw, bw);
-    let mut rhs = vec![0.0; size];
+    let mut rhs = vec![T::default(); size];
     for &(x, y, c) in &hess {
         a.add(var_pos[x], var_pos[y], c);
     }
     for v in 0..nv {
-        rhs[var_pos[v]] = -grad[v];
+        rhs[var_pos[v]] = T::default() - grad[v];
     }
     for (r, (e, b)) in rows.iter().enumerate() {
         for &(v, c) in &e.terms {
@@ -868,12 +983,16 @@ pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
             });
         }
     }
+    let chained = chained_counts(p, Formulation::Chained);
+    if chained.iter().any(|&m| m > 0) {
+        return solve_extended_assembly(p, chained, &groups);
+    }
     let Kkt {
         mut a,
         rhs,
         unknowns,
         var_pos,
-    } = assemble(p, Formulation::Chained, &groups);
+    } = assemble::<f64>(p, chained, &groups);
     let (dr, dc, sparse) = equilibrate(&mut a);
     let b: Vec<f64> = rhs.iter().zip(&dr).map(|(r, s)| r * s).collect();
     let coefficients = |y: &[f64]| -> Vec<[f64; 8]> {
@@ -914,6 +1033,146 @@ pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
         }
         let max_relative_residual = verify(p, &groups, &coeffs);
         if max_relative_residual <= EQUALITY_TOL && kkt_residual <= KKT_TOL {
+            return Ok(YawSolution {
+                coeffs,
+                max_relative_residual,
+                kkt_residual,
+                refinements,
+                attempt,
+            });
+        }
+        failure = format!(
+            "equalities to {max_relative_residual:.1e} relative, KKT residual {kkt_residual:.1e}"
+        );
+    }
+    Err(format!("no verified solution ({failure})"))
+}
+
+/// The solve of a program with chained knots: the KKT system assembled in double-double
+/// (the chained expressions, the cost and the rows: see [`solve`]), equilibrated with the
+/// factors of its leading part, then [`Attempt::Careful`] (band LU of the leading part in
+/// double precision, refined on double-double residuals of the double-double system, the
+/// solution accumulated in double-double) or else [`Attempt::Extended`] (band LU in
+/// double-double); the coefficients are evaluated from the solution in double-double and
+/// rounded once.
+fn solve_extended_assembly(
+    p: &YawProgram,
+    chained: Vec<usize>,
+    groups: &Rows,
+) -> Result<YawSolution, String> {
+    let n = p.durations.len();
+    let Kkt {
+        mut a,
+        rhs,
+        unknowns,
+        var_pos,
+    } = assemble::<Dd>(p, chained, groups);
+    let mut lead = Band {
+        n: a.n,
+        kl: a.kl,
+        ku: a.ku,
+        width: a.width,
+        data: a.data.iter().map(|x| x.hi).collect(),
+    };
+    // powers of two: the scaled double-double system is exactly the assembled one, rescaled
+    let (dr, dc, sparse) = equilibrate(&mut lead);
+    let mut lo = Sparse {
+        start: sparse.start.clone(),
+        col: sparse.col.clone(),
+        val: Vec::with_capacity(sparse.val.len()),
+    };
+    for r in 0..a.n {
+        for i in sparse.row(r) {
+            let c = sparse.col[i];
+            let at = a.at(r, c);
+            a.data[at] = a.data[at] * Dd::new(dr[r] * dc[c]);
+            lo.val.push(a.data[at].lo);
+        }
+    }
+    let b: Vec<Dd> = rhs.iter().zip(&dr).map(|(&r, &s)| r * Dd::new(s)).collect();
+    let bh: Vec<f64> = b.iter().map(|x| x.hi).collect();
+    // b - A y, A = sparse + lo, in double-double
+    let residual = |y: &[Dd]| -> Vec<Dd> {
+        (0..a.n)
+            .map(|r| {
+                let mut s = b[r];
+                for i in sparse.row(r) {
+                    let c = sparse.col[i];
+                    s = s - Dd { hi: sparse.val[i], lo: lo.val[i] } * y[c];
+                }
+                s
+            })
+            .collect()
+    };
+    let backward_error = |y: &[Dd], r: &[Dd]| {
+        let yh: Vec<f64> = y.iter().map(|x| x.hi).collect();
+        let rh: Vec<f64> = r.iter().map(|x| x.hi).collect();
+        let d = sparse.norm() * max_abs(&yh) + max_abs(&bh);
+        if d > 0.0 { max_abs(&rh) / d } else { 0.0 }
+    };
+    let coefficients = |y: &[Dd]| -> Vec<[f64; 8]> {
+        let x: Vec<Dd> = var_pos.iter().map(|&q| y[q] * Dd::new(dc[q])).collect();
+        (0..n)
+            .map(|j| {
+                let h = Dd::new(p.durations[j]);
+                let mut hp = Dd::new(1.0);
+                std::array::from_fn(|i| {
+                    // c_{j,i} from its expression, then a_{j,i} = c_{j,i} / h_j^i
+                    let e = &unknowns.expr[8 * j + i];
+                    let c = e.terms.iter().fold(e.konst, |s, &(v, k)| s + k * x[v]);
+                    let v = c / hp;
+                    hp = hp * h;
+                    v.hi + v.lo
+                })
+            })
+            .collect()
+    };
+    let mut failure = "singular KKT system".to_string();
+    for attempt in [Attempt::Careful, Attempt::Extended] {
+        let solved = match attempt {
+            Attempt::Careful => band_lu(lead.clone()).map(|(lu, piv)| {
+                let mut y = vec![Dd::default(); a.n];
+                let mut r = b.clone();
+                let mut steps = 0;
+                for _ in 0..=MAX_REFINEMENTS {
+                    let mut dy: Vec<f64> = r.iter().map(|x| x.hi + x.lo).collect();
+                    band_solve(&lu, &piv, &mut dy);
+                    let trial: Vec<Dd> = y.iter().zip(&dy).map(|(&y, &d)| y + Dd::new(d)).collect();
+                    let rt = residual(&trial);
+                    let (now, before) = (
+                        rt.iter().fold(0.0f64, |m, x| m.max(x.hi.abs())),
+                        r.iter().fold(0.0f64, |m, x| m.max(x.hi.abs())),
+                    );
+                    if !(now < before) {
+                        break;
+                    }
+                    (y, r) = (trial, rt);
+                    steps += 1;
+                    // at double-double rounding level (rows of norm about 1)
+                    if now <= 1e-30 * (max_abs(&bh) + y.iter().fold(0.0f64, |m, x| m.max(x.hi.abs()))) {
+                        break;
+                    }
+                }
+                (y, steps.max(1) - 1, r)
+            }),
+            _ => band_lu(a.clone()).map(|(lu, piv)| {
+                let mut y = b.clone();
+                band_solve(&lu, &piv, &mut y);
+                let r = residual(&y);
+                (y, 0, r)
+            }),
+        };
+        let Some((y, refinements, r)) = solved else {
+            continue;
+        };
+        let kkt_residual = backward_error(&y, &r);
+        let coeffs = coefficients(&y);
+        if coeffs.iter().flatten().any(|c| !c.is_finite()) {
+            failure = "non-finite coefficients".to_string();
+            continue;
+        }
+        let max_relative_residual = verify(p, groups, &coeffs);
+        if max_relative_residual <= EQUALITY_TOL && kkt_residual <= EXTENDED_KKT_TOL {
             return Ok(YawSolution {
                 coeffs,
                 max_relative_residual,
@@ -1119,7 +1378,11 @@ pub(crate) fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
             })
             .collect()
     };
-    let explicit = assemble(p, Formulation::Explicit, &all_rows(p));
+    let explicit = assemble::<f64>(
+        p,
+        chained_counts(p, Formulation::Explicit),
+        &all_rows(p),
+    );
     let n = explicit.a.n;
     let scaled = dense(&explicit.a);
     // physical: the unknowns a_{j,i} = c_{j,i} / h_j^i, rows of order d not scaled
@@ -1140,7 +1403,7 @@ pub(crate) fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
         .collect();
     let mut eq = explicit.a.clone();
     equilibrate(&mut eq);
-    let mut chained = assemble(p, Formulation::Chained, &all_rows(p)).a;
+    let mut chained = assemble::<f64>(p, chained_counts(p, Formulation::Chained), &all_rows(p)).a;
     equilibrate(&mut chained);
     [physical, dense(&eq), dense(&chained)]
 }
