@@ -561,33 +561,25 @@ const COST_TOL: f64 = 1e-9;
 /// Derivatives 0..4 at knots that touch no piece shorter than 0.01 s ([`knot_difference`]).
 const FAR_TOL: f64 = 1e-8;
 
-/// Derivatives 0..4 at knots of a piece shorter than 0.01 s: what the planner must reach.
-/// It does not yet on every program (see `NEAR_TOL_NOW` and docs/flatness.md).
+/// Derivatives 0..4 at knots of a piece shorter than 0.01 s ([`knot_difference`]). The
+/// planner met it only once programs with chained knots were assembled, solved and
+/// converted back in double-double: with the double-precision assembly, seed 77 (minimum
+/// acceleration, a 1e-3 s and a 1e-6 s piece next to 2 s ones, chart switches) missed by up
+/// to 1.6 here, 5e-5 away from short pieces and 2.2e-4 relative on the cost, while the
+/// exact optimum moves by 1e-16 when any input moves by one unit in the last place
+/// (`the_exact_optimum_is_insensitive_to_its_data`). See docs/flatness.md.
 const NEAR_TOL: f64 = 1e-8;
 
-/// What the planner is held to today (cost, derivatives away from and at short pieces): it
-/// misses the targets above on some programs with a 1e-3 s and a 1e-6 s piece and chart
-/// switches, an error of the band solve's formulation (the exact optimum moves by 1e-16
-/// when any input moves by one unit in the last place,
-/// `the_exact_optimum_is_insensitive_to_its_data`). See docs/flatness.md.
-/// Measured on seed 77: cost off by up to 2.2e-4 relative, derivatives by 5e-5 away from and
-/// 1.6 at short pieces (minimum acceleration, a 1e-3 s and a 1e-6 s piece at the start, four
-/// switches). Until the solve is fixed the default test asserts uniqueness and equalities
-/// only, and prints the misses.
-const COST_TOL_NOW: f64 = f64::INFINITY;
-const FAR_TOL_NOW: f64 = f64::INFINITY;
-const NEAR_TOL_NOW: f64 = f64::INFINITY;
-
 /// The planner's yaw against the exact solve on `count` programs of [`exact_program`] per
-/// objective, with `tol` the tolerances (cost, derivatives at knots away from short pieces,
-/// at short pieces); returns the number of programs beyond [`COST_TOL`], [`FAR_TOL`] or
-/// [`NEAR_TOL`].
-fn compare_with_the_exact_solve(seed: u64, count: usize, tol: [f64; 3]) -> usize {
+/// objective: the exact optimum is unique, the planner's yaw meets every equality to 1e-9
+/// relative (evaluated exactly), its cost is the exact optimum's to [`COST_TOL`] relative and
+/// its derivatives at the knots are the exact ones to [`FAR_TOL`] away from short pieces and
+/// [`NEAR_TOL`] at them. Prints the worst of each per objective.
+fn compare_with_the_exact_solve(seed: u64, count: usize) {
     let mut seed = std::env::var("YS")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(seed);
-    let mut beyond = 0;
     for obj in YawObjective::ALL {
         let mut worst = [0.0f64; 5];
         let mut attempts = [0usize; 4];
@@ -614,17 +606,10 @@ fn compare_with_the_exact_solve(seed: u64, count: usize, tol: [f64; 3]) -> usize
                     .unwrap()
             };
             let (n, f) = knot_difference(&p, &sol.coeffs, &e);
-            let off = dc.abs() >= COST_TOL || f >= FAR_TOL || n >= NEAR_TOL;
-            if off {
-                println!(
-                    "{label}: cost off by {dc:.1e}, derivatives by {f:.1e} ({n:.1e} at short pieces)"
-                );
-            }
-            beyond += usize::from(off);
-            assert!(dc.abs() < tol[0], "{label}: cost off by {dc:e} relative");
-            assert!(f < tol[1], "{label}: derivatives off by {f:e}");
+            assert!(dc.abs() < COST_TOL, "{label}: cost off by {dc:e} relative");
+            assert!(f < FAR_TOL, "{label}: derivatives off by {f:e}");
             assert!(
-                n < tol[2],
+                n < NEAR_TOL,
                 "{label}: derivatives at short pieces off by {n:e}"
             );
             for (w, x) in worst.iter_mut().zip([dc.abs(), f, n, eq, own]) {
@@ -644,31 +629,25 @@ fn compare_with_the_exact_solve(seed: u64, count: usize, tol: [f64; 3]) -> usize
             worst[4]
         );
     }
-    beyond
 }
 
-/// For every objective, 30 random programs (3..7 pieces, one of 1e-3 s and one of 1e-6 s
-/// next to 2 s pieces, chart switches): the exact optimum is unique; the planner's yaw meets
-/// every equality to 1e-9 relative (evaluated exactly), its cost is the exact optimum's to
-/// [`COST_TOL_NOW`], its derivatives at the knots equal the exact ones to [`FAR_TOL_NOW`]
-/// away from short pieces and to [`NEAR_TOL_NOW`] at them (the targets [`COST_TOL`] etc.:
-/// the ignored test below). `YS=<seed>` runs another seed.
+/// For every objective, 10 random programs (3..7 pieces, one of 1e-3 s and one of 1e-6 s
+/// next to 2 s pieces, chart switches) against the exact solve, to the targets
+/// ([`COST_TOL`], [`FAR_TOL`], [`NEAR_TOL`]). Seed 77's acceleration case 6 (pieces of 1e-3
+/// and 1e-6 s after a 1.6 s one, four switches) missed [`NEAR_TOL`] by 1.9e-3 with the
+/// double-precision assembly. `YS=<seed>` runs another seed.
 #[test]
 fn yaw_program_matches_an_exact_kkt_solve_for_every_objective() {
-    let now = [COST_TOL_NOW, FAR_TOL_NOW, NEAR_TOL_NOW];
-    let beyond = compare_with_the_exact_solve(77, 30, now);
-    println!("{beyond} of 90 programs beyond the targets");
+    compare_with_the_exact_solve(77, 10);
 }
 
-/// The targets ([`COST_TOL`], [`FAR_TOL`], [`NEAR_TOL`]); fails today (docs/flatness.md):
+/// The same on 30 programs per objective (seed 77's acceleration cases 17 and 24 were the
+/// double-precision assembly's worst: cost 1.3e-6 and 2.2e-4 relative off); about a minute:
 /// `cargo test --release --lib yaw_program_matches_the_exact -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn yaw_program_matches_the_exact_kkt_solve_at_short_pieces() {
-    assert_eq!(
-        compare_with_the_exact_solve(77, 30, [COST_TOL, FAR_TOL, NEAR_TOL]),
-        0
-    );
+    compare_with_the_exact_solve(77, 30);
 }
 
 /// The exact optimum moves by about one rounding when a duration or a reset offset moves by
