@@ -604,7 +604,9 @@ fn defect_basis<T: Scalar>(m: usize) -> Vec<Vec<T>> {
             }
         }
     }
-    (0..q).map(|r| (0..q).map(|t| a[r][q + t]).collect()).collect()
+    (0..q)
+        .map(|r| (0..q).map(|t| a[r][q + t]).collect())
+        .collect()
 }
 
 /// The coefficients as expressions in the unknowns, and the number of chained low
@@ -686,7 +688,9 @@ fn unknowns<T: Scalar>(p: &YawProgram, chained: Vec<usize>) -> Unknowns<T> {
             owner.extend(std::iter::repeat_n(j, 8 - b));
         }
         if next_chained {
-            let basis = basis.as_ref().expect("a continued piece has a defect basis");
+            let basis = basis
+                .as_ref()
+                .expect("a continued piece has a defect basis");
             ends = (0..5)
                 .map(|d| {
                     // sum_i f(i,d) c_{j,i}: the coefficients below b term by term; the share
@@ -1098,7 +1102,10 @@ fn solve_extended_assembly(
                 let mut s = b[r];
                 for i in sparse.row(r) {
                     let c = sparse.col[i];
-                    s = s - Dd { hi: sparse.val[i], lo: lo.val[i] } * y[c];
+                    s = s - Dd {
+                        hi: sparse.val[i],
+                        lo: lo.val[i],
+                    } * y[c];
                 }
                 s
             })
@@ -1149,7 +1156,9 @@ fn solve_extended_assembly(
                     (y, r) = (trial, rt);
                     steps += 1;
                     // at double-double rounding level (rows of norm about 1)
-                    if now <= 1e-30 * (max_abs(&bh) + y.iter().fold(0.0f64, |m, x| m.max(x.hi.abs()))) {
+                    if now
+                        <= 1e-30 * (max_abs(&bh) + y.iter().fold(0.0f64, |m, x| m.max(x.hi.abs())))
+                    {
                         break;
                     }
                 }
@@ -1378,11 +1387,7 @@ pub(crate) fn dense_kkt_forms(p: &YawProgram) -> [Vec<Vec<f64>>; 3] {
             })
             .collect()
     };
-    let explicit = assemble::<f64>(
-        p,
-        chained_counts(p, Formulation::Explicit),
-        &all_rows(p),
-    );
+    let explicit = assemble::<f64>(p, chained_counts(p, Formulation::Explicit), &all_rows(p));
     let n = explicit.a.n;
     let scaled = dense(&explicit.a);
     // physical: the unknowns a_{j,i} = c_{j,i} / h_j^i, rows of order d not scaled
