@@ -745,7 +745,7 @@ fn the_constant_yaw_of_planar_programs_matches_an_exact_kkt_solve() {
             let e = exact_reference(&q).rounded();
             let (near, far) = knot_difference(&q, &s.coeffs, &e);
             assert!(
-                near < 2.0 && far < 1e-3,
+                near < NEAR_TOL && far < FAR_TOL,
                 "{obj:?} case {case}: {near:e} {far:e} {:?} {q:?}",
                 s.attempt
             );
