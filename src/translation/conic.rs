@@ -1299,7 +1299,12 @@ pub(crate) fn cone_holds(c: &ConeSample, coeffs: &[[[f64; 8]; 3]], gravity: f64,
         crate::numerics::poly::eval_derivative(&coeffs[c.segment][a], 2, c.tau)
             + if a == 2 { gravity } else { 0.0 }
     });
-    cone_value(c, w) >= -tol * (gravity + vec3::norm(&w))
+    // Plus the rounding of `w` evaluated from monomials (as for positions): `mag` is the sum
+    // of the sizes of the acceleration's terms over the axes.
+    let mag: f64 = (0..3)
+        .map(|a| rounding_scale(&coeffs[c.segment][a], 2, c.tau))
+        .sum();
+    cone_value(c, w) >= -tol * (gravity + vec3::norm(&w)) - POSITION_ROUNDING * mag
 }
 
 /// `eta (u . w) - cos |w|`, nonnegative when the cone holds at thrust direction `w`.

@@ -330,8 +330,10 @@ pub(super) fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation)
         let w = [a[0], a[1], a[2] + p.gravity];
         let wn = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
         let lhs = post.eta() * (w[0] * axis[0] + w[1] * axis[1] + w[2] * axis[2]);
+        // Plus the rounding of the monomial evaluation (the solver's rule).
+        let m: f64 = mag_at(j, tau, 2).iter().sum();
         assert!(
-            lhs >= cos * wn - 1e-6 * (p.gravity + wn),
+            lhs >= cos * wn - 1e-6 * (p.gravity + wn) - 1e-12 * m,
             "cone at t={t}: {lhs} < {}",
             cos * wn
         );
@@ -1534,9 +1536,9 @@ fn stress_random_programs_have_no_solver_failures() {
         "solved {solved_n}, infeasible {infeasible}, errors {}",
         errors.len()
     );
-    // One known failure (case 73: infeasible by every attempt, weak cost bound; see
-    // docs/solver.md).
-    assert!(errors.len() <= 1, "{} failures: {errors:#?}", errors.len());
+    // No failure (case 73, an infeasibility with a weak cost bound before rescue P's ray
+    // dual, is proved infeasible now; see docs/solver.md).
+    assert!(errors.is_empty(), "{} failures: {errors:#?}", errors.len());
     assert!(solved_n >= 50, "{solved_n} solved, {infeasible} infeasible");
 }
 
@@ -1869,4 +1871,78 @@ fn knot_form_cache_changes_no_answer() {
         }
     }
     assert!(compared >= 10, "{compared} banded answers compared");
+}
+
+/// Case `case` of the stress programs of `make` with `seed`.
+fn stress_case(
+    make: fn(&mut Rng) -> (Problem, Vec<Option<Posture>>),
+    seed: u64,
+    case: usize,
+) -> (Problem, Vec<Option<Posture>>) {
+    let mut rng = Rng(seed);
+    let mut prob = None;
+    for _ in 0..=case {
+        prob = Some(make(&mut rng));
+    }
+    prob.unwrap()
+}
+
+/// Case 495 of the first stress set and 477 of the second: rescue P finds them feasible at
+/// 6.5e6 and 6e12 times their relaxation, but its dual points proved bounds 1.3e-6 and
+/// 1.6e-5 (relative) below the cost, and 477 failed a cone after the polish by 2.4e-6 of
+/// `g + |w|` (3e-16 of the size of the acceleration's terms: rounding). With the ray dual
+/// (the Lagrangian maximised over rays of the dual cone: within 1.7e-10 and 1e-7 of the
+/// cost) and the cone's rounding allowance they verify; before, both were
+/// `PlanError::Solver`. Each must meet every constraint (the tests'
+/// own check) and cost far more than its relaxation.
+#[test]
+fn barrier_ray_dual_verifies_steep_optima() {
+    let cases: [(
+        fn(&mut Rng) -> (Problem, Vec<Option<Posture>>),
+        u64,
+        usize,
+        f64,
+    ); 2] = [
+        (stress_program, 0xabad_1dea, 495, 1e6),
+        (hard_program, 0x00dd_ba11, 477, 1e12),
+    ];
+    for (make, seed, case, ratio) in cases {
+        let (p, post) = stress_case(make, seed, case);
+        let prog = TranslationProgram::new(&p).unwrap();
+        let t = solved(prog.solve(&post).unwrap());
+        check_all(&p, &post, &t);
+        let relax = solved(prog.solve_with(&post, Solver::FastPath).unwrap());
+        assert!(
+            t.cost > ratio * relax.cost,
+            "case {case}: {} vs {}",
+            t.cost,
+            relax.cost
+        );
+    }
+}
+
+/// Case 115 of the first stress set and case 73 of the first CI subset: every Clarabel
+/// attempt claims infeasibility, but no certificate proved a cost bound above the 1e13
+/// times the relaxation that "infeasible" needs (3.6e3 and 1.0 times), so both were
+/// `PlanError::Solver`. Rescue P's phase 1 ends with a positive violation inside its ball;
+/// the ray dual at its point proves bounds of about 2e25 and 8e14 times the relaxation
+/// (computed with the worst case of its rounding). Both must be infeasible, and the banded
+/// method (an independent solver) must find no verified answer either.
+#[test]
+fn barrier_ray_dual_certifies_weak_infeasibility() {
+    for (seed, case) in [(0xabad_1dea, 115), (0xfeed_beef_1234, 73)] {
+        let (p, post) = stress_case(stress_program, seed, case);
+        let prog = TranslationProgram::new(&p).unwrap();
+        assert!(
+            matches!(prog.solve(&post), Ok(Outcome::Infeasible)),
+            "case {case}"
+        );
+        assert!(
+            !matches!(
+                prog.solve_with(&post, Solver::BandedIpm),
+                Ok(Outcome::Solved(_))
+            ),
+            "case {case}: the banded method answers"
+        );
+    }
 }

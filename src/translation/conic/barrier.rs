@@ -16,7 +16,10 @@
 //!
 //! Every phase-2 point `w` comes with `z = -grad phi(s) / t`, strictly inside the dual cone,
 //! whose Lagrangian bound `-b'.z - |A'^T z|^2 / 4 <= |w*|^2` holds for any such `z` (not
-//! only on the central path): the dual objective is computed, not trusted. The answer is
+//! only on the central path): the dual objective is computed, not trusted. Where rounding
+//! stops the iterates before they are centred, the ray dual ([`ray_dual`]) maximises that
+//! bound over nonnegative combinations of rays of the dual cone at the last point; it is
+//! also the Farkas candidate of a phase 1 that ends with `tau > 0`. The answer is
 //! accepted only by [`verified`] (every constraint of the program, the cost between the
 //! two objectives), as every other attempt.
 
@@ -444,7 +447,12 @@ fn run(w: &Whitened, r2: f64) -> Result<Found, PlanError> {
             if v[k] > 0.0 && nu1 / t < 1e-9 * v[k] {
                 // Converged to a positive tau: no point inside the ball.
                 let (g, _, _) = ph1.derivatives(&ph1.slack(&v));
-                let z = vec![mv.full(&(-g / t), w.b.len())];
+                let mut z = vec![mv.full(&(-&g / t), w.b.len())];
+                // The ray dual at the same point: phase 1 stalls by rounding before it
+                // is centred, where `-g / t` is far from stationary (docs/solver.md).
+                if let Some(zr) = ray_dual(&mv, &(-&g / t)) {
+                    z.push(mv.full(&zr, w.b.len()));
+                }
                 return Ok(Found::Candidate(z, v[k]));
             }
             t *= 10.0;
@@ -496,6 +504,16 @@ fn run(w: &Whitened, r2: f64) -> Result<Found, PlanError> {
         last = primal;
         t *= 10.0;
     }
+    // The best bound over nonnegative combinations of rays of the dual cone at the final
+    // point (the Lagrangian maximised exactly over them).
+    let (g, _, _) = ph2.derivatives(&ph2.slack(&wv));
+    if let Some(z) = ray_dual(&mv, &(-g / t)) {
+        let z = mv.full(&z, w.b.len());
+        let dual = dual_bound(w, &z);
+        if best.as_ref().is_none_or(|b| dual > b.0) {
+            best = Some((dual, z));
+        }
+    }
     match best {
         Some((_, z)) => Ok(Found::Optimum(wv, z)),
         None => Ok(Found::Nothing("phase 2: no dual point".into())),
@@ -528,6 +546,146 @@ fn refit(mv: &Moving, z: &DVector<f64>, wv: &DVector<f64>) -> Option<DVector<f64
         out.rows_mut(r0, len).copy_from(&(d * li.max(0.0)));
     }
     out.iter().all(|v| v.is_finite()).then_some(out)
+}
+
+/// A dual point from rays of the dual cone: per nonnegative row its unit vector, per cone
+/// block the direction of `z` there (the complementary direction `J s` of its slack, for a
+/// central `z`) and the boundary rays `(1, +-e_i)` and the axis `(1, 0, 0, 0)`; their
+/// multiples `l >= 0` maximise the Lagrangian bound `-b'.z - |A'^T z|^2 / 4` exactly
+/// ([`max_lagrangian`]). Every nonnegative combination of rays lies in the dual cone, so
+/// whatever the multiples, the bound computed from the result is valid.
+fn ray_dual(mv: &Moving, z: &DVector<f64>) -> Option<DVector<f64>> {
+    let nn = mv.n_nonneg;
+    let m = mv.b.len();
+    // (first row, ray) per column.
+    let mut rays: Vec<(usize, Vec<f64>)> = (0..nn).map(|i| (i, vec![1.0])).collect();
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    for blk in 0..mv.n_soc {
+        let r0 = nn + 4 * blk;
+        let d = z.rows(r0, 4);
+        let dn = d.norm();
+        if dn > 0.0 && dn.is_finite() {
+            let mut c: Vec<f64> = d.iter().map(|x| x / dn).collect();
+            super::project_soc(&mut c);
+            rays.push((r0, c));
+        }
+        rays.push((r0, vec![1.0, 0.0, 0.0, 0.0]));
+        for i in 1..4 {
+            for sg in [h, -h] {
+                let mut c = vec![h, 0.0, 0.0, 0.0];
+                c[i] = sg;
+                rays.push((r0, c));
+            }
+        }
+    }
+    let k = mv.a.ncols();
+    let mut g = DMatrix::<f64>::zeros(k, rays.len());
+    let mut c = DVector::<f64>::zeros(rays.len());
+    for (col, (r0, d)) in rays.iter().enumerate() {
+        for (i, di) in d.iter().enumerate() {
+            for j in 0..k {
+                g[(j, col)] += di * mv.a[(r0 + i, j)];
+            }
+            c[col] += di * mv.b[r0 + i];
+        }
+    }
+    let l = max_lagrangian(&g, &c);
+    let mut out = DVector::<f64>::zeros(m);
+    for ((r0, d), &li) in rays.iter().zip(l.iter()) {
+        for (i, di) in d.iter().enumerate() {
+            out[r0 + i] += li * di;
+        }
+    }
+    (out.iter().all(|v| v.is_finite()) && out.amax() > 0.0).then_some(out)
+}
+
+/// `argmax_{l >= 0} -c.l - |G l|^2 / 4` by an active-set method (Lawson and Hanson's, for
+/// this objective): variables enter by their gradient, the subproblem on the free ones is
+/// solved by an SVD of their columns (`G_P^T G_P l = -2 c_P`, singular directions cut at
+/// 1e-13 of the largest), a step that would make one negative stops at it; at most a few
+/// passes over the columns, then exact coordinate ascent. Any `l >= 0` it returns is a valid
+/// point (only its quality depends on convergence).
+fn max_lagrangian(g: &DMatrix<f64>, c: &DVector<f64>) -> DVector<f64> {
+    let nr = g.ncols();
+    let mut lam = DVector::<f64>::zeros(nr);
+    let mut free = vec![false; nr];
+    let norms: Vec<f64> = (0..nr).map(|j| g.column(j).norm()).collect();
+    for _ in 0..3 * nr {
+        let r = g * &lam;
+        let grad = -c - g.transpose() * &r / 2.0;
+        let rn = r.norm();
+        let next = (0..nr)
+            .filter(|&j| !free[j] && grad[j] > 1e-12 * (c[j].abs() + norms[j] * rn))
+            .max_by(|&a, &b| {
+                (grad[a] / norms[a].max(1e-300)).total_cmp(&(grad[b] / norms[b].max(1e-300)))
+            });
+        let Some(j) = next else { break };
+        free[j] = true;
+        for _ in 0..nr {
+            let p: Vec<usize> = (0..nr).filter(|&i| free[i]).collect();
+            if p.is_empty() {
+                break;
+            }
+            let sub = DMatrix::from_fn(g.nrows(), p.len(), |i, q| g[(i, p[q])]);
+            let cp = DVector::from_fn(p.len(), |q, _| c[p[q]]);
+            let svd = sub.svd(false, true);
+            let Some(vt) = svd.v_t.as_ref() else {
+                return lam;
+            };
+            let smax = svd.singular_values.max();
+            let mut l = DVector::<f64>::zeros(p.len());
+            for (kk, &sv) in svd.singular_values.iter().enumerate() {
+                if sv > 1e-13 * smax {
+                    let v = vt.row(kk).transpose();
+                    l -= &v * (2.0 * v.dot(&cp) / (sv * sv));
+                }
+            }
+            if l.iter().all(|&x| x > 0.0) {
+                for (q, &i) in p.iter().enumerate() {
+                    lam[i] = l[q];
+                }
+                break;
+            }
+            let mut alpha = 1.0f64;
+            for (q, &i) in p.iter().enumerate() {
+                if l[q] <= 0.0 {
+                    alpha = alpha.min(lam[i] / (lam[i] - l[q]));
+                }
+            }
+            for (q, &i) in p.iter().enumerate() {
+                lam[i] += alpha * (l[q] - lam[i]);
+                if !(lam[i] > 0.0) || (l[q] <= 0.0 && lam[i] <= 1e-15 * lam.amax()) {
+                    lam[i] = 0.0;
+                    free[i] = false;
+                }
+            }
+        }
+    }
+    // Exact coordinate ascent from there (each step maximises over one multiple; the
+    // objective never decreases): cleans up where rounding or rank deficiency stopped the
+    // active-set iteration early.
+    let mut r = g * &lam;
+    for _ in 0..500 {
+        let mut moved = false;
+        for j in 0..nr {
+            let nj = norms[j] * norms[j];
+            if !(nj > 0.0) {
+                continue;
+            }
+            let gj = -c[j] - g.column(j).dot(&r) / 2.0;
+            let next = (lam[j] + 2.0 * gj / nj).max(0.0);
+            let d = next - lam[j];
+            if d != 0.0 && gj.abs() > 1e-13 * (c[j].abs() + norms[j] * r.norm()) {
+                r += g.column(j) * d;
+                lam[j] = next;
+                moved = true;
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    lam
 }
 
 /// The Lagrangian bound `-b'.z - |A'^T z|^2 / 4` of a `z` in the dual cone (no point
@@ -593,5 +751,90 @@ pub(super) fn rescue(
             log.statuses.push(format!("barrier stalled: {why}"));
             Ok(None)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::max_lagrangian;
+    use crate::test_util::Rng;
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
+    use nalgebra::{DMatrix, DVector};
+
+    /// `max_lagrangian` against the optimality conditions of its problem and against
+    /// random feasible points: on random `G` (some with dependent columns) and bounded `c`,
+    /// its
+    /// `l` is nonnegative, its gradient `-c - G^T G l / 2` vanishes where `l > 0` and is at
+    /// most rounding where `l = 0` (KKT), and no random nonnegative point nor any point of
+    /// the segment to it has a larger objective.
+    #[test]
+    fn max_lagrangian_meets_its_optimality_conditions() {
+        let mut rng = Rng(0x5eed_1a6a_0001);
+        let mut compared = 0;
+        for case in 0..200 {
+            let k = 2 + (rng.next() * 8.0) as usize;
+            let nr = 1 + (rng.next() * 12.0) as usize;
+            let mut g = DMatrix::from_fn(k, nr, |_, _| rng.range(-1.0, 1.0));
+            if case % 3 == 0 && nr > 1 {
+                let c0 = g.column(0) * 2.0;
+                g.set_column(nr - 1, &c0);
+            }
+            // Bounded as the barrier's problems: `c = G^T u + sigma`, `sigma >= 0` (a
+            // point `u` and the slacks' complementarity), so the objective is at most `|u|^2`.
+            let u = DVector::from_fn(k, |_, _| rng.range(-1.0, 1.0));
+            let sigma = DVector::from_fn(nr, |_, _| rng.range(-1.0, 1.0).max(0.0));
+            let c = g.transpose() * &u + sigma;
+            let f = |l: &DVector<f64>| -c.dot(l) - (&g * l).norm_squared() / 4.0;
+            let l = max_lagrangian(&g, &c);
+            assert!(l.iter().all(|&x| x >= 0.0), "case {case}: {l}");
+            assert!(f(&l) <= u.norm_squared() * (1.0 + 1e-9), "case {case}");
+            let best = f(&l);
+            for _ in 0..50 {
+                let y = DVector::from_fn(nr, |_, _| rng.range(0.0, 2.0) * (1.0 + l.amax()));
+                assert!(f(&y) <= best + 1e-9 * (1.0 + best.abs()), "case {case}");
+            }
+            // The optimum by Clarabel (an independent solver): min |G l|^2 / 4 + c.l, l >= 0.
+            let h = g.transpose() * &g / 2.0;
+            let (mut ri, mut ci, mut vi) = (vec![], vec![], vec![]);
+            for i in 0..nr {
+                for j in i..nr {
+                    ri.push(i);
+                    ci.push(j);
+                    vi.push(h[(i, j)]);
+                }
+            }
+            let pm = CscMatrix::new_from_triplets(nr, nr, ri, ci, vi);
+            let am = CscMatrix::new_from_triplets(
+                nr,
+                nr,
+                (0..nr).collect(),
+                (0..nr).collect(),
+                vec![-1.0; nr],
+            );
+            let settings = DefaultSettingsBuilder::default()
+                .verbose(false)
+                .tol_gap_abs(1e-12)
+                .tol_gap_rel(1e-12)
+                .build()
+                .unwrap();
+            let cones = [SupportedConeT::NonnegativeConeT(nr)];
+            let mut solver =
+                DefaultSolver::new(&pm, c.as_slice(), &am, &vec![0.0; nr], &cones, settings)
+                    .unwrap();
+            solver.solve();
+            if solver.solution.status != clarabel::solver::SolverStatus::Solved {
+                continue;
+            }
+            compared += 1;
+            let opt = -solver.solution.obj_val;
+            assert!(
+                f(&l) >= opt - 1e-6 * (1.0 + opt.abs()),
+                "case {case}: {} < {opt} ({:?})",
+                f(&l),
+                solver.solution.status
+            );
+        }
+        assert!(compared >= 150, "{compared} compared with Clarabel");
     }
 }

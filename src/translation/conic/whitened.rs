@@ -236,13 +236,20 @@ impl Whitened {
     }
 
     /// The bound of a `z` in the dual cone.
+    /// Computed with the worst case of its rounding: `b'.z` and `A'^T z` are sums of `m`
+    /// products, each within `gamma_m` (`m eps / (1 - m eps)`) of the sum of their terms'
+    /// sizes (Higham, Accuracy and Stability, 3.1), so the bound uses `b'.z` raised and
+    /// `|A'^T z|` enlarged by that: a certificate cannot owe its strength to rounding.
     fn bound_of(&self, z: &DVector<f64>) -> f64 {
-        let bz = self.b.dot(z);
+        let n = self.b.len() as f64 * f64::EPSILON;
+        let gamma = n / (1.0 - n);
+        let za = z.abs();
+        let bz = self.b.dot(z) + gamma * self.b.abs().dot(&za);
         let r = self.a.transpose() * z;
         if !(bz < 0.0) {
             return 0.0;
         }
-        let rn = r.norm();
+        let rn = r.norm() * (1.0 + gamma) + gamma * (self.a.abs().transpose() * &za).norm();
         if rn == 0.0 {
             return f64::INFINITY;
         }
