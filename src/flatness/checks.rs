@@ -394,12 +394,13 @@ pub(crate) fn evaluate_with(traj: &HybridTrajectory, bounds: Option<bool>) -> Ch
 }
 
 /// Grids of fewer 1 kHz instants than this are walked instant by instant (in the same
-/// seeds-first order): a block bound costs about as much as a few dozen instants, and on
-/// short trajectories most blocks lie near an extremum and cannot be skipped, so the
-/// bounds made the check of a 20 s tour about twice as slow (`flipsnap bench
-/// problems/gallery-long-tour.toml`, fixed sequences). Above it the bounds pay (10,000
-/// waypoints: 1.1 s against 9.3 s). Either way the values are those of `evaluate_dense`.
-pub(crate) const BOUNDS_FROM_TICKS: usize = 1_000_000;
+/// seeds-first order): on a short trajectory a block bound (about 40-80 instants' worth of
+/// interval arithmetic) rarely covers enough instants to pay. Above it, blocks of
+/// [`TOP_TICKS`] are bounded, halved down to [`LEAF_TICKS`]; with the tight `|G|` enclosure of
+/// [`crate::flatness::bounds::b3_enclosure`] this evaluates about a sixteenth of the long
+/// tour's instants (`docs/performance.md`, "Leaf checks"). Either way the values are those
+/// of `evaluate_dense`.
+pub(crate) const BOUNDS_FROM_TICKS: usize = 4096;
 
 /// Seed instants: one 1 kHz instant in this many is evaluated before any block is bounded
 /// (the extrema they give let most blocks be skipped).
@@ -407,11 +408,13 @@ pub(crate) const COARSE_STRIDE: usize = 64;
 
 /// Blocks of at most this many 1 kHz instants are evaluated instant by instant rather than
 /// bounded again.
-pub(crate) const LEAF_TICKS: usize = 24;
+pub(crate) const LEAF_TICKS: usize = 32;
 
 /// Blocks first bounded: at most this many 1 kHz instants (then halved while the bound
-/// does not suffice).
-pub(crate) const TOP_TICKS: usize = 4096;
+/// does not suffice). Larger blocks are seldom bounded tightly enough (the interval jets of
+/// `b3` lose their cancellations as `G` turns), and each failed bound costs as much as one
+/// that succeeds.
+pub(crate) const TOP_TICKS: usize = 256;
 
 /// Walks the grid as [`evaluate`] does; with `stop`, returns false at the first instant
 /// over the rotor-speed limit (or not finite).
@@ -644,5 +647,41 @@ mod tests {
             visits * 4 < total,
             "{name}: {visits} of {total} instants evaluated"
         );
+    }
+
+    /// The equivalence with the dense check can fail: with every block bound 10 % too narrow
+    /// (`bounds::SHRINK`), the bounded checks report other values than the dense check on
+    /// some shipped trajectory, and the fast leaf check another verdict when the limit is at
+    /// the dense maximum's neighbours (so `fast_leaf_check_matches_dense_check`, which runs
+    /// the same comparisons, would fail for such an enclosure).
+    #[test]
+    fn too_narrow_bounds_are_caught() {
+        use crate::flatness::bounds::SHRINK;
+        let all = shipped();
+        let mut differ = [0usize; 2];
+        for shrink in [1.0, 0.9] {
+            SHRINK.with(|k| k.set(shrink));
+            for (name, traj) in &all {
+                let dense = evaluate_dense(traj);
+                let max = dense.max_abs_rotor_speed;
+                let values_differ = evaluate_with(traj, Some(true)) != dense;
+                let mut verdicts_differ = false;
+                for limit in [0.5 * max, 0.99 * max, max.next_down(), max, max.next_up()] {
+                    let mut t = traj.clone();
+                    t.vehicle.max_rotor_speed = limit;
+                    let dense = evaluate_dense(&t);
+                    let fast = evaluate_if_flyable_with(&t, Some(true));
+                    verdicts_differ |= fast.is_some() != dense.flyable;
+                }
+                if shrink == 1.0 {
+                    assert!(!values_differ && !verdicts_differ, "{name}");
+                } else {
+                    differ[0] += usize::from(values_differ);
+                    differ[1] += usize::from(verdicts_differ);
+                }
+            }
+        }
+        SHRINK.with(|k| k.set(1.0));
+        assert!(differ[0] > 0 && differ[1] > 0, "{differ:?}");
     }
 }
