@@ -466,12 +466,12 @@ pub(crate) fn b3_enclosure(axis: &ThrustAxis, tau: (f64, f64)) -> Option<(Vec3J<
             for i in 0..=k {
                 let j = k - i;
                 let (mi, mj) = (g[ax].c[i].mag(), g[ax].c[j].mag());
-                e = e + (gerr[ax][i] * mj).next_up() + (mi * gerr[ax][j]).next_up();
-                mm = mm + (mi * mj).next_up();
+                e += (gerr[ax][i] * mj).next_up() + (mi * gerr[ax][j]).next_up();
+                mm += (mi * mj).next_up();
             }
         }
         let e =
-            (((e + g9 * mm).next_up() + aerr[k]).next_up() * (1.0 + 4.0 * f64::EPSILON)).max(TINY);
+            (((e + g9 * mm).next_up() + aerr[k]).next_up() * (1.0 + 64.0 * f64::EPSILON)).max(TINY);
         let exact = arange[k] + Iv::hull(-e, e);
         d[k] = naive.c[k].intersect(exact)?;
     }
