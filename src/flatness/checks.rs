@@ -395,12 +395,13 @@ pub(crate) fn evaluate_with(traj: &HybridTrajectory, bounds: Option<bool>) -> Ch
 
 /// Grids of fewer 1 kHz instants than this are walked instant by instant (in the same
 /// seeds-first order): on a short trajectory a block bound (about 40-80 instants' worth of
-/// interval arithmetic) rarely covers enough instants to pay. Above it, blocks of
+/// interval arithmetic) rarely covers enough instants to pay (at 4,096 the 4.8 s
+/// `exp3-window-search` and the 4-segment paper problems were no faster). Above it, blocks of
 /// [`TOP_TICKS`] are bounded, halved down to [`LEAF_TICKS`]; with the tight `|G|` enclosure of
 /// [`crate::flatness::bounds::b3_enclosure`] this evaluates about a sixteenth of the long
 /// tour's instants (`docs/performance.md`, "Leaf checks"). Either way the values are those
 /// of `evaluate_dense`.
-pub(crate) const BOUNDS_FROM_TICKS: usize = 4096;
+pub(crate) const BOUNDS_FROM_TICKS: usize = 16_384;
 
 /// Seed instants: one 1 kHz instant in this many is evaluated before any block is bounded
 /// (the extrema they give let most blocks be skipped).
