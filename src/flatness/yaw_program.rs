@@ -1030,26 +1030,42 @@ pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
         let Some((y, refinements, kkt_residual)) = solved else {
             continue;
         };
-        let coeffs = coefficients(&y);
-        if coeffs.iter().flatten().any(|c| !c.is_finite()) {
-            failure = "non-finite coefficients".to_string();
-            continue;
+        match accept(p, &groups, coefficients(&y), kkt_residual, KKT_TOL) {
+            Ok((coeffs, max_relative_residual)) => {
+                return Ok(YawSolution {
+                    coeffs,
+                    max_relative_residual,
+                    kkt_residual,
+                    refinements,
+                    attempt,
+                });
+            }
+            Err(f) => failure = f,
         }
-        let max_relative_residual = verify(p, &groups, &coeffs);
-        if max_relative_residual <= EQUALITY_TOL && kkt_residual <= KKT_TOL {
-            return Ok(YawSolution {
-                coeffs,
-                max_relative_residual,
-                kkt_residual,
-                refinements,
-                attempt,
-            });
-        }
-        failure = format!(
-            "equalities to {max_relative_residual:.1e} relative, KKT residual {kkt_residual:.1e}"
-        );
     }
     Err(format!("no verified solution ({failure})"))
+}
+
+/// The verification every attempt passes before its answer is taken: finite coefficients,
+/// the equalities to [`EQUALITY_TOL`] relative, the KKT backward error to `kkt_tol`. Returns
+/// the coefficients and their largest relative equality residual, or why they were refused.
+fn accept(
+    p: &YawProgram,
+    groups: &Rows,
+    coeffs: Vec<[f64; 8]>,
+    kkt_residual: f64,
+    kkt_tol: f64,
+) -> Result<(Vec<[f64; 8]>, f64), String> {
+    if coeffs.iter().flatten().any(|c| !c.is_finite()) {
+        return Err("non-finite coefficients".to_string());
+    }
+    let max_relative_residual = verify(p, groups, &coeffs);
+    if max_relative_residual <= EQUALITY_TOL && kkt_residual <= kkt_tol {
+        return Ok((coeffs, max_relative_residual));
+    }
+    Err(format!(
+        "equalities to {max_relative_residual:.1e} relative, KKT residual {kkt_residual:.1e}"
+    ))
 }
 
 /// The solve of a program with chained knots: the KKT system assembled in double-double
@@ -1175,24 +1191,18 @@ fn solve_extended_assembly(
             continue;
         };
         let kkt_residual = backward_error(&y, &r);
-        let coeffs = coefficients(&y);
-        if coeffs.iter().flatten().any(|c| !c.is_finite()) {
-            failure = "non-finite coefficients".to_string();
-            continue;
+        match accept(p, groups, coefficients(&y), kkt_residual, EXTENDED_KKT_TOL) {
+            Ok((coeffs, max_relative_residual)) => {
+                return Ok(YawSolution {
+                    coeffs,
+                    max_relative_residual,
+                    kkt_residual,
+                    refinements,
+                    attempt,
+                });
+            }
+            Err(f) => failure = f,
         }
-        let max_relative_residual = verify(p, groups, &coeffs);
-        if max_relative_residual <= EQUALITY_TOL && kkt_residual <= EXTENDED_KKT_TOL {
-            return Ok(YawSolution {
-                coeffs,
-                max_relative_residual,
-                kkt_residual,
-                refinements,
-                attempt,
-            });
-        }
-        failure = format!(
-            "equalities to {max_relative_residual:.1e} relative, KKT residual {kkt_residual:.1e}"
-        );
     }
     Err(format!("no verified solution ({failure})"))
 }
