@@ -1030,16 +1030,15 @@ pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
         let Some((y, refinements, kkt_residual)) = solved else {
             continue;
         };
-        match accept(p, &groups, coefficients(&y), kkt_residual, KKT_TOL) {
-            Ok((coeffs, max_relative_residual)) => {
-                return Ok(YawSolution {
-                    coeffs,
-                    max_relative_residual,
-                    kkt_residual,
-                    refinements,
-                    attempt,
-                });
-            }
+        let solution = YawSolution {
+            coeffs: coefficients(&y),
+            max_relative_residual: f64::NAN,
+            kkt_residual,
+            refinements,
+            attempt,
+        };
+        match accept(p, &groups, solution, KKT_TOL) {
+            Ok(solution) => return Ok(solution),
             Err(f) => failure = f,
         }
     }
@@ -1047,24 +1046,25 @@ pub fn solve(p: &YawProgram) -> Result<YawSolution, String> {
 }
 
 /// The verification every attempt passes before its answer is taken: finite coefficients,
-/// the equalities to [`EQUALITY_TOL`] relative, the KKT backward error to `kkt_tol`. Returns
-/// the coefficients and their largest relative equality residual, or why they were refused.
+/// the equalities to [`EQUALITY_TOL`] relative (their largest residual is written into the
+/// solution), the KKT backward error to `kkt_tol`. Returns why the solution was refused.
 fn accept(
     p: &YawProgram,
     groups: &Rows,
-    coeffs: Vec<[f64; 8]>,
-    kkt_residual: f64,
+    mut solution: YawSolution,
     kkt_tol: f64,
-) -> Result<(Vec<[f64; 8]>, f64), String> {
-    if coeffs.iter().flatten().any(|c| !c.is_finite()) {
+) -> Result<YawSolution, String> {
+    if solution.coeffs.iter().flatten().any(|c| !c.is_finite()) {
         return Err("non-finite coefficients".to_string());
     }
-    let max_relative_residual = verify(p, groups, &coeffs);
-    if max_relative_residual <= EQUALITY_TOL && kkt_residual <= kkt_tol {
-        return Ok((coeffs, max_relative_residual));
+    let residual = verify(p, groups, &solution.coeffs);
+    solution.max_relative_residual = residual;
+    if residual <= EQUALITY_TOL && solution.kkt_residual <= kkt_tol {
+        return Ok(solution);
     }
     Err(format!(
-        "equalities to {max_relative_residual:.1e} relative, KKT residual {kkt_residual:.1e}"
+        "equalities to {residual:.1e} relative, KKT residual {:.1e}",
+        solution.kkt_residual
     ))
 }
 
@@ -1191,16 +1191,15 @@ fn solve_extended_assembly(
             continue;
         };
         let kkt_residual = backward_error(&y, &r);
-        match accept(p, groups, coefficients(&y), kkt_residual, EXTENDED_KKT_TOL) {
-            Ok((coeffs, max_relative_residual)) => {
-                return Ok(YawSolution {
-                    coeffs,
-                    max_relative_residual,
-                    kkt_residual,
-                    refinements,
-                    attempt,
-                });
-            }
+        let solution = YawSolution {
+            coeffs: coefficients(&y),
+            max_relative_residual: f64::NAN,
+            kkt_residual,
+            refinements,
+            attempt,
+        };
+        match accept(p, groups, solution, EXTENDED_KKT_TOL) {
+            Ok(solution) => return Ok(solution),
             Err(f) => failure = f,
         }
     }
