@@ -1156,6 +1156,19 @@ pub(crate) fn position_holds(x: f64, target: f64, mag: f64) -> bool {
     (x - target).abs() <= WAYPOINT_TOL * (1.0 + target.abs()) + POSITION_ROUNDING * mag
 }
 
+/// Tolerance of a window's velocity plane (`narrow_axis . v = 0`, eq. 26) in every
+/// verification, relative to `1 + |v|_1` (m/s): an equality, checked as the fixed
+/// derivatives are (`docs/solver.md`, "Acceptance rule for window velocity planes").
+pub(crate) const WINDOW_TOL: f64 = 1e-8;
+
+/// Whether `dot = u . v` of a window's unit axis `u` and the velocity `v` there, evaluated
+/// from monomials whose terms (weighted by `|u_a|`) sum to `terms` in size, meets the
+/// plane to `tol` (at most [`WINDOW_TOL`]) plus the rounding of that evaluation.
+pub(crate) fn window_plane_holds(dot: f64, v: [f64; 3], terms: f64, tol: f64) -> bool {
+    let speed = v.iter().map(|x| x.abs()).sum::<f64>();
+    dot.abs() <= tol * (1.0 + speed) + POSITION_ROUNDING * terms
+}
+
 /// Feasibility tolerance of an answer of the quick first attempt.
 const QUICK_TOL: f64 = 1e-8;
 
@@ -1258,9 +1271,10 @@ pub(crate) fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) ->
     for &(k, u) in &p.velocity_planes {
         let (j, s) = at(k);
         let v: [f64; 3] = std::array::from_fn(|a| ev(&coeffs[j][a], 1, s));
-        let dot = vec3::dot(&u, &v);
-        let mag = v.iter().map(|x| x.abs()).sum::<f64>();
-        if dot.abs() > tol * (1.0 + mag) {
+        let terms: f64 = (0..3)
+            .map(|a| u[a].abs() * rounding_scale(&coeffs[j][a], 1, s))
+            .sum();
+        if !window_plane_holds(vec3::dot(&u, &v), v, terms, tol.min(WINDOW_TOL)) {
             return false;
         }
     }

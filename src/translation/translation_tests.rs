@@ -6,7 +6,9 @@
 use crate::Posture::{Minus, Plus};
 use crate::model::problem::{AttitudeConstraint, AttitudeWhen, Corridor, Timing, Waypoint, Window};
 use crate::numerics::poly::{Segment, eval_derivative, locate};
-use crate::translation::conic::{BOX_TOL, Formulation, position_holds};
+use crate::translation::conic::{
+    BOX_TOL, Formulation, WINDOW_TOL, position_holds, window_plane_holds,
+};
 use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
 use crate::translation::{Outcome, Solver, Translation, TranslationProgram};
 use crate::{Posture, Problem};
@@ -356,9 +358,14 @@ pub(super) fn check_all(p: &Problem, post: &[Option<Posture>], tr: &Translation)
     }
     for w in &p.windows {
         let v = at(w.waypoint, 1);
-        let dot = v[0] * w.narrow_axis[0] + v[1] * w.narrow_axis[1] + v[2] * w.narrow_axis[2];
+        let u = unit(w.narrow_axis);
+        let dot = v[0] * u[0] + v[1] * u[1] + v[2] * u[2];
+        // The solver's rule (docs/solver.md, "Acceptance"): an equality to 1e-8 (1 + |v|_1),
+        // plus the rounding of the monomial evaluation.
+        let m = mag(w.waypoint, 1);
+        let terms = (0..3).map(|a| u[a].abs() * m[a]).sum::<f64>();
         assert!(
-            dot.abs() < 1e-8 * (1.0 + v.iter().map(|x| x.abs()).sum::<f64>()),
+            window_plane_holds(dot, v, terms, WINDOW_TOL),
             "window velocity {dot}"
         );
     }
@@ -1557,6 +1564,52 @@ fn stress_counts_500() {
     }
 }
 
+/// No fixed-sequence program of the two stress sets of 500 that another solver shows
+/// feasible is called infeasible (issue 11): for every "infeasible" of the default solve,
+/// the banded method, the active-set method and Clarabel's reduced formulation (independent
+/// programs) are forced, and an answer of any of them that meets every constraint (the
+/// tests' own check) is a contradiction. Ignored (about a minute in release):
+/// `cargo test --release --lib -- --ignored stress_infeasible_verdicts_500 --nocapture`.
+#[test]
+#[ignore]
+fn stress_infeasible_verdicts_500() {
+    let sets: [(fn(&mut Rng) -> (Problem, Vec<Option<Posture>>), u64, &str); 2] = [
+        (stress_program, 0xabad_1dea, "first"),
+        (hard_program, 0x00dd_ba11, "hard"),
+    ];
+    let mut contradictions = Vec::new();
+    for (make, seed, name) in sets {
+        let mut rng = Rng(seed);
+        let (mut infeasible, mut answered) = (0, 0);
+        for case in 0..500 {
+            let (p, post) = make(&mut rng);
+            let prog = TranslationProgram::new(&p).unwrap();
+            if !matches!(prog.solve(&post), Ok(Outcome::Infeasible)) {
+                continue;
+            }
+            infeasible += 1;
+            let others = [
+                ("banded", prog.solve_with(&post, Solver::BandedIpm)),
+                ("active set", prog.solve_with(&post, Solver::ActiveSet)),
+                (
+                    "reduced",
+                    prog.solve_clarabel_as(&post, Formulation::Reduced),
+                ),
+            ];
+            for (solver, other) in others {
+                if let Ok(Outcome::Solved(t)) = other {
+                    answered += 1;
+                    if check_ok(&p, &post, &t) {
+                        contradictions.push(format!("{name} {case}: {solver} {:e}", t.cost));
+                    }
+                }
+            }
+        }
+        println!("{name}: {infeasible} infeasible, {answered} answers of other solvers");
+    }
+    assert!(contradictions.is_empty(), "{contradictions:#?}");
+}
+
 /// The first 100 programs of the second stress set (5-degree cones at free-fall passages,
 /// centimetre corridors, steep time scales), as `stress_random_programs_have_no_solver_failures`.
 #[test]
@@ -1919,6 +1972,96 @@ fn barrier_ray_dual_verifies_steep_optima() {
             relax.cost
         );
     }
+}
+
+/// The window velocity plane is an equality, checked by the solver (`conic::satisfies`,
+/// hence every attempt) and the tests by one rule, `WINDOW_TOL = 1e-8` relative to
+/// `1 + |v|_1` (before, the solver accepted 1e-6 and the tests asked 1e-8). A trajectory
+/// crossing the plane at speed `delta` along the axis, everything else exact: accepted at
+/// `delta = 1e-9`, rejected at 1e-7 (which the old 1e-6 accepted) even at the solver's
+/// generic 1e-6 tolerance, by both `satisfies` and `window_plane_holds`.
+#[test]
+fn window_plane_rule_is_the_tests_rule() {
+    use crate::translation::conic::{ConicProgram, satisfies};
+    let (t0, t1) = (0.7, 1.3);
+    for (delta, holds) in [(1e-9, true), (1e-7, false), (-1e-7, false)] {
+        let line = |x0: f64| {
+            [
+                [x0, delta, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                [0.0; 8],
+                [0.0; 8],
+            ]
+        };
+        let coeffs = vec![line(0.0), line(delta * t0)];
+        let p = ConicProgram {
+            durations: vec![t0, t1],
+            gravity: 9.81,
+            knots: vec![
+                [Some([0.0; 3]), None, None, None],
+                [Some([delta * t0, 0.0, 0.0]), None, None, None],
+                [Some([delta * (t0 + t1), 0.0, 0.0]), None, None, None],
+            ],
+            velocity_planes: vec![(1, [1.0, 0.0, 0.0])],
+            boxes: vec![],
+            cones: vec![],
+            cost_hint: 0.0,
+        };
+        assert_eq!(satisfies(&p, &coeffs, 1e-6), holds, "delta {delta}");
+        let v = [delta, 0.0, 0.0];
+        assert_eq!(window_plane_holds(delta, v, delta.abs(), WINDOW_TOL), holds);
+        let mut free = p.clone();
+        free.velocity_planes.clear();
+        assert!(
+            satisfies(&free, &coeffs, 1e-6),
+            "delta {delta} without the plane"
+        );
+    }
+}
+
+/// Case 199 of the first stress set (cost 2.7e23 SI, 4.7e11 times its relaxation): every
+/// Clarabel attempt claims infeasibility; rescue P finds a strictly feasible optimum and
+/// proves its cost to 8.6e-7, but its point `x0 + B w` (`|x|` 1.2e10 in Clarabel's
+/// variables) was off the equalities by the rounding of the SVD's basis (`A_eq B` 1.8e-15 of
+/// its scale), the polish moved it by 9e-3 and it then missed a cone by 6.3e-5 of `g + |w|`:
+/// `PlanError::Solver`. On the form projected onto the exact equalities in double-double
+/// (`Whitened::exact`: 1.4e-16) the polish moves it by 2e-5 and it verifies. It must meet
+/// every constraint (the tests' own check), cost far more than its relaxation, and no
+/// other solver may call it infeasible: the banded method and Clarabel's reduced formulation
+/// (independent programs) either decline it or agree on the cost to the verification's 1e-6.
+#[test]
+fn barrier_on_exact_null_space_solves_steep_optimum() {
+    let (p, post) = stress_case(stress_program, 0xabad_1dea, 199);
+    let prog = TranslationProgram::new(&p).unwrap();
+    let t = solved(prog.solve(&post).unwrap());
+    check_all(&p, &post, &t);
+    assert_eq!(t.solver, Solver::Clarabel);
+    let relax = solved(prog.solve_with(&post, Solver::FastPath).unwrap());
+    assert!(t.cost > 1e11 * relax.cost, "{} vs {}", t.cost, relax.cost);
+    let mut answered = 0;
+    let others = [
+        ("banded", prog.solve_with(&post, Solver::BandedIpm)),
+        (
+            "reduced",
+            prog.solve_clarabel_as(&post, Formulation::Reduced),
+        ),
+    ];
+    for (name, other) in others {
+        match other {
+            Ok(Outcome::Infeasible) => panic!("{name} calls a feasible program infeasible"),
+            Ok(Outcome::Solved(o)) => {
+                check_all(&p, &post, &o);
+                assert!(
+                    rel(o.cost, t.cost) < 1e-6,
+                    "{name}: {} vs {}",
+                    o.cost,
+                    t.cost
+                );
+                answered += 1;
+            }
+            Err(_) => {}
+        }
+    }
+    println!("{answered} other solvers answered");
 }
 
 /// Case 115 of the first stress set and case 73 of the first CI subset: every Clarabel

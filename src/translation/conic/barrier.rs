@@ -714,6 +714,43 @@ pub(super) fn rescue(
     if !(r2 > 0.0 && r2.is_finite()) {
         return Ok(None);
     }
+    match attempt(w, s, p, r2, log)? {
+        Tried::Done(o) => Ok(o),
+        Tried::Unverified => {
+            // The optimum is interior to the whitened form but its polished point misses
+            // a constraint: the form's `B` is null only to the SVD's accuracy, which far
+            // from the relaxation moves the point off the equalities. Once more on the
+            // form projected onto the exact equalities (`Whitened::exact`); only a
+            // verified optimum counts from it.
+            let Some(we) = Whitened::exact(s) else {
+                return Ok(None);
+            };
+            match attempt(&we, s, p, r2, log)? {
+                Tried::Done(Some(ConicOutcome::Solved(c))) => Ok(Some(ConicOutcome::Solved(c))),
+                _ => Ok(None),
+            }
+        }
+    }
+}
+
+/// What one barrier run ([`attempt`]) gave.
+enum Tried {
+    /// A verified optimum, a proved infeasibility, or nothing worth a second run.
+    Done(Option<ConicOutcome>),
+    /// A strictly feasible optimum whose polished point did not verify.
+    Unverified,
+}
+
+/// The barrier method on `w` (phase-1 ball `r2`): its answer verified, or its certificate
+/// read as a cost bound.
+fn attempt(
+    w: &Whitened,
+    s: &Scaled,
+    p: &ConicProgram,
+    r2: f64,
+    log: &mut AttemptLog,
+) -> Result<Tried, PlanError> {
+    let relaxation = p.cost_hint.max(w.j0 / w.u7);
     match run(w, r2)? {
         Found::Optimum(wv, z) => {
             let primal = (w.j0 + wv.norm_squared()) / w.u7;
@@ -722,19 +759,19 @@ pub(super) fn rescue(
             let eq_rows = s.eq_rows();
             let Some(xp) = polish(x.as_slice(), &eq_rows, &s.b[..s.n_eq], s.n_eq) else {
                 log.statuses.push("barrier: polish failed".into());
-                return Ok(None);
+                return Ok(Tried::Done(None));
             };
             let c = s.to_si(&xp);
             if verified(p, &c, primal, dual, VERIFY_TOL) {
                 log.statuses.push("barrier Solved".into());
-                return Ok(Some(ConicOutcome::Solved(c)));
+                return Ok(Tried::Done(Some(ConicOutcome::Solved(c))));
             }
             log.statuses.push(format!(
                 "barrier unverified (cost {:e}, primal {primal:e}, dual {dual:e}, relaxation {relaxation:e}, constraints {})",
                 super::program_cost(p, &c),
                 [1e-6, 1e-5, 1e-4, 1e-3, 1e-2].into_iter().find(|&tol| super::satisfies(p, &c, tol)).map_or("none".to_string(), |t| format!("{t:e}"))
             ));
-            Ok(None)
+            Ok(Tried::Unverified)
         }
         Found::Candidate(zs, tau) => {
             let bound = zs
@@ -745,11 +782,13 @@ pub(super) fn rescue(
                 "barrier: no interior point, tau {tau:e}, bound {:e} x relaxation",
                 bound / relaxation
             ));
-            Ok(w.rules_out(p, bound).then_some(ConicOutcome::Infeasible))
+            Ok(Tried::Done(
+                w.rules_out(p, bound).then_some(ConicOutcome::Infeasible),
+            ))
         }
         Found::Nothing(why) => {
             log.statuses.push(format!("barrier stalled: {why}"));
-            Ok(None)
+            Ok(Tried::Done(None))
         }
     }
 }

@@ -13,6 +13,7 @@ use super::{
     Attempt, AttemptLog, ConicOutcome, ConicProgram, PlanError, RESCUE_ATTEMPTS, Scaled,
     VERIFY_TOL, dense_csc, project_soc, verified,
 };
+use crate::numerics::dd::Dd;
 use crate::translation::polish::polish;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -58,6 +59,20 @@ impl Whitened {
     /// The whitened form of `s`, `None` when it is too large, the equalities are
     /// inconsistent or the cost is not positive definite on their null space.
     pub(super) fn new(s: &Scaled) -> Option<Whitened> {
+        Whitened::build(s, false)
+    }
+
+    /// [`Whitened::new`] with `x0` and every column of `B` projected onto the exact
+    /// solution set and null space of the equalities: iterative refinement with residuals
+    /// in double-double, so that `A_eq x0 - b_eq` and `A_eq B` are those of the rounded
+    /// entries (about 1e-16 of their scale) instead of the SVD's accuracy (1e-12). Far
+    /// from the relaxation (`|w|` of 1e6 `sqrt(j0)`), `x0 + B w` then still meets the
+    /// equalities, and the polish moves it by rounding only (rescue P, `docs/solver.md`).
+    pub(super) fn exact(s: &Scaled) -> Option<Whitened> {
+        Whitened::build(s, true)
+    }
+
+    fn build(s: &Scaled, exact: bool) -> Option<Whitened> {
         let (nv, m) = (s.nv, s.n_eq);
         if nv > MAX_VARS {
             return None;
@@ -121,7 +136,35 @@ impl Whitened {
             .l()
             .transpose()
             .solve_upper_triangular(&DMatrix::identity(null.len(), null.len()))?;
-        let basis = &n * lt_inv;
+        let mut basis = &n * lt_inv;
+        let mut x0 = x0;
+        if exact {
+            // `A_eq v - rhs` with every product and sum in double-double, rounded once.
+            let residual = |v: &[f64], rhs: Option<&[f64]>| {
+                let mut acc = vec![Dd::default(); beq.len()];
+                for &(i, j, a) in s.a_trip.iter().filter(|e| e.0 < m) {
+                    acc[i] = acc[i] + Dd::new(a) * Dd::new(v[j]);
+                }
+                if let Some(rhs) = rhs {
+                    for (a, &r) in acc.iter_mut().zip(rhs) {
+                        *a = *a - Dd::new(r);
+                    }
+                }
+                DVector::from_iterator(acc.len(), acc.iter().map(|d| d.hi))
+            };
+            let refine = |v: &mut DVector<f64>, rhs: Option<&[f64]>| {
+                for _ in 0..3 {
+                    let r = residual(v.as_slice(), rhs);
+                    *v -= pinv(&r);
+                }
+            };
+            refine(&mut x0, Some(&s.b[..m]));
+            for mut col in basis.column_iter_mut() {
+                let mut c = col.clone_owned();
+                refine(&mut c, None);
+                col.copy_from(&c);
+            }
+        }
         let j0 = x0.dot(&(&h * &x0));
         let mut a = &ai * &basis;
         let mut b = DVector::from_column_slice(&s.b[m..]) - &ai * &x0;
