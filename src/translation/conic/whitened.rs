@@ -65,8 +65,8 @@ impl Whitened {
     /// [`Whitened::new`] with `x0` and every column of `B` projected onto the exact
     /// solution set and null space of the equalities: iterative refinement with residuals
     /// in double-double, so that `A_eq x0 - b_eq` and `A_eq B` are those of the rounded
-    /// entries (about 1e-16 of their scale) instead of the SVD's accuracy (1e-12). Far
-    /// from the relaxation (`|w|` of 1e6 `sqrt(j0)`), `x0 + B w` then still meets the
+    /// entries (about 1e-16 of their scale) instead of the SVD's accuracy (2e-15 on case
+    /// 199). Far from the relaxation (`|x|` of 1e10), `x0 + B w` then still meets the
     /// equalities, and the polish moves it by rounding only (rescue P, `docs/solver.md`).
     pub(super) fn exact(s: &Scaled) -> Option<Whitened> {
         Whitened::build(s, true)
