@@ -363,18 +363,23 @@ impl Dual {
 
     /// `t <- (W^2 + G Y)^-1 t`.
     fn dense_solve(&self, t: &mut [f64]) {
-        let m = t.len();
-        for i in 0..m {
-            let s = dot_from(t[i], &self.l[i * m..i * m + i], &t[..i]);
-            t[i] = s / self.l[i * m + i];
+        cholesky_solve(&self.l, t);
+    }
+}
+
+/// `t <- (L L^T)^-1 t` for the lower Cholesky factor `l` (row-major, `m x m`, `m = t.len()`).
+pub(super) fn cholesky_solve(l: &[f64], t: &mut [f64]) {
+    let m = t.len();
+    for i in 0..m {
+        let s = dot_from(t[i], &l[i * m..i * m + i], &t[..i]);
+        t[i] = s / l[i * m + i];
+    }
+    for i in (0..m).rev() {
+        let mut s = t[i];
+        for k in (i + 1)..m {
+            s -= l[k * m + i] * t[k];
         }
-        for i in (0..m).rev() {
-            let mut s = t[i];
-            for k in (i + 1)..m {
-                s -= self.l[k * m + i] * t[k];
-            }
-            t[i] = s / self.l[i * m + i];
-        }
+        t[i] = s / l[i * m + i];
     }
 }
 
@@ -573,7 +578,7 @@ fn dot_from(mut s: f64, x: &[f64], y: &[f64]) -> f64 {
 }
 
 /// Dense Cholesky (lower, in place, row-major `m x m`); `false` unless positive definite.
-fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
+pub(super) fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
     for j in 0..m {
         let (head, tail) = a.split_at_mut((j + 1) * m);
         let rj = &mut head[j * m..];

@@ -8,6 +8,7 @@
 //! iteration (predictor and corrector) reuse it.
 
 use super::cones::{Scaling, add_identity, jordan, jordan_inv, max_step, min_eig, nt_scaling};
+use super::dense::{DENSE_MAX_FREE, Dense, free_count};
 use super::dual::{DUAL_MAX_ROWS, Dual, EqSolver, Reduced};
 use super::kkt::{BlockLu, BlockTri};
 use super::problem::NodeProgram;
@@ -116,6 +117,8 @@ enum Form<'a> {
     Woodbury(Box<Woodbury<'a>>),
     /// In the coordinates `a` of `z = z0 + Y a` (see [`Reduced`]).
     Reduced(Box<Reduced>),
+    /// In the free coordinates `y` of `x = x0 + N y` (see [`Dense`]).
+    Dense(Box<Dense>),
 }
 
 /// A Newton direction (`dz` over the form's primal coordinates).
@@ -178,9 +181,72 @@ impl Banded<'_> {
     /// the last [`Form::eval`]) and the scaled complementarity right-hand side `rc`
     /// (`lambda~ o (W^-1 ds + W dlambda) = rc`).
     fn direction(&mut self, w: &[Scaling], lt: &[f64], rp: &[f64], rc: &[f64], out: &mut Dir) {
-        let prog = self.prog;
-        // t_c = lambda~ \ rc ; u_c = W^-1 (W^-1 rp_c + t_c)
-        let (t, u) = (&mut self.t, &mut self.u);
+        let Banded {
+            prog,
+            k,
+            chol,
+            t,
+            u,
+            gdz,
+            gu,
+            rd,
+            ..
+        } = self;
+        let prog: &NodeProgram = prog;
+        let sys = Newton {
+            gt: |u: &[f64], out: &mut [f64]| {
+                out.iter_mut().for_each(|v| *v = 0.0);
+                prog.add_gt(u, out);
+            },
+            g: |z: &[f64], out: &mut [f64]| prog.g_mul(z, out),
+            solve: |x: &mut [f64]| refine(x, |v| chol.solve(v), |v, out| k.mul(v, out)),
+        };
+        let scratch = (&mut t[..], &mut u[..], &mut gdz[..], &mut gu[..]);
+        sys.direction(
+            prog,
+            (w, lt, rp, rc, &rd[..]),
+            scratch,
+            (&mut out.dz, &mut out.dl, &mut out.ds),
+        );
+    }
+
+    /// `x <- K^-1 x` with up to [`REFINE_STEPS`] steps of iterative refinement on `K` (the
+    /// factor loses accuracy as `W^-2` grows on the active cones).
+    fn solve_refined(&self, x: &mut [f64]) {
+        refine(x, |v| self.chol.solve(v), |v, out| self.k.mul(v, out));
+    }
+}
+
+/// The linear algebra of one Newton direction in primal coordinates `x` (the banded and
+/// the dense forms): `gt` (`out = G^T u`), `g` (`out = G x`) and `solve` (`x <- K^-1 x`,
+/// `K = P + G^T W^-2 G` of the current scalings).
+pub(super) struct Newton<Gt, G, S> {
+    pub gt: Gt,
+    pub g: G,
+    pub solve: S,
+}
+
+/// Inputs of [`Newton::direction`]: the scalings, `lambda~`, `rp`, `rc` and `rd`.
+pub(super) type DirInputs<'a> = (&'a [Scaling], &'a [f64], &'a [f64], &'a [f64], &'a [f64]);
+
+/// Scratch of [`Newton::direction`]: `t`, `u`, `G dx` over the rows, `G^T u` over `x`.
+pub(super) type DirScratch<'a> = (&'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64]);
+
+impl<Gt, G, S> Newton<Gt, G, S>
+where
+    Gt: Fn(&[f64], &mut [f64]),
+    G: Fn(&[f64], &mut [f64]),
+    S: Fn(&mut [f64]),
+{
+    /// `t_c = lambda~ \ rc`, `u_c = W^-1 (W^-1 rp_c + t_c)`, `K dx = -rd - G^T u`,
+    /// `dlambda_c = W^-1 (W^-1 (G dx + rp) + t)`, `ds_c = W (t - W dlambda)`.
+    pub(super) fn direction(
+        &self,
+        prog: &NodeProgram,
+        (w, lt, rp, rc, rd): DirInputs,
+        (t, u, gdz, gu): DirScratch,
+        (dz, dl, ds): (&mut [f64], &mut [f64], &mut [f64]),
+    ) {
         for (ci, c) in prog.cons.iter().enumerate() {
             let r = c.row..c.row + c.dim;
             jordan_inv(&lt[r.clone()], &rc[r.clone()], &mut t[r.clone()]);
@@ -193,16 +259,12 @@ impl Banded<'_> {
             w[ci].apply_inv(&mut v[..c.dim]);
             u[r].copy_from_slice(&v[..c.dim]);
         }
-        let gu = &mut self.gu;
-        gu.iter_mut().for_each(|v| *v = 0.0);
-        prog.add_gt(u, gu);
-        for ((a, b), g) in out.dz.iter_mut().zip(&self.rd).zip(gu.iter()) {
+        (self.gt)(u, gu);
+        for ((a, b), g) in dz.iter_mut().zip(rd).zip(gu.iter()) {
             *a = -b - g;
         }
-        self.solve_refined(&mut out.dz);
-        // dlambda_c = W^-1 (W^-1 (G dz + rp) + t), ds_c = W (t - W dlambda).
-        let gdz = &mut self.gdz;
-        prog.g_mul(&out.dz, gdz);
+        (self.solve)(dz);
+        (self.g)(dz, gdz);
         for (ci, c) in prog.cons.iter().enumerate() {
             let mut v = [0.0; 4];
             for i in 0..c.dim {
@@ -211,30 +273,24 @@ impl Banded<'_> {
             let w = &w[ci];
             w.apply_inv(&mut v[..c.dim]);
             for i in 0..c.dim {
-                v[i] += self.t[c.row + i];
+                v[i] += t[c.row + i];
             }
             w.apply_inv(&mut v[..c.dim]);
-            out.dl[c.row..c.row + c.dim].copy_from_slice(&v[..c.dim]);
+            dl[c.row..c.row + c.dim].copy_from_slice(&v[..c.dim]);
             let mut x = v;
             w.apply(&mut x[..c.dim]);
             for i in 0..c.dim {
-                x[i] = self.t[c.row + i] - x[i];
+                x[i] = t[c.row + i] - x[i];
             }
             w.apply(&mut x[..c.dim]);
-            out.ds[c.row..c.row + c.dim].copy_from_slice(&x[..c.dim]);
+            ds[c.row..c.row + c.dim].copy_from_slice(&x[..c.dim]);
         }
-    }
-
-    /// `x <- K^-1 x` with up to [`REFINE_STEPS`] steps of iterative refinement on `K` (the
-    /// factor loses accuracy as `W^-2` grows on the active cones).
-    fn solve_refined(&self, x: &mut [f64]) {
-        refine(x, |v| self.chol.solve(v), |v, out| self.k.mul(v, out));
     }
 }
 
 /// `x <- K^-1 x` by `solve` (`x <- K^-1 x` approximately) with up to [`REFINE_STEPS`]
 /// steps of iterative refinement on `mul` (`out = K v`).
-fn refine(x: &mut [f64], solve: impl Fn(&mut [f64]), mul: impl Fn(&[f64], &mut [f64])) {
+pub(super) fn refine(x: &mut [f64], solve: impl Fn(&mut [f64]), mul: impl Fn(&[f64], &mut [f64])) {
     let b = x.to_vec();
     solve(x);
     let bn = inf_norm(&b).max(f64::MIN_POSITIVE);
@@ -345,6 +401,7 @@ impl Form<'_> {
                 Some(z)
             }
             Form::Reduced(r) => r.start(prog, h),
+            Form::Dense(d) => d.start(prog, h),
         }
     }
 
@@ -360,6 +417,7 @@ impl Form<'_> {
                 eval_z(prog, z, lam, &mut wb.pz, &mut wb.rd)
             }
             Form::Reduced(r) => r.eval(prog, z, lam, gz),
+            Form::Dense(d) => d.eval(z, lam, gz),
         }
     }
 
@@ -369,6 +427,7 @@ impl Form<'_> {
             Form::Banded(b) => b.factor(Some(w)),
             Form::Woodbury(wb) => wb.d.factor(prog, Some(w)),
             Form::Reduced(r) => r.factor(prog, w),
+            Form::Dense(d) => d.factor(prog, w),
         }
     }
 
@@ -389,6 +448,11 @@ impl Form<'_> {
             Form::Reduced(r) => {
                 r.direction(prog, w, lt, rp, rc, (&mut out.dz, &mut out.dl, &mut out.ds))
             }
+            Form::Dense(d) => d.direction(
+                prog,
+                (w, lt, rp, rc),
+                (&mut out.dz, &mut out.dl, &mut out.ds),
+            ),
         }
     }
 }
@@ -434,7 +498,28 @@ const WOODBURY_ROWS_PER_KNOT: usize = 12;
 /// Runs the interior-point method; `None` when it does not converge (infeasible programs
 /// included: infeasibility is left to Clarabel's certificate).
 pub(crate) fn solve(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
-    solve_as(prog, set, use_woodbury(prog))
+    let woodbury = use_woodbury(prog);
+    if !woodbury
+        && use_dense(prog)
+        && let Some(point) = solve_dense(prog, set)
+    {
+        return Some(point);
+    }
+    solve_as(prog, set, woodbury)
+}
+
+/// [`solve`] in the dense form; `None` also when the form declines the program (see
+/// [`Dense::new`]).
+pub(super) fn solve_dense(prog: &NodeProgram, set: Settings) -> Option<IpmPoint> {
+    finish(prog, Form::Dense(Box::new(Dense::new(prog)?)), set)
+}
+
+/// The dense form (see [`Dense`]) where the banded form would be used and the program has
+/// at most [`DENSE_MAX_FREE`] free coordinates (a few segments): measured at 4 segments
+/// with 16 cones (64 rows, 15 free coordinates) the node solve took 2.3x less time than in
+/// the banded form (same iterations).
+fn use_dense(prog: &NodeProgram) -> bool {
+    prog.rows > 0 && free_count(prog) <= DENSE_MAX_FREE
 }
 
 /// [`solve`] in the Woodbury form (`woodbury`: reduced when `K_eq` splits into axis chains)
@@ -456,7 +541,7 @@ pub(super) fn solve_as(prog: &NodeProgram, set: Settings, woodbury: bool) -> Opt
             rd: vec![0.0; nz],
         }))
     };
-    let mut form = match woodbury.then(|| Dual::new(prog)).flatten() {
+    let form = match woodbury.then(|| Dual::new(prog)).flatten() {
         Some(d) if d.split() => Form::Reduced(Box::new(Reduced::new(prog, d))),
         Some(d) => Form::Woodbury(Box::new(Woodbury {
             prog,
@@ -467,11 +552,18 @@ pub(super) fn solve_as(prog: &NodeProgram, set: Settings, woodbury: bool) -> Opt
         })),
         None => banded(),
     };
-    let (x, lam, iterations) = run(prog, &mut form, set)?;
+    finish(prog, form, set)
+}
+
+/// Runs the iteration in `form` and maps its point back to `z`.
+fn finish(prog: &NodeProgram, mut form: Form, set: Settings) -> Option<IpmPoint> {
+    let r = run(prog, &mut form, set);
+    let (x, lam, iterations) = r?;
     let (z, eq) = match form {
         Form::Banded(_) => (x, None),
         Form::Woodbury(wb) => (x, Some(wb.d.into_eq())),
         Form::Reduced(r) => (r.primal(&x), Some(r.into_eq())),
+        Form::Dense(d) => (d.primal(prog, &x), None),
     };
     Some(IpmPoint {
         z,

@@ -13,6 +13,8 @@
 //!   (factorised once per node, split by axis), when the cones have few rows; with the
 //!   axis split (no window plane) the iteration runs in the coordinates `a` of
 //!   `z = z0 + Y a` (`dual::Reduced`), so an iteration costs only dense `rows x rows` work.
+//! - `dense`: for a few segments with more cone rows than the Woodbury form takes, the
+//!   iteration in the free coordinates of the snap rows' null space (dense `f x f` factors).
 //!
 //! [`solve`] accepts an answer only after verification: every constraint of the program by
 //! [`crate::translation::conic::satisfies`] to [`VERIFY_TOL`] (stricter than Clarabel's
@@ -28,6 +30,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 mod cones;
+mod dense;
 pub(crate) mod dual;
 mod ipm;
 mod kkt;
@@ -282,6 +285,37 @@ pub(crate) mod tests {
             );
         }
     }
+    /// The monomial coefficients of the knot-form point `z`.
+    fn coeffs_of(p: &ConicProgram, prog: &NodeProgram, z: &[f64]) -> Vec<[[f64; 8]; 3]> {
+        let knots = prog.knot_values(z);
+        (0..p.durations.len())
+            .map(|j| {
+                std::array::from_fn(|a| {
+                    hermite_segment(knots[j][a], knots[j + 1][a], p.durations[j])
+                })
+            })
+            .collect()
+    }
+
+    /// Two forms' points are the same optimum: cost to 1e-8, iterations within one.
+    fn same_optimum(
+        p: &ConicProgram,
+        prog: &NodeProgram,
+        a: &ipm::IpmPoint,
+        b: &ipm::IpmPoint,
+        what: &str,
+    ) {
+        let cost = |z: &[f64]| conic::program_cost(p, &coeffs_of(p, prog, z));
+        let (ca, cb) = (cost(&a.z), cost(&b.z));
+        assert!((ca - cb).abs() <= 1e-8 * cb, "{what}: {ca} vs {cb}");
+        assert!(
+            a.iterations.abs_diff(b.iterations) <= 1,
+            "{what}: {} vs {} iterations",
+            a.iterations,
+            b.iterations
+        );
+    }
+
     /// The reduced Woodbury iteration (in `z = z0 + Y a`) and the banded one are the same
     /// method in exact arithmetic: the same optimum (cost to 1e-8) in the same number of
     /// iterations (up to one: rounding), on programs with cones, corridor rows and both;
@@ -302,28 +336,68 @@ pub(crate) mod tests {
             let red = ipm::solve_as(&prog, ipm::Settings::FIRST, true).expect("reduced");
             let band = ipm::solve_as(&prog, ipm::Settings::FIRST, false).expect("banded");
             assert!(red.eq.is_some() && band.eq.is_none(), "{n}/{c}: forms");
-            let cost = |z: &[f64]| {
-                let knots = prog.knot_values(z);
-                let coeffs: Vec<[[f64; 8]; 3]> = (0..n)
-                    .map(|j| {
-                        std::array::from_fn(|a| {
-                            hermite_segment(knots[j][a], knots[j + 1][a], p.durations[j])
-                        })
-                    })
-                    .collect();
-                conic::program_cost(&p, &coeffs)
-            };
-            let (cr, cb) = (cost(&red.z), cost(&band.z));
-            assert!((cr - cb).abs() <= 1e-8 * cb, "{n}/{c}: {cr} vs {cb}");
-            assert!(
-                red.iterations.abs_diff(band.iterations) <= 1,
-                "{n}/{c}: {} vs {} iterations",
-                red.iterations,
-                band.iterations
-            );
+            same_optimum(&p, &prog, &red, &band, &format!("{n}/{c}"));
             compared += 1;
         }
         assert_eq!(compared, 6);
+    }
+    /// The dense form (null space of the snap rows, see `dense`) and the banded form are
+    /// the same method in exact arithmetic: the same optimum (cost to 1e-8) in the same
+    /// number of iterations (up to one), on small programs with many cone rows, corridor
+    /// rows and free-fall knots; and the dispatch takes the dense form where the banded one
+    /// was used (4 segments, 16 cones: 64 rows over 5 knots), with a verified answer equal
+    /// to Clarabel's (cost to 1e-7).
+    #[test]
+    fn dense_and_banded_iterations_agree() {
+        let wide = |mut p: ConicProgram, deg: f64| {
+            for c in &mut p.cones {
+                c.cos_half_angle = deg.to_radians().cos();
+            }
+            p
+        };
+        let mut compared = 0;
+        for (n, c, boxed, deg, fall) in [
+            (2, 4, false, 50.0, false),
+            (3, 8, true, 50.0, false),
+            (4, 16, false, 50.0, false),
+            (4, 16, true, 60.0, true),
+            (4, 8, false, 50.0, true),
+        ] {
+            let mut p = wide(program(n, c, boxed), deg);
+            if fall {
+                p.knots[2][2] = Some([0.0, 0.0, -p.gravity]);
+            }
+            let prog = NodeProgram::new(&p).expect("knot form");
+            assert!(dense::free_count(&prog) <= dense::DENSE_MAX_FREE, "{n}/{c}");
+            let band = ipm::solve_as(&prog, ipm::Settings::FIRST, false);
+            let dense = ipm::solve_dense(&prog, ipm::Settings::FIRST);
+            let (Some(band), Some(dense)) = (band.as_ref(), dense.as_ref()) else {
+                // Infeasible (or not converged) for both forms alike.
+                assert_eq!(band.is_some(), dense.is_some(), "{n}/{c}: forms disagree");
+                println!("{n}/{c}: no point");
+                continue;
+            };
+            assert!(
+                satisfies(&p, &coeffs_of(&p, &prog, &dense.z), 1e-7),
+                "{n}/{c}"
+            );
+            same_optimum(&p, &prog, dense, band, &format!("{n}/{c}"));
+            compared += 1;
+        }
+        assert!(compared >= 4, "{compared} compared");
+        // The dispatch: 4 segments, 16 cones go to the dense form, verified, = Clarabel.
+        let p = wide(program(4, 16, false), 50.0);
+        let prog = NodeProgram::new(&p).expect("knot form");
+        assert!(prog.rows > 12 * prog.p.nb.len(), "beyond the Woodbury form");
+        let point = ipm::solve(&prog, ipm::Settings::FIRST).expect("converges");
+        let dense = ipm::solve_dense(&prog, ipm::Settings::FIRST).expect("dense");
+        assert_eq!(point.z, dense.z, "the dispatch takes the dense form");
+        let ans = solve(&p).expect("verified");
+        let conic::ConicOutcome::Solved(cc) = conic::solve(&p).unwrap() else {
+            panic!("clarabel infeasible")
+        };
+        let cl = conic::program_cost(&p, &cc);
+        assert!((ans.cost - cl).abs() <= 1e-7 * cl, "{} vs {cl}", ans.cost);
     }
 }
 
