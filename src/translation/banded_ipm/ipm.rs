@@ -641,6 +641,9 @@ fn run(prog: &NodeProgram, form: &mut Form, set: Settings) -> Option<(Vec<f64>, 
             w.push(sc);
         }
         if !form.factor(prog, &w) {
+            if crate::numerics::deadline::passed() {
+                return None; // the factorisation stopped at the deadline (kkt::BlockLu)
+            }
             return stop(z, lam, near);
         }
         // Predictor: rc = -lambda~ o lambda~.
@@ -671,6 +674,9 @@ fn run(prog: &NodeProgram, form: &mut Form, set: Settings) -> Option<(Vec<f64>, 
                 rc[c.row + i] -= p[i];
             }
             add_identity(&mut rc[r], sigma * mu);
+        }
+        if crate::numerics::deadline::passed() {
+            return None; // between the two directions (each O(segments))
         }
         form.direction(prog, &w, &lt, &rp, &rc, &mut dir);
         let (dz, dl, ds) = (&dir.dz, &dir.dl, &dir.ds);
