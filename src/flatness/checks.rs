@@ -24,7 +24,7 @@
 
 use crate::flatness::HybridTrajectory;
 use crate::flatness::bounds::block_bounds;
-use crate::flatness::state::rotational;
+use crate::flatness::state::{FlyabilityConstants, HalfYaw, flyability_values};
 use crate::flatness::thrust::ThrustAxis;
 use crate::flatness::yaw::piece_index;
 use crate::numerics::jet::poly_jet;
@@ -136,6 +136,10 @@ struct Extrema<'a> {
     all_finite: bool,
     /// Instants evaluated.
     visits: usize,
+    /// The allocation's constants.
+    constants: FlyabilityConstants,
+    /// Per yaw piece: its half-angle jets when the piece is constant.
+    constant_yaw: Vec<Option<HalfYaw>>,
 }
 
 impl<'a> Extrema<'a> {
@@ -150,30 +154,65 @@ impl<'a> Extrema<'a> {
             min_all: f64::INFINITY,
             all_finite: true,
             visits: 0,
+            constants: FlyabilityConstants::new(&traj.vehicle),
+            constant_yaw: traj
+                .yaw
+                .iter()
+                .map(|p| {
+                    p.coeffs[1..]
+                        .iter()
+                        .all(|&c| c == 0.0)
+                        .then(|| HalfYaw::constant(p.coeffs[0]))
+                })
+                .collect(),
         }
     }
 
     /// Takes grid instant `t` of segment `j` and yaw piece `p` (those of `locate` and
     /// `piece_index`) into account; returns whether the trajectory is still flyable there
     /// (every rotor speed finite and within the limit).
+    #[inline]
     fn visit_in(&mut self, t: f64, j: usize, p: usize) -> bool {
         let traj = self.traj;
-        self.visits += 1;
+        let piece = &traj.yaw[p];
+        let yaw = match self.constant_yaw[p] {
+            Some(h) => h,
+            None => HalfYaw::of(poly_jet::<3>(&piece.coeffs, t - piece.start)),
+        };
+        let tau = t - traj.knots[j];
+        let v = flyability_values(&self.axes[j], tau, yaw, piece.chart, &self.constants);
+        self.take(t, v.rotor_speeds, v.angular_velocity, v.thrust_norm)
+    }
+
+    /// [`Extrema::visit_in`] through the generic state code (`state::rotational`, the
+    /// flatness chain's own) instead of the checks' kernel: the reference of the kernel.
+    #[cfg(test)]
+    fn visit_generic(&mut self, t: f64, j: usize, p: usize) -> bool {
+        let traj = self.traj;
         let tau = t - traj.knots[j];
         let piece = &traj.yaw[p];
         let psi = poly_jet::<3>(&piece.coeffs, t - piece.start);
-        let r = rotational(&self.axes[j], tau, psi, piece.chart, &traj.vehicle);
+        let r =
+            crate::flatness::state::rotational(&self.axes[j], tau, psi, piece.chart, &traj.vehicle);
+        let thrust_norm = self.axes[j].thrust_norm(tau);
+        self.take(t, r.rotor_speeds, r.angular_velocity, thrust_norm)
+    }
+
+    /// Takes the values at grid instant `t` into account; whether every rotor speed is
+    /// finite and within the limit and the body rate finite.
+    #[inline]
+    fn take(&mut self, t: f64, rotor_speeds: [f64; 4], w: [f64; 3], thrust_norm: f64) -> bool {
+        let traj = self.traj;
+        self.visits += 1;
         let mut ok = true;
-        for s in r.rotor_speeds {
+        for s in rotor_speeds {
             ok &= s.is_finite() && s.abs() <= traj.vehicle.max_rotor_speed;
             self.all_finite &= s.is_finite();
             self.max_s = self.max_s.max(s.abs());
         }
-        let w = r.angular_velocity;
         let wn = vec3::norm(&w);
         self.all_finite &= wn.is_finite();
         self.max_w = self.max_w.max(wn);
-        let thrust_norm = self.axes[j].thrust_norm(tau);
         self.min_all = self.min_all.min(thrust_norm);
         if !self.excluded(t) {
             self.min_f = self.min_f.min(thrust_norm);
@@ -372,6 +411,22 @@ pub(crate) fn evaluate_dense(traj: &HybridTrajectory) -> Checks {
     for span in &grid.spans {
         grid.walk(span, span.ticks, true, &mut |t| {
             ext.visit_in(t, span.seg, span.piece);
+            true
+        });
+    }
+    ext.checks()
+}
+
+/// [`evaluate_dense`] with every instant through the generic state code
+/// ([`Extrema::visit_generic`]): the reference of the checks' kernel.
+#[cfg(test)]
+pub(crate) fn evaluate_dense_generic(traj: &HybridTrajectory) -> Checks {
+    let axes = thrust_axes(traj);
+    let mut ext = Extrema::new(traj, &axes);
+    let grid = Grid::new(traj, &axes);
+    for span in &grid.spans {
+        grid.walk(span, span.ticks, true, &mut |t| {
+            ext.visit_generic(t, span.seg, span.piece);
             true
         });
     }
@@ -684,5 +739,144 @@ mod tests {
         }
         SHRINK.with(|k| k.set(1.0));
         assert!(differ[0] > 0 && differ[1] > 0, "{differ:?}");
+    }
+
+    /// The checks' kernel (`state::flyability_values`) gives the values of the generic
+    /// state code (`state::rotational`, `ThrustAxis::thrust_norm`) on random segments (any
+    /// switch knots, so `G` of 4, 5 or 6 coefficients), random instants, both charts and
+    /// random constant or varying yaw pieces: equal as numbers (`==`; only a zero's sign may
+    /// differ), so every magnitude the checks read is the same bits.
+    #[test]
+    fn flyability_kernel_equals_the_generic_state() {
+        use crate::flatness::state::{FlyabilityConstants, HalfYaw, flyability_values, rotational};
+        use crate::model::mode::{Chart, Posture};
+        use crate::numerics::poly::Segment;
+        use crate::test_util::Rng;
+        let same = |a: f64, b: f64| a == b || (a.is_nan() && b.is_nan());
+        let mut rng = Rng(0x5eed_1eaf);
+        let mut vehicle = crate::model::problem::Vehicle::crazyflie2();
+        let mut cases = [0usize; 2];
+        for case in 0..400 {
+            if case % 50 == 0 {
+                vehicle.inertia = [0.0; 3].map(|_| rng.range(1e-5, 1e-4));
+                vehicle.arm_length = rng.range(0.03, 0.2);
+            }
+            let k = FlyabilityConstants::new(&vehicle);
+            let duration = rng.range(0.05, 3.0);
+            let mut coeffs = [[0.0; 8]; 3];
+            for c in coeffs.iter_mut() {
+                for (i, x) in c.iter_mut().enumerate() {
+                    *x = rng.range(-4.0, 4.0) / (1.0 + i as f64);
+                }
+            }
+            let posture = if rng.next() < 0.5 {
+                Posture::Plus
+            } else {
+                Posture::Minus
+            };
+            let segment = Segment {
+                start: 0.0,
+                duration,
+                posture,
+                coeffs,
+            };
+            let (start_switch, end_switch) = (rng.next() < 0.3, rng.next() < 0.3);
+            let axis = ThrustAxis::new(&segment, 0.03, 9.81, start_switch, end_switch);
+            let mut yaw = [0.0; 8];
+            yaw[0] = rng.range(-7.0, 7.0);
+            let constant = case % 3 == 0;
+            if !constant {
+                for (i, y) in yaw.iter_mut().enumerate().skip(1) {
+                    *y = rng.range(-2.0, 2.0) / (1.0 + i as f64);
+                }
+            }
+            let chart = if rng.next() < 0.5 { Chart::N } else { Chart::S };
+            for m in 0..=20 {
+                // The knots, then random instants.
+                let tau = match m {
+                    0 => 0.0,
+                    1 => duration,
+                    _ => rng.range(0.0, duration),
+                };
+                let psi = poly_jet::<3>(&yaw, tau);
+                let half = if constant {
+                    HalfYaw::constant(yaw[0])
+                } else {
+                    HalfYaw::of(psi)
+                };
+                let fast = flyability_values(&axis, tau, half, chart, &k);
+                let r = rotational(&axis, tau, psi, chart, &vehicle);
+                let ok = (0..4).all(|i| same(fast.rotor_speeds[i], r.rotor_speeds[i]))
+                    && (0..3).all(|i| same(fast.angular_velocity[i], r.angular_velocity[i]))
+                    && same(fast.thrust_norm, axis.thrust_norm(tau));
+                assert!(ok, "case {case} at {tau}: {fast:?} against {r:?}");
+                let norms = |w: &[f64; 3]| vec3::norm(w).to_bits();
+                assert_eq!(norms(&fast.angular_velocity), norms(&r.angular_velocity));
+                for i in 0..4 {
+                    assert_eq!(
+                        fast.rotor_speeds[i].abs().to_bits(),
+                        r.rotor_speeds[i].abs().to_bits()
+                    );
+                }
+                cases[usize::from(constant)] += 1;
+            }
+        }
+        assert!(cases[0] > 1000 && cases[1] > 1000, "{cases:?}");
+    }
+
+    /// The checks through the kernel (dense, bounded, and the leaf check stopping at the
+    /// first instant over the limit) report exactly the values and verdicts of the generic
+    /// state code at every instant (`evaluate_dense_generic`), on the shipped trajectories
+    /// and on copies with a random varying yaw, with the limit at, just around and below the
+    /// generic maximum.
+    #[test]
+    fn kernel_checks_equal_the_generic_checks() {
+        use crate::test_util::Rng;
+        let mut rng = Rng(41);
+        let mut verdicts = [0usize; 2];
+        for (name, traj) in shipped() {
+            let mut turning = traj.clone();
+            for piece in &mut turning.yaw {
+                for (i, y) in piece.coeffs.iter_mut().enumerate().skip(1) {
+                    *y = rng.range(-1.0, 1.0)
+                        / (1.0 + i as f64)
+                        / piece.duration.max(1.0).powi(i as i32);
+                }
+            }
+            for (variant, t) in [("", traj), (" (turning yaw)", turning)] {
+                let generic = evaluate_dense_generic(&t);
+                let max = generic.max_abs_rotor_speed;
+                assert_eq!(evaluate_dense(&t), generic, "{name}{variant}");
+                for limit in [
+                    t.vehicle.max_rotor_speed,
+                    0.9 * max,
+                    max.next_down(),
+                    max,
+                    max.next_up(),
+                ] {
+                    let mut t = t.clone();
+                    t.vehicle.max_rotor_speed = limit;
+                    let generic = evaluate_dense_generic(&t);
+                    for bounds in [Some(true), Some(false)] {
+                        assert_eq!(
+                            evaluate_with(&t, bounds),
+                            generic,
+                            "{name}{variant} at {limit}"
+                        );
+                        let fast = evaluate_if_flyable_with(&t, bounds);
+                        assert_eq!(
+                            fast.is_some(),
+                            generic.flyable,
+                            "{name}{variant} at {limit}"
+                        );
+                        if let Some(f) = fast {
+                            assert_eq!(f, generic, "{name}{variant} at {limit}");
+                        }
+                    }
+                    verdicts[usize::from(generic.flyable)] += 1;
+                }
+            }
+        }
+        assert!(verdicts[0] > 0 && verdicts[1] > 0, "{verdicts:?}");
     }
 }

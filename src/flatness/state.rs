@@ -237,6 +237,160 @@ pub(crate) fn rotational_of<T: Real>(
     }
 }
 
+/// The yaw half-angle `psi/2` of [`attitude`] through its sine and cosine jets, for
+/// [`flyability_values`]: per instant, or once for a yaw piece that is constant (every
+/// coefficient above the first zero: the planar trajectories), whose jets are constants.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum HalfYaw {
+    /// `(psi/2).sin_cos()` of the instant's yaw jet.
+    Varying(Jet<3>, Jet<3>),
+    /// `sin` and `cos` of `psi/2` for a constant yaw (derivative terms zero).
+    Constant(f64, f64),
+}
+
+impl HalfYaw {
+    /// The half-yaw jets of `psi`, as [`attitude`] forms them.
+    #[inline]
+    pub(crate) fn of(psi: Jet<3>) -> HalfYaw {
+        let (s, c) = (psi * 0.5).sin_cos();
+        HalfYaw::Varying(s, c)
+    }
+
+    /// The half-yaw of a constant yaw `psi`: the values of [`HalfYaw::of`] on its jet.
+    pub(crate) fn constant(psi: f64) -> HalfYaw {
+        let (s, c) = (Jet::<3>::constant(psi) * 0.5).sin_cos();
+        HalfYaw::Constant(s.c[0], c.c[0])
+    }
+}
+
+/// Constants of [`rotor_speeds`] and [`moments`], computed once per trajectory instead of at
+/// every instant (the same operations on the same numbers, so the same bits).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FlyabilityConstants {
+    ikf: f64,
+    ikfl: f64,
+    k_m: f64,
+    inertia: [f64; 3],
+}
+
+impl FlyabilityConstants {
+    pub(crate) fn new(vehicle: &Vehicle) -> Self {
+        let ikf = 1.0 / vehicle.k_f;
+        FlyabilityConstants {
+            ikf,
+            ikfl: ikf / vehicle.arm_length,
+            k_m: vehicle.k_m,
+            inertia: vehicle.inertia,
+        }
+    }
+}
+
+/// What the flyability checks read at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct FlyabilityValues {
+    /// rad/s, signed (as [`Rotational::rotor_speeds`]).
+    pub(crate) rotor_speeds: [f64; 4],
+    /// rad/s, body (as [`Rotational::angular_velocity`]).
+    pub(crate) angular_velocity: [f64; 3],
+    /// `|F|`, N (as [`ThrustAxis::thrust_norm`]).
+    pub(crate) thrust_norm: f64,
+}
+
+/// The checks' per-instant kernel: rotor speeds, body rate and `|F|` at local time `tau`,
+/// with the same values as [`rotational`] and [`ThrustAxis::thrust_norm`] (every non-zero
+/// intermediate bit for bit; a zero may differ in sign, which no magnitude the checks read
+/// can see, since no division follows the attitude), computing less:
+/// - the jets of `b3` and `|G|` once: `|F| = |D| |G|` is the value `thrust_norm` computes
+///   (`horner` is the first pass of `poly_jet`, and the jet dot product's value is the
+///   `f64` dot product), and `f = eta |F|`;
+/// - the chart map's zero component (`z` in N, `y` in S) is not multiplied through the
+///   attitude product (its products are `+0`);
+/// - a constant yaw's half-angle jets are constants ([`HalfYaw::Constant`]): the attitude
+///   product is four scalings instead of eight jet products, and no `sin_cos` per instant;
+/// - the allocation's constant quotients come from [`FlyabilityConstants`].
+#[inline(always)]
+pub(crate) fn flyability_values(
+    axis: &ThrustAxis,
+    tau: f64,
+    yaw: HalfYaw,
+    chart: Chart,
+    k: &FlyabilityConstants,
+) -> FlyabilityValues {
+    let n = axis.len;
+    let g: Vec3J<3> = [
+        poly_jet(&axis.g[0][..n], tau),
+        poly_jet(&axis.g[1][..n], tau),
+        poly_jet(&axis.g[2][..n], tau),
+    ];
+    let d = axis.divisor_of(tau).abs();
+    let (b3, g_norm, thrust_norm) = match axis.b3_of_g(g) {
+        Some((b3, gn)) => (b3, gn, d * gn),
+        // `G = 0` (or not a number): the value `b3_jet_and_g_norm` substitutes.
+        None => (
+            [
+                Jet::constant(0.0),
+                Jet::constant(0.0),
+                Jet::constant(axis.eta),
+            ],
+            0.0,
+            axis.thrust_norm(tau),
+        ),
+    };
+    let p = q_abc(&b3, chart);
+    // `attitude` without the zero component's products.
+    let q: QuatJ<3> = match (yaw, chart) {
+        (HalfYaw::Varying(s, c), Chart::N) => {
+            [p[0] * c, p[1] * c + p[2] * s, p[2] * c - p[1] * s, p[0] * s]
+        }
+        (HalfYaw::Varying(s, c), Chart::S) => [
+            p[0] * c - p[3] * s,
+            p[1] * c,
+            -(p[1] * s),
+            p[0] * s + p[3] * c,
+        ],
+        (HalfYaw::Constant(s, c), Chart::N) => [
+            p[0] * c,
+            Jet {
+                c: std::array::from_fn(|i| p[1].c[i] * c + p[2].c[i] * s),
+            },
+            Jet {
+                c: std::array::from_fn(|i| p[2].c[i] * c - p[1].c[i] * s),
+            },
+            p[0] * s,
+        ],
+        (HalfYaw::Constant(s, c), Chart::S) => [
+            Jet {
+                c: std::array::from_fn(|i| p[0].c[i] * c - p[3].c[i] * s),
+            },
+            p[1] * c,
+            -(p[1] * s),
+            Jet {
+                c: std::array::from_fn(|i| p[0].c[i] * s + p[3].c[i] * c),
+            },
+        ],
+    };
+    let (w, dw) = body_rates(&q);
+    let m = moments(k.inertia, w, dw);
+    let f = axis.eta * d * g_norm;
+    // `rotor_speeds` with the constants hoisted.
+    let f_kf = f * k.ikf;
+    let m3_km = m[2] / k.k_m;
+    let s13 = 0.5 * (f_kf + m3_km);
+    let s24 = 0.5 * (f_kf - m3_km);
+    let (m1, m2) = (m[0] * k.ikfl, m[1] * k.ikfl);
+    let u = [
+        0.5 * (s13 - m2),
+        0.5 * (s24 + m1),
+        0.5 * (s13 + m2),
+        0.5 * (s24 - m1),
+    ];
+    FlyabilityValues {
+        rotor_speeds: u.map(Real::signed_sqrt),
+        angular_velocity: w,
+        thrust_norm,
+    }
+}
+
 /// The full state at global time `t` on `segment` (local time `tau`), chart and yaw jet given.
 pub(crate) fn full_state(
     t: f64,
