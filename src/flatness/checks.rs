@@ -24,7 +24,9 @@
 
 use crate::flatness::HybridTrajectory;
 use crate::flatness::bounds::block_bounds;
-use crate::flatness::state::{FlyabilityConstants, HalfYaw, flyability_values};
+use crate::flatness::state::{
+    FlyabilityConstants, HalfYaw, flyability_values, flyability_values_pair,
+};
 use crate::flatness::thrust::ThrustAxis;
 use crate::flatness::yaw::piece_index;
 use crate::numerics::jet::poly_jet;
@@ -182,6 +184,31 @@ impl<'a> Extrema<'a> {
         let tau = t - traj.knots[j];
         let v = flyability_values(&self.axes[j], tau, yaw, piece.chart, &self.constants);
         self.take(t, v.rotor_speeds, v.angular_velocity, v.thrust_norm)
+    }
+
+    /// [`Extrema::visit_in`] at two instants of one span (in this order), evaluated together
+    /// ([`flyability_values_pair`]: the same values); whether both are within the limit.
+    #[inline]
+    fn visit_pair_in(&mut self, t: [f64; 2], j: usize, p: usize) -> bool {
+        let traj = self.traj;
+        let piece = &traj.yaw[p];
+        let yaw = |t: f64| match self.constant_yaw[p] {
+            Some(h) => h,
+            None => HalfYaw::of(poly_jet::<3>(&piece.coeffs, t - piece.start)),
+        };
+        let yaws = [yaw(t[0]), yaw(t[1])];
+        let knot = traj.knots[j];
+        let tau = [t[0] - knot, t[1] - knot];
+        match flyability_values_pair(&self.axes[j], tau, yaws, piece.chart, &self.constants) {
+            Some([a, b]) => {
+                let ok = self.take(t[0], a.rotor_speeds, a.angular_velocity, a.thrust_norm);
+                self.take(t[1], b.rotor_speeds, b.angular_velocity, b.thrust_norm) && ok
+            }
+            None => {
+                let ok = self.visit_in(t[0], j, p);
+                self.visit_in(t[1], j, p) && ok
+            }
+        }
     }
 
     /// [`Extrema::visit_in`] through the generic state code (`state::rotational`, the
@@ -360,6 +387,7 @@ impl Grid {
 
     /// Visits the instants of `span` in time order (1 kHz ones only from `ticks`), each
     /// once, until `visit` returns false; returns false then.
+    #[cfg(test)]
     fn walk(
         &self,
         span: &Span,
@@ -550,9 +578,15 @@ fn bound_block(
 ) -> bool {
     let (a, b) = ticks;
     if b - a <= leaf {
-        return grid.walk(span, ticks, false, &mut |t| {
-            ext.visit_in(t, span.seg, span.piece) || !stop
-        });
+        // The instants `a..b` in order (`Grid::walk` without the extras), two at a time.
+        let mut i = a;
+        while i + 1 < b {
+            if !ext.visit_pair_in([tick(i), tick(i + 1)], span.seg, span.piece) && stop {
+                return false;
+            }
+            i += 2;
+        }
+        return i == b || ext.visit_in(tick(i), span.seg, span.piece) || !stop;
     }
     let traj = ext.traj;
     let (ta, tb) = (tick(a), tick(b - 1));
@@ -748,14 +782,17 @@ mod tests {
     /// differ), so every magnitude the checks read is the same bits.
     #[test]
     fn flyability_kernel_equals_the_generic_state() {
-        use crate::flatness::state::{FlyabilityConstants, HalfYaw, flyability_values, rotational};
+        use crate::flatness::state::{
+            FlyabilityConstants, FlyabilityValues, HalfYaw, flyability_values,
+            flyability_values_pair, rotational,
+        };
         use crate::model::mode::{Chart, Posture};
         use crate::numerics::poly::Segment;
         use crate::test_util::Rng;
         let same = |a: f64, b: f64| a == b || (a.is_nan() && b.is_nan());
         let mut rng = Rng(0x5eed_1eaf);
         let mut vehicle = crate::model::problem::Vehicle::crazyflie2();
-        let mut cases = [0usize; 2];
+        let (mut cases, mut pairs) = ([0usize; 2], 0usize);
         for case in 0..400 {
             if case % 50 == 0 {
                 vehicle.inertia = [0.0; 3].map(|_| rng.range(1e-5, 1e-4));
@@ -819,9 +856,38 @@ mod tests {
                     );
                 }
                 cases[usize::from(constant)] += 1;
+                // Two instants at once: lane by lane the same bits as one at a time.
+                let tau2 = [tau, rng.range(0.0, duration)];
+                let half2 = tau2.map(|t| {
+                    if constant {
+                        HalfYaw::constant(yaw[0])
+                    } else {
+                        HalfYaw::of(poly_jet::<3>(&yaw, t))
+                    }
+                });
+                if let Some(pair) = flyability_values_pair(&axis, tau2, half2, chart, &k) {
+                    for l in 0..2 {
+                        let one = flyability_values(&axis, tau2[l], half2[l], chart, &k);
+                        let bits = |v: &FlyabilityValues| {
+                            let mut b: Vec<u64> = v
+                                .rotor_speeds
+                                .iter()
+                                .chain(&v.angular_velocity)
+                                .map(|x| x.to_bits())
+                                .collect();
+                            b.push(v.thrust_norm.to_bits());
+                            b
+                        };
+                        assert_eq!(bits(&pair[l]), bits(&one), "case {case} at {tau2:?}");
+                    }
+                    pairs += 1;
+                }
             }
         }
-        assert!(cases[0] > 1000 && cases[1] > 1000, "{cases:?}");
+        assert!(
+            cases[0] > 1000 && cases[1] > 1000 && pairs > 2000,
+            "{cases:?} {pairs}"
+        );
     }
 
     /// The checks through the kernel (dense, bounded, and the leaf check stopping at the
@@ -878,5 +944,34 @@ mod tests {
             }
         }
         assert!(verdicts[0] > 0 && verdicts[1] > 0, "{verdicts:?}");
+    }
+
+    /// Not a test: prints the time of the check with the block bounds forced on and off on
+    /// each shipped trajectory (medians of alternated runs), to choose
+    /// [`BOUNDS_FROM_TICKS`]. `cargo test --release --lib bounds_or_dense -- --ignored
+    /// --nocapture`.
+    #[test]
+    #[ignore]
+    fn bounds_or_dense_timing() {
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        for (name, traj) in shipped() {
+            let (mut on, mut off) = (Vec::new(), Vec::new());
+            for _ in 0..9 {
+                for (bounds, out) in [(true, &mut on), (false, &mut off)] {
+                    let start = std::time::Instant::now();
+                    std::hint::black_box(evaluate_if_flyable_with(&traj, Some(bounds)));
+                    out.push(start.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+            let ticks = (traj.end_time() * CHECK_RATE_HZ) as usize;
+            println!(
+                "{name}: {ticks} instants, bounds {:.3} ms, dense {:.3} ms",
+                median(on),
+                median(off)
+            );
+        }
     }
 }

@@ -241,11 +241,11 @@ pub(crate) fn rotational_of<T: Real>(
 /// [`flyability_values`]: per instant, or once for a yaw piece that is constant (every
 /// coefficient above the first zero: the planar trajectories), whose jets are constants.
 #[derive(Clone, Copy, Debug)]
-pub(crate) enum HalfYaw {
+pub(crate) enum HalfYaw<T = f64> {
     /// `(psi/2).sin_cos()` of the instant's yaw jet.
-    Varying(Jet<3>, Jet<3>),
+    Varying(Jet<3, T>, Jet<3, T>),
     /// `sin` and `cos` of `psi/2` for a constant yaw (derivative terms zero).
-    Constant(f64, f64),
+    Constant(T, T),
 }
 
 impl HalfYaw {
@@ -260,6 +260,24 @@ impl HalfYaw {
     pub(crate) fn constant(psi: f64) -> HalfYaw {
         let (s, c) = (Jet::<3>::constant(psi) * 0.5).sin_cos();
         HalfYaw::Constant(s.c[0], c.c[0])
+    }
+
+    /// Two instants' half-yaws as one of [`Pair`]s.
+    #[inline]
+    fn pair(a: HalfYaw, b: HalfYaw) -> HalfYaw<Pair> {
+        let jets = |h: HalfYaw| match h {
+            HalfYaw::Varying(s, c) => (s, c),
+            HalfYaw::Constant(s, c) => (Jet::constant(s), Jet::constant(c)),
+        };
+        match (a, b) {
+            (HalfYaw::Constant(s0, c0), HalfYaw::Constant(s1, c1)) => {
+                HalfYaw::Constant(Pair::new(s0, s1), Pair::new(c0, c1))
+            }
+            _ => {
+                let ((s0, c0), (s1, c1)) = (jets(a), jets(b));
+                HalfYaw::Varying(Jet::pair(s0, s1), Jet::pair(c0, c1))
+            }
+        }
     }
 }
 
@@ -287,13 +305,24 @@ impl FlyabilityConstants {
 
 /// What the flyability checks read at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct FlyabilityValues {
+pub(crate) struct FlyabilityValues<T = f64> {
     /// rad/s, signed (as [`Rotational::rotor_speeds`]).
-    pub(crate) rotor_speeds: [f64; 4],
+    pub(crate) rotor_speeds: [T; 4],
     /// rad/s, body (as [`Rotational::angular_velocity`]).
-    pub(crate) angular_velocity: [f64; 3],
+    pub(crate) angular_velocity: [T; 3],
     /// `|F|`, N (as [`ThrustAxis::thrust_norm`]).
-    pub(crate) thrust_norm: f64,
+    pub(crate) thrust_norm: T,
+}
+
+/// The jets of `G` at `tau` (as [`ThrustAxis::b3_jet_and_g_norm`] forms them).
+#[inline(always)]
+fn g_jets(axis: &ThrustAxis, tau: f64) -> Vec3J<3> {
+    let n = axis.len;
+    [
+        poly_jet(&axis.g[0][..n], tau),
+        poly_jet(&axis.g[1][..n], tau),
+        poly_jet(&axis.g[2][..n], tau),
+    ]
 }
 
 /// The checks' per-instant kernel: rotor speeds, body rate and `|F|` at local time `tau`,
@@ -316,29 +345,74 @@ pub(crate) fn flyability_values(
     chart: Chart,
     k: &FlyabilityConstants,
 ) -> FlyabilityValues {
-    let n = axis.len;
-    let g: Vec3J<3> = [
-        poly_jet(&axis.g[0][..n], tau),
-        poly_jet(&axis.g[1][..n], tau),
-        poly_jet(&axis.g[2][..n], tau),
-    ];
-    let d = axis.divisor_of(tau).abs();
-    let (b3, g_norm, thrust_norm) = match axis.b3_of_g(g) {
-        Some((b3, gn)) => (b3, gn, d * gn),
+    match axis.b3_of_g(g_jets(axis, tau)) {
+        Some((b3, g_norm)) => flyability_of(axis, tau, b3, g_norm, yaw, chart, k),
         // `G = 0` (or not a number): the value `b3_jet_and_g_norm` substitutes.
-        None => (
-            [
+        None => {
+            let b3 = [
                 Jet::constant(0.0),
                 Jet::constant(0.0),
                 Jet::constant(axis.eta),
-            ],
-            0.0,
-            axis.thrust_norm(tau),
-        ),
+            ];
+            FlyabilityValues {
+                thrust_norm: axis.thrust_norm(tau),
+                ..flyability_of(axis, tau, b3, 0.0, yaw, chart, k)
+            }
+        }
+    }
+}
+
+/// [`flyability_values`] at two instants at once, lane by lane on [`Pair`]s (the same
+/// operations on each lane, so the same bits); `None` when `|G|^2 > 0` does not hold at both
+/// (then evaluate them one by one).
+#[inline(always)]
+pub(crate) fn flyability_values_pair(
+    axis: &ThrustAxis,
+    tau: [f64; 2],
+    yaw: [HalfYaw; 2],
+    chart: Chart,
+    k: &FlyabilityConstants,
+) -> Option<[FlyabilityValues; 2]> {
+    let (ga, gb) = (g_jets(axis, tau[0]), g_jets(axis, tau[1]));
+    let g: Vec3J<3, Pair> = std::array::from_fn(|i| Jet::pair(ga[i], gb[i]));
+    let (b3, g_norm) = axis.b3_of_g(g)?;
+    let yaw = HalfYaw::pair(yaw[0], yaw[1]);
+    let v = flyability_of(axis, Pair::new(tau[0], tau[1]), b3, g_norm, yaw, chart, k);
+    let lane = |l: usize| FlyabilityValues {
+        rotor_speeds: v.rotor_speeds.map(|x| x.lanes()[l]),
+        angular_velocity: v.angular_velocity.map(|x| x.lanes()[l]),
+        thrust_norm: v.thrust_norm.lanes()[l],
     };
+    Some([lane(0), lane(1)])
+}
+
+/// The body of [`flyability_values`] from the `b3` jets and `|G|`, for `f64` or [`Pair`].
+#[inline(always)]
+fn flyability_of<T: Real>(
+    axis: &ThrustAxis,
+    tau: T,
+    b3: Vec3J<3, T>,
+    g_norm: T,
+    yaw: HalfYaw<T>,
+    chart: Chart,
+    k: &FlyabilityConstants,
+) -> FlyabilityValues<T> {
+    let d = axis.divisor_of(tau).abs();
     let p = q_abc(&b3, chart);
+    let scaled = |a: Jet<3, T>, x: T, b: Jet<3, T>, y: T, minus: bool| Jet {
+        c: std::array::from_fn(|i| {
+            if minus {
+                a.c[i] * x - b.c[i] * y
+            } else {
+                a.c[i] * x + b.c[i] * y
+            }
+        }),
+    };
+    let times = |a: Jet<3, T>, x: T| Jet {
+        c: a.c.map(|ai| ai * x),
+    };
     // `attitude` without the zero component's products.
-    let q: QuatJ<3> = match (yaw, chart) {
+    let q: QuatJ<3, T> = match (yaw, chart) {
         (HalfYaw::Varying(s, c), Chart::N) => {
             [p[0] * c, p[1] * c + p[2] * s, p[2] * c - p[1] * s, p[0] * s]
         }
@@ -349,45 +423,156 @@ pub(crate) fn flyability_values(
             p[0] * s + p[3] * c,
         ],
         (HalfYaw::Constant(s, c), Chart::N) => [
-            p[0] * c,
-            Jet {
-                c: std::array::from_fn(|i| p[1].c[i] * c + p[2].c[i] * s),
-            },
-            Jet {
-                c: std::array::from_fn(|i| p[2].c[i] * c - p[1].c[i] * s),
-            },
-            p[0] * s,
+            times(p[0], c),
+            scaled(p[1], c, p[2], s, false),
+            scaled(p[2], c, p[1], s, true),
+            times(p[0], s),
         ],
         (HalfYaw::Constant(s, c), Chart::S) => [
-            Jet {
-                c: std::array::from_fn(|i| p[0].c[i] * c - p[3].c[i] * s),
-            },
-            p[1] * c,
-            -(p[1] * s),
-            Jet {
-                c: std::array::from_fn(|i| p[0].c[i] * s + p[3].c[i] * c),
-            },
+            scaled(p[0], c, p[3], s, true),
+            times(p[1], c),
+            -times(p[1], s),
+            scaled(p[0], s, p[3], c, false),
         ],
     };
     let (w, dw) = body_rates(&q);
     let m = moments(k.inertia, w, dw);
-    let f = axis.eta * d * g_norm;
+    let f = T::of(axis.eta) * d * g_norm;
     // `rotor_speeds` with the constants hoisted.
-    let f_kf = f * k.ikf;
-    let m3_km = m[2] / k.k_m;
-    let s13 = 0.5 * (f_kf + m3_km);
-    let s24 = 0.5 * (f_kf - m3_km);
-    let (m1, m2) = (m[0] * k.ikfl, m[1] * k.ikfl);
+    let half = T::of(0.5);
+    let f_kf = f * T::of(k.ikf);
+    let m3_km = m[2] / T::of(k.k_m);
+    let s13 = half * (f_kf + m3_km);
+    let s24 = half * (f_kf - m3_km);
+    let ikfl = T::of(k.ikfl);
+    let (m1, m2) = (m[0] * ikfl, m[1] * ikfl);
     let u = [
-        0.5 * (s13 - m2),
-        0.5 * (s24 + m1),
-        0.5 * (s13 + m2),
-        0.5 * (s24 - m1),
+        half * (s13 - m2),
+        half * (s24 + m1),
+        half * (s13 + m2),
+        half * (s24 - m1),
     ];
     FlyabilityValues {
-        rotor_speeds: u.map(Real::signed_sqrt),
+        rotor_speeds: u.map(T::signed_sqrt),
         angular_velocity: w,
-        thrust_norm,
+        thrust_norm: d * g_norm,
+    }
+}
+
+impl Jet<3> {
+    /// Two jets as one of [`Pair`]s (`a` in lane 0).
+    #[inline]
+    fn pair(a: Jet<3>, b: Jet<3>) -> Jet<3, Pair> {
+        Jet {
+            c: std::array::from_fn(|i| Pair::new(a.c[i], b.c[i])),
+        }
+    }
+}
+
+pub(crate) use pair::Pair;
+
+/// Two `f64` lanes with lane-wise operations (each lane is exactly the `f64` result):
+/// [`flyability_values_pair`] evaluates two instants at once, which the compiler maps to
+/// two-lane vector instructions where it can.
+mod pair {
+    use crate::numerics::jet::Real;
+    use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
+
+    #[derive(Clone, Copy, Debug)]
+    pub(crate) struct Pair([f64; 2]);
+
+    impl Pair {
+        #[inline(always)]
+        pub(crate) fn new(a: f64, b: f64) -> Pair {
+            Pair([a, b])
+        }
+
+        #[inline(always)]
+        pub(crate) fn lanes(self) -> [f64; 2] {
+            self.0
+        }
+
+        #[inline(always)]
+        fn map(self, f: impl Fn(f64) -> f64) -> Pair {
+            Pair(self.0.map(f))
+        }
+
+        #[inline(always)]
+        fn zip(self, o: Pair, f: impl Fn(f64, f64) -> f64) -> Pair {
+            Pair([f(self.0[0], o.0[0]), f(self.0[1], o.0[1])])
+        }
+    }
+
+    macro_rules! lanewise {
+        ($tr:ident, $f:ident, $tra:ident, $fa:ident, $op:tt) => {
+            impl $tr for Pair {
+                type Output = Pair;
+                #[inline(always)]
+                fn $f(self, o: Pair) -> Pair {
+                    self.zip(o, |a, b| a $op b)
+                }
+            }
+            impl $tra for Pair {
+                #[inline(always)]
+                fn $fa(&mut self, o: Pair) {
+                    *self = self.zip(o, |a, b| a $op b);
+                }
+            }
+        };
+    }
+    lanewise!(Add, add, AddAssign, add_assign, +);
+    lanewise!(Sub, sub, SubAssign, sub_assign, -);
+
+    impl Mul for Pair {
+        type Output = Pair;
+        #[inline(always)]
+        fn mul(self, o: Pair) -> Pair {
+            self.zip(o, |a, b| a * b)
+        }
+    }
+
+    impl Div for Pair {
+        type Output = Pair;
+        #[inline(always)]
+        fn div(self, o: Pair) -> Pair {
+            self.zip(o, |a, b| a / b)
+        }
+    }
+
+    impl Neg for Pair {
+        type Output = Pair;
+        #[inline(always)]
+        fn neg(self) -> Pair {
+            self.map(|a| -a)
+        }
+    }
+
+    impl Real for Pair {
+        #[inline(always)]
+        fn of(x: f64) -> Pair {
+            Pair([x, x])
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Pair {
+            self.map(f64::sqrt)
+        }
+        #[inline(always)]
+        fn sin_cos(self) -> (Pair, Pair) {
+            let [(sa, ca), (sb, cb)] = self.0.map(f64::sin_cos);
+            (Pair([sa, sb]), Pair([ca, cb]))
+        }
+        #[inline(always)]
+        fn abs(self) -> Pair {
+            self.map(f64::abs)
+        }
+        #[inline(always)]
+        fn signed_sqrt(self) -> Pair {
+            self.map(Real::signed_sqrt)
+        }
+        #[inline(always)]
+        fn positive(self) -> bool {
+            self.0[0] > 0.0 && self.0[1] > 0.0
+        }
     }
 }
 
