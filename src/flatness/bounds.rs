@@ -13,7 +13,9 @@
 //!    [`crate::numerics::jet::poly_jet`] (below);
 //! 2. everything after the jets (`b3 = sign G/|G|`, the chart map, the attitude, body rates,
 //!    moments, rotor speeds) runs the *same generic code* as the `f64` path
-//!    ([`crate::flatness::state::rotational_of`]) on [`Iv`], whose every operation encloses
+//!    ([`crate::flatness::state::rotational_of`]; the checks' kernel
+//!    [`crate::flatness::state::flyability_values`] computes the same magnitudes) on [`Iv`],
+//!    whose every operation encloses
 //!    the `f64` operation applied to any operands inside its intervals: `+ - * /` and `sqrt`
 //!    are correctly rounded and monotone, so rounding the interval ends the same way and
 //!    then one more step outward contains every `f64` result; `sin`/`cos` use the Lipschitz

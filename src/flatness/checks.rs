@@ -20,7 +20,9 @@
 //! bounds ([`crate::flatness::bounds`]) show that they cannot change any extremum (and so
 //! cannot exceed the rotor-speed limit unless an evaluated instant already does), and
 //! evaluate the rest instant by instant: the same values as `evaluate_dense`, which
-//! evaluates every instant.
+//! evaluates every instant. Instants are evaluated by the checks' kernel
+//! ([`crate::flatness::state::flyability_values`], two at a time inside a block), whose
+//! values are those of the generic state code.
 
 use crate::flatness::HybridTrajectory;
 use crate::flatness::bounds::block_bounds;
@@ -483,7 +485,9 @@ pub(crate) fn evaluate_with(traj: &HybridTrajectory, bounds: Option<bool>) -> Ch
 /// [`TOP_TICKS`] are bounded, halved down to [`LEAF_TICKS`]; with the tight `|G|` enclosure of
 /// [`crate::flatness::bounds::b3_enclosure`] this evaluates about a sixteenth of the long
 /// tour's instants (`docs/performance.md`, "Leaf checks"). Either way the values are those
-/// of `evaluate_dense`.
+/// of `evaluate_dense`. Measured again with the checks' kernel (`bounds_or_dense_timing`):
+/// on the 4.7-6.9 s shipped grids the bounded check is 2-7 times slower than the dense one,
+/// on the 25,914-instant long tour about as fast (within the noise either way), so it stays.
 pub(crate) const BOUNDS_FROM_TICKS: usize = 16_384;
 
 /// Seed instants: one 1 kHz instant in this many is evaluated before any block is bounded
