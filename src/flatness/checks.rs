@@ -560,7 +560,7 @@ fn bounded_walk(
         let (mut a, b) = span.ticks;
         while a < b {
             let c = (a + TOP_TICKS).min(b);
-            if !bound_block(&grid, span, (a, c), ext, stop, leaf) {
+            if !bound_block(span, (a, c), ext, stop, leaf) {
                 return false;
             }
             a = c;
@@ -573,7 +573,6 @@ fn bounded_walk(
 /// any extremum of `ext`; else halves the block, down to [`LEAF_TICKS`], evaluated instant
 /// by instant. False when `stop` and an instant is over the limit.
 fn bound_block(
-    grid: &Grid,
     span: &Span,
     ticks: (usize, usize),
     ext: &mut Extrema,
@@ -617,8 +616,7 @@ fn bound_block(
         }
     }
     let mid = a + (b - a) / 2;
-    bound_block(grid, span, (a, mid), ext, stop, leaf)
-        && bound_block(grid, span, (mid, b), ext, stop, leaf)
+    bound_block(span, (a, mid), ext, stop, leaf) && bound_block(span, (mid, b), ext, stop, leaf)
 }
 
 /// The checks of `traj` when it is flyable, `None` when it is not, with the verdict and
