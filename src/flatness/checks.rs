@@ -20,11 +20,15 @@
 //! bounds ([`crate::flatness::bounds`]) show that they cannot change any extremum (and so
 //! cannot exceed the rotor-speed limit unless an evaluated instant already does), and
 //! evaluate the rest instant by instant: the same values as `evaluate_dense`, which
-//! evaluates every instant.
+//! evaluates every instant. Instants are evaluated by the checks' kernel
+//! ([`crate::flatness::state::flyability_values`], two at a time inside a block), whose
+//! values are those of the generic state code.
 
 use crate::flatness::HybridTrajectory;
 use crate::flatness::bounds::block_bounds;
-use crate::flatness::state::rotational;
+use crate::flatness::state::{
+    FlyabilityConstants, HalfYaw, flyability_values, flyability_values_pair,
+};
 use crate::flatness::thrust::ThrustAxis;
 use crate::flatness::yaw::piece_index;
 use crate::numerics::jet::poly_jet;
@@ -136,6 +140,10 @@ struct Extrema<'a> {
     all_finite: bool,
     /// Instants evaluated.
     visits: usize,
+    /// The allocation's constants.
+    constants: FlyabilityConstants,
+    /// Per yaw piece: its half-angle jets when the piece is constant.
+    constant_yaw: Vec<Option<HalfYaw>>,
 }
 
 impl<'a> Extrema<'a> {
@@ -150,30 +158,90 @@ impl<'a> Extrema<'a> {
             min_all: f64::INFINITY,
             all_finite: true,
             visits: 0,
+            constants: FlyabilityConstants::new(&traj.vehicle),
+            constant_yaw: traj
+                .yaw
+                .iter()
+                .map(|p| {
+                    p.coeffs[1..]
+                        .iter()
+                        .all(|&c| c == 0.0)
+                        .then(|| HalfYaw::constant(p.coeffs[0]))
+                })
+                .collect(),
         }
     }
 
     /// Takes grid instant `t` of segment `j` and yaw piece `p` (those of `locate` and
     /// `piece_index`) into account; returns whether the trajectory is still flyable there
     /// (every rotor speed finite and within the limit).
+    #[inline]
     fn visit_in(&mut self, t: f64, j: usize, p: usize) -> bool {
         let traj = self.traj;
-        self.visits += 1;
+        let piece = &traj.yaw[p];
+        let yaw = match self.constant_yaw[p] {
+            Some(h) => h,
+            None => HalfYaw::of(poly_jet::<3>(&piece.coeffs, t - piece.start)),
+        };
+        let tau = t - traj.knots[j];
+        let v = flyability_values(&self.axes[j], tau, yaw, piece.chart, &self.constants);
+        self.take(t, v.rotor_speeds, v.angular_velocity, v.thrust_norm)
+    }
+
+    /// [`Extrema::visit_in`] at two instants of one span (in this order), evaluated together
+    /// ([`flyability_values_pair`]: the same values); whether both are within the limit.
+    #[inline]
+    fn visit_pair_in(&mut self, t: [f64; 2], j: usize, p: usize) -> bool {
+        let traj = self.traj;
+        let piece = &traj.yaw[p];
+        let yaw = |t: f64| match self.constant_yaw[p] {
+            Some(h) => h,
+            None => HalfYaw::of(poly_jet::<3>(&piece.coeffs, t - piece.start)),
+        };
+        let yaws = [yaw(t[0]), yaw(t[1])];
+        let knot = traj.knots[j];
+        let tau = [t[0] - knot, t[1] - knot];
+        match flyability_values_pair(&self.axes[j], tau, yaws, piece.chart, &self.constants) {
+            Some([a, b]) => {
+                let ok = self.take(t[0], a.rotor_speeds, a.angular_velocity, a.thrust_norm);
+                self.take(t[1], b.rotor_speeds, b.angular_velocity, b.thrust_norm) && ok
+            }
+            None => {
+                let ok = self.visit_in(t[0], j, p);
+                self.visit_in(t[1], j, p) && ok
+            }
+        }
+    }
+
+    /// [`Extrema::visit_in`] through the generic state code (`state::rotational`, the
+    /// flatness chain's own) instead of the checks' kernel: the reference of the kernel.
+    #[cfg(test)]
+    fn visit_generic(&mut self, t: f64, j: usize, p: usize) -> bool {
+        let traj = self.traj;
         let tau = t - traj.knots[j];
         let piece = &traj.yaw[p];
         let psi = poly_jet::<3>(&piece.coeffs, t - piece.start);
-        let r = rotational(&self.axes[j], tau, psi, piece.chart, &traj.vehicle);
+        let r =
+            crate::flatness::state::rotational(&self.axes[j], tau, psi, piece.chart, &traj.vehicle);
+        let thrust_norm = self.axes[j].thrust_norm(tau);
+        self.take(t, r.rotor_speeds, r.angular_velocity, thrust_norm)
+    }
+
+    /// Takes the values at grid instant `t` into account; whether every rotor speed is
+    /// finite and within the limit and the body rate finite.
+    #[inline]
+    fn take(&mut self, t: f64, rotor_speeds: [f64; 4], w: [f64; 3], thrust_norm: f64) -> bool {
+        let traj = self.traj;
+        self.visits += 1;
         let mut ok = true;
-        for s in r.rotor_speeds {
+        for s in rotor_speeds {
             ok &= s.is_finite() && s.abs() <= traj.vehicle.max_rotor_speed;
             self.all_finite &= s.is_finite();
             self.max_s = self.max_s.max(s.abs());
         }
-        let w = r.angular_velocity;
         let wn = vec3::norm(&w);
         self.all_finite &= wn.is_finite();
         self.max_w = self.max_w.max(wn);
-        let thrust_norm = self.axes[j].thrust_norm(tau);
         self.min_all = self.min_all.min(thrust_norm);
         if !self.excluded(t) {
             self.min_f = self.min_f.min(thrust_norm);
@@ -321,6 +389,7 @@ impl Grid {
 
     /// Visits the instants of `span` in time order (1 kHz ones only from `ticks`), each
     /// once, until `visit` returns false; returns false then.
+    #[cfg(test)]
     fn walk(
         &self,
         span: &Span,
@@ -378,6 +447,22 @@ pub(crate) fn evaluate_dense(traj: &HybridTrajectory) -> Checks {
     ext.checks()
 }
 
+/// [`evaluate_dense`] with every instant through the generic state code
+/// ([`Extrema::visit_generic`]): the reference of the checks' kernel.
+#[cfg(test)]
+pub(crate) fn evaluate_dense_generic(traj: &HybridTrajectory) -> Checks {
+    let axes = thrust_axes(traj);
+    let mut ext = Extrema::new(traj, &axes);
+    let grid = Grid::new(traj, &axes);
+    for span in &grid.spans {
+        grid.walk(span, span.ticks, true, &mut |t| {
+            ext.visit_generic(t, span.seg, span.piece);
+            true
+        });
+    }
+    ext.checks()
+}
+
 /// The checks of `traj`: the values of `evaluate_dense`, with blocks of instants that
 /// provably cannot change them skipped.
 pub(crate) fn evaluate(traj: &HybridTrajectory) -> Checks {
@@ -400,7 +485,9 @@ pub(crate) fn evaluate_with(traj: &HybridTrajectory, bounds: Option<bool>) -> Ch
 /// [`TOP_TICKS`] are bounded, halved down to [`LEAF_TICKS`]; with the tight `|G|` enclosure of
 /// [`crate::flatness::bounds::b3_enclosure`] this evaluates about a sixteenth of the long
 /// tour's instants (`docs/performance.md`, "Leaf checks"). Either way the values are those
-/// of `evaluate_dense`.
+/// of `evaluate_dense`. Measured again with the checks' kernel (`bounds_or_dense_timing`):
+/// on the 4.7-6.9 s shipped grids the bounded check is 2-7 times slower than the dense one,
+/// on the 25,914-instant long tour about as fast (within the noise either way), so it stays.
 pub(crate) const BOUNDS_FROM_TICKS: usize = 16_384;
 
 /// Seed instants: one 1 kHz instant in this many is evaluated before any block is bounded
@@ -473,7 +560,7 @@ fn bounded_walk(
         let (mut a, b) = span.ticks;
         while a < b {
             let c = (a + TOP_TICKS).min(b);
-            if !bound_block(&grid, span, (a, c), ext, stop, leaf) {
+            if !bound_block(span, (a, c), ext, stop, leaf) {
                 return false;
             }
             a = c;
@@ -486,7 +573,6 @@ fn bounded_walk(
 /// any extremum of `ext`; else halves the block, down to [`LEAF_TICKS`], evaluated instant
 /// by instant. False when `stop` and an instant is over the limit.
 fn bound_block(
-    grid: &Grid,
     span: &Span,
     ticks: (usize, usize),
     ext: &mut Extrema,
@@ -495,9 +581,15 @@ fn bound_block(
 ) -> bool {
     let (a, b) = ticks;
     if b - a <= leaf {
-        return grid.walk(span, ticks, false, &mut |t| {
-            ext.visit_in(t, span.seg, span.piece) || !stop
-        });
+        // The instants `a..b` in order (`Grid::walk` without the extras), two at a time.
+        let mut i = a;
+        while i + 1 < b {
+            if !ext.visit_pair_in([tick(i), tick(i + 1)], span.seg, span.piece) && stop {
+                return false;
+            }
+            i += 2;
+        }
+        return i == b || ext.visit_in(tick(i), span.seg, span.piece) || !stop;
     }
     let traj = ext.traj;
     let (ta, tb) = (tick(a), tick(b - 1));
@@ -524,8 +616,7 @@ fn bound_block(
         }
     }
     let mid = a + (b - a) / 2;
-    bound_block(grid, span, (a, mid), ext, stop, leaf)
-        && bound_block(grid, span, (mid, b), ext, stop, leaf)
+    bound_block(span, (a, mid), ext, stop, leaf) && bound_block(span, (mid, b), ext, stop, leaf)
 }
 
 /// The checks of `traj` when it is flyable, `None` when it is not, with the verdict and
@@ -684,5 +775,205 @@ mod tests {
         }
         SHRINK.with(|k| k.set(1.0));
         assert!(differ[0] > 0 && differ[1] > 0, "{differ:?}");
+    }
+
+    /// The checks' kernel (`state::flyability_values`) gives the values of the generic
+    /// state code (`state::rotational`, `ThrustAxis::thrust_norm`) on random segments (any
+    /// switch knots, so `G` of 4, 5 or 6 coefficients), random instants, both charts and
+    /// random constant or varying yaw pieces: equal as numbers (`==`; only a zero's sign may
+    /// differ), so every magnitude the checks read is the same bits.
+    #[test]
+    fn flyability_kernel_equals_the_generic_state() {
+        use crate::flatness::state::{
+            FlyabilityConstants, FlyabilityValues, HalfYaw, flyability_values,
+            flyability_values_pair, rotational,
+        };
+        use crate::model::mode::{Chart, Posture};
+        use crate::numerics::poly::Segment;
+        use crate::test_util::Rng;
+        let same = |a: f64, b: f64| a == b || (a.is_nan() && b.is_nan());
+        let mut rng = Rng(0x5eed_1eaf);
+        let mut vehicle = crate::model::problem::Vehicle::crazyflie2();
+        let (mut cases, mut pairs) = ([0usize; 2], 0usize);
+        for case in 0..400 {
+            if case % 50 == 0 {
+                vehicle.inertia = [0.0; 3].map(|_| rng.range(1e-5, 1e-4));
+                vehicle.arm_length = rng.range(0.03, 0.2);
+            }
+            let k = FlyabilityConstants::new(&vehicle);
+            let duration = rng.range(0.05, 3.0);
+            let mut coeffs = [[0.0; 8]; 3];
+            for c in coeffs.iter_mut() {
+                for (i, x) in c.iter_mut().enumerate() {
+                    *x = rng.range(-4.0, 4.0) / (1.0 + i as f64);
+                }
+            }
+            let posture = if rng.next() < 0.5 {
+                Posture::Plus
+            } else {
+                Posture::Minus
+            };
+            let segment = Segment {
+                start: 0.0,
+                duration,
+                posture,
+                coeffs,
+            };
+            let (start_switch, end_switch) = (rng.next() < 0.3, rng.next() < 0.3);
+            let axis = ThrustAxis::new(&segment, 0.03, 9.81, start_switch, end_switch);
+            let mut yaw = [0.0; 8];
+            yaw[0] = rng.range(-7.0, 7.0);
+            let constant = case % 3 == 0;
+            if !constant {
+                for (i, y) in yaw.iter_mut().enumerate().skip(1) {
+                    *y = rng.range(-2.0, 2.0) / (1.0 + i as f64);
+                }
+            }
+            let chart = if rng.next() < 0.5 { Chart::N } else { Chart::S };
+            for m in 0..=20 {
+                // The knots, then random instants.
+                let tau = match m {
+                    0 => 0.0,
+                    1 => duration,
+                    _ => rng.range(0.0, duration),
+                };
+                let psi = poly_jet::<3>(&yaw, tau);
+                let half = if constant {
+                    HalfYaw::constant(yaw[0])
+                } else {
+                    HalfYaw::of(psi)
+                };
+                let fast = flyability_values(&axis, tau, half, chart, &k);
+                let r = rotational(&axis, tau, psi, chart, &vehicle);
+                let ok = (0..4).all(|i| same(fast.rotor_speeds[i], r.rotor_speeds[i]))
+                    && (0..3).all(|i| same(fast.angular_velocity[i], r.angular_velocity[i]))
+                    && same(fast.thrust_norm, axis.thrust_norm(tau));
+                assert!(ok, "case {case} at {tau}: {fast:?} against {r:?}");
+                let norms = |w: &[f64; 3]| vec3::norm(w).to_bits();
+                assert_eq!(norms(&fast.angular_velocity), norms(&r.angular_velocity));
+                for i in 0..4 {
+                    assert_eq!(
+                        fast.rotor_speeds[i].abs().to_bits(),
+                        r.rotor_speeds[i].abs().to_bits()
+                    );
+                }
+                cases[usize::from(constant)] += 1;
+                // Two instants at once: lane by lane the same bits as one at a time.
+                let tau2 = [tau, rng.range(0.0, duration)];
+                let half2 = tau2.map(|t| {
+                    if constant {
+                        HalfYaw::constant(yaw[0])
+                    } else {
+                        HalfYaw::of(poly_jet::<3>(&yaw, t))
+                    }
+                });
+                if let Some(pair) = flyability_values_pair(&axis, tau2, half2, chart, &k) {
+                    for l in 0..2 {
+                        let one = flyability_values(&axis, tau2[l], half2[l], chart, &k);
+                        let bits = |v: &FlyabilityValues| {
+                            let mut b: Vec<u64> = v
+                                .rotor_speeds
+                                .iter()
+                                .chain(&v.angular_velocity)
+                                .map(|x| x.to_bits())
+                                .collect();
+                            b.push(v.thrust_norm.to_bits());
+                            b
+                        };
+                        assert_eq!(bits(&pair[l]), bits(&one), "case {case} at {tau2:?}");
+                    }
+                    pairs += 1;
+                }
+            }
+        }
+        assert!(
+            cases[0] > 1000 && cases[1] > 1000 && pairs > 2000,
+            "{cases:?} {pairs}"
+        );
+    }
+
+    /// The checks through the kernel (dense, bounded, and the leaf check stopping at the
+    /// first instant over the limit) report exactly the values and verdicts of the generic
+    /// state code at every instant (`evaluate_dense_generic`), on the shipped trajectories
+    /// and on copies with a random varying yaw, with the limit at, just around and below the
+    /// generic maximum.
+    #[test]
+    fn kernel_checks_equal_the_generic_checks() {
+        use crate::test_util::Rng;
+        let mut rng = Rng(41);
+        let mut verdicts = [0usize; 2];
+        for (name, traj) in shipped() {
+            let mut turning = traj.clone();
+            for piece in &mut turning.yaw {
+                for (i, y) in piece.coeffs.iter_mut().enumerate().skip(1) {
+                    *y = rng.range(-1.0, 1.0)
+                        / (1.0 + i as f64)
+                        / piece.duration.max(1.0).powi(i as i32);
+                }
+            }
+            for (variant, t) in [("", traj), (" (turning yaw)", turning)] {
+                let generic = evaluate_dense_generic(&t);
+                let max = generic.max_abs_rotor_speed;
+                assert_eq!(evaluate_dense(&t), generic, "{name}{variant}");
+                for limit in [
+                    t.vehicle.max_rotor_speed,
+                    0.9 * max,
+                    max.next_down(),
+                    max,
+                    max.next_up(),
+                ] {
+                    let mut t = t.clone();
+                    t.vehicle.max_rotor_speed = limit;
+                    let generic = evaluate_dense_generic(&t);
+                    for bounds in [Some(true), Some(false)] {
+                        assert_eq!(
+                            evaluate_with(&t, bounds),
+                            generic,
+                            "{name}{variant} at {limit}"
+                        );
+                        let fast = evaluate_if_flyable_with(&t, bounds);
+                        assert_eq!(
+                            fast.is_some(),
+                            generic.flyable,
+                            "{name}{variant} at {limit}"
+                        );
+                        if let Some(f) = fast {
+                            assert_eq!(f, generic, "{name}{variant} at {limit}");
+                        }
+                    }
+                    verdicts[usize::from(generic.flyable)] += 1;
+                }
+            }
+        }
+        assert!(verdicts[0] > 0 && verdicts[1] > 0, "{verdicts:?}");
+    }
+
+    /// Not a test: prints the time of the check with the block bounds forced on and off on
+    /// each shipped trajectory (medians of alternated runs), to choose
+    /// [`BOUNDS_FROM_TICKS`]. `cargo test --release --lib bounds_or_dense -- --ignored
+    /// --nocapture`.
+    #[test]
+    #[ignore]
+    fn bounds_or_dense_timing() {
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        for (name, traj) in shipped() {
+            let (mut on, mut off) = (Vec::new(), Vec::new());
+            for _ in 0..9 {
+                for (bounds, out) in [(true, &mut on), (false, &mut off)] {
+                    let start = std::time::Instant::now();
+                    std::hint::black_box(evaluate_if_flyable_with(&traj, Some(bounds)));
+                    out.push(start.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+            let ticks = (traj.end_time() * CHECK_RATE_HZ) as usize;
+            println!(
+                "{name}: {ticks} instants, bounds {:.3} ms, dense {:.3} ms",
+                median(on),
+                median(off)
+            );
+        }
     }
 }
