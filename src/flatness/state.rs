@@ -144,21 +144,7 @@ pub(crate) fn moments<T: Real>(inertia: [f64; 3], w: [T; 3], dw: [T; 3]) -> [T; 
 /// Signed rotor speeds from the net thrust and moments (inverse of the spec's allocation).
 #[inline]
 pub(crate) fn rotor_speeds<T: Real>(vehicle: &Vehicle, f: T, m: [T; 3]) -> [T; 4] {
-    let ikf = 1.0 / vehicle.k_f;
-    let ikfl = T::of(ikf / vehicle.arm_length);
-    let f_kf = f * T::of(ikf);
-    let m3_km = m[2] / T::of(vehicle.k_m);
-    let half = T::of(0.5);
-    let s13 = half * (f_kf + m3_km);
-    let s24 = half * (f_kf - m3_km);
-    let (m1, m2) = (m[0] * ikfl, m[1] * ikfl);
-    let u = [
-        half * (s13 - m2),
-        half * (s24 + m1),
-        half * (s13 + m2),
-        half * (s24 - m1),
-    ];
-    u.map(T::signed_sqrt)
+    FlyabilityConstants::new(vehicle).rotor_speeds(f, m)
 }
 
 /// The allocation of the spec, `[m1, m2, m3, f] = A [sgn(s_i) s_i^2]`.
@@ -301,6 +287,25 @@ impl FlyabilityConstants {
             inertia: vehicle.inertia,
         }
     }
+
+    /// Signed rotor speeds from the net thrust and moments: the inverse of [`allocate`].
+    #[inline]
+    pub(crate) fn rotor_speeds<T: Real>(&self, f: T, m: [T; 3]) -> [T; 4] {
+        let half = T::of(0.5);
+        let f_kf = f * T::of(self.ikf);
+        let m3_km = m[2] / T::of(self.k_m);
+        let s13 = half * (f_kf + m3_km);
+        let s24 = half * (f_kf - m3_km);
+        let ikfl = T::of(self.ikfl);
+        let (m1, m2) = (m[0] * ikfl, m[1] * ikfl);
+        let u = [
+            half * (s13 - m2),
+            half * (s24 + m1),
+            half * (s13 + m2),
+            half * (s24 - m1),
+        ];
+        u.map(T::signed_sqrt)
+    }
 }
 
 /// What the flyability checks read at one instant.
@@ -438,22 +443,8 @@ fn flyability_of<T: Real>(
     let (w, dw) = body_rates(&q);
     let m = moments(k.inertia, w, dw);
     let f = T::of(axis.eta) * d * g_norm;
-    // `rotor_speeds` with the constants hoisted.
-    let half = T::of(0.5);
-    let f_kf = f * T::of(k.ikf);
-    let m3_km = m[2] / T::of(k.k_m);
-    let s13 = half * (f_kf + m3_km);
-    let s24 = half * (f_kf - m3_km);
-    let ikfl = T::of(k.ikfl);
-    let (m1, m2) = (m[0] * ikfl, m[1] * ikfl);
-    let u = [
-        half * (s13 - m2),
-        half * (s24 + m1),
-        half * (s13 + m2),
-        half * (s24 - m1),
-    ];
     FlyabilityValues {
-        rotor_speeds: u.map(T::signed_sqrt),
+        rotor_speeds: k.rotor_speeds(f, m),
         angular_velocity: w,
         thrust_norm: d * g_norm,
     }
