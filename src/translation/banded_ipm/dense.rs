@@ -11,7 +11,7 @@
 
 use super::cones::Scaling;
 use super::dual::{cholesky_solve, dense_cholesky};
-use super::ipm::{Newton, refine};
+use super::ipm::{Newton, dot, refine};
 use super::problem::NodeProgram;
 
 /// Largest number of free coordinates for the dense form (its factor costs `f^3 / 6` and
@@ -54,10 +54,6 @@ pub(super) fn free_count(prog: &NodeProgram) -> usize {
     let np: usize = prog.p.m.iter().sum();
     let nm = prog.p.size() - np;
     np.saturating_sub(nm)
-}
-
-fn dot(x: &[f64], y: &[f64]) -> f64 {
-    x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
 /// Applies the Householder reflector `I - 2 v v' / v'v` stored in `v` (entries from `j`).

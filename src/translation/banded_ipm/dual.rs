@@ -10,6 +10,7 @@
 //! multiplier per knot) instead of twelve.
 
 use super::cones::{Scaling, jordan_inv};
+use super::ipm::dot;
 use super::kkt::{BlockLu, BlockTri};
 use super::problem::NodeProgram;
 
@@ -563,10 +564,6 @@ impl Dual {
     pub(super) fn split(&self) -> bool {
         self.eq.split()
     }
-}
-
-fn dot(x: &[f64], y: &[f64]) -> f64 {
-    x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
 /// `s - x . y`, subtracted term by term in order (the dense kernels' inner loop).

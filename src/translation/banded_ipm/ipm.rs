@@ -77,7 +77,8 @@ fn inf_norm(x: &[f64]) -> f64 {
     x.iter().fold(0.0f64, |m, v| m.max(v.abs()))
 }
 
-fn dot(x: &[f64], y: &[f64]) -> f64 {
+/// `x . y`, summed in order (the one dot product of the interior-point forms).
+pub(super) fn dot(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
