@@ -35,11 +35,6 @@ pub(crate) fn falling(i: usize, k: usize) -> f64 {
     ((i - k + 1)..=i).fold(1.0, |a, j| a * j as f64)
 }
 
-/// Coefficients of the `k`-th derivative.
-pub(crate) fn derivative_coefficients(c: &[f64], k: usize) -> Vec<f64> {
-    (k..c.len()).map(|i| c[i] * falling(i, k)).collect()
-}
-
 /// One translational segment of the trajectory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Segment {
@@ -66,13 +61,17 @@ impl Segment {
     /// Snap cost of this segment, `integral_0^T |d^4 sigma / dtau^4|^2 dtau`, exactly.
     pub fn snap_cost(&self) -> f64 {
         let t = self.duration;
+        // t^p for p = a + b + 1 in 1..=7 (the same `powi` values as term by term).
+        let tp: [f64; 8] = std::array::from_fn(|p| t.powi(p as i32));
         let mut j = 0.0;
         for axis in 0..3 {
-            let s = derivative_coefficients(&self.coeffs[axis], 4); // degree 3
+            // The snap's coefficients (degree 3).
+            let c = &self.coeffs[axis];
+            let s: [f64; 4] = std::array::from_fn(|i| c[i + 4] * falling(i + 4, 4));
             for (a, sa) in s.iter().enumerate() {
                 for (b, sb) in s.iter().enumerate() {
-                    let p = (a + b + 1) as i32;
-                    j += sa * sb * t.powi(p) / p as f64;
+                    let p = a + b + 1;
+                    j += sa * sb * tp[p] / p as f64;
                 }
             }
         }

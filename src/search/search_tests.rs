@@ -1575,6 +1575,55 @@ mod shipped {
 
     /// Every shipped problem with fixed postures: its trajectory's mode sequence is a walk
     /// of the mode graph.
+    /// The fast path's knot-system cache (issue 10: one factorised system per equality
+    /// mask, shared by the nodes) changes no answer: on the long tour, every node solve of
+    /// branch-and-bound and of exhaustive enumeration by a program with the cache is bit
+    /// for bit that of a program without it (the same `Debug` text, every `f64` in its
+    /// shortest round-trip form), and the cache is used (far fewer masks than solves).
+    #[test]
+    fn fast_system_cache_gives_the_uncached_answers_bit_for_bit() {
+        use crate::PlanError;
+        use crate::search::sequences::{SearchSpace, presolve};
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let (_, problem) = problems()
+            .into_iter()
+            .find(|(n, _)| n.ends_with("gallery-long-tour.toml"))
+            .expect("the long tour");
+        let Modes::Search { rules, .. } = &problem.modes else {
+            panic!("a search problem")
+        };
+        let cached = TranslationProgram::new(&problem).unwrap();
+        let mut plain = cached.clone();
+        plain.drop_fast_system_cache();
+        let solves = AtomicUsize::new(0);
+        let relax = |a: &[Option<Posture>]| -> Result<Option<(f64, ())>, PlanError> {
+            let (x, y) = (cached.solve(a)?, plain.solve(a)?);
+            assert_eq!(format!("{x:?}"), format!("{y:?}"), "{a:?}");
+            solves.fetch_add(1, Ordering::Relaxed);
+            Ok(match x {
+                Outcome::Solved(t) => Some((t.cost, ())),
+                Outcome::Infeasible => None,
+            })
+        };
+        let accept = |_: &[Posture], _: &()| -> Result<Option<()>, PlanError> { Ok(Some(())) };
+        let options = PlanOptions::default();
+        let bb = bnb::branch_and_bound(&presolve(&problem, rules), &relax, &accept, &options);
+        assert_eq!(bb.unwrap().status, Status::Optimal);
+        let n = problem.segment_count();
+        let ex = bnb::exhaustive(
+            &SearchSpace::from_rules(n, rules),
+            &relax,
+            &accept,
+            &options,
+        );
+        assert_eq!(ex.unwrap().status, Status::Optimal);
+        let (solves, masks) = (solves.into_inner(), cached.fast_system_count());
+        assert!(
+            masks > 1 && 4 * masks < solves,
+            "{masks} masks, {solves} solves"
+        );
+    }
+
     #[test]
     fn shipped_fixed_problems_are_walks() {
         let mut fixed = 0;

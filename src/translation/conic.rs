@@ -1228,9 +1228,12 @@ pub(crate) fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) ->
         let a = ev(c, d, s);
         close(a, b) || (a - b).abs() <= ROUNDING * rounding_scale(c, d, s)
     };
-    // Positions (both ends of every segment) to the waypoint rule.
-    let position =
-        |c: &[f64; 8], s: f64, b: f64| position_holds(ev(c, 0, s), b, rounding_scale(c, 0, s));
+    // Positions (both ends of every segment) to the waypoint rule. The rounding allowances
+    // only widen a test, so each is computed only when the test fails without it.
+    let position = |c: &[f64; 8], s: f64, b: f64| {
+        let x = ev(c, 0, s);
+        position_holds(x, b, 0.0) || position_holds(x, b, rounding_scale(c, 0, s))
+    };
     for (k, kn) in p.knots.iter().enumerate() {
         let (j, s) = at(k);
         for (d, val) in kn.iter().enumerate() {
@@ -1259,9 +1262,12 @@ pub(crate) fn satisfies(p: &ConicProgram, coeffs: &[[[f64; 8]; 3]], tol: f64) ->
                         ev(&coeffs[k - 1][axis], d, p.durations[k - 1]),
                         ev(&coeffs[k][axis], d, 0.0),
                     );
+                    if close(l, r) {
+                        continue;
+                    }
                     let sc = rounding_scale(&coeffs[k - 1][axis], d, p.durations[k - 1])
                         + rounding_scale(&coeffs[k][axis], d, 0.0);
-                    if !close(l, r) && (l - r).abs() > ROUNDING * sc {
+                    if (l - r).abs() > ROUNDING * sc {
                         return false;
                     }
                 }
@@ -1315,10 +1321,15 @@ pub(crate) fn cone_holds(c: &ConeSample, coeffs: &[[[f64; 8]; 3]], gravity: f64,
     });
     // Plus the rounding of `w` evaluated from monomials (as for positions): `mag` is the sum
     // of the sizes of the acceleration's terms over the axes.
-    let mag: f64 = (0..3)
-        .map(|a| rounding_scale(&coeffs[c.segment][a], 2, c.tau))
-        .sum();
-    cone_value(c, w) >= -tol * (gravity + vec3::norm(&w)) - POSITION_ROUNDING * mag
+    // (Computed only when the test fails without it: it can only widen the test.)
+    let value = cone_value(c, w);
+    let floor = -tol * (gravity + vec3::norm(&w));
+    value >= floor || {
+        let mag: f64 = (0..3)
+            .map(|a| rounding_scale(&coeffs[c.segment][a], 2, c.tau))
+            .sum();
+        value >= floor - POSITION_ROUNDING * mag
+    }
 }
 
 /// `eta (u . w) - cos |w|`, nonnegative when the cone holds at thrust direction `w`.

@@ -283,15 +283,20 @@ impl BandLu {
                 }
             }
             let d = self.a[self.idx(i, i)];
+            // Row i's entries right of the pivot, (i, i+1..=jmax), are contiguous, and so
+            // are row r's (r, i+1..=jmax): the elimination in slices (the same operations,
+            // in the same order, as entry by entry).
+            let len = jmax - i;
+            let pivot_row = self.idx(i, i) + 1;
             for r in (i + 1)..=last {
                 let ri = self.idx(r, i);
                 let m = self.a[ri] / d;
                 self.a[ri] = m;
                 if m != 0.0 {
-                    for j in (i + 1)..=jmax {
-                        let t = self.a[self.idx(i, j)];
-                        let rj = self.idx(r, j);
-                        self.a[rj] -= m * t;
+                    let (top, rest) = self.a.split_at_mut(ri + 1);
+                    let src = &top[pivot_row..pivot_row + len];
+                    for (x, &t) in rest[..len].iter_mut().zip(src) {
+                        *x -= m * t;
                     }
                 }
             }
@@ -299,23 +304,33 @@ impl BandLu {
         Some(())
     }
     fn solve(&self, b: &mut [f64]) {
-        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let (n, kl, ku, w) = (self.n, self.kl, self.ku, self.w);
+        // Entry (r, i) of the multipliers sits at r w + kl + i - r: stride w - 1 down a
+        // column; row i right of the diagonal is contiguous (the same operations, in the
+        // same order, as entry by entry).
         for i in 0..n {
             let p = self.piv[i];
             if p != i {
                 b.swap(i, p);
             }
             let bi = b[i];
-            for r in (i + 1)..=(i + kl).min(n - 1) {
-                b[r] -= self.a[self.idx(r, i)] * bi;
+            let last = (i + kl).min(n - 1);
+            let col = self.a[self.idx(i, i)..].iter().skip(w - 1).step_by(w - 1);
+            for (x, &m) in b[i + 1..=last].iter_mut().zip(col) {
+                *x -= m * bi;
             }
         }
         for i in (0..n).rev() {
+            let end = (i + kl + ku).min(n - 1);
+            let row = self.idx(i, i);
             let mut s = b[i];
-            for j in (i + 1)..=(i + kl + ku).min(n - 1) {
-                s -= self.a[self.idx(i, j)] * b[j];
+            for (&u, &x) in self.a[row + 1..row + 1 + (end - i)]
+                .iter()
+                .zip(&b[i + 1..=end])
+            {
+                s -= u * x;
             }
-            b[i] = s / self.a[self.idx(i, i)];
+            b[i] = s / self.a[row];
         }
     }
 }

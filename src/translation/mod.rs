@@ -30,6 +30,7 @@
 pub(crate) mod active_set;
 pub(crate) mod banded_ipm;
 pub(crate) mod conic;
+mod fast_systems;
 pub(crate) mod minsnap;
 mod polish;
 #[cfg(test)]
@@ -40,7 +41,8 @@ use crate::model::mode::Posture;
 use crate::model::problem::{AttitudeWhen, Problem};
 use crate::numerics::poly::Segment;
 use crate::translation::conic::{BoxSample, ConeSample, ConicOutcome, ConicProgram};
-use crate::translation::minsnap::{KnotEquality, KnotSystem, hermite_segment};
+use crate::translation::fast_systems::{FastSystem, FastSystems};
+use crate::translation::minsnap::{KnotEquality, hermite_segment};
 
 /// Which solver produced a translation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -127,6 +129,9 @@ pub struct TranslationProgram {
     /// The banded method's knot-form blocks shared by the node programs (`None` above
     /// `banded_ipm::problem::CACHE_MAX_SEGMENTS` segments).
     knot_form: Option<std::sync::Arc<banded_ipm::KnotFormCache>>,
+    /// The fast path's factorised knot systems per equality mask, shared by the node
+    /// programs (`None`: built afresh for every solve).
+    fast_systems: Option<std::sync::Arc<FastSystems>>,
 }
 
 fn bad(key: &str, expected: &str) -> PlanError {
@@ -323,6 +328,7 @@ impl TranslationProgram {
             banded_ipm: true,
             active_set: false,
             knot_form,
+            fast_systems: Some(Default::default()),
         })
     }
 
@@ -336,6 +342,18 @@ impl TranslationProgram {
     #[cfg(test)]
     pub(crate) fn drop_knot_form_cache(&mut self) {
         self.knot_form = None;
+    }
+
+    /// Drops the fast path's cache of knot systems (tests: the answers must not change).
+    #[cfg(test)]
+    pub(crate) fn drop_fast_system_cache(&mut self) {
+        self.fast_systems = None;
+    }
+
+    /// Equality masks whose knot systems the fast path keeps (tests).
+    #[cfg(test)]
+    pub(crate) fn fast_system_count(&self) -> usize {
+        self.fast_systems.as_ref().map_or(0, |c| c.len())
     }
 
     /// Whether the banded interior-point method is tried before Clarabel.
@@ -642,35 +660,16 @@ impl TranslationProgram {
                 ]
             })
             .collect();
-        // Snap continuity is the natural condition at a knot whose jerk is free, but only as
-        // long as no snap equality touches that jerk: a snap row at knot k involves the knot
-        // values of k-1 and k+1. So once some interior jerk is fixed, impose snap continuity
-        // at every interior knot: inside a banded KKT system, or (when that is singular,
-        // e.g. dependent rows) as Schur-complement rows of the plain system.
+        // The factorised system of this mask: the parent's when the child kept its masks.
+        let system = match &self.fast_systems {
+            Some(cache) => cache.get(&self.durations, &mask),
+            None => std::sync::Arc::new(FastSystem::new(&self.durations, &mask)),
+        };
+        let Some(sys) = &system.sys else {
+            return Fast::Singular;
+        };
         let zeros = vec![[0.0; 4]; n + 1];
-        let mut rows = Vec::new();
-        let need_snap = (1..n).any(|k| mask[k][3]);
-        let kkt = if need_snap {
-            KnotSystem::with_snap_continuity(&self.durations, &mask)
-        } else {
-            None
-        };
-        let sys = match kkt {
-            Some(sys) => sys,
-            None => {
-                let Some(sys) = KnotSystem::new(&self.durations, &mask) else {
-                    return Fast::Singular;
-                };
-                if need_snap {
-                    for k in 1..n {
-                        for a in 0..3 {
-                            rows.push(sys.snap_continuity(a, k, &zeros));
-                        }
-                    }
-                }
-                sys
-            }
-        };
+        let mut rows = system.snap_rows.clone();
         let mut values = [
             vec![[0.0; 4]; n + 1],
             vec![[0.0; 4]; n + 1],
