@@ -86,6 +86,12 @@ impl Iv {
         self.lo.is_finite() && self.hi.is_finite()
     }
 
+    /// Exactly `[0, 0]` (the interval of the `f64` zeros `0` and `-0`).
+    #[inline]
+    fn is_zero(self) -> bool {
+        self.lo == 0.0 && self.hi == 0.0
+    }
+
     /// Largest `|x|`.
     #[inline]
     pub(crate) fn mag(self) -> f64 {
@@ -161,6 +167,14 @@ impl Add for Iv {
         if !(self.bounded() && o.bounded()) {
             return Iv::ENTIRE;
         }
+        // `x + 0 = x` exactly in `f64` (only a zero's sign may change): no widening. The
+        // jets' sums start from 0 and the planar trajectories' zero components stay 0.
+        if self.is_zero() {
+            return o;
+        }
+        if o.is_zero() {
+            return self;
+        }
         Iv::out(self.lo + o.lo, self.hi + o.hi)
     }
 }
@@ -182,6 +196,10 @@ impl Mul for Iv {
     fn mul(self, o: Iv) -> Iv {
         if !(self.bounded() && o.bounded()) {
             return Iv::ENTIRE;
+        }
+        // `x * 0` is a zero in `f64` for every finite `x`.
+        if self.is_zero() || o.is_zero() {
+            return Iv::of(0.0);
         }
         let p = [
             self.lo * o.lo,
@@ -349,10 +367,23 @@ pub(crate) fn poly_jet_parts<const N: usize>(
     lo: f64,
     hi: f64,
 ) -> Option<([Iv; N], [f64; N])> {
-    let n = coeffs.len();
-    if n == 0 || n > MAX_COEFFS || !(lo <= hi) {
+    if coeffs.is_empty() || coeffs.len() > MAX_COEFFS || !(lo <= hi) {
         return None;
     }
+    // Trailing exact zeros (known exactly) are dropped: every `f64` operation of the
+    // Taylor shift that involves them adds `tau * 0` to a coefficient, which changes no
+    // value (at most a zero's sign), so the shift computes the numbers of the shorter
+    // polynomial and its allowance holds. Planar trajectories' zero thrust component and
+    // constant yaw pieces become exact zeros and constants (a cheaper, tighter bound).
+    let exact_zero = |i: usize| coeffs[i] == 0.0 && eps.get(i).is_none_or(|&e| e == 0.0);
+    let n = (0..coeffs.len())
+        .rev()
+        .find(|&i| !exact_zero(i))
+        .map_or(0, |i| i + 1);
+    if n == 0 {
+        return Some(([Iv::of(0.0); N], [0.0; N]));
+    }
+    let (coeffs, eps) = (&coeffs[..n], &eps[..eps.len().min(n)]);
     // Taylor coefficients at `lo`: the full shift in `f64` (the passes of `poly_jet`), and
     // the same shift of `|c|` at `|lo|`, which bounds each shifted coefficient's rounding
     // error by `g sum_i C(i, k) |c_i| |lo|^(i - k)` (module doc; `n` passes).
@@ -610,7 +641,20 @@ mod tests {
             let (sa, ca) = Real::sin_cos(a);
             assert!(inside(x.sin(), sa) && inside(x.cos(), ca));
         }
+        // Exact zeros (the shortcuts of `+` and `*`), on either side, with signed zeros.
+        for _ in 0..2000 {
+            let (a0, a1) = (r.sym(3.0), r.sym(3.0));
+            let a = Iv::hull(a0.min(a1), a0.max(a1));
+            let x = (a.lo + (a.hi - a.lo) * r.next()).clamp(a.lo, a.hi);
+            let zero = Iv::of(0.0);
+            for z in [0.0, -0.0] {
+                assert!(inside(x + z, a + zero) && inside(z + x, zero + a));
+                assert!(inside(x * z, a * zero) && inside(z * x, zero * a));
+                assert!(inside(x - z, a - zero) && inside(z - x, zero - a));
+            }
+        }
         assert!(!(Iv::ENTIRE * Iv::of(0.0)).bounded());
+        assert!(!(Iv::of(0.0) + Iv::ENTIRE).bounded());
         assert!(!(Iv::of(1.0) / Iv::hull(0.0, 1.0)).bounded());
         assert!(!Real::sin_cos(Iv::ENTIRE).0.bounded());
         assert!(!(Iv::of(1e300) * Iv::of(1e300)).bounded());
@@ -621,9 +665,15 @@ mod tests {
     #[test]
     fn polynomial_jets_are_enclosed() {
         let mut r = Rng(5);
-        for _ in 0..2000 {
+        for case in 0..2000 {
             let n = 1 + (r.next() * 8.0) as usize;
-            let c: Vec<f64> = (0..n).map(|_| r.sym(4.0)).collect();
+            let mut c: Vec<f64> = (0..n).map(|_| r.sym(4.0)).collect();
+            // Trailing exact zeros (dropped by `poly_jet_parts`), down to the zero
+            // polynomial, as in planar thrust components and constant yaw pieces.
+            if case % 4 == 1 {
+                let keep = (r.next() * n as f64) as usize;
+                c[keep..].fill(0.0);
+            }
             let lo = r.sym(2.0);
             let hi = lo + r.next() * if r.next() < 0.5 { 1e-3 } else { 1.0 };
             let e = poly_jet_enclosure::<3>(&c, lo, hi);
@@ -667,6 +717,12 @@ mod tests {
                     *c = r.sym(2.0) / (1 + i * i) as f64;
                 }
             }
+            // Planar cases (a zero component, as the long tour's `x`) with a constant yaw:
+            // the exact zeros `poly_jet_parts` drops.
+            let planar = case % 6 == 5;
+            if planar {
+                coeffs[0] = [0.0; 8];
+            }
             let posture = if case % 3 == 0 {
                 Posture::Minus
             } else {
@@ -683,7 +739,10 @@ mod tests {
                 start: 0.0,
                 duration: dur,
                 chart: if case % 2 == 0 { Chart::N } else { Chart::S },
-                coeffs: std::array::from_fn(|i| r.sym(1.0) / (1 + i) as f64),
+                coeffs: std::array::from_fn(|i| {
+                    let c = r.sym(1.0) / (1 + i) as f64;
+                    if planar && i > 0 { 0.0 } else { c }
+                }),
             };
             let a = r.next() * dur * 0.9;
             let b = (a + if case % 4 == 0 { 0.3 } else { 0.01 } * r.next()).min(dur);

@@ -140,6 +140,8 @@ struct Extrema<'a> {
     all_finite: bool,
     /// Instants evaluated.
     visits: usize,
+    /// Block bounds computed.
+    bounds: usize,
     /// The allocation's constants.
     constants: FlyabilityConstants,
     /// Per yaw piece: its half-angle jets when the piece is constant.
@@ -158,6 +160,7 @@ impl<'a> Extrema<'a> {
             min_all: f64::INFINITY,
             all_finite: true,
             visits: 0,
+            bounds: 0,
             constants: FlyabilityConstants::new(&traj.vehicle),
             constant_yaw: traj
                 .yaw
@@ -483,7 +486,7 @@ pub(crate) fn evaluate_with(traj: &HybridTrajectory, bounds: Option<bool>) -> Ch
 /// interval arithmetic) rarely covers enough instants to pay (at 4,096 the 4.8 s
 /// `exp3-window-search` and the 4-segment paper problems were no faster). Above it, blocks of
 /// [`TOP_TICKS`] are bounded, halved down to [`LEAF_TICKS`]; with the tight `|G|` enclosure of
-/// [`crate::flatness::bounds::b3_enclosure`] this evaluates about a sixteenth of the long
+/// [`crate::flatness::bounds::b3_enclosure`] this evaluates a fifth to a tenth of the long
 /// tour's instants (`docs/performance.md`, "Leaf checks"). Either way the values are those
 /// of `evaluate_dense`. Measured again with the checks' kernel (`bounds_or_dense_timing`):
 /// on the 4.7-6.9 s shipped grids the bounded check is 2-7 times slower than the dense one,
@@ -495,8 +498,10 @@ pub(crate) const BOUNDS_FROM_TICKS: usize = 16_384;
 pub(crate) const COARSE_STRIDE: usize = 64;
 
 /// Blocks of at most this many 1 kHz instants are evaluated instant by instant rather than
-/// bounded again.
-pub(crate) const LEAF_TICKS: usize = 32;
+/// bounded again. 64, not 32: a block bound costs about as much as 40-90 instants, and on
+/// the long tour the bounds of 32 that a failed 64 leads to save fewer instants than they
+/// cost (`block_sizes_timing`; `docs/performance.md`, "Leaf checks, fourth round").
+pub(crate) const LEAF_TICKS: usize = 64;
 
 /// Blocks first bounded: at most this many 1 kHz instants (then halved while the bound
 /// does not suffice). Larger blocks are seldom bounded tightly enough (the interval jets of
@@ -512,15 +517,27 @@ fn bounded_walk(
     stop: bool,
     bounds: Option<bool>,
 ) -> bool {
+    bounded_walk_blocks(traj, ext, stop, bounds, (TOP_TICKS, LEAF_TICKS))
+}
+
+/// [`bounded_walk`] with blocks of `blocks.0` instants first bounded, halved down to
+/// `blocks.1` (when the bounds are used).
+fn bounded_walk_blocks(
+    traj: &HybridTrajectory,
+    ext: &mut Extrema,
+    stop: bool,
+    bounds: Option<bool>,
+    blocks: (usize, usize),
+) -> bool {
     // The spans with the knots as their other instants; the thrust minima come second
     // (their roots are the costliest part of a rejected leaf's check, and most rejected
     // leaves are rejected by a knot or a seed).
     let grid = Grid::with_extras(traj, traj.knots.clone());
     let ticks: usize = grid.spans.iter().map(|s| s.ticks.1 - s.ticks.0).sum();
-    let leaf = if bounds.unwrap_or(ticks >= BOUNDS_FROM_TICKS) {
-        LEAF_TICKS
+    let (top, leaf) = if bounds.unwrap_or(ticks >= BOUNDS_FROM_TICKS) {
+        blocks
     } else {
-        usize::MAX
+        (TOP_TICKS, usize::MAX)
     };
     let visit_extras = |grid: &Grid, ext: &mut Extrema| {
         grid.spans.iter().all(|span| {
@@ -559,7 +576,7 @@ fn bounded_walk(
         }
         let (mut a, b) = span.ticks;
         while a < b {
-            let c = (a + TOP_TICKS).min(b);
+            let c = (a + top).min(b);
             if !bound_block(span, (a, c), ext, stop, leaf) {
                 return false;
             }
@@ -592,6 +609,7 @@ fn bound_block(
         return i == b || ext.visit_in(tick(i), span.seg, span.piece) || !stop;
     }
     let traj = ext.traj;
+    ext.bounds += 1;
     let (ta, tb) = (tick(a), tick(b - 1));
     let knot = traj.knots[span.seg];
     let piece = &traj.yaw[span.piece];
@@ -948,6 +966,12 @@ mod tests {
         assert!(verdicts[0] > 0 && verdicts[1] > 0, "{verdicts:?}");
     }
 
+    /// The median of timings (for the timing printouts below).
+    fn median(mut v: Vec<f64>) -> f64 {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    }
+
     /// Not a test: prints the time of the check with the block bounds forced on and off on
     /// each shipped trajectory (medians of alternated runs), to choose
     /// [`BOUNDS_FROM_TICKS`]. `cargo test --release --lib bounds_or_dense -- --ignored
@@ -955,10 +979,6 @@ mod tests {
     #[test]
     #[ignore]
     fn bounds_or_dense_timing() {
-        let median = |mut v: Vec<f64>| {
-            v.sort_by(f64::total_cmp);
-            v[v.len() / 2]
-        };
         for (name, traj) in shipped() {
             let (mut on, mut off) = (Vec::new(), Vec::new());
             for _ in 0..9 {
@@ -974,6 +994,112 @@ mod tests {
                 median(on),
                 median(off)
             );
+        }
+    }
+
+    /// Not a test: the leaf check of the long shipped trajectories with other block sizes
+    /// (first bounded, smallest bounded): instants evaluated, bounds computed, median time
+    /// of alternated runs. `cargo test --release --lib block_sizes_timing -- --ignored
+    /// --nocapture`.
+    #[test]
+    #[ignore]
+    fn block_sizes_timing() {
+        let sizes = [
+            (256, 32),
+            (256, 64),
+            (256, 128),
+            (128, 32),
+            (128, 64),
+            (512, 64),
+            (512, 128),
+            (1024, 128),
+            (256, 16),
+        ];
+        for (name, traj) in shipped() {
+            if traj.end_time() * CHECK_RATE_HZ < 10_000.0 {
+                continue;
+            }
+            let axes = thrust_axes(&traj);
+            let mut times = vec![Vec::new(); sizes.len() + 1];
+            let mut counts = vec![(0, 0); sizes.len()];
+            for _ in 0..9 {
+                let start = std::time::Instant::now();
+                std::hint::black_box(evaluate_if_flyable_with(&traj, Some(false)));
+                times[sizes.len()].push(start.elapsed().as_secs_f64() * 1e3);
+                for (k, &blocks) in sizes.iter().enumerate() {
+                    let start = std::time::Instant::now();
+                    let mut ext = Extrema::new(&traj, &axes);
+                    std::hint::black_box(bounded_walk_blocks(
+                        &traj,
+                        &mut ext,
+                        true,
+                        Some(true),
+                        blocks,
+                    ));
+                    times[k].push(start.elapsed().as_secs_f64() * 1e3);
+                    counts[k] = (ext.visits, ext.bounds);
+                }
+            }
+            let ticks = (traj.end_time() * CHECK_RATE_HZ) as usize;
+            println!(
+                "{name}: {ticks} instants, dense {:.3} ms",
+                median(times[sizes.len()].clone())
+            );
+            // The parts: set-up (axes, thrust minima), one block bound.
+            let start = std::time::Instant::now();
+            for _ in 0..9 {
+                let axes = thrust_axes(&traj);
+                std::hint::black_box(minima_times(&traj, &axes));
+            }
+            println!(
+                "  set-up {:.3} ms",
+                start.elapsed().as_secs_f64() * 1e3 / 9.0
+            );
+            let grid = Grid::with_extras(&traj, traj.knots.clone());
+            let dense = evaluate_dense(&traj);
+            for size in [32, 64, 128, 256] {
+                let (mut n, mut ok) = (0, 0);
+                let mut fails = [0usize; 3];
+                let start = std::time::Instant::now();
+                for span in &grid.spans {
+                    let mut a = span.ticks.0;
+                    while a + size <= span.ticks.1 {
+                        let (ta, tb) = (tick(a), tick(a + size - 1));
+                        let knot = traj.knots[span.seg];
+                        let piece = &traj.yaw[span.piece];
+                        let b = block_bounds(
+                            &axes[span.seg],
+                            (ta - knot, tb - knot),
+                            piece,
+                            (ta - piece.start, tb - piece.start),
+                            &traj.vehicle,
+                        );
+                        n += 1;
+                        ok += usize::from(b.is_some());
+                        if let Some(b) = b {
+                            fails[0] += usize::from(b.max_rotor_speed > dense.max_abs_rotor_speed);
+                            fails[1] += usize::from(b.max_body_rate > dense.max_body_rate);
+                            fails[2] +=
+                                usize::from(b.min_thrust_norm < dense.min_thrust_norm_off_switch);
+                        }
+                        a += size;
+                    }
+                }
+                let us = start.elapsed().as_secs_f64() * 1e6 / n as f64;
+                println!(
+                    "  block bound of {size}: {us:.2} us ({ok} of {n} finite; over the \
+                     dense extrema: rotor {}, rate {}, thrust {})",
+                    fails[0], fails[1], fails[2]
+                );
+            }
+            for (k, b) in sizes.iter().enumerate() {
+                println!(
+                    "  blocks {b:?}: {} visits, {} bounds, {:.3} ms",
+                    counts[k].0,
+                    counts[k].1,
+                    median(times[k].clone())
+                );
+            }
         }
     }
 }
