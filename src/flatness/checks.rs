@@ -966,6 +966,52 @@ mod tests {
         assert!(verdicts[0] > 0 && verdicts[1] > 0, "{verdicts:?}");
     }
 
+    /// Any block sizes (first bounded, smallest bounded) give the dense check's values, and
+    /// the leaf check its verdict and values, on every shipped trajectory and a copy with a
+    /// random turning yaw, with the limit at, just around and below the maximum (a leaf just
+    /// over the limit included): the sizes only choose which blocks are bounded.
+    #[test]
+    fn every_block_size_gives_the_dense_checks() {
+        use crate::test_util::Rng;
+        let mut rng = Rng(64);
+        let mut verdicts = [0usize; 2];
+        for (name, traj) in shipped() {
+            let mut turning = traj.clone();
+            for piece in &mut turning.yaw {
+                for (i, y) in piece.coeffs.iter_mut().enumerate().skip(1) {
+                    *y = rng.range(-1.0, 1.0) / (1.0 + i as f64);
+                }
+            }
+            for t in [traj, turning] {
+                let max = evaluate_dense(&t).max_abs_rotor_speed;
+                for limit in [0.9 * max, max.next_down(), max, max.next_up()] {
+                    let mut t = t.clone();
+                    t.vehicle.max_rotor_speed = limit;
+                    let dense = evaluate_dense(&t);
+                    let axes = thrust_axes(&t);
+                    for blocks in [(32, 32), (256, 16), (256, 64), (1024, 128), (4096, 4)] {
+                        for stop in [false, true] {
+                            let mut ext = Extrema::new(&t, &axes);
+                            let ok = bounded_walk_blocks(&t, &mut ext, stop, Some(true), blocks);
+                            let checks = ext.checks();
+                            let what = format!("{name} at {limit}, blocks {blocks:?}, {stop}");
+                            if stop {
+                                assert_eq!(ok && checks.flyable, dense.flyable, "{what}");
+                                if dense.flyable {
+                                    assert_eq!(checks, dense, "{what}");
+                                }
+                            } else {
+                                assert_eq!(checks, dense, "{what}");
+                            }
+                        }
+                    }
+                    verdicts[usize::from(dense.flyable)] += 1;
+                }
+            }
+        }
+        assert!(verdicts[0] > 0 && verdicts[1] > 0, "{verdicts:?}");
+    }
+
     /// The median of timings (for the timing printouts below).
     fn median(mut v: Vec<f64>) -> f64 {
         v.sort_by(f64::total_cmp);
