@@ -910,6 +910,19 @@ mod tests {
         );
     }
 
+    /// A copy of `traj` with a random turning yaw (every yaw coefficient past the first).
+    fn turning_copy(traj: &HybridTrajectory, rng: &mut crate::test_util::Rng) -> HybridTrajectory {
+        let mut turning = traj.clone();
+        for piece in &mut turning.yaw {
+            for (i, y) in piece.coeffs.iter_mut().enumerate().skip(1) {
+                *y = rng.range(-1.0, 1.0)
+                    / (1.0 + i as f64)
+                    / piece.duration.max(1.0).powi(i as i32);
+            }
+        }
+        turning
+    }
+
     /// The checks through the kernel (dense, bounded, and the leaf check stopping at the
     /// first instant over the limit) report exactly the values and verdicts of the generic
     /// state code at every instant (`evaluate_dense_generic`), on the shipped trajectories
@@ -921,14 +934,7 @@ mod tests {
         let mut rng = Rng(41);
         let mut verdicts = [0usize; 2];
         for (name, traj) in shipped() {
-            let mut turning = traj.clone();
-            for piece in &mut turning.yaw {
-                for (i, y) in piece.coeffs.iter_mut().enumerate().skip(1) {
-                    *y = rng.range(-1.0, 1.0)
-                        / (1.0 + i as f64)
-                        / piece.duration.max(1.0).powi(i as i32);
-                }
-            }
+            let turning = turning_copy(&traj, &mut rng);
             for (variant, t) in [("", traj), (" (turning yaw)", turning)] {
                 let generic = evaluate_dense_generic(&t);
                 let max = generic.max_abs_rotor_speed;
@@ -976,12 +982,7 @@ mod tests {
         let mut rng = Rng(64);
         let mut verdicts = [0usize; 2];
         for (name, traj) in shipped() {
-            let mut turning = traj.clone();
-            for piece in &mut turning.yaw {
-                for (i, y) in piece.coeffs.iter_mut().enumerate().skip(1) {
-                    *y = rng.range(-1.0, 1.0) / (1.0 + i as f64);
-                }
-            }
+            let turning = turning_copy(&traj, &mut rng);
             for t in [traj, turning] {
                 let max = evaluate_dense(&t).max_abs_rotor_speed;
                 for limit in [0.9 * max, max.next_down(), max, max.next_up()] {
