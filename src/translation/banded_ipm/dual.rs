@@ -371,7 +371,29 @@ impl Dual {
 /// `t <- (L L^T)^-1 t` for the lower Cholesky factor `l` (row-major, `m x m`, `m = t.len()`).
 pub(super) fn cholesky_solve(l: &[f64], t: &mut [f64]) {
     let m = t.len();
-    for i in 0..m {
+    // Forward: rows in fours, each first reduced by the entries before the four (four
+    // independent sums, as in `dense_cholesky`), then finished in order: every row's
+    // subtractions keep the order of `k`, so the result is that of the row-by-row loop.
+    let mut i0 = 0;
+    while i0 + 4 <= m {
+        let (done, _) = t.split_at(i0);
+        let row = |r: usize| &l[(i0 + r) * m..(i0 + r) * m + i0];
+        let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+        let (mut s0, mut s1, mut s2, mut s3) = (t[i0], t[i0 + 1], t[i0 + 2], t[i0 + 3]);
+        for (k, &b) in done.iter().enumerate() {
+            s0 -= r0[k] * b;
+            s1 -= r1[k] * b;
+            s2 -= r2[k] * b;
+            s3 -= r3[k] * b;
+        }
+        for (r, mut s) in [s0, s1, s2, s3].into_iter().enumerate() {
+            let i = i0 + r;
+            s = dot_from(s, &l[i * m + i0..i * m + i], &t[i0..i]);
+            t[i] = s / l[i * m + i];
+        }
+        i0 += 4;
+    }
+    for i in i0..m {
         let s = dot_from(t[i], &l[i * m..i * m + i], &t[..i]);
         t[i] = s / l[i * m + i];
     }
@@ -486,10 +508,7 @@ impl Reduced {
 
     /// `ma = M x`.
     fn gram_mul(&mut self, x: &[f64]) {
-        let m = x.len();
-        for (r, o) in self.ma.iter_mut().enumerate() {
-            *o = dot(&self.d.gram[r * m..(r + 1) * m], x);
-        }
+        mat_vec(&self.d.gram, x, &mut self.ma);
     }
 
     /// Factorises `W^2 + M`.
@@ -575,6 +594,10 @@ fn dot_from(mut s: f64, x: &[f64], y: &[f64]) -> f64 {
 }
 
 /// Dense Cholesky (lower, in place, row-major `m x m`); `false` unless positive definite.
+/// Left-looking: entry `(i, j)` is `(a_ij - sum_k<j l_ik l_jk) / l_jj`, subtracted term by
+/// term in order of `k`. Four rows `i` are reduced together (four independent sums in one
+/// loop, so the subtractions overlap instead of waiting on each other); each sum keeps its
+/// own order, so the factor equals the row-by-row one bit for bit (`dense_kernels_are_exact`).
 pub(super) fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
     for j in 0..m {
         let (head, tail) = a.split_at_mut((j + 1) * m);
@@ -586,16 +609,135 @@ pub(super) fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
         let d = s.sqrt();
         rj[j] = d;
         let rj = &rj[..j];
-        for ri in tail.chunks_exact_mut(m) {
+        let mut rows = tail.chunks_exact_mut(4 * m);
+        for quad in &mut rows {
+            let (r0, rest) = quad.split_at_mut(m);
+            let (r1, rest) = rest.split_at_mut(m);
+            let (r2, r3) = rest.split_at_mut(m);
+            let (mut s0, mut s1, mut s2, mut s3) = (r0[j], r1[j], r2[j], r3[j]);
+            for (k, &b) in rj.iter().enumerate() {
+                s0 -= r0[k] * b;
+                s1 -= r1[k] * b;
+                s2 -= r2[k] * b;
+                s3 -= r3[k] * b;
+            }
+            r0[j] = s0 / d;
+            r1[j] = s1 / d;
+            r2[j] = s2 / d;
+            r3[j] = s3 / d;
+        }
+        for ri in rows.into_remainder().chunks_exact_mut(m) {
             ri[j] = dot_from(ri[j], &ri[..j], rj) / d;
         }
     }
     true
 }
 
+/// `out = A x` for the row-major `m x m` matrix `a` (`m = x.len()`): each entry the sum
+/// of `a_ik x_k` in order of `k` (as [`dot`]), four rows at a time (see [`dense_cholesky`]).
+pub(super) fn mat_vec(a: &[f64], x: &[f64], out: &mut [f64]) {
+    let m = x.len();
+    // The empty sum of `Iterator::sum`, so that every entry equals `dot(row, x)` exactly.
+    let zero: f64 = std::iter::empty::<f64>().sum();
+    let mut rows = a[..m * out.len()].chunks_exact(4 * m);
+    let mut outs = out.chunks_exact_mut(4);
+    for (quad, o) in (&mut rows).zip(&mut outs) {
+        let (r0, rest) = quad.split_at(m);
+        let (r1, rest) = rest.split_at(m);
+        let (r2, r3) = rest.split_at(m);
+        let (mut s0, mut s1, mut s2, mut s3) = (zero, zero, zero, zero);
+        for (k, &b) in x.iter().enumerate() {
+            s0 += r0[k] * b;
+            s1 += r1[k] * b;
+            s2 += r2[k] * b;
+            s3 += r3[k] * b;
+        }
+        o.copy_from_slice(&[s0, s1, s2, s3]);
+    }
+    for (row, o) in rows.remainder().chunks_exact(m).zip(outs.into_remainder()) {
+        *o = dot(row, x);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The interleaved kernels (`dense_cholesky`, `cholesky_solve`, `mat_vec`) give the
+    /// row-by-row loops' results bit for bit (each sum in the same order), on
+    /// pseudo-random positive definite matrices of every size up to 70 (remainders of the
+    /// fours included); and they solve the system (the reference is not itself wrong).
+    #[test]
+    fn dense_kernels_are_exact() {
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for m in 1..=70 {
+            let b: Vec<f64> = (0..m * m).map(|_| rnd()).collect();
+            // A = B B^T + m I (positive definite).
+            let mut a = vec![0.0; m * m];
+            for i in 0..m {
+                for j in 0..m {
+                    a[i * m + j] = dot(&b[i * m..(i + 1) * m], &b[j * m..(j + 1) * m])
+                        + if i == j { m as f64 } else { 0.0 };
+                }
+            }
+            let x: Vec<f64> = (0..m).map(|_| rnd()).collect();
+            // Reference: row by row.
+            let mut r = a.clone();
+            for j in 0..m {
+                let (head, tail) = r.split_at_mut((j + 1) * m);
+                let rj = &mut head[j * m..];
+                let d = dot_from(rj[j], &rj[..j], &rj[..j]).sqrt();
+                rj[j] = d;
+                for ri in tail.chunks_exact_mut(m) {
+                    ri[j] = dot_from(ri[j], &ri[..j], &rj[..j]) / d;
+                }
+            }
+            let mut l = a.clone();
+            assert!(dense_cholesky(&mut l, m));
+            for i in 0..m {
+                for j in 0..=i {
+                    assert_eq!(
+                        l[i * m + j].to_bits(),
+                        r[i * m + j].to_bits(),
+                        "{m}: {i} {j}"
+                    );
+                }
+            }
+            let mut t = x.clone();
+            cholesky_solve(&l, &mut t);
+            let mut u = x.clone();
+            for i in 0..m {
+                u[i] = dot_from(u[i], &r[i * m..i * m + i], &u[..i]) / r[i * m + i];
+            }
+            for i in (0..m).rev() {
+                let mut s = u[i];
+                for k in (i + 1)..m {
+                    s -= r[k * m + i] * u[k];
+                }
+                u[i] = s / r[i * m + i];
+            }
+            assert_eq!(t, u, "{m}: solve");
+            let mut ax = vec![0.0; m];
+            mat_vec(&a, &t, &mut ax);
+            for i in 0..m {
+                assert!(
+                    (ax[i] - x[i]).abs() <= 1e-12 * m as f64,
+                    "{m}: residual {i}"
+                );
+                assert_eq!(
+                    ax[i].to_bits(),
+                    dot(&a[i * m..(i + 1) * m], &t).to_bits(),
+                    "{m}: mat_vec {i}"
+                );
+            }
+        }
+    }
 
     /// The axis-split `K_eq^-1` equals the unsplit block factor, and the reduced start
     /// `z0 + Y (I + G Y)^-1 (h - G z0)` solves `(K_eq + G^T G) z = -q + G^T h`.
