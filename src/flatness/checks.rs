@@ -438,32 +438,51 @@ impl Grid {
 /// reference of [`evaluate`] and [`evaluate_if_flyable`]).
 #[cfg(test)]
 pub(crate) fn evaluate_dense(traj: &HybridTrajectory) -> Checks {
-    let axes = thrust_axes(traj);
-    let mut ext = Extrema::new(traj, &axes);
-    let grid = Grid::new(traj, &axes);
-    for span in &grid.spans {
-        grid.walk(span, span.ticks, true, &mut |t| {
-            ext.visit_in(t, span.seg, span.piece);
-            true
-        });
-    }
-    ext.checks()
+    evaluate_dense_by(traj, |e, t, j, p| e.visit_in(t, j, p))
 }
 
 /// [`evaluate_dense`] with every instant through the generic state code
 /// ([`Extrema::visit_generic`]): the reference of the checks' kernel.
 #[cfg(test)]
 pub(crate) fn evaluate_dense_generic(traj: &HybridTrajectory) -> Checks {
+    evaluate_dense_by(traj, |e, t, j, p| e.visit_generic(t, j, p))
+}
+
+/// Every instant of `check_grid` in time order through `visit` (instant, segment, yaw
+/// piece).
+#[cfg(test)]
+fn evaluate_dense_by(
+    traj: &HybridTrajectory,
+    mut visit: impl FnMut(&mut Extrema, f64, usize, usize) -> bool,
+) -> Checks {
     let axes = thrust_axes(traj);
     let mut ext = Extrema::new(traj, &axes);
     let grid = Grid::new(traj, &axes);
     for span in &grid.spans {
         grid.walk(span, span.ticks, true, &mut |t| {
-            ext.visit_generic(t, span.seg, span.piece);
+            visit(&mut ext, t, span.seg, span.piece);
             true
         });
     }
     ext.checks()
+}
+
+/// Asserts that the full check with the block bounds `bounds` ([`evaluate_with`]) gives
+/// `reference`, and that the leaf check ([`evaluate_if_flyable_with`]) gives its verdict,
+/// and its values whenever flyable (tests; `what` names the case).
+#[cfg(test)]
+pub(crate) fn assert_checks_equal(
+    traj: &HybridTrajectory,
+    bounds: Option<bool>,
+    reference: &Checks,
+    what: &str,
+) {
+    assert_eq!(&evaluate_with(traj, bounds), reference, "{what}: values");
+    let fast = evaluate_if_flyable_with(traj, bounds);
+    assert_eq!(fast.is_some(), reference.flyable, "{what}: verdict");
+    if let Some(f) = fast {
+        assert_eq!(&f, reference, "{what}: leaf check's values");
+    }
 }
 
 /// The checks of `traj`: the values of `evaluate_dense`, with blocks of instants that
@@ -950,20 +969,8 @@ mod tests {
                     t.vehicle.max_rotor_speed = limit;
                     let generic = evaluate_dense_generic(&t);
                     for bounds in [Some(true), Some(false)] {
-                        assert_eq!(
-                            evaluate_with(&t, bounds),
-                            generic,
-                            "{name}{variant} at {limit}"
-                        );
-                        let fast = evaluate_if_flyable_with(&t, bounds);
-                        assert_eq!(
-                            fast.is_some(),
-                            generic.flyable,
-                            "{name}{variant} at {limit}"
-                        );
-                        if let Some(f) = fast {
-                            assert_eq!(f, generic, "{name}{variant} at {limit}");
-                        }
+                        let what = format!("{name}{variant} at {limit}, bounds {bounds:?}");
+                        assert_checks_equal(&t, bounds, &generic, &what);
                     }
                     verdicts[usize::from(generic.flyable)] += 1;
                 }

@@ -1651,7 +1651,7 @@ mod shipped {
     /// its dense maximum (so both verdicts occur, including a limit exactly at the maximum).
     fn fast_matches_dense(name: &str, traj: &HybridTrajectory, verdicts: &mut [usize; 2]) {
         use crate::flatness::checks::{
-            evaluate, evaluate_dense, evaluate_if_flyable, evaluate_if_flyable_with, evaluate_with,
+            assert_checks_equal, evaluate, evaluate_dense, evaluate_if_flyable,
         };
         let dense = evaluate_dense(traj);
         let max = dense.max_abs_rotor_speed;
@@ -1667,23 +1667,8 @@ mod shipped {
             assert_eq!(evaluate(&t), dense, "{name}: values at limit {limit}");
             // the block bounds forced on and off (the grid's size chooses in production)
             for bounds in [Some(true), Some(false), None] {
-                assert_eq!(
-                    evaluate_with(&t, bounds),
-                    dense,
-                    "{name}: values at limit {limit}, bounds {bounds:?}"
-                );
-                let fast = evaluate_if_flyable_with(&t, bounds);
-                assert_eq!(
-                    fast.is_some(),
-                    dense.flyable,
-                    "{name}: verdict at limit {limit}, bounds {bounds:?}"
-                );
-                if let Some(f) = fast {
-                    assert_eq!(
-                        f, dense,
-                        "{name}: values at limit {limit}, bounds {bounds:?}"
-                    );
-                }
+                let what = format!("{name} at limit {limit}, bounds {bounds:?}");
+                assert_checks_equal(&t, bounds, &dense, &what);
             }
             assert_eq!(evaluate_if_flyable(&t).is_some(), dense.flyable);
             verdicts[usize::from(dense.flyable)] += 1;

@@ -378,15 +378,9 @@ pub(super) fn cholesky_solve(l: &[f64], t: &mut [f64]) {
     while i0 + 4 <= m {
         let (done, _) = t.split_at(i0);
         let row = |r: usize| &l[(i0 + r) * m..(i0 + r) * m + i0];
-        let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
-        let (mut s0, mut s1, mut s2, mut s3) = (t[i0], t[i0 + 1], t[i0 + 2], t[i0 + 3]);
-        for (k, &b) in done.iter().enumerate() {
-            s0 -= r0[k] * b;
-            s1 -= r1[k] * b;
-            s2 -= r2[k] * b;
-            s3 -= r3[k] * b;
-        }
-        for (r, mut s) in [s0, s1, s2, s3].into_iter().enumerate() {
+        let s = [t[i0], t[i0 + 1], t[i0 + 2], t[i0 + 3]];
+        let sums = dot_from4(s, [row(0), row(1), row(2), row(3)], done);
+        for (r, mut s) in sums.into_iter().enumerate() {
             let i = i0 + r;
             s = dot_from(s, &l[i * m + i0..i * m + i], &t[i0..i]);
             t[i] = s / l[i * m + i];
@@ -593,6 +587,22 @@ fn dot_from(mut s: f64, x: &[f64], y: &[f64]) -> f64 {
     s
 }
 
+/// [`dot_from`] of four rows against one `y` at once: `s[r] - rows[r] . y`, each sum in
+/// order of `k` (four independent chains in one loop, so the subtractions overlap instead
+/// of waiting on each other; bit for bit four calls of [`dot_from`]).
+#[inline]
+fn dot_from4(mut s: [f64; 4], rows: [&[f64]; 4], y: &[f64]) -> [f64; 4] {
+    let n = y.len();
+    let [r0, r1, r2, r3] = rows.map(|r| &r[..n]);
+    for (k, &b) in y.iter().enumerate() {
+        s[0] -= r0[k] * b;
+        s[1] -= r1[k] * b;
+        s[2] -= r2[k] * b;
+        s[3] -= r3[k] * b;
+    }
+    s
+}
+
 /// Dense Cholesky (lower, in place, row-major `m x m`); `false` unless positive definite.
 /// Left-looking: entry `(i, j)` is `(a_ij - sum_k<j l_ik l_jk) / l_jj`, subtracted term by
 /// term in order of `k`. Four rows `i` are reduced together (four independent sums in one
@@ -614,13 +624,8 @@ pub(super) fn dense_cholesky(a: &mut [f64], m: usize) -> bool {
             let (r0, rest) = quad.split_at_mut(m);
             let (r1, rest) = rest.split_at_mut(m);
             let (r2, r3) = rest.split_at_mut(m);
-            let (mut s0, mut s1, mut s2, mut s3) = (r0[j], r1[j], r2[j], r3[j]);
-            for (k, &b) in rj.iter().enumerate() {
-                s0 -= r0[k] * b;
-                s1 -= r1[k] * b;
-                s2 -= r2[k] * b;
-                s3 -= r3[k] * b;
-            }
+            let s = [r0[j], r1[j], r2[j], r3[j]];
+            let [s0, s1, s2, s3] = dot_from4(s, [&*r0, &*r1, &*r2, &*r3], rj);
             r0[j] = s0 / d;
             r1[j] = s1 / d;
             r2[j] = s2 / d;
@@ -669,13 +674,8 @@ mod tests {
     /// fours included); and they solve the system (the reference is not itself wrong).
     #[test]
     fn dense_kernels_are_exact() {
-        let mut seed = 0x9e3779b97f4a7c15u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = crate::test_util::Rng(0x9e3779b97f4a7c15);
+        let mut rnd = || rng.next() - 0.5;
         for m in 1..=70 {
             let b: Vec<f64> = (0..m * m).map(|_| rnd()).collect();
             // A = B B^T + m I (positive definite).
